@@ -1,0 +1,439 @@
+"""Configuration: YAML -> validated, frozen dataclasses.
+
+Every section is a dataclass; :func:`load_config` reads a YAML file, applies dotted-key overrides
+(``{"vehicle.mass_kg": 0.03}``), rejects unknown keys and checks every value, naming the key and what
+was expected. Units are SI, angles are radians inside the code; keys ending in ``_deg`` are the only
+degrees and are converted by the properties below.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration value is missing, unknown or out of range (message names the key)."""
+
+
+def _check(cond: bool, key: str, expected: str, value: Any) -> None:
+    if not cond:
+        raise ConfigError(f"{key}: expected {expected}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """The vehicle as the controller and the plant see it (defaults: the identified Blade mQX)."""
+
+    mass_kg: float = 0.08
+    max_thrust_N: float = 1.37
+    max_rate_deg_s: tuple[float, float, float] = (200.0, 200.0, 300.0)
+    lag_pole_hz: float = 1.5
+    #: Diagonal inertia [kg m^2] for the torque-input model; not identified in the paper, a
+    #: plausible value for an 80 g, 11 cm radius quadrotor.
+    inertia_kg_m2: tuple[float, float, float] = (6.0e-5, 6.0e-5, 1.1e-4)
+    #: Piecewise-linear thrust map: normalised command (0..1, increasing) -> fraction of
+    #: max_thrust_N (0..1, increasing, ending at 1). The default is linear.
+    thrust_map_normalized: tuple[float, ...] = (0.0, 1.0)
+    thrust_map_fraction: tuple[float, ...] = (0.0, 1.0)
+    gravity_m_s2: float = 9.81
+
+    def validate(self, key: str) -> None:
+        _check(self.mass_kg > 0, f"{key}.mass_kg", "a mass > 0 kg", self.mass_kg)
+        _check(self.max_thrust_N > 0, f"{key}.max_thrust_N", "a thrust > 0 N", self.max_thrust_N)
+        _check(all(r > 0 for r in self.max_rate_deg_s), f"{key}.max_rate_deg_s",
+               "three rates > 0 deg/s", self.max_rate_deg_s)
+        _check(self.lag_pole_hz > 0, f"{key}.lag_pole_hz", "a pole > 0 Hz", self.lag_pole_hz)
+        _check(all(i > 0 for i in self.inertia_kg_m2), f"{key}.inertia_kg_m2",
+               "three inertias > 0 kg m^2", self.inertia_kg_m2)
+        xs, ys = self.thrust_map_normalized, self.thrust_map_fraction
+        _check(len(xs) == len(ys) >= 2, f"{key}.thrust_map_fraction",
+               f"as many points as thrust_map_normalized ({len(xs)}), at least 2", ys)
+        for name, pts in (("thrust_map_normalized", xs), ("thrust_map_fraction", ys)):
+            _check(pts[0] == 0.0 and pts[-1] == 1.0 and all(a < b for a, b in zip(pts, pts[1:])),
+                   f"{key}.{name}", "increasing values from 0 to 1", pts)
+        _check(self.gravity_m_s2 > 0, f"{key}.gravity_m_s2", "g > 0 m/s^2", self.gravity_m_s2)
+
+    @property
+    def max_rate_rad_s(self) -> tuple[float, float, float]:
+        return tuple(math.radians(r) for r in self.max_rate_deg_s)  # type: ignore[return-value]
+
+    @property
+    def lag_rad_s(self) -> float:
+        """Pole of the first-order actuator response, lam = 2 pi f [rad/s]."""
+        return 2.0 * math.pi * self.lag_pole_hz
+
+
+@dataclass(frozen=True)
+class GainsConfig:
+    """Controller gains. Section 7's values, plus the four the paper leaves open.
+
+    - ``beta`` in (0, kv): beta = kv/2 maximises det(P) = beta (kv - beta) for the P of eq. (18),
+      the best-conditioned choice.
+    - ``kq`` (eq. 29): NOTES.md measured kq < 2 as too slow (integral wind-up during the yaw flip),
+      3..5 as good; 4 keeps |w_z| = kq |eps_z| <= 4 rad/s inside the 300 deg/s (5.2 rad/s) yaw limit.
+    - ``delta`` (eq. 26) = 0.3: a hysteresis of +-35 deg around a 180 deg error, two orders of
+      magnitude above the 0.2 deg mocap noise (0.0017 in eta), and wide enough that h0 decides the
+      direction of the paper's 175 / 185 deg starts (|eta1| = 0.044 there).
+    - ``alpha`` (path lifting, eq. 55, Euclidean form) = 0.5: leaves sqrt(2) - 0.5 = 0.91 of
+      quaternion distance (about 105 deg of rotation) between two samples before the lift could
+      pick the wrong sign.
+    """
+
+    kV0: float = 0.01
+    kz: float = 0.3
+    kp: float = 3.0
+    kv: float = 6.0
+    k: float = 3.0
+    K: float = 1.0
+    kw: float = 40.0
+    kb1: float = 1.0
+    kb2: float = 1.0
+    kq: float = 4.0
+    beta: float = 3.0
+    delta: float = 0.3
+    alpha: float = 0.5
+    saturation: str = "atan"
+
+    def validate(self, key: str) -> None:
+        for name in ("kV0", "kz", "kp", "kv", "k", "K", "kw", "kb1", "kb2", "kq"):
+            value = getattr(self, name)
+            _check(value > 0, f"{key}.{name}", "a gain > 0", value)
+        _check(0 < self.beta < self.kv, f"{key}.beta", f"a value in (0, kv={self.kv})", self.beta)
+        _check(0 < self.delta < 1, f"{key}.delta", "a value in (0, 1)", self.delta)
+        _check(0 < self.alpha < math.sqrt(2), f"{key}.alpha", "a value in (0, sqrt(2))", self.alpha)
+        _check(self.saturation in ("atan", "tanh"), f"{key}.saturation", "'atan' or 'tanh'",
+               self.saturation)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """How the controller runs: level, rate, initial logic variable, compensation."""
+
+    level: str = "full"
+    rate_hz: float = 50.0
+    h0: int = 1
+    #: Bound on |b|_inf [m/s^2] assumed for the feasibility check (Assumption 1, eq. 7).
+    disturbance_bound_m_s2: float = 0.5
+    #: Predict the state forward over the known mocap latency and actuator lag.
+    compensate_latency: bool = True
+    #: Where the controller takes the body rate from: ``model`` (the identified actuator
+    #: response driven by the commands sent) or ``telemetry`` (the vehicle's gyros).
+    rate_source: str = "model"
+
+    def validate(self, key: str) -> None:
+        _check(self.level in ("kinematic", "full"), f"{key}.level", "'kinematic' or 'full'",
+               self.level)
+        _check(self.rate_hz > 0, f"{key}.rate_hz", "a rate > 0 Hz", self.rate_hz)
+        _check(self.h0 in (-1, 1), f"{key}.h0", "+1 or -1", self.h0)
+        _check(self.disturbance_bound_m_s2 >= 0, f"{key}.disturbance_bound_m_s2",
+               "a bound >= 0 m/s^2", self.disturbance_bound_m_s2)
+        _check(self.rate_source in ("model", "telemetry"), f"{key}.rate_source",
+               "'model' or 'telemetry'", self.rate_source)
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """The reference. ``kind``: ``circle`` (eq. 57), ``hover`` or ``figure8``.
+
+    Circle: p_d = c + [a sin(2 pi nu0 t), a cos(2 pi nu0 t), -h0]. Figure-eight:
+    p_d = c + [a sin(w t), (a/2) sin(2 w t), -h0], w = 2 pi nu0. Hover: p_d = c + [0, 0, -h0].
+    ``start_s`` shifts the trajectory's own clock. A takeoff blend of ``takeoff_s`` seconds joins the
+    vehicle's start position to the trajectory, a landing of ``landing_s`` seconds starting at
+    ``land_at_s`` brings it down to the floor under where it is; both are C4.
+    R_d = Rz(yaw_deg + yaw_rate_deg_s t).
+    """
+
+    kind: str = "circle"
+    radius_m: float = 1.0
+    frequency_hz: float = 1.0 / (2.0 * math.pi)
+    altitude_m: float = 1.0
+    center_m: tuple[float, float] = (0.0, 0.0)
+    start_s: float = 0.0
+    takeoff_s: float = 0.0
+    land_at_s: float | None = None
+    landing_s: float = 5.0
+    yaw_deg: float = 0.0
+    yaw_rate_deg_s: float = 0.0
+
+    def validate(self, key: str) -> None:
+        _check(self.kind in ("circle", "hover", "figure8"), f"{key}.kind",
+               "'circle', 'hover' or 'figure8'", self.kind)
+        _check(self.radius_m >= 0, f"{key}.radius_m", "a radius >= 0 m", self.radius_m)
+        _check(self.frequency_hz >= 0, f"{key}.frequency_hz", "a frequency >= 0 Hz",
+               self.frequency_hz)
+        _check(self.takeoff_s >= 0, f"{key}.takeoff_s", "a duration >= 0 s", self.takeoff_s)
+        _check(self.landing_s > 0, f"{key}.landing_s", "a duration > 0 s", self.landing_s)
+        _check(self.land_at_s is None or self.land_at_s >= 0, f"{key}.land_at_s",
+               "null or a time >= 0 s", self.land_at_s)
+
+    @property
+    def yaw_rad(self) -> float:
+        return math.radians(self.yaw_deg)
+
+    @property
+    def yaw_rate_rad_s(self) -> float:
+        return math.radians(self.yaw_rate_deg_s)
+
+
+@dataclass(frozen=True)
+class DisturbanceStep:
+    """From ``t_s`` on, the plant's constant disturbance L b becomes ``accel_m_s2`` (NED)."""
+
+    t_s: float = 0.0
+    accel_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def validate(self, key: str) -> None:
+        _check(self.t_s >= 0, f"{key}.t_s", "a time >= 0 s", self.t_s)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """The simulated vehicle (``sitl_plant``): model, initial state, disturbances.
+
+    ``model``: ``rate`` (the identified mQX: thrust and body-rate commands through first-order
+    lags) or ``torque`` (rigid body, eqs. 4a-4d). ``saturate`` / ``lag`` off give the nominal model
+    the Lyapunov analysis assumes. ``thrust_efficiency`` < 1 makes less thrust than commanded.
+    The initial attitude is ZYX Euler (yaw, pitch, roll) in degrees, FRD body in NED.
+    """
+
+    model: str = "rate"
+    physics_rate_hz: float = 1000.0
+    saturate: bool = True
+    lag: bool = True
+    floor: bool = True
+    thrust_efficiency: float = 1.0
+    initial_position_m: tuple[float, float, float] = (0.0, 1.0, -1.0)
+    initial_velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    initial_yaw_deg: float = 0.0
+    initial_pitch_deg: float = 0.0
+    initial_roll_deg: float = 0.0
+    initial_rates_deg_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: Constant acceleration disturbance L b [m/s^2, NED], L = I.
+    disturbance_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    disturbance_steps: tuple[DisturbanceStep, ...] = ()
+
+    def validate(self, key: str) -> None:
+        _check(self.model in ("rate", "torque"), f"{key}.model", "'rate' or 'torque'", self.model)
+        _check(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
+               self.physics_rate_hz)
+        _check(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
+               self.thrust_efficiency)
+        for i, step in enumerate(self.disturbance_steps):
+            step.validate(f"{key}.disturbance_steps[{i}]")
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Emulated motion capture: rate, noise, latency, dropouts (random and scheduled)."""
+
+    rate_hz: float = 100.0
+    position_noise_m: float = 0.0005
+    attitude_noise_deg: float = 0.2
+    latency_s: float = 0.02
+    dropout_probability: float = 0.0
+    dropouts_s: tuple[tuple[float, float], ...] = ()
+    seed: int = 0
+
+    def validate(self, key: str) -> None:
+        _check(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
+        _check(self.position_noise_m >= 0, f"{key}.position_noise_m", "a noise >= 0 m",
+               self.position_noise_m)
+        _check(self.attitude_noise_deg >= 0, f"{key}.attitude_noise_deg", "a noise >= 0 deg",
+               self.attitude_noise_deg)
+        _check(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
+        _check(0 <= self.dropout_probability < 1, f"{key}.dropout_probability",
+               "a probability in [0, 1)", self.dropout_probability)
+        for i, window in enumerate(self.dropouts_s):
+            _check(len(window) == 2 and window[0] < window[1], f"{key}.dropouts_s[{i}]",
+                   "a [start, end] pair with start < end", window)
+
+    @property
+    def attitude_noise_rad(self) -> float:
+        return math.radians(self.attitude_noise_deg)
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Velocity from mocap: a constant-acceleration Kalman filter (white-jerk process noise)."""
+
+    jerk_psd: float = 400.0
+    position_noise_m: float = 0.0005
+
+    def validate(self, key: str) -> None:
+        _check(self.jerk_psd > 0, f"{key}.jerk_psd", "a spectral density > 0 (m/s^3)^2/Hz",
+               self.jerk_psd)
+        _check(self.position_noise_m > 0, f"{key}.position_noise_m", "a noise > 0 m",
+               self.position_noise_m)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Lockstep simulation: duration and where the run directory goes."""
+
+    duration_s: float = 60.0
+    logs_dir: str = "logs"
+    name: str = "run"
+
+    def validate(self, key: str) -> None:
+        _check(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration. Sections as in ``config/*.yaml``."""
+
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    gains: GainsConfig = field(default_factory=GainsConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    mocap: MocapConfig = field(default_factory=MocapConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+
+    def validate(self, key: str = "") -> None:
+        for f in dataclasses.fields(self):
+            getattr(self, f.name).validate(f.name)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (lists for tuples), loadable again by :func:`config_from_dict`."""
+        return _to_plain(dataclasses.asdict(self))
+
+    def replace(self, overrides: Mapping[str, Any]) -> Config:
+        """A new, validated config with dotted-key overrides applied."""
+        return config_from_dict(self.to_dict(), overrides)
+
+
+def _to_plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _to_plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_to_plain(v) for v in obj]
+    return obj
+
+
+def _convert(value: Any, hint: Any, key: str) -> Any:
+    """Convert a YAML value to the annotated type, or raise ConfigError naming the key."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _convert(value, inner, key)
+    if dataclasses.is_dataclass(hint):
+        _check(isinstance(value, Mapping), key, "a mapping", value)
+        return _build(hint, value, key)
+    if origin is tuple:
+        _check(isinstance(value, (list, tuple)), key, "a list", value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        _check(len(value) == len(args), key, f"a list of {len(args)} values", value)
+        return tuple(_convert(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    if hint is bool:
+        _check(isinstance(value, bool), key, "true or false", value)
+        return value
+    if hint is int:
+        _check(isinstance(value, int) and not isinstance(value, bool), key, "an integer", value)
+        return value
+    if hint is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        _check(ok and math.isfinite(value), key, "a finite number", value)
+        return float(value)
+    if hint is str:
+        _check(isinstance(value, str), key, "a string", value)
+        return value
+    raise TypeError(f"unsupported config type {hint!r} for {key}")
+
+
+def _build(cls: type, data: Mapping[str, Any], prefix: str) -> Any:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for name in data:
+        if name not in names:
+            where = f"{prefix}.{name}" if prefix else str(name)
+            raise ConfigError(f"{where}: unknown key (expected one of: {', '.join(sorted(names))})")
+    kwargs = {}
+    for name, value in data.items():
+        kwargs[name] = _convert(value, hints[name], f"{prefix}.{name}" if prefix else name)
+    return cls(**kwargs)
+
+
+def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    node = tree
+    for part in parts[:-1]:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"{dotted}: '{part}' is not a section")
+        node = child
+    node[parts[-1]] = value
+
+
+def config_from_dict(data: Mapping[str, Any] | None,
+                     overrides: Mapping[str, Any] | None = None) -> Config:
+    """Build and validate a :class:`Config` from a plain mapping plus dotted-key overrides."""
+    tree: dict[str, Any] = _to_plain(dict(data or {}))
+    for dotted, value in (overrides or {}).items():
+        _set_dotted(tree, dotted, value)
+    cfg = _build(Config, tree, "")
+    cfg.validate()
+    return cfg
+
+
+def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Config:
+    """Read a YAML config. A top-level ``include: other.yaml`` (relative path) is read first and
+    this file's keys override it, section by section."""
+    data = _read_yaml(Path(path))
+    return config_from_dict(data, overrides)
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})".splitlines()[0]) from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping of sections at the top level")
+    include = data.pop("include", None)
+    if include is None:
+        return data
+    base = _read_yaml(path.parent / include)
+    return _merge(base, data)
+
+
+def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_overrides(pairs: list[str]) -> dict[str, Any]:
+    """``["a.b=1", "c.d=[1,2]"]`` -> ``{"a.b": 1, "c.d": [1, 2]}`` (values parsed as YAML)."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {pair!r}: expected key=value")
+        try:
+            out[key.strip()] = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {pair!r}: value is not valid YAML") from None
+    return out

@@ -1,0 +1,144 @@
+"""Rotations and unit quaternions (pure numpy, no state).
+
+Conventions (as the paper and MAVLink): q = [eta, eps] scalar first; R(q) maps body (FRD)
+vectors to the inertial (NED) frame; w is the body angular velocity, R' = R S(w),
+q' = 1/2 Pi(q) w.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+E3 = np.array([0.0, 0.0, 1.0])
+_I3 = np.eye(3)
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    """S(w), the cross-product matrix: S(a) b = a x b. Works on stacks ``(..., 3)``."""
+    w = np.asarray(w)
+    out = np.zeros(w.shape[:-1] + (3, 3), dtype=w.dtype)
+    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
+    return out
+
+
+def vee(m: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`skew` on the skew-symmetric part of ``m`` (``(..., 3, 3)``)."""
+    m = np.asarray(m)
+    return 0.5 * np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
+                           m[..., 1, 0] - m[..., 0, 1]], axis=-1)
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """R(q) = I + 2 eta S(eps) + 2 S(eps)^2 (eq. 2)."""
+    q = np.asarray(q, dtype=float)
+    s = skew(q[..., 1:])
+    return _I3 + 2.0 * q[..., 0, None, None] * s + 2.0 * s @ s  # eq. (2)
+
+
+def pi_matrix(q: np.ndarray) -> np.ndarray:
+    """Pi(q) = [-eps^T; eta I + S(eps)] (4x3), so that q' = 1/2 Pi(q) w."""
+    q = np.asarray(q, dtype=float)
+    return np.vstack([-q[1:], q[0] * _I3 + skew(q[1:])])
+
+
+def quat_multiply(q: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Hamilton product q (x) p, with R(q (x) p) = R(q) R(p)."""
+    q, p = np.asarray(q, dtype=float), np.asarray(p, dtype=float)
+    w1, v1 = q[..., 0], q[..., 1:]
+    w2, v2 = p[..., 0], p[..., 1:]
+    w = w1 * w2 - np.sum(v1 * v2, axis=-1)
+    v = w1[..., None] * v2 + w2[..., None] * v1 + np.cross(v1, v2)
+    return np.concatenate([w[..., None], v], axis=-1)
+
+
+def quat_conjugate(q: np.ndarray) -> np.ndarray:
+    """[eta, -eps]: the inverse of a unit quaternion."""
+    q = np.asarray(q, dtype=float)
+    return np.concatenate([q[..., :1], -q[..., 1:]], axis=-1)
+
+
+def quat_from_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
+    """Unit quaternion of the rotation vector ``theta * axis`` [rad] (exact, also near 0)."""
+    v = np.asarray(axis_angle, dtype=float)
+    theta = np.linalg.norm(v, axis=-1, keepdims=True)
+    half = 0.5 * theta
+    # sin(x)/x written with np.sinc, which is exact at 0.
+    scale = 0.5 * np.sinc(half / np.pi)
+    return np.concatenate([np.cos(half), scale * v], axis=-1)
+
+
+def quat_from_matrix(r: np.ndarray) -> np.ndarray:
+    """A unit quaternion of R (Shepperd's method: well conditioned everywhere), with eta >= 0.
+
+    Raises ValueError if ``r`` is not a finite 3x3 rotation matrix within 1e-6.
+    """
+    r = np.asarray(r, dtype=float)
+    check_rotation(r, "rotation matrix")
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    diag = (r[0, 0], r[1, 1], r[2, 2])
+    i = int(np.argmax((tr,) + diag))
+    if i == 0:
+        s = 2.0 * np.sqrt(1.0 + tr)
+        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+    elif i == 1:
+        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+    elif i == 2:
+        s = 2.0 * np.sqrt(1.0 - r[0, 0] + r[1, 1] - r[2, 2])
+        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 - r[0, 0] - r[1, 1] + r[2, 2])
+        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def check_rotation(r: np.ndarray, name: str, tol: float = 1e-6) -> None:
+    """Raise ValueError naming ``name`` unless ``r`` is a finite rotation matrix within ``tol``."""
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise ValueError(f"{name}: expected a finite 3x3 matrix, got shape {r.shape}")
+    err = np.max(np.abs(r.T @ r - _I3))
+    if err > tol or np.linalg.det(r) < 0:
+        raise ValueError(f"{name}: expected an orthonormal matrix with det +1 "
+                         f"(|R^T R - I| = {err:.2e}, det = {np.linalg.det(r):.3f})")
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    """Rotation about the body z (down) axis by ``yaw`` [rad]."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def euler_zyx_to_matrix(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) [rad]."""
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    cp, sp = np.cos(pitch), np.sin(pitch)
+    cr, sr = np.cos(roll), np.sin(roll)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def matrix_to_euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) [rad] of R = Rz Ry Rx; for display only (singular at pitch = +-90 deg)."""
+    r = np.asarray(r, dtype=float)
+    yaw = float(np.arctan2(r[1, 0], r[0, 0]))
+    pitch = float(-np.arcsin(np.clip(r[2, 0], -1.0, 1.0)))
+    roll = float(np.arctan2(r[2, 1], r[2, 2]))
+    return yaw, pitch, roll
+
+
+def quat_to_euler_zyx(q: np.ndarray) -> tuple[float, float, float]:
+    """(yaw, pitch, roll) [rad] of a unit quaternion; display only."""
+    return matrix_to_euler_zyx(quat_to_matrix(q))
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    """A rotation matrix drawn uniformly (Haar measure) on SO(3)."""
+    q = rng.normal(size=4)
+    return quat_to_matrix(q / np.linalg.norm(q))
