@@ -123,8 +123,11 @@ class ControllerConfig:
     h0: int = 1
     #: Bound on |b|_inf [m/s^2] assumed for the feasibility check (Assumption 1, eq. 7).
     disturbance_bound_m_s2: float = 0.5
-    #: Predict the state forward over the known mocap latency and actuator lag.
+    #: Predict the measured state forward over the known mocap latency.
     compensate_latency: bool = True
+    #: Invert the identified first-order thrust response (T_cmd = T + T'/lam). The full level
+    #: inverts the rate response by design; off for plants without lag.
+    compensate_lag: bool = True
     #: Where the controller takes the body rate from: ``model`` (the identified actuator
     #: response driven by the commands sent) or ``telemetry`` (the vehicle's gyros).
     rate_source: str = "model"

@@ -1,0 +1,42 @@
+"""The numbers the control law needs, gathered from the config into one immutable object."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .position_loop import PositionGains
+from .saturation import make_saturation
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    """Gains (Section 7 names), vehicle constants and the level, SI units."""
+
+    pos: PositionGains
+    kV0: float
+    k: float
+    kq: float
+    kb1: float
+    kb2: float
+    kw: float
+    delta: float
+    alpha: float
+    mass: float
+    grav: float
+    lam: float  #: pole of the identified first-order rate and thrust response [rad/s]
+    inertia: np.ndarray  #: J, 3x3 [kg m^2]
+    level: str
+    compensate_lag: bool
+
+    @classmethod
+    def from_config(cfg: type[ControlParams], config: Config) -> ControlParams:
+        g, v, c = config.gains, config.vehicle, config.controller
+        pos = PositionGains(kp=g.kp, kv=g.kv, kz=g.kz, beta=g.beta,
+                            sat=make_saturation(g.saturation, g.K))
+        return cfg(pos=pos, kV0=g.kV0, k=g.k, kq=g.kq, kb1=g.kb1, kb2=g.kb2, kw=g.kw,
+                   delta=g.delta, alpha=g.alpha, mass=v.mass_kg, grav=v.gravity_m_s2,
+                   lam=v.lag_rad_s, inertia=np.diag(v.inertia_kg_m2), level=c.level,
+                   compensate_lag=c.compensate_lag)
