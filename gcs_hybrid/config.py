@@ -1,9 +1,9 @@
 """Configuration: YAML -> validated, frozen dataclasses.
 
 Every section is a dataclass; :func:`load_config` reads a YAML file, applies dotted-key overrides
-(``{"vehicle.mass_kg": 0.03}``), rejects unknown keys and checks every value, naming the key and what
-was expected. Units are SI, angles are radians inside the code; keys ending in ``_deg`` are the only
-degrees and are converted by the properties below.
+(``{"vehicle.mass_kg": 0.03}``), rejects unknown keys and checks every value, naming the key and
+what was expected. Units are SI, angles are radians inside the code; keys ending in ``_deg`` are
+the only degrees and are converted by the properties below.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ class VehicleConfig:
         _check(len(xs) == len(ys) >= 2, f"{key}.thrust_map_fraction",
                f"as many points as thrust_map_normalized ({len(xs)}), at least 2", ys)
         for name, pts in (("thrust_map_normalized", xs), ("thrust_map_fraction", ys)):
-            _check(pts[0] == 0.0 and pts[-1] == 1.0 and all(a < b for a, b in zip(pts, pts[1:])),
+            increasing = all(a < b for a, b in zip(pts, pts[1:], strict=False))
+            _check(pts[0] == 0.0 and pts[-1] == 1.0 and increasing,
                    f"{key}.{name}", "increasing values from 0 to 1", pts)
         _check(self.gravity_m_s2 > 0, f"{key}.gravity_m_s2", "g > 0 m/s^2", self.gravity_m_s2)
 
@@ -79,7 +80,8 @@ class GainsConfig:
     - ``beta`` in (0, kv): beta = kv/2 maximises det(P) = beta (kv - beta) for the P of eq. (18),
       the best-conditioned choice.
     - ``kq`` (eq. 29): NOTES.md measured kq < 2 as too slow (integral wind-up during the yaw flip),
-      3..5 as good; 4 keeps |w_z| = kq |eps_z| <= 4 rad/s inside the 300 deg/s (5.2 rad/s) yaw limit.
+      3..5 as good; 4 keeps |w_z| = kq |eps_z| <= 4 rad/s inside the 300 deg/s (5.2 rad/s) yaw
+      limit.
     - ``delta`` (eq. 26) = 0.3: a hysteresis of +-35 deg around a 180 deg error, two orders of
       magnitude above the 0.2 deg mocap noise (0.0017 in eta), and wide enough that h0 decides the
       direction of the paper's 175 / 185 deg starts (|eta1| = 0.044 there).
@@ -146,8 +148,8 @@ class TrajectoryConfig:
 
     Circle: p_d = c + [a sin(2 pi nu0 t), a cos(2 pi nu0 t), -h0]. Figure-eight:
     p_d = c + [a sin(w t), (a/2) sin(2 w t), -h0], w = 2 pi nu0. Hover: p_d = c + [0, 0, -h0].
-    ``start_s`` shifts the trajectory's own clock. A takeoff blend of ``takeoff_s`` seconds joins the
-    vehicle's start position to the trajectory, a landing of ``landing_s`` seconds starting at
+    ``start_s`` shifts the trajectory's own clock. A takeoff blend of ``takeoff_s`` seconds joins
+    the vehicle's start position to the trajectory, a landing of ``landing_s`` seconds starting at
     ``land_at_s`` brings it down to the floor under where it is; both are C4.
     R_d = Rz(yaw_deg + yaw_rate_deg_s t).
     """
@@ -338,7 +340,8 @@ def _convert(value: Any, hint: Any, key: str) -> Any:
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
         _check(len(value) == len(args), key, f"a list of {len(args)} values", value)
-        return tuple(_convert(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        pairs = zip(value, args, strict=True)
+        return tuple(_convert(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(pairs))
     if hint is bool:
         _check(isinstance(value, bool), key, "true or false", value)
         return value

@@ -1,1 +1,1 @@
-"""sitl_plant: the identified Blade mQX model as a simulated vehicle (physics and emulated mocap)."""
+"""sitl_plant: the identified Blade mQX model as a simulated vehicle (physics, emulated mocap)."""
