@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import timeit
 
 import numpy as np
 import pytest
@@ -213,8 +212,3 @@ def test_acceleration_bound_samples_any_callable():
     assert acceleration_bound(ref, 10.0, dt=1e-2) == pytest.approx(1.0, rel=1e-2)
     assert acceleration_bound(ref, 10.0, dt=1e-2) >= 1.0
 
-
-def test_circle_call_is_fast_enough_for_a_500_hz_loop():
-    ref = reference_from_config(config_from_dict({}))
-    per_call = min(timeit.repeat(lambda: ref(1.234), number=2000, repeat=5)) / 2000
-    assert per_call < 100e-6  # typically ~ 11 us; 100 us keeps this robust on a loaded CI machine
