@@ -64,7 +64,8 @@ def kinematic_terms(P: ControlParams, cmd: AttitudeCommand, p0: Any, v0: Any, z:
     w01 = body_rate(cmd.att, mu_dot, R_d, w_d)  # eq. (23), b = b1
     eta1, eps1 = q1[0], q1[1:]
     g0 = pos.kz * grad_v  # D_v0(V0)^T = kz D_v0(Vbar0)^T
-    w1_star = (2.0 * P.kV0 / (P.k * h)) * (eta1 * cross(mu, g0) - cross(mu, cross(eps1, g0)))  # (30)
+    w1_star = (2.0 * P.kV0 / (P.k * h)) * (eta1 * cross(mu, g0)
+                                           - cross(mu, cross(eps1, g0)))  # eq. (30)
     w1 = w01 + transpose(cmd.R0) @ (-w1_star - P.kq * h * eps1)  # eq. (29)
     return KinematicTerms(v0_dot, grad_v, z_dot, mu_dot, w01, w1_star, w1)
 

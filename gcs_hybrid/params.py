@@ -32,11 +32,11 @@ class ControlParams:
     compensate_lag: bool
 
     @classmethod
-    def from_config(cfg: type[ControlParams], config: Config) -> ControlParams:
+    def from_config(cls: type[ControlParams], config: Config) -> ControlParams:
         g, v, c = config.gains, config.vehicle, config.controller
         pos = PositionGains(kp=g.kp, kv=g.kv, kz=g.kz, beta=g.beta,
                             sat=make_saturation(g.saturation, g.K))
-        return cfg(pos=pos, kV0=g.kV0, k=g.k, kq=g.kq, kb1=g.kb1, kb2=g.kb2, kw=g.kw,
+        return cls(pos=pos, kV0=g.kV0, k=g.k, kq=g.kq, kb1=g.kb1, kb2=g.kb2, kw=g.kw,
                    delta=g.delta, alpha=g.alpha, mass=v.mass_kg, grav=v.gravity_m_s2,
                    lam=v.lag_rad_s, inertia=np.diag(v.inertia_kg_m2), level=c.level,
                    compensate_lag=c.compensate_lag)
