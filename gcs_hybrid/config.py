@@ -287,9 +287,14 @@ class SimConfig:
     duration_s: float = 60.0
     logs_dir: str = "logs"
     name: str = "run"
+    #: What the controller sees: ``mocap`` (emulated frames, Kalman filter, prediction) or
+    #: ``truth`` (the plant's exact state, for studies of the control law alone).
+    state_source: str = "mocap"
 
     def validate(self, key: str) -> None:
         _check(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        _check(self.state_source in ("mocap", "truth"), f"{key}.state_source",
+               "'mocap' or 'truth'", self.state_source)
 
 
 @dataclass(frozen=True)
@@ -308,6 +313,9 @@ class Config:
     def validate(self, key: str = "") -> None:
         for f in dataclasses.fields(self):
             getattr(self, f.name).validate(f.name)
+        _check(self.plant.model == "rate" or self.controller.level == "full", "plant.model",
+               "'rate' unless controller.level is 'full' (only the full level gives a torque)",
+               self.plant.model)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists for tuples), loadable again by :func:`config_from_dict`."""

@@ -88,8 +88,12 @@ def _kinematic(P: ControlParams, cmd: AttitudeCommand, p0: np.ndarray, v0: np.nd
 
 
 def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
-                w: np.ndarray, ref: Any, st: ControllerState) -> Evaluation:
-    """The hybrid feedback at one instant (pure: no clock, no integration of z, b1, b2)."""
+                w: np.ndarray, ref: Any, st: ControllerState,
+                allow_jump: bool = True) -> Evaluation:
+    """The hybrid feedback at one instant (pure: no clock, no integration of z, b1, b2).
+
+    With ``allow_jump=False`` it evaluates the flow map with the current h even in the jump set
+    (for analysis: the value of V just before a jump)."""
     p0, v0 = p - ref.p, v - ref.v  # eq. (11)
     cmd = attitude_command(P, p0, v0, st.z, ref.a, ref.R)
     q1, q_hat = lift(st.q_hat, R @ cmd.R0.T, P.alpha)  # eq. (21), (55)
@@ -100,6 +104,7 @@ def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.
     else:
         dw1 = 2.0 * cmd.R0.T @ (kin.w1_star + P.kq * h * q1[1:])
         jump = full_level_jump(h, q1[0], P.k, P.delta, w - kin.w1, dw1)
+    jump = jump and allow_jump
     if jump:
         h = -h
         kin, b1_dot = _kinematic(P, cmd, p0, v0, st, R, ref, h, q1)

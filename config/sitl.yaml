@@ -1,0 +1,77 @@
+# The base configuration: the identified Blade mQX, Section 7's gains, the paper's circle (eq. 57).
+# Every key is listed with its default; scenarios include this file and override what they change.
+vehicle:
+  mass_kg: 0.08
+  max_thrust_N: 1.37
+  max_rate_deg_s: [200.0, 200.0, 300.0]
+  lag_pole_hz: 1.5
+  inertia_kg_m2: [6.0e-5, 6.0e-5, 1.1e-4]   # torque model only; not identified in the paper
+  thrust_map_normalized: [0.0, 1.0]
+  thrust_map_fraction: [0.0, 1.0]
+  gravity_m_s2: 9.81
+gains:                 # Section 7, plus beta, kq, delta, alpha (see GainsConfig for why)
+  kV0: 0.01
+  kz: 0.3
+  kp: 3.0
+  kv: 6.0
+  k: 3.0
+  K: 1.0
+  kw: 40.0
+  kb1: 1.0
+  kb2: 1.0
+  kq: 4.0
+  beta: 3.0
+  delta: 0.3
+  alpha: 0.5
+  saturation: atan
+controller:
+  level: full          # full: rate command through the identified lag; kinematic: w1
+  rate_hz: 50.0        # the paper's 50 Hz
+  h0: 1
+  disturbance_bound_m_s2: 0.5
+  compensate_latency: true
+  compensate_lag: true
+  rate_source: model
+trajectory:
+  kind: circle
+  radius_m: 1.0
+  frequency_hz: 0.15915494309189535   # 1/(2 pi): 1 rad/s
+  altitude_m: 1.0
+  center_m: [0.0, 0.0]
+  start_s: 0.0
+  takeoff_s: 0.0
+  land_at_s: null
+  landing_s: 5.0
+  yaw_deg: 0.0
+  yaw_rate_deg_s: 0.0
+plant:
+  model: rate
+  physics_rate_hz: 1000.0
+  saturate: true
+  lag: true
+  floor: true
+  thrust_efficiency: 1.0
+  initial_position_m: [0.0, 1.0, -1.0]   # the circle's start, p_d(0)
+  initial_velocity_m_s: [0.0, 0.0, 0.0]
+  initial_yaw_deg: 0.0
+  initial_pitch_deg: 0.0
+  initial_roll_deg: 0.0
+  initial_rates_deg_s: [0.0, 0.0, 0.0]
+  disturbance_m_s2: [0.0, 0.0, 0.0]
+  disturbance_steps: []
+mocap:
+  rate_hz: 100.0
+  position_noise_m: 0.0005
+  attitude_noise_deg: 0.2
+  latency_s: 0.02
+  dropout_probability: 0.0
+  dropouts_s: []
+  seed: 0
+estimator:
+  jerk_psd: 400.0
+  position_noise_m: 0.0005
+sim:
+  duration_s: 60.0
+  logs_dir: logs
+  name: run
+  state_source: mocap

@@ -1,0 +1,92 @@
+"""``gcs-hybrid``: the command line.
+
+    gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]   lockstep simulation
+    gcs-hybrid check CONFIG.yaml [--set key=value ...]               feasibility (eqs. 7, 59)
+
+Errors in the input print one line on stderr and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .config import Config, ConfigError, load_config, parse_overrides
+from .feasibility import InfeasibleConfigError, check_feasibility
+
+
+def _load(args: argparse.Namespace) -> Config:
+    return load_config(args.config, parse_overrides(args.set or []))
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    report = check_feasibility(_load(args))
+    print(report.format())
+    return 0 if report.ok else 1
+
+
+def _cmd_sim(args: argparse.Namespace) -> int:
+    from .lockstep import COLUMNS, simulate
+    from .run_dir import new_run_dir, write_config, write_summary, write_table
+    from .summary import tracking_summary
+
+    cfg = _load(args)
+    out = new_run_dir(cfg, args.out)
+    write_config(out, cfg)
+    res = simulate(cfg)
+    c = res.column
+    summary = tracking_summary(
+        c("t"), res.table[:, 1:4], res.table[:, 11:14], res.table[:, 7:11], c("eta1"),
+        c("thrust_cmd_N"), res.jumps)
+    summary.update({
+        "level": cfg.controller.level, "h0": cfg.controller.h0,
+        "mocap_frames": res.mocap_captured, "mocap_dropped": res.mocap_dropped,
+        "wall_s": res.wall_s, "realtime_factor": cfg.sim.duration_s / res.wall_s,
+    })
+    write_table(out, COLUMNS, res.table)
+    write_summary(out, summary)
+    _print_summary(summary, out)
+    return 0
+
+
+def _print_summary(s: dict, out: object) -> None:
+    err = ", ".join(f"{1000 * e:.1f}" for e in s["max_abs_err_after_10s_m"])
+    print(f"run directory       {out}")
+    print(f"level / h0          {s['level']} / {s['h0']:+d}")
+    print(f"converged           {'yes' if s['converged'] else 'NO'}")
+    print(f"max |error| > 10 s  [{err}] mm (x, y, z); paper: < 100 mm")
+    print(f"rms error > 10 s    {1000 * s['rms_err_after_10s_m']:.1f} mm")
+    print(f"jumps of h          {s['jumps']}")
+    print(f"yaw travel 0-10 s   {s['yaw_travel_deg']:+.1f} deg")
+    print(f"thrust command      {s['thrust_cmd_min_N']:.3f} .. {s['thrust_cmd_max_N']:.3f} N")
+    print(f"wall time           {s['wall_s']:.2f} s ({s['realtime_factor']:.0f}x real time)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="gcs-hybrid", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("sim", help="lockstep simulation of a scenario")
+    sim.add_argument("config", help="scenario YAML (config/scenarios/...)")
+    sim.add_argument("--out", help="run directory (default: logs/<name>-<UTC time>)")
+    sim.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a config key, e.g. --set controller.h0=-1")
+    sim.set_defaults(func=_cmd_sim)
+    chk = sub.add_parser("check", help="feasibility check of Assumption 1 (eq. 7) and eq. (59)")
+    chk.add_argument("config")
+    chk.add_argument("--set", action="append", metavar="KEY=VALUE")
+    chk.set_defaults(func=_cmd_check)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, InfeasibleConfigError, FileExistsError) as exc:
+        print(f"gcs-hybrid: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""Tracking figures of a run, from its control table (pure functions over arrays)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .rotations import quat_to_euler_zyx
+
+#: The paper's real-flight bound on the component-wise error after 10 s (Section 7) [m].
+PAPER_ERROR_BOUND_M = 0.10
+
+
+def unwrapped_yaw(q: np.ndarray) -> np.ndarray:
+    """ZYX yaw [rad] of each quaternion row, unwrapped (display and yaw-travel only)."""
+    return np.unwrap(np.array([quat_to_euler_zyx(qi)[0] for qi in q]))
+
+
+def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray,
+                     eta1: np.ndarray, thrust_cmd: np.ndarray, jumps: int,
+                     settle_s: float = 10.0) -> dict[str, object]:
+    """The summary keys shared by simulated and real flights.
+
+    ``max_abs_err_after_10s_m`` and ``rms_err_after_10s_xyz_m``: per axis [x, y, z] over
+    t >= settle_s; ``rms_err_after_10s_m``: RMS of the error norm; ``yaw_travel_deg``: signed net
+    yaw rotation over the first ``settle_s`` seconds; ``converged``: after settle_s every
+    component stays within the paper's 10 cm and at the end |eta1| > 0.99.
+    """
+    err = p - pd
+    late = t >= settle_s
+    if np.any(late):
+        e = err[late]
+        max_abs = np.max(np.abs(e), axis=0)
+        rms_xyz = np.sqrt(np.mean(e * e, axis=0))
+        rms = float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+    else:
+        max_abs = rms_xyz = np.full(3, np.nan)
+        rms = float("nan")
+    early = t <= settle_s
+    yaw = unwrapped_yaw(q[early]) if np.any(early) else np.zeros(1)
+    converged = bool(np.any(late) and np.all(max_abs < PAPER_ERROR_BOUND_M)
+                     and abs(eta1[-1]) > 0.99)
+    return {
+        "converged": converged,
+        "max_abs_err_after_10s_m": [float(x) for x in max_abs],
+        "rms_err_after_10s_m": rms,
+        "rms_err_after_10s_xyz_m": [float(x) for x in rms_xyz],
+        "jumps": int(jumps),
+        "yaw_travel_deg": float(np.degrees(yaw[-1] - yaw[0])),
+        "thrust_cmd_min_N": float(np.min(thrust_cmd)),
+        "thrust_cmd_max_N": float(np.max(thrust_cmd)),
+        "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
+    }

@@ -1,0 +1,90 @@
+"""The nominal closed loop in continuous time, for the Lyapunov checks.
+
+Nominal model (NOTES.md, "Checks that decide"): no saturation, no actuator lag, L = I, a known
+constant b. Kinematic level: the vehicle's body rate is w1 (R' = R S(w1)). Full level: the torque
+plant (4d) driven by M of eq. (41), which gives w' = w1dot_{1,2} + u. The controller's states z,
+b1, b2 flow with it; RK4 integrates everything, and h jumps between steps when the controller
+says so (its memory q_hat too).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gcs_hybrid.controller import ControllerState, Evaluation, control_law
+from gcs_hybrid.params import ControlParams
+from gcs_hybrid.position_loop import v0_lyapunov
+from gcs_hybrid.rotations import E3, pi_matrix, quat_to_matrix, skew
+
+
+@dataclass
+class Loop:
+    """Closed-loop state X = (p, v, q, w, z, b1, b2) and the controller's discrete state."""
+
+    P: ControlParams
+    ref: object
+    b: np.ndarray
+    X: np.ndarray
+    st: ControllerState
+    t: float = 0.0
+
+    def _eval(self, t: float, X: np.ndarray, allow_jump: bool = True) -> Evaluation:
+        q = X[6:10] / np.linalg.norm(X[6:10])
+        st = replace(self.st, z=X[13:16], b1=X[16:19], b2=X[19:22])
+        return control_law(self.P, t, X[0:3], X[3:6], quat_to_matrix(q), X[10:13], self.ref(t), st,
+                           allow_jump)
+
+    def rate(self, t: float, X: np.ndarray) -> tuple[np.ndarray, Evaluation]:
+        ev = self._eval(t, X)
+        P = self.P
+        q, w = X[6:10] / np.linalg.norm(X[6:10]), X[10:13]
+        R = quat_to_matrix(q)
+        if P.level == "kinematic":
+            w_body, w_dot = ev.command.body_rates, np.zeros(3)
+        else:
+            J = P.inertia
+            w_body = w
+            w_dot = np.linalg.solve(J, ev.command.torque - skew(w) @ J @ w)  # eq. (4d)
+        v_dot = -R[:, 2] * ev.command.thrust / P.mass + P.grav * E3 + self.b  # eq. (4b)
+        return np.concatenate([X[3:6], v_dot, 0.5 * pi_matrix(q) @ w_body, w_dot, ev.z_dot,
+                               ev.b1_dot, ev.b2_dot]), ev
+
+    def lyapunov(self, t: float, X: np.ndarray, ev: Evaluation) -> float:
+        """V1 (eq. 31) or V2 (eq. 46) with the true b."""
+        P, r, st = self.P, self.ref(t), ev.state
+        b1t, b2t = X[16:19] - self.b, X[19:22] - self.b
+        value = (P.kV0 * v0_lyapunov(P.pos, X[0:3] - r.p, X[3:6] - r.v, X[13:16], self.b)
+                 + 2.0 * P.k * (1.0 - st.h * st.eta1) + b1t @ b1t / (2.0 * P.kb1))
+        if P.level == "full":
+            wt = X[10:13] - ev.w1
+            value += 0.5 * wt @ wt + b2t @ b2t / (2.0 * P.kb2)
+        return float(value)
+
+    def settle(self) -> tuple[Evaluation, float | None]:
+        """Apply any jump due at the current state; return the evaluation after it and the change
+        of V across the jump (None when there was none)."""
+        ev = self._eval(self.t, self.X)
+        if ev.jumped:
+            before = self.lyapunov(self.t, self.X, self._eval(self.t, self.X, allow_jump=False))
+            self.st = ev.state
+            return ev, self.lyapunov(self.t, self.X, ev) - before
+        self.st = ev.state
+        return ev, None
+
+    def step(self, dt: float) -> None:
+        t, X = self.t, self.X
+        k1, _ = self.rate(t, X)
+        k2, _ = self.rate(t + dt / 2, X + dt / 2 * k1)
+        k3, _ = self.rate(t + dt / 2, X + dt / 2 * k2)
+        k4, _ = self.rate(t + dt, X + dt * k3)
+        X = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        X[6:10] /= np.linalg.norm(X[6:10])
+        self.t, self.X = t + dt, X
+
+
+def start(P: ControlParams, ref: object, b: np.ndarray, p: np.ndarray, v: np.ndarray,
+          q: np.ndarray, w: np.ndarray, h0: int) -> Loop:
+    X = np.concatenate([p, v, q, w, np.zeros(9)])
+    return Loop(P, ref, b, X, ControllerState(h=h0))
