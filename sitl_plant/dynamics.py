@@ -1,0 +1,490 @@
+"""Simulated vehicle physics: eqs. (4a)-(4d) of the paper, and the identified Blade mQX.
+
+Frames and units: NED inertial frame (z down, gravity +g e3), FRD body frame, SI units, radians.
+The attitude is a unit quaternion q = [eta, eps] (scalar first) with R(q) mapping body vectors to
+NED, and R' = R S(w) with w the body angular velocity [rad/s, FRD]. Thrust acts along -R e3.
+
+Two plants share one interface (:class:`RatePlant`, :class:`TorquePlant`, built by
+:func:`make_plant`): ``advance(t_end, command)`` integrates from the current time to ``t_end`` with
+the command held constant (zero-order hold), on a fixed step of ``1 / physics_rate_hz`` anchored at
+the plant's start time ``t0`` (a partial step only where ``t_end`` or the current time is off that
+grid). Time is always an argument; nothing reads a clock.
+
+The rate plant integrates exactly what can be integrated exactly: the first-order lags have a
+closed form within a chunk (the command is constant), the rotation is advanced per step by the
+exact two-term Magnus expansion of that closed-form body rate (fourth order), velocity and position
+by Simpson's rule on the exact lag solution, and gravity and the piecewise-constant disturbance in
+closed form. All per-step work except the quaternion chain is vectorised over the steps of a chunk.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs_hybrid.config import PlantConfig, VehicleConfig
+from gcs_hybrid.rotations import E3, euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
+
+#: Grid points closer than this fraction of a step to ``t`` or ``t_end`` count as on them.
+_GRID_TOL = 1e-6
+#: Bound on the per-plant cache of chunk coefficients (distinct step patterns seen).
+_CACHE_SIZE = 64
+
+
+@dataclass
+class PlantState:
+    """The vehicle's true state at time ``t`` [s].
+
+    ``p`` [m] and ``v`` [m/s] in NED, ``q`` the unit quaternion body (FRD) -> NED, ``w`` [rad/s]
+    the body angular velocity (FRD), ``thrust_N`` the actual thrust [N] (after the actuator lag).
+    """
+
+    t: float
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+    thrust_N: float
+
+    @property
+    def R(self) -> np.ndarray:
+        """R(q), the rotation matrix body (FRD) -> NED (eq. 2)."""
+        return quat_to_matrix(self.q)
+
+    def copy(self) -> PlantState:
+        """A deep copy (the arrays are copied)."""
+        return PlantState(t=self.t, p=self.p.copy(), v=self.v.copy(), q=self.q.copy(),
+                          w=self.w.copy(), thrust_N=self.thrust_N)
+
+
+@dataclass(frozen=True)
+class RateCommand:
+    """Collective thrust [N] and body-rate set point [rad/s, FRD]: the mQX's input."""
+
+    thrust_N: float
+    body_rates: np.ndarray
+
+
+@dataclass(frozen=True)
+class TorqueCommand:
+    """Collective thrust [N] and body torque M [N m, FRD]: the input of eqs. (4b), (4d)."""
+
+    thrust_N: float
+    torque_Nm: np.ndarray
+
+
+def _check_command(command: RateCommand | TorqueCommand, expected: type,
+                   field: str) -> list[float]:
+    """Validate a command, returning its vector as 3 floats; ValueError names the bad field."""
+    name = expected.__name__
+    if not isinstance(command, expected):
+        raise ValueError(f"command: expected a {name}, got {type(command).__name__}")
+    thrust = command.thrust_N
+    if not isinstance(thrust, (int, float, np.floating, np.integer)) or not math.isfinite(thrust):
+        raise ValueError(f"{name}.thrust_N: expected a finite number [N], got {thrust!r}")
+    raw = getattr(command, field)
+    try:
+        vec = np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        vec = None
+    if vec is None or vec.shape != (3,) or not all(map(math.isfinite, values := vec.tolist())):
+        raise ValueError(f"{name}.{field}: expected 3 finite numbers, got {raw!r}")
+    return values
+
+
+class _Disturbance:
+    """The acceleration disturbance b(t) [m/s^2, NED], piecewise constant: ``disturbance_m_s2``,
+    replaced from each ``disturbance_steps[i].t_s`` on by its ``accel_m_s2`` (steps sorted by
+    time; at equal times the later one listed wins)."""
+
+    def __init__(self, plant: PlantConfig) -> None:
+        steps = sorted(plant.disturbance_steps, key=lambda s: s.t_s)
+        self.times = [float(s.t_s) for s in steps]
+        self.values = np.array([plant.disturbance_m_s2] + [s.accel_m_s2 for s in steps],
+                               dtype=float).reshape(-1, 3)
+
+    def at(self, t: float) -> np.ndarray:
+        """b(t) [m/s^2]."""
+        return self.values[bisect.bisect_right(self.times, t)]
+
+    def jumps_in(self, t_start: float, t_end: float) -> list[tuple[float, np.ndarray]]:
+        """The steps strictly inside (t_start, t_end]: (offset from t_start [s], jump in b)."""
+        out = []
+        for i, tau in enumerate(self.times):
+            if t_start < tau <= t_end:
+                out.append((tau - t_start, self.values[i + 1] - self.values[i]))
+        return out
+
+
+def _initial_state(vehicle: VehicleConfig, plant: PlantConfig, t0: float) -> PlantState:
+    """The state from ``plant.initial_*``. The actual thrust starts at the hover value
+    m g / thrust_efficiency (clipped to max_thrust_N when saturating) for a vehicle that starts in
+    the air, at 0 for one that starts on the floor (z >= 0 with ``plant.floor``)."""
+    p = np.array(plant.initial_position_m, dtype=float)
+    r = euler_zyx_to_matrix(math.radians(plant.initial_yaw_deg),
+                            math.radians(plant.initial_pitch_deg),
+                            math.radians(plant.initial_roll_deg))
+    hover = vehicle.mass_kg * vehicle.gravity_m_s2 / plant.thrust_efficiency
+    if plant.saturate:
+        hover = min(hover, vehicle.max_thrust_N)
+    on_floor = plant.floor and p[2] >= 0.0
+    return PlantState(t=float(t0), p=p, v=np.array(plant.initial_velocity_m_s, dtype=float),
+                      q=quat_from_matrix(r), w=np.radians(np.array(plant.initial_rates_deg_s)),
+                      thrust_N=0.0 if on_floor else hover)
+
+
+class _PlantBase:
+    """Shared machinery: state, time grid, validation, floor contact."""
+
+    _command_type: type
+    _command_field: str
+
+    def __init__(self, vehicle: VehicleConfig, plant: PlantConfig, t0: float = 0.0,
+                 state: PlantState | None = None) -> None:
+        if not math.isfinite(t0):
+            raise ValueError(f"t0: expected a finite time [s], got {t0!r}")
+        self.vehicle = vehicle
+        self.plant = plant
+        self._t0 = float(t0)
+        self._h = 1.0 / plant.physics_rate_hz
+        self._disturbance = _Disturbance(plant)
+        self._uniform: dict[int, np.ndarray] = {}
+        self._accel_per_N = plant.thrust_efficiency / vehicle.mass_kg
+        self._g = vehicle.gravity_m_s2 * E3
+        self._state = (state.copy() if state is not None
+                       else _initial_state(vehicle, plant, t0))
+        self._state.q = self._state.q / np.linalg.norm(self._state.q)
+
+    @property
+    def state(self) -> PlantState:
+        """A copy of the current state."""
+        return self._state.copy()
+
+    def _steps(self, t: float, t_end: float) -> tuple[object, np.ndarray]:
+        """(cache key, step durations [s]) from ``t`` to ``t_end`` on the grid t0 + k h."""
+        h = self._h
+        x0 = (t - self._t0) / h
+        x1 = (t_end - self._t0) / h
+        k0, k1 = round(x0), round(x1)
+        if abs(x0 - k0) < _GRID_TOL and abs(x1 - k1) < _GRID_TOL:
+            hs = self._uniform.get(k1 - k0)
+            if hs is None:
+                hs = self._uniform[k1 - k0] = np.full(k1 - k0, h)
+                hs.flags.writeable = False
+            return k1 - k0, hs
+        inner = self._t0 + h * np.arange(math.floor(x0 + _GRID_TOL) + 1,
+                                         math.ceil(x1 - _GRID_TOL))
+        hs = np.diff(np.concatenate(([t], inner, [t_end])))
+        return hs.tobytes(), hs
+
+    def advance(self, t_end: float, command: RateCommand | TorqueCommand) -> PlantState:
+        """Integrate to ``t_end`` [s] holding ``command``; return (a copy of) the new state.
+
+        Raises ValueError if ``t_end`` is not finite or earlier than the current time, or if the
+        command is of the wrong type or not finite (the message names the field).
+        """
+        t = self._state.t
+        if not isinstance(t_end, (int, float, np.floating, np.integer)) or not math.isfinite(t_end):
+            raise ValueError(f"t_end: expected a finite time [s], got {t_end!r}")
+        if t_end < t:
+            raise ValueError(f"t_end: {t_end!r} s is earlier than the plant's time {t!r} s")
+        vec = _check_command(command, self._command_type, self._command_field)
+        thrust = float(command.thrust_N)
+        if self.plant.saturate:
+            thrust = min(max(thrust, 0.0), self.vehicle.max_thrust_N)
+        if t_end > t:
+            key, hs = self._steps(t, t_end)
+            if len(hs):
+                self._integrate(key, hs, thrust, vec, float(t_end))
+        self._state.t = float(t_end)
+        return self._state.copy()
+
+    def _integrate(self, key: object, hs: np.ndarray, thrust: float, vec: list[float],
+                   t_end: float) -> None:
+        raise NotImplementedError
+
+    def _add_disturbance_jumps(self, t: float, t_end: float, offsets: np.ndarray,
+                               v_nodes: np.ndarray, p_nodes: np.ndarray) -> None:
+        """Add, exactly, what the disturbance steps inside (t, t_end] change in the velocities
+        and positions at the nodes ``t + offsets`` (b before them is already accounted for)."""
+        for tau, jump in self._disturbance.jumps_in(t, t_end):
+            after = np.maximum(offsets - tau, 0.0)
+            v_nodes += np.outer(after, jump)
+            p_nodes += np.outer(0.5 * after * after, jump)
+
+    def _finish_translation(self, hs: np.ndarray, v_nodes: np.ndarray,
+                            p_nodes: np.ndarray) -> None:
+        """Set p, v from the free-flight node values, or, if the floor matters this chunk (the
+        vehicle starts on it or would go through it), walk the steps with the floor."""
+        st = self._state
+        if self.plant.floor and p_nodes[:, 2].max() >= 0.0:
+            dv = np.diff(v_nodes, axis=0)
+            dp = np.diff(p_nodes, axis=0) - v_nodes[:-1] * hs[:, None]
+            st.p, st.v = self._walk_with_floor(st.p, st.v, hs, dv, dp)
+        else:
+            st.p, st.v = p_nodes[-1].copy(), v_nodes[-1].copy()
+
+    @staticmethod
+    def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarray,
+                         dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step p, v through free-flight increments with the floor at z = 0 (NED, z > 0 is below).
+
+        Step n: v += dv[n], p += v h[n] + dp[n]. A step that would end below the floor ends on it
+        with zero velocity (no bounce, no sliding); one that starts resting on the floor keeps its
+        horizontal position. A vehicle lifts off as soon as a free step takes it upwards, i.e.
+        when the vertical thrust exceeds its weight (minus any disturbance).
+        """
+        p, v = p.copy(), v.copy()
+        for n in range(len(hs)):
+            resting = p[2] >= 0.0 and not np.any(v)
+            p_new = p + v * hs[n] + dp[n]
+            v = v + dv[n]
+            if p_new[2] > 0.0:
+                if resting:
+                    p_new[:2] = p[:2]
+                p_new[2] = 0.0
+                v = np.zeros(3)
+            p = p_new
+        return p, v
+
+
+@dataclass(frozen=True)
+class _ChunkCoefficients:
+    """Everything of a rate-plant chunk that depends only on its step pattern and lam.
+
+    Points: the N + 1 step nodes, then the N step midpoints. ``magnus`` (2N, 3): coefficients of
+    (w_cmd, w0 - w_cmd, w_cmd x (w0 - w_cmd)) in the rotation vector of each full step, then of
+    each half step. ``decay`` (2N + 1,): e^(-lam s) at the points. ``weights`` (2N + 2, 2N + 4):
+    node velocities, then node positions, as linear maps of (thrust accelerations at the points,
+    v0, p0, g e3 + b): Simpson's rule per step, exact for the constant g e3 + b.
+    """
+
+    n: int
+    offsets: np.ndarray
+    magnus: np.ndarray
+    decay: np.ndarray
+    weights: np.ndarray
+
+
+def _chunk_coefficients(hs: np.ndarray, lam: float) -> _ChunkCoefficients:
+    n = len(hs)
+    offsets = np.concatenate(([0.0], np.cumsum(hs)))
+    starts = offsets[:-1]
+    e_start = np.exp(-lam * starts)
+    magnus = np.empty((2 * n, 3))
+    for rows, dur in ((slice(0, n), hs), (slice(n, 2 * n), 0.5 * hs)):
+        e_dur = np.exp(-lam * dur)
+        one_minus = -np.expm1(-lam * dur)
+        # Omega = int w + Omega_2, with w(s) = w_cmd + d e^(-lam s) and
+        # Omega_2 = -1/2 int_0^h int_0^s1 w(s1) x w(s2) = -1/2 e_start I (w_cmd x d).
+        double = dur * (1.0 + e_dur) / lam - 2.0 * one_minus / lam**2
+        magnus[rows, 0] = dur
+        magnus[rows, 1] = e_start * one_minus / lam
+        magnus[rows, 2] = -0.5 * e_start * double
+    decay = np.exp(-lam * np.concatenate((offsets, starts + 0.5 * hs)))
+    pts = 2 * n + 1
+    idx = np.arange(n)
+    wv = np.zeros((n, pts))  # Simpson: dv = h/6 (a0 + 4 a_mid + a1)
+    wv[idx, idx] = hs / 6.0
+    wv[idx, idx + 1] = hs / 6.0
+    wv[idx, n + 1 + idx] = 4.0 * hs / 6.0
+    wp = np.zeros((n, pts))  # and dp = v0 h + h^2/6 (a0 + 2 a_mid)
+    wp[idx, idx] = hs**2 / 6.0
+    wp[idx, n + 1 + idx] = 2.0 * hs**2 / 6.0
+    lv = np.zeros((n + 1, pts + 3))
+    lp = np.zeros((n + 1, pts + 3))
+    for k in range(n):
+        lv[k + 1, :pts] = lv[k, :pts] + wv[k]
+        lp[k + 1, :pts] = lp[k, :pts] + hs[k] * lv[k, :pts] + wp[k]
+    lv[:, pts] = 1.0
+    lv[:, pts + 2] = offsets
+    lp[:, pts] = offsets
+    lp[:, pts + 1] = 1.0
+    lp[:, pts + 2] = 0.5 * offsets**2
+    return _ChunkCoefficients(n=n, offsets=offsets, magnus=magnus, decay=decay,
+                              weights=np.vstack((lv, lp)))
+
+
+#: (q (x) p)_i = sum_jk _HAMILTON[j, i, k] q_j p_k, laid out for one matmul with q.
+_HAMILTON = np.zeros((4, 4, 4))
+for _j, _k, _i, _sign in (
+        (0, 0, 0, 1), (1, 1, 0, -1), (2, 2, 0, -1), (3, 3, 0, -1),
+        (0, 1, 1, 1), (1, 0, 1, 1), (2, 3, 1, 1), (3, 2, 1, -1),
+        (0, 2, 2, 1), (2, 0, 2, 1), (3, 1, 2, 1), (1, 3, 2, -1),
+        (0, 3, 3, 1), (3, 0, 3, 1), (1, 2, 3, 1), (2, 1, 3, -1)):
+    _HAMILTON[_j, _i, _k] = _sign
+_HAMILTON_FLAT = _HAMILTON.reshape(4, 16)
+
+#: (R(q) e3)_i = q^T _THIRD_COLUMN[:, i, :] q, laid out for one matmul with q.
+_THIRD_COLUMN = np.zeros((4, 3, 4))
+for _a, _i, _b, _c in (
+        (1, 0, 3, 1), (3, 0, 1, 1), (0, 0, 2, 1), (2, 0, 0, 1),
+        (2, 1, 3, 1), (3, 1, 2, 1), (0, 1, 1, -1), (1, 1, 0, -1),
+        (0, 2, 0, 1), (1, 2, 1, -1), (2, 2, 2, -1), (3, 2, 3, 1)):
+    _THIRD_COLUMN[_a, _i, _b] = _c
+_THIRD_COLUMN_FLAT = _THIRD_COLUMN.reshape(4, 12)
+
+
+class RatePlant(_PlantBase):
+    """The identified Blade mQX (NOTES.md): thrust and body-rate commands through first-order lags.
+
+    The commanded thrust is clipped to [0, max_thrust_N] and each body rate to +-max_rate_rad_s
+    (only with ``plant.saturate``); each then drives a lag x' = lam (x_cmd - x), lam =
+    ``vehicle.lag_rad_s`` (only with ``plant.lag``; otherwise the command acts at once). The lagged
+    rate drives eq. (4c) and the lagged thrust eq. (4b), times ``thrust_efficiency``.
+    """
+
+    _command_type = RateCommand
+    _command_field = "body_rates"
+
+    def __init__(self, vehicle: VehicleConfig, plant: PlantConfig, t0: float = 0.0,
+                 state: PlantState | None = None) -> None:
+        super().__init__(vehicle, plant, t0, state)
+        self._lam = vehicle.lag_rad_s
+        self._max_rate = vehicle.max_rate_rad_s
+        self._cache: dict[object, _ChunkCoefficients] = {}
+
+    def _coefficients(self, key: object, hs: np.ndarray) -> _ChunkCoefficients:
+        coef = self._cache.get(key)
+        if coef is None:
+            if len(self._cache) >= _CACHE_SIZE:
+                self._cache.clear()
+            coef = self._cache[key] = _chunk_coefficients(hs, self._lam)
+        return coef
+
+    def _integrate(self, key: object, hs: np.ndarray, thrust: float, rates: list[float],
+                   t_end: float) -> None:
+        st = self._state
+        if self.plant.saturate:
+            rates = [min(max(r, -m), m) for r, m in zip(rates, self._max_rate, strict=True)]
+        if not self.plant.lag:
+            st.w = np.array(rates)
+            st.thrust_N = thrust
+        coef = self._coefficients(key, hs)
+        n = coef.n
+        # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
+        cx, cy, cz = rates
+        dx, dy, dz = (st.w[0] - cx, st.w[1] - cy, st.w[2] - cz)
+        dthrust = st.thrust_N - thrust
+        basis = np.array(((cx, cy, cz), (dx, dy, dz),
+                          (cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx)))
+        # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus.
+        omega = coef.magnus @ basis
+        theta = np.sqrt(np.einsum("ij,ij->i", omega, omega))
+        dq = np.empty((2 * n, 4))
+        dq[:, 0] = np.cos(0.5 * theta)
+        dq[:, 1:] = omega * (np.sin(0.5 * theta) / np.maximum(theta, 1e-300))[:, None]
+        w0, x0, y0, z0 = st.q.tolist()
+        nodes = [(w0, x0, y0, z0)]
+        for a, b, c, e in dq[:n].tolist():
+            w0, x0, y0, z0 = (w0 * a - x0 * b - y0 * c - z0 * e, w0 * b + x0 * a + y0 * e - z0 * c,
+                              w0 * c + y0 * a + z0 * b - x0 * e, w0 * e + z0 * a + x0 * c - y0 * b)
+            nodes.append((w0, x0, y0, z0))
+        q_nodes = np.array(nodes)
+        left = (q_nodes[:n] @ _HAMILTON_FLAT).reshape(n, 4, 4)
+        q_pts = np.concatenate((q_nodes, np.matmul(left, dq[n:, :, None])[:, :, 0]))
+        r_e3 = np.einsum("nij,nj->ni", (q_pts @ _THIRD_COLUMN_FLAT).reshape(-1, 3, 4), q_pts)
+        # eq. (4b): thrust along -R e3, lagged, times the efficiency.
+        accel = r_e3 * ((-self._accel_per_N) * (thrust + dthrust * coef.decay))[:, None]
+        g = self._g + self._disturbance.at(st.t)
+        nodes_vp = coef.weights @ np.concatenate((accel, (st.v, st.p, g)))  # eqs. (4a), (4b)
+        v_nodes, p_nodes = nodes_vp[:n + 1], nodes_vp[n + 1:]
+        if self._disturbance.times:
+            self._add_disturbance_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
+        self._finish_translation(hs, v_nodes, p_nodes)
+        q_end = nodes[-1]
+        st.q = q_nodes[-1] / math.sqrt(sum(qi * qi for qi in q_end))
+        e_end = float(coef.decay[n])
+        st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
+        st.thrust_N = thrust + dthrust * e_end
+
+
+class TorquePlant(_PlantBase):
+    """The rigid body of eqs. (4a)-(4d), J = diag(inertia_kg_m2): thrust and torque act at once.
+
+    The thrust is clipped to [0, max_thrust_N] with ``plant.saturate``; the torque is not limited.
+    Integrated by classical RK4 per step (quaternion normalised after each step); gravity and the
+    piecewise-constant disturbance enter p and v exactly.
+    """
+
+    _command_type = TorqueCommand
+    _command_field = "torque_Nm"
+
+    def __init__(self, vehicle: VehicleConfig, plant: PlantConfig, t0: float = 0.0,
+                 state: PlantState | None = None) -> None:
+        super().__init__(vehicle, plant, t0, state)
+        self._J = tuple(float(j) for j in vehicle.inertia_kg_m2)
+
+    def _integrate(self, key: object, hs: np.ndarray, thrust: float, torque: list[float],
+                   t_end: float) -> None:
+        st = self._state
+        st.thrust_N = thrust
+        jx, jy, jz = self._J
+        mx, my, mz = torque
+        k = -self._accel_per_N * thrust
+
+        def deriv(q: list[float], w: list[float]) -> tuple[list[float], list[float], list[float]]:
+            qw, qx, qy, qz = q
+            wx, wy, wz = w
+            dq = [0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
+                  0.5 * (qw * wy + qz * wx - qx * wz), 0.5 * (qw * wz + qx * wy - qy * wx)]
+            # eq. (4d): J w' = M - w x J w
+            dw = [(mx - (wy * jz * wz - wz * jy * wy)) / jx,
+                  (my - (wz * jx * wx - wx * jz * wz)) / jy,
+                  (mz - (wx * jy * wy - wy * jx * wx)) / jz]
+            # eq. (4b) without g e3 + b: -R e3 T / m
+            a = [k * 2.0 * (qx * qz + qw * qy), k * 2.0 * (qy * qz - qw * qx),
+                 k * (qw * qw - qx * qx - qy * qy + qz * qz)]
+            return dq, dw, a
+
+        q, w = st.q.tolist(), st.w.tolist()
+        n = len(hs)
+        v_nodes = np.empty((n + 1, 3))
+        p_nodes = np.empty((n + 1, 3))
+        v_nodes[0], p_nodes[0] = st.v, st.p
+        v, p = st.v.tolist(), st.p.tolist()
+        for i, h in enumerate(hs.tolist()):
+            dq1, dw1, a1 = deriv(q, w)
+            q2 = [qi + 0.5 * h * di for qi, di in zip(q, dq1, strict=True)]
+            w2 = [wi + 0.5 * h * di for wi, di in zip(w, dw1, strict=True)]
+            dq2, dw2, a2 = deriv(q2, w2)
+            q3 = [qi + 0.5 * h * di for qi, di in zip(q, dq2, strict=True)]
+            w3 = [wi + 0.5 * h * di for wi, di in zip(w, dw2, strict=True)]
+            dq3, dw3, a3 = deriv(q3, w3)
+            q4 = [qi + h * di for qi, di in zip(q, dq3, strict=True)]
+            w4 = [wi + h * di for wi, di in zip(w, dw3, strict=True)]
+            dq4, dw4, a4 = deriv(q4, w4)
+            q = [qi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for qi, b1, b2, b3, b4 in zip(q, dq1, dq2, dq3, dq4, strict=True)]
+            norm = math.sqrt(sum(qi * qi for qi in q))
+            q = [qi / norm for qi in q]
+            w = [wi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for wi, b1, b2, b3, b4 in zip(w, dw1, dw2, dw3, dw4, strict=True)]
+            # RK4 for p' = v, v' = a(s): the stage velocities are v + c h a_prev.
+            p = [pi + h * vi + h * h / 6.0 * (b1 + b2 + b3)
+                 for pi, vi, b1, b2, b3 in zip(p, v, a1, a2, a3, strict=True)]
+            v = [vi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+                 for vi, b1, b2, b3, b4 in zip(v, a1, a2, a3, a4, strict=True)]
+            v_nodes[i + 1], p_nodes[i + 1] = v, p
+        offsets = np.concatenate(([0.0], np.cumsum(hs)))
+        g = self._g + self._disturbance.at(st.t)
+        v_nodes += np.outer(offsets, g)
+        p_nodes += np.outer(0.5 * offsets**2, g)
+        self._add_disturbance_jumps(st.t, t_end, offsets, v_nodes, p_nodes)
+        self._finish_translation(hs, v_nodes, p_nodes)
+        st.q = np.array(q)
+        st.w = np.array(w)
+
+
+def make_plant(vehicle: VehicleConfig, plant: PlantConfig,
+               t0: float = 0.0) -> RatePlant | TorquePlant:
+    """The plant ``plant.model`` names (``rate`` or ``torque``), starting at ``t0`` [s] from the
+    configured initial state."""
+    if plant.model == "rate":
+        return RatePlant(vehicle, plant, t0)
+    if plant.model == "torque":
+        return TorquePlant(vehicle, plant, t0)
+    raise ValueError(f"plant.model: expected 'rate' or 'torque', got {plant.model!r}")
