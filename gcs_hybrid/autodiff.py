@@ -43,13 +43,8 @@ class Jet:
     __array_ufunc__ = None  # numpy defers ``ndarray op Jet`` to the Jet's reflected operator
 
     def __init__(self, val: Any, tan: Any) -> None:
-        self.val = np.asarray(val, dtype=float)
-        self.tan = np.asarray(tan, dtype=float)
-
-    @classmethod
-    def seed(cls, val: Any, tan: Any) -> Jet:
-        """A Jet with the given value and tangents (``tan`` of shape ``(k,) + val.shape``)."""
-        return cls(val, tan)
+        self.val = val if type(val) is np.ndarray else np.asarray(val, dtype=float)
+        self.tan = tan if type(tan) is np.ndarray else np.asarray(tan, dtype=float)
 
     @property
     def k(self) -> int:
@@ -75,6 +70,8 @@ class Jet:
             val = self.val + other.val
             return Jet(val, _lift(self.tan, val.ndim) + _lift(other.tan, val.ndim))
         val = self.val + other
+        if val.shape == self.val.shape:
+            return Jet(val, self.tan)
         return Jet(val, np.broadcast_to(_lift(self.tan, val.ndim), (self.k,) + val.shape))
 
     __radd__ = __add__

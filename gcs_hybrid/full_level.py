@@ -51,8 +51,9 @@ def _seed(val: np.ndarray, flow: np.ndarray) -> Jet:
 
 
 def w1_derivatives(P: ControlParams, x: FlowInputs, h: int,
-                   q1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(w1, w1dot_{1,2}, D_v0(w1)) at the state ``x``: exact, by forward-mode AD."""
+                   q1: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(w1, w1dot_{1,2}, D_v0(w1), w1*, mu') at the state ``x``: w1 and its derivatives exact, by
+    forward-mode AD; w1* (eq. 30) and mu' (with b1) are values of the same pass."""
     v0_tan = np.zeros((4, 3))
     v0_tan[0] = x.v0_dot
     v0_tan[1:] = np.eye(3)
@@ -67,8 +68,9 @@ def w1_derivatives(P: ControlParams, x: FlowInputs, h: int,
     w_d = _seed(x.w_d, x.wdot_d)
     cmd = attitude_command(P, p0, v0, z, a_d, R_d)
     q1_jet = error_quaternion(q1, R, cmd.R0)
-    w1 = kinematic_terms(P, cmd, p0, v0, z, b1, R, a_d, j_d, R_d, w_d, h, q1_jet).w1
-    return w1.val, w1.tan[0], w1.tan[1:].T
+    kin = kinematic_terms(P, cmd, p0, v0, z, b1, R, a_d, j_d, R_d, w_d, h, q1_jet)
+    w1 = kin.w1
+    return w1.val, w1.tan[0], w1.tan[1:].T, kin.w1_star.val, kin.mu_dot.val
 
 
 def flow_v0_dot(P: ControlParams, R: np.ndarray, mu_norm: float, a_d: np.ndarray,

@@ -142,7 +142,7 @@ def test_w1_dot_and_dv0_w1_match_central_differences(params, h):
     for _ in range(N_STATES):
         x = _inputs(P, rng)
         q1 = _q1(P, x)
-        w1, w1_dot, dv0_w1 = w1_derivatives(P, x, h, q1)
+        w1, w1_dot, dv0_w1, _, _ = w1_derivatives(P, x, h, q1)
         assert _rel(w1, _w1(P, x, h, q1)) < 1e-12
         fd = (_w1(P, _advance(x, H), h, q1) - _w1(P, _advance(x, -H), h, q1)) / (2 * H)
         assert _rel(w1_dot, fd) < 1e-5
