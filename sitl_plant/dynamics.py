@@ -237,18 +237,20 @@ class _PlantBase:
         horizontal position. A vehicle lifts off as soon as a free step takes it upwards, i.e.
         when the vertical thrust exceeds its weight (minus any disturbance).
         """
-        p, v = p.copy(), v.copy()
-        for n in range(len(hs)):
-            resting = p[2] >= 0.0 and not np.any(v)
-            p_new = p + v * hs[n] + dp[n]
-            v = v + dv[n]
-            if p_new[2] > 0.0:
+        px, py, pz = p.tolist()
+        vx, vy, vz = v.tolist()
+        for h, (dvx, dvy, dvz), (dpx, dpy, dpz) in zip(hs.tolist(), dv.tolist(), dp.tolist(),
+                                                       strict=True):
+            resting = pz >= 0.0 and vx == vy == vz == 0.0
+            nx, ny, nz = px + vx * h + dpx, py + vy * h + dpy, pz + vz * h + dpz
+            vx, vy, vz = vx + dvx, vy + dvy, vz + dvz
+            if nz > 0.0:
                 if resting:
-                    p_new[:2] = p[:2]
-                p_new[2] = 0.0
-                v = np.zeros(3)
-            p = p_new
-        return p, v
+                    nx, ny = px, py
+                nz = 0.0
+                vx = vy = vz = 0.0
+            px, py, pz = nx, ny, nz
+        return np.array((px, py, pz)), np.array((vx, vy, vz))
 
 
 @dataclass(frozen=True)
