@@ -23,6 +23,29 @@ from gcs_hybrid.rotations import (
 
 #: Capture times closer than this fraction of a period to t0 or t1 count as on them.
 _GRID_TOL = 1e-9
+#: How far from orthonormal (max |R^T R - I|) a true attitude may be.
+_ROTATION_TOL = 1e-6
+_I3 = np.eye(3)
+
+
+def _det3(m: list[list[float]]) -> float:
+    (a, b, c), (d, e, f), (g, h, i) = m
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def _exp_so3(x: float, y: float, z: float) -> np.ndarray:
+    """exp(S(theta)) for the rotation vector theta = (x, y, z) [rad]; Rodrigues with series
+    coefficients (exact to round-off) below 0.01 rad, where the noise almost always is."""
+    t2 = x * x + y * y + z * z
+    if t2 > 1e-4:
+        return quat_to_matrix(quat_from_axis_angle(np.array((x, y, z))))
+    a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))  # sin(t)/t
+    b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)))  # (1 - cos t)/t^2
+    return np.array((
+        (1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y),
+        (b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x),
+        (b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)),
+    ))
 
 
 @dataclass(frozen=True)
@@ -99,7 +122,9 @@ class MocapEmulator:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise ValueError(f"p_true: expected 3 finite numbers [m], got {p_true!r}")
         r = np.asarray(R_true, dtype=float)
-        check_rotation(r, "R_true")
+        if r.shape != (3, 3) or not np.all(np.isfinite(r)) or _det3(r.tolist()) <= 0.0 or float(
+                np.abs(r.T @ r - _I3).max()) > _ROTATION_TOL:
+            check_rotation(r, "R_true")  # raises, naming the argument and what is wrong
         u = self._rng.random()
         noise = self._rng.standard_normal(6)
         st = self._stats
@@ -111,6 +136,6 @@ class MocapEmulator:
             return None
         self._stats = MocapStats(st.captured + 1, st.dropped_random, st.dropped_scheduled)
         position = p + self._pos_sigma * noise[:3]
-        rotation = r @ quat_to_matrix(quat_from_axis_angle(self._att_sigma * noise[3:]))
+        rotation = r @ _exp_so3(*(self._att_sigma * noise[3:]).tolist())
         return MocapFrame(t_capture=float(t), t_available=float(t) + self.cfg.latency_s,
                           position=position, rotation=rotation)
