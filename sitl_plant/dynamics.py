@@ -30,6 +30,8 @@ from gcs_hybrid.rotations import E3, euler_zyx_to_matrix, quat_from_matrix, quat
 
 #: Grid points closer than this fraction of a step to ``t`` or ``t_end`` count as on them.
 _GRID_TOL = 1e-6
+#: Longest chunk integrated in one batch [steps].
+_MAX_CHUNK_STEPS = 50
 #: Bound on the per-plant cache of chunk coefficients (distinct step patterns seen).
 _CACHE_SIZE = 64
 
@@ -195,11 +197,15 @@ class _PlantBase:
         thrust = float(command.thrust_N)
         if self.plant.saturate:
             thrust = min(max(thrust, 0.0), self.vehicle.max_thrust_N)
-        if t_end > t:
-            key, hs = self._steps(t, t_end)
+        while t_end > t:
+            # Long spans go in grid-aligned pieces of at most _MAX_CHUNK_STEPS steps: a chunk's
+            # coefficients grow with the square of its length.
+            k = math.floor((t - self._t0) / self._h + _GRID_TOL) + _MAX_CHUNK_STEPS
+            t_next = min(float(t_end), self._t0 + k * self._h)
+            key, hs = self._steps(t, t_next)
             if len(hs):
-                self._integrate(key, hs, thrust, vec, float(t_end))
-        self._state.t = float(t_end)
+                self._integrate(key, hs, thrust, vec, t_next)
+            self._state.t = t = t_next
         return self._state.copy()
 
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, vec: list[float],
