@@ -30,7 +30,7 @@ _UNARY = {
 
 def _lift(tan: np.ndarray, ndim: int) -> np.ndarray:
     """Insert axes after the tangent axis so ``tan`` broadcasts against a value of ``ndim``."""
-    missing = ndim - (tan.ndim - 1)
+    missing = ndim + 1 - tan.ndim
     if missing <= 0:
         return tan
     return tan.reshape(tan.shape[:1] + (1,) * missing + tan.shape[1:])
@@ -68,7 +68,8 @@ class Jet:
     def __add__(self, other: Any) -> Jet:
         if isinstance(other, Jet):
             val = self.val + other.val
-            return Jet(val, _lift(self.tan, val.ndim) + _lift(other.tan, val.ndim))
+            n = val.ndim
+            return Jet(val, _lift(self.tan, n) + _lift(other.tan, n))
         val = self.val + other
         if val.shape == self.val.shape:
             return Jet(val, self.tan)
@@ -77,6 +78,10 @@ class Jet:
     __radd__ = __add__
 
     def __sub__(self, other: Any) -> Jet:
+        if isinstance(other, Jet):
+            val = self.val - other.val
+            n = val.ndim
+            return Jet(val, _lift(self.tan, n) - _lift(other.tan, n))
         return self + (-other)
 
     def __rsub__(self, other: Any) -> Jet:
@@ -84,9 +89,10 @@ class Jet:
 
     def __mul__(self, other: Any) -> Jet:
         if isinstance(other, Jet):
-            val = self.val * other.val
-            return Jet(val, _lift(self.tan, val.ndim) * other.val
-                       + self.val * _lift(other.tan, val.ndim))
+            sv, ov = self.val, other.val
+            val = sv * ov
+            n = val.ndim
+            return Jet(val, _lift(self.tan, n) * ov + sv * _lift(other.tan, n))
         val = self.val * other
         return Jet(val, _lift(self.tan, val.ndim) * other)
 
@@ -169,29 +175,30 @@ def vee(m: Any) -> Any:
     return rotations.vee(m)
 
 
-_NEXT = [1, 2, 0]
-_PREV = [2, 0, 1]
-
-
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    if a.ndim == 1 and b.ndim == 1:  # the common case, on plain floats
-        a0, a1, a2 = a.tolist()
-        b0, b1, b2 = b.tolist()
-        return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-    return a[..., _NEXT] * b[..., _PREV] - a[..., _PREV] * b[..., _NEXT]
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    x, y, z = v.tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def cross(a: Any, b: Any) -> Any:
-    """a x b for 3-vectors (Jets or arrays)."""
+    """a x b for 3-vectors (Jets or arrays). Tangent rows: a_i x b = a_i S(b) and
+    a x b_i = -b_i S(a) (row-vector forms of S(a) b = a x b)."""
     ja, jb = isinstance(a, Jet), isinstance(b, Jet)
     if not (ja or jb):
-        return _cross(np.asarray(a), np.asarray(b))
+        return _cross(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     av, bv = value(a), value(b)
-    tan = 0.0
-    if ja:
-        tan = tan + _cross(a.tan, bv)
-    if jb:
-        tan = tan + _cross(av, b.tan)
+    if ja and jb:
+        tan = a.tan @ _skew(bv) - b.tan @ _skew(av)
+    elif ja:
+        tan = a.tan @ _skew(bv)
+    else:
+        tan = -(b.tan @ _skew(av))
     return Jet(_cross(av, bv), tan)
 
 

@@ -106,16 +106,16 @@ def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.
     q1, q_hat = lift(st.q_hat, R @ cmd.R0.T, P.alpha)  # eq. (21), (55)
     eta1, eps1 = float(q1[0]), q1[1:]
     omega = r0_rate_jacobian(P, cmd, p0, v0, ref.R)
-    z_dot = integral_rate(P.pos, p0, v0)
     h = st.h
     if P.level == "kinematic":
         jump = allow_jump and kinematic_jump(h, eta1, P.delta)
         h = -h if jump else h
         kin = _kinematic(P, cmd, p0, v0, st, R, ref, h, q1)
         b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
-        w1, mu_dot = kin.w1, kin.mu_dot
+        w1, mu_dot, z_dot = kin.w1, kin.mu_dot, kin.z_dot
         rates, torque, b2_dot, w_tilde = w1, None, _ZERO3, None
     else:
+        z_dot = integral_rate(P.pos, p0, v0)
         b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
         w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h, q1, z_dot,
                                                     b1_dot)

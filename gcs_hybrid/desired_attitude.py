@@ -13,7 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .autodiff import column, cross, fn, outer, skew, transpose
+from . import rotations
+from .autodiff import column, cross, fn, skew, transpose
 from .rotations import E3
 
 _I3 = np.eye(3)
@@ -63,8 +64,10 @@ def body_rate(d: DesiredAttitude, mu_dot: Any, R_d: Any, w_d: Any) -> Any:
 
 
 def body_rate_jacobian_mu(d: DesiredAttitude, R_d: np.ndarray) -> np.ndarray:
-    """d w0 / d mu' (3x3, plain arrays): the linear part of :func:`body_rate` in mu'."""
-    n, a, gamma, c = d.n, d.a, d.gamma, d.c
-    n_dot_of_mu = -(_I3 - outer(n, n)) / d.mu_norm
-    w_q_of_n = ((1.0 + c) * skew(a) - outer(gamma, a) - skew(gamma) @ skew(a)) / (1.0 + c)
-    return R_d.T @ w_q_of_n @ n_dot_of_mu
+    """d w0 / d mu' (3x3, plain arrays): the linear part of :func:`body_rate` in mu'.
+
+    w_Q = M n' with M = S(a) - (gamma a^T + a gamma^T)/(1 + c) (using S(gamma) S(a) = a gamma^T,
+    as gamma is normal to a), and n' = -(I - n n^T) mu' / |mu|."""
+    a, n, gamma = d.a, d.n, d.gamma
+    M = rotations.skew(a) - (np.outer(gamma, a) + np.outer(a, gamma)) / (1.0 + d.c)
+    return R_d.T @ ((np.outer(M @ n, n) - M) / d.mu_norm)

@@ -14,13 +14,13 @@ from typing import Any
 import numpy as np
 
 from .autodiff import Jet, vee
-from .rotations import pi_matrix, quat_from_matrix
+from .rotations import pi_matrix, quat_from_rotation
 
 
 def lift(q_hat: np.ndarray | None, R1: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
     """(q1, new memory) for the rotation R1, given the memory ``q_hat`` (None: first sample,
-    which takes the quaternion with eta >= 0)."""
-    q = quat_from_matrix(R1)
+    which takes the quaternion with eta >= 0). R1 must be a rotation (it is not checked)."""
+    q = quat_from_rotation(R1)
     if q_hat is None:
         return q, q
     if q_hat @ q < 0.0:  # Phi(q_hat, R1)

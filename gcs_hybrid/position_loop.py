@@ -28,7 +28,19 @@ class PositionGains:
     @property
     def P(self) -> np.ndarray:
         """P = [[kv beta / kp, -beta], [-beta, kp]] (eq. 18)."""
-        return np.array([[self.kv * self.beta / self.kp, -self.beta], [-self.beta, self.kp]])
+        return np.array([[self.p11, self.p12], [self.p12, self.p22]])
+
+    @property
+    def p11(self) -> float:
+        return self.kv * self.beta / self.kp
+
+    @property
+    def p12(self) -> float:
+        return -self.beta
+
+    @property
+    def p22(self) -> float:
+        return self.kp
 
 
 def virtual_input(g: PositionGains, p0: Any, v0: Any, z: Any, a_d: Any, grav: float) -> Any:
@@ -40,8 +52,7 @@ def vbar0(g: PositionGains, p0: np.ndarray, v0: np.ndarray) -> float:
     """Vbar0 = sum_i 1/2 [s_i, v0_i] P [s_i, v0_i]^T + int_0^{rt_i} sigma_K (eq. 18)."""
     rt = g.kp * p0 + g.kv * v0
     s = g.sat(rt)
-    P = g.P
-    quad = 0.5 * (P[0, 0] * s * s + 2.0 * P[0, 1] * s * v0 + P[1, 1] * v0 * v0)
+    quad = 0.5 * (g.p11 * s * s + 2.0 * g.p12 * s * v0 + g.p22 * v0 * v0)
     return float(np.sum(quad + g.sat.integral(rt)))  # eq. (18)
 
 
@@ -49,19 +60,14 @@ def grad_v0_vbar0(g: PositionGains, p0: Any, v0: Any) -> Any:
     """D_v0(Vbar0)^T, the gradient of eq. (18) with respect to v0 (3-vector)."""
     rt = g.kp * p0 + g.kv * v0
     s = g.sat(rt)
-    ds = g.sat.deriv(rt)
-    P = g.P
-    return (g.kv * ds * (P[0, 0] * s + P[0, 1] * v0) + P[0, 1] * s + P[1, 1] * v0
-            + g.kv * s)
+    return g.kv * g.sat.deriv(rt) * (g.p11 * s + g.p12 * v0) + (g.p12 + g.kv) * s + g.p22 * v0
 
 
 def grad_p0_vbar0(g: PositionGains, p0: np.ndarray, v0: np.ndarray) -> np.ndarray:
     """D_p0(Vbar0)^T (used by the Lyapunov checks)."""
     rt = g.kp * p0 + g.kv * v0
     s = g.sat(rt)
-    ds = g.sat.deriv(rt)
-    P = g.P
-    return g.kp * ds * (P[0, 0] * s + P[0, 1] * v0) + g.kp * s
+    return g.kp * g.sat.deriv(rt) * (g.p11 * s + g.p12 * v0) + g.kp * s
 
 
 def integral_rate(g: PositionGains, p0: Any, v0: Any) -> Any:

@@ -7,6 +7,8 @@ q' = 1/2 Pi(q) w.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 E3 = np.array([0.0, 0.0, 1.0])
@@ -76,34 +78,43 @@ def quat_from_matrix(r: np.ndarray) -> np.ndarray:
     """
     r = np.asarray(r, dtype=float)
     check_rotation(r, "rotation matrix")
-    tr = r[0, 0] + r[1, 1] + r[2, 2]
-    diag = (r[0, 0], r[1, 1], r[2, 2])
-    i = int(np.argmax((tr,) + diag))
+    return quat_from_rotation(r)
+
+
+def quat_from_rotation(r: np.ndarray) -> np.ndarray:
+    """:func:`quat_from_matrix` for a matrix already known to be a rotation (no check)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
+    tr = r00 + r11 + r22
+    i = max(range(4), key=(tr, r00, r11, r22).__getitem__)
     if i == 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
     elif i == 1:
-        s = 2.0 * np.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
-        q = [(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s]
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q = [(r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s]
     elif i == 2:
-        s = 2.0 * np.sqrt(1.0 - r[0, 0] + r[1, 1] - r[2, 2])
-        q = [(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s]
+        s = 2.0 * math.sqrt(1.0 - r00 + r11 - r22)
+        q = [(r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s]
     else:
-        s = 2.0 * np.sqrt(1.0 - r[0, 0] - r[1, 1] + r[2, 2])
-        q = [(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+        s = 2.0 * math.sqrt(1.0 - r00 - r11 + r22)
+        q = [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
+    norm = math.sqrt(sum(x * x for x in q))
+    sign = 1.0 if q[0] >= 0 else -1.0
+    return np.array(q) * (sign / norm)
 
 
 def check_rotation(r: np.ndarray, name: str, tol: float = 1e-6) -> None:
     """Raise ValueError naming ``name`` unless ``r`` is a finite rotation matrix within ``tol``."""
-    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
-        raise ValueError(f"{name}: expected a finite 3x3 matrix, got shape {r.shape}")
-    err = np.max(np.abs(r.T @ r - _I3))
-    if err > tol or np.linalg.det(r) < 0:
+    if r.shape != (3, 3):
+        raise ValueError(f"{name}: expected a 3x3 matrix, got shape {r.shape}")
+    (a, b, c), (d, e, f), (g, h, i) = r.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if not math.isfinite(det):
+        raise ValueError(f"{name}: expected finite entries, got {r.tolist()!r}")
+    err = float(np.abs(r.T @ r - _I3).max())
+    if err > tol or det < 0:
         raise ValueError(f"{name}: expected an orthonormal matrix with det +1 "
-                         f"(|R^T R - I| = {err:.2e}, det = {np.linalg.det(r):.3f})")
+                         f"(|R^T R - I| = {err:.2e}, det = {det:.3f})")
 
 
 def rot_z(yaw: float) -> np.ndarray:

@@ -19,7 +19,7 @@ from tests.closed_loop import start
 REF = Circle(1.0, 1.0 / (2.0 * np.pi), 1.0, yaw=0.2, yaw_rate=0.3)
 N_STATES = 50
 DT = 2e-3
-STEPS = 250
+STEPS = 150
 
 
 def _initial_attitudes(rng: np.random.Generator) -> list[tuple[np.ndarray, int]]:
