@@ -18,6 +18,8 @@ from gcs_hybrid.rotations import quat_to_matrix
 from sitl_plant.dynamics import RateCommand, RatePlant, TorqueCommand, TorquePlant
 from sitl_plant.mocap import MocapEmulator
 
+from .table import print_table
+
 CHUNK_S = 0.01
 FLIGHT_S = 60.0
 
@@ -76,12 +78,5 @@ def run() -> list[tuple[str, float, str]]:
     return rows
 
 
-def main() -> None:
-    rows = run()
-    width = max(len(name) for name, _, _ in rows)
-    for name, value, unit in rows:
-        print(f"{name:<{width}}  {value:12.1f}  {unit}")
-
-
 if __name__ == "__main__":
-    main()
+    print_table(run(), "plant")

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from .config import Config, ConfigError, load_config, parse_overrides
-from .feasibility import InfeasibleConfigError, check_feasibility
+from .feasibility import InfeasibleConfigError, check_feasibility, require_feasible
 
 
 def _load(args: argparse.Namespace) -> Config:
@@ -32,6 +32,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     from .summary import tracking_summary
 
     cfg = _load(args)
+    require_feasible(cfg)  # before anything is written
     out = new_run_dir(cfg, args.out)
     write_config(out, cfg)
     res = simulate(cfg)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .actuator_model import ActuatorState, actuator_at
-from .rotations import E3, quat_from_axis_angle, quat_to_matrix
+from .rotations import E3, rotation_from_vector
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ def actuator_state_at(history: Sequence[ActuatorState], t: float, lam: float) ->
 
 def predict(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float, t_to: float,
             history: Sequence[ActuatorState], lam: float, mass: float, grav: float,
-            max_step: float = 0.005) -> PredictedState:
+            max_step: float = 0.01) -> PredictedState:
     """Integrate p, v, R from ``t_from`` to ``t_to`` under the modelled actuator response
     (midpoint rule; rotation by the exact exponential of the midpoint rate)."""
     t = t_from
@@ -51,10 +51,11 @@ def predict(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float, t_to: fl
         for i in range(n):
             t = t0 + i * dt
             mid = actuator_state_at(history, t + 0.5 * dt, lam)
-            R_mid = R @ quat_to_matrix(quat_from_axis_angle(0.5 * dt * mid.rates))
+            half = rotation_from_vector(0.5 * dt * mid.rates)
+            R_mid = R @ half
             a = -R_mid[:, 2] * mid.thrust / mass + grav * E3
             p = p + dt * v + 0.5 * dt * dt * a
             v = v + dt * a
-            R = R @ quat_to_matrix(quat_from_axis_angle(dt * mid.rates))
+            R = R_mid @ half
     end = actuator_state_at(history, t_to, lam)
     return PredictedState(t_to, p, v, R, end.rates, end.thrust)

@@ -71,6 +71,22 @@ def quat_from_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), scale * v], axis=-1)
 
 
+def rotation_from_vector(v: np.ndarray) -> np.ndarray:
+    """exp(S(v)): the rotation by |v| [rad] about v/|v| (Rodrigues' formula, exact near 0)."""
+    x, y, z = v.tolist()
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-12:  # Taylor terms to the precision of the closed form
+        a, b = 1.0 - th2 / 6.0, 0.5 - th2 / 24.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    return np.array([
+        [1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+        [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
+        [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)],
+    ])
+
+
 def quat_from_matrix(r: np.ndarray) -> np.ndarray:
     """A unit quaternion of R (Shepperd's method: well conditioned everywhere), with eta >= 0.
 

@@ -21,9 +21,12 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
     """The summary keys shared by simulated and real flights.
 
     ``max_abs_err_after_10s_m`` and ``rms_err_after_10s_xyz_m``: per axis [x, y, z] over
-    t >= settle_s; ``rms_err_after_10s_m``: RMS of the error norm; ``yaw_travel_deg``: signed net
-    yaw rotation over the first ``settle_s`` seconds; ``converged``: after settle_s every
-    component stays within the paper's 10 cm and at the end |eta1| > 0.99.
+    t >= settle_s (the paper's Fig. 3 figure); ``rms_err_after_10s_m``: RMS of the error norm;
+    ``max_abs_err_last_10s_m``: per axis over the last settle_s seconds of the run;
+    ``yaw_travel_deg``: signed net yaw rotation over the first ``settle_s`` seconds;
+    ``converged``: over the last settle_s seconds every component stays within the paper's
+    10 cm, and at the end |eta1| > 0.99 (so a run with a late disturbance or a long recovery is
+    judged by where it ends up).
     """
     err = p - pd
     late = t >= settle_s
@@ -35,15 +38,18 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
     else:
         max_abs = rms_xyz = np.full(3, np.nan)
         rms = float("nan")
+    final = t >= t[-1] - settle_s if len(t) else late
+    max_final = np.max(np.abs(err[final]), axis=0) if np.any(final) else np.full(3, np.nan)
     early = t <= settle_s
     yaw = unwrapped_yaw(q[early]) if np.any(early) else np.zeros(1)
-    converged = bool(np.any(late) and np.all(max_abs < PAPER_ERROR_BOUND_M)
+    converged = bool(np.any(late) and np.all(max_final < PAPER_ERROR_BOUND_M)
                      and abs(eta1[-1]) > 0.99)
     return {
         "converged": converged,
         "max_abs_err_after_10s_m": [float(x) for x in max_abs],
         "rms_err_after_10s_m": rms,
         "rms_err_after_10s_xyz_m": [float(x) for x in rms_xyz],
+        "max_abs_err_last_10s_m": [float(x) for x in max_final],
         "jumps": int(jumps),
         "yaw_travel_deg": float(np.degrees(yaw[-1] - yaw[0])),
         "thrust_cmd_min_N": float(np.min(thrust_cmd)),

@@ -1,0 +1,10 @@
+"""``python -m bench`` (or ``make bench``): every benchmark, one table each."""
+
+from __future__ import annotations
+
+from . import bench_controller, bench_lockstep, bench_plant
+from .table import print_table
+
+for title, module in (("paper experiment, lockstep", bench_lockstep),
+                      ("controller", bench_controller), ("plant", bench_plant)):
+    print_table(module.run(), title)

@@ -1,0 +1,52 @@
+"""Controller update time per level: ``HybridController.update`` on the states of a real flight.
+
+The states are those of a lockstep run of the paper's experiment (first 20 s: the yaw flip and the
+convergence), replayed through a fresh controller; each call is timed on its own.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from gcs_hybrid.config import load_config
+from gcs_hybrid.controller import HybridController
+from gcs_hybrid.lockstep import simulate
+from gcs_hybrid.rotations import quat_to_matrix
+from gcs_hybrid.trajectory import reference_from_config
+
+from .table import Row, print_table
+
+SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
+
+
+def _time_level(level: str) -> np.ndarray:
+    cfg = load_config(SCENARIO, {"controller.level": level, "sim.duration_s": 20.0})
+    res = simulate(cfg)
+    ref = reference_from_config(cfg)
+    ctrl = HybridController(cfg)
+    c = res.column
+    t, p = c("t"), res.table[:, 20:23]
+    v, q, w = res.table[:, 23:26], res.table[:, 7:11], res.table[:, 26:29]
+    out = np.empty(len(t))
+    clock = time.perf_counter
+    for i in range(len(t)):
+        R, r = quat_to_matrix(q[i]), ref(t[i])
+        start = clock()
+        ctrl.update(t[i], p[i], v[i], R, w[i], r)
+        out[i] = clock() - start
+    return out
+
+
+def run() -> list[Row]:
+    rows: list[Row] = []
+    for level in ("kinematic", "full"):
+        dt = _time_level(level) * 1e6
+        rows += [(f"controller update ({level}), median", float(np.median(dt)), "us"),
+                 (f"controller update ({level}), p99", float(np.percentile(dt, 99)), "us")]
+    return rows
+
+
+if __name__ == "__main__":
+    print_table(run(), "controller")
