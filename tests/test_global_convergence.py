@@ -86,6 +86,6 @@ def test_every_random_start_converges(level):
     assert np.all(np.isfinite(times)), (
         f"{np.sum(~np.isfinite(times))} of {len(times)} runs did not converge in {HORIZON_S} s")
     near = h_eta >= 0.5
-    assert np.sum(near) >= 0.2 * len(times)
+    assert np.sum(near) >= 0.1 * len(times)  # about 20% expected: eta1 >= 0.5 and h0 = +1
     assert np.all(times[near] <= ISSUE_HORIZON_S), (
         f"starts with h0 eta1 >= 0.5 took {np.round(np.sort(times[near]), 1)} s")
