@@ -28,7 +28,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 def _cmd_sim(args: argparse.Namespace) -> int:
     from .lockstep import COLUMNS, simulate
-    from .run_dir import new_run_dir, write_config, write_summary, write_table
+    from .run_dir import new_run_dir, write_config, write_events, write_summary, write_table
     from .summary import tracking_summary
 
     cfg = _load(args)
@@ -46,6 +46,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         "wall_s": res.wall_s, "realtime_factor": cfg.sim.duration_s / res.wall_s,
     })
     write_table(out, COLUMNS, res.table)
+    write_events(out, res.events)
     write_summary(out, summary)
     _print_summary(summary, out)
     return 0

@@ -33,7 +33,7 @@ COLUMNS = (
     "pd_x", "pd_y", "pd_z", "h", "eta1", "thrust_cmd_N", "w_cmd_x", "w_cmd_y", "w_cmd_z",
     "est_p_x", "est_p_y", "est_p_z", "est_v_x", "est_v_y", "est_v_z",
     "w_x", "w_y", "w_z", "thrust_N", "z_x", "z_y", "z_z", "b1_x", "b1_y", "b1_z",
-    "b2_x", "b2_y", "b2_z", "lyapunov", "mocap_age_s",
+    "b2_x", "b2_y", "b2_z", "lyapunov", "t_capture_s", "t_receive_s", "t_send_s",
 )
 _COL = {name: i for i, name in enumerate(COLUMNS)}
 _HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
@@ -41,11 +41,12 @@ _HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
 
 @dataclass
 class SimResult:
-    """One lockstep run: the control-step table (columns :data:`COLUMNS`), the jumps of h,
-    the mocap counts, and the wall-clock time it took."""
+    """One lockstep run: the control-step table (columns :data:`COLUMNS`), the events (phases,
+    jumps of h) as for events.jsonl, the mocap counts, and the wall-clock time it took."""
 
     config: Config
     table: np.ndarray
+    events: list[dict]
     jumps: int
     mocap_captured: int
     mocap_dropped: int
@@ -80,13 +81,14 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
         else RateCommand(x0.thrust_N, x0.w.copy()))
     ticks = _tick_times(cfg.controller.rate_hz, cfg.sim.duration_s)
     captures = mocap.capture_times(0.0, cfg.sim.duration_s + 1e-9)
-    events = sorted([(t, 0) for t in captures] + [(t, 1) for t in ticks])
+    schedule = sorted([(t, 0) for t in captures] + [(t, 1) for t in ticks])
     pending: deque[MocapFrame] = deque()
+    events: list[dict] = [{"t": 0.0, "event": "phase", "phase": "flight"}]
     kf: KalmanState | None = None
     frame: MocapFrame | None = None
     table = np.full((len(ticks), len(COLUMNS)), np.nan)
     row = 0
-    for t, kind in events:
+    for t, kind in schedule:
         state = plant.advance(t, command) if t > plant.state.t else plant.state
         if kind == 0:
             f = mocap.capture(t, state.p, state.R)
@@ -106,11 +108,14 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
                                         cmd.body_rates))
         command = (TorqueCommand(cmd.thrust, cmd.torque) if torque_plant
                    else RateCommand(cmd.thrust, cmd.body_rates))
-        _log(table[row], t, state, ref(t).p, ctrl, cmd, p, v,
-             np.nan if frame is None or truth else t - frame.t_capture)
+        _log(table[row], t, state, ref(t).p, ctrl, cmd, p, v, frame, truth)
+        if ctrl.last.jumped:
+            events.append({"t": t, "event": "jump", "h": ctrl.state.h,
+                           "eta1": ctrl.state.eta1})
         row += 1
     stats = mocap.stats
-    return SimResult(cfg, table[:row], ctrl.state.jumps, stats.captured, stats.dropped,
+    events.append({"t": float(ticks[-1]), "event": "phase", "phase": "end"})
+    return SimResult(cfg, table[:row], events, ctrl.state.jumps, stats.captured, stats.dropped,
                      time.perf_counter() - wall0)
 
 
@@ -137,7 +142,7 @@ def _controller_view(cfg: Config, state: PlantState, frame: MocapFrame | None,
 
 
 def _log(out: np.ndarray, t: float, s: PlantState, pd: np.ndarray, ctrl: HybridController,
-         cmd, p: np.ndarray, v: np.ndarray, age: float) -> None:
+         cmd, p: np.ndarray, v: np.ndarray, frame: MocapFrame | None, truth: bool) -> None:
     st = ctrl.state
     out[0] = t
     out[1:4], out[4:7], out[7:11] = s.p, s.v, s.q
@@ -148,4 +153,6 @@ def _log(out: np.ndarray, t: float, s: PlantState, pd: np.ndarray, ctrl: HybridC
     out[26:29], out[29] = s.w, s.thrust_N
     out[30:33], out[33:36], out[36:39] = st.z, st.b1, st.b2
     out[39] = np.nan if st.lyapunov is None else st.lyapunov
-    out[40] = age
+    if frame is not None and not truth:
+        out[40], out[41] = frame.t_capture, frame.t_available
+    out[42] = t

@@ -1,4 +1,4 @@
-"""Run directories under ``logs/``: config.yaml, control.csv, summary.json."""
+"""Run directories under ``logs/``: config.yaml, control.csv, events.jsonl, summary.json."""
 
 from __future__ import annotations
 
@@ -37,3 +37,10 @@ def write_table(path: Path, columns: Sequence[str], table: np.ndarray) -> None:
 
 def write_summary(path: Path, summary: dict[str, object]) -> None:
     (path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def write_events(path: Path, events: Sequence[dict]) -> None:
+    """events.jsonl: one JSON object per line, each with ``t`` [s] and ``event``."""
+    with (path / "events.jsonl").open("w") as f:
+        for e in events:
+            f.write(json.dumps(e) + "\n")
