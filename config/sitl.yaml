@@ -75,3 +75,38 @@ sim:
   logs_dir: logs
   name: run
   state_source: mocap
+link:                  # the ground station's link to the vehicle (see LinkConfig)
+  url: udpin:127.0.0.1:14540      # a radio: serial:/dev/ttyUSB0:57600
+  source_system: 255
+  source_component: 190
+  target_system: 1
+  target_component: 1
+  autopilot: px4                   # px4 (OFFBOARD) or ardupilot (GUIDED_NOGPS)
+  heartbeat_hz: 1.0
+  connect_timeout_s: 10.0
+  command_timeout_s: 1.0
+  command_retries: 3
+  setpoint_stream_s: 1.2           # setpoints streamed before OFFBOARD is asked for (PX4: > 1 s)
+  radio_baud: 0                    # > 0: check the link budget against this radio
+  budget_margin: 0.5
+  signing_key_file: null           # MAVLink 2 signing key (32 bytes, or 64 hex characters)
+  forward_mocap: none              # none, odometry or vision_position_estimate
+  link_timeout_s: 1.0
+mocap_input:           # where the ground station reads the pose (see MocapInputConfig)
+  source: mavlink                  # mavlink (ATT_POS_MOCAP / ODOMETRY) or motioncapture
+  url: udpin:127.0.0.1:14541
+  frame: ned                       # ned, zup or yup
+  time_base: vehicle               # vehicle (TIMESYNC-mapped time stamps) or receive
+  latency_s: 0.0                   # with time_base receive: the known mocap latency
+  backend: vicon
+  hostname: 127.0.0.1
+  rigid_body: mqx
+  max_speed_m_s: 10.0
+  timeout_s: 0.5
+flight:
+  duration_s: 60.0
+  geofence_min_m: [-4.0, -4.0, -3.0]
+  geofence_max_m: [4.0, 4.0, 0.5]
+  mocap_timeout_s: 0.5
+  wait_mocap_s: 5.0
+  status_hz: 2.0

@@ -280,6 +280,132 @@ class EstimatorConfig:
                self.position_noise_m)
 
 
+_MOCAP_FRAMES = ("ned", "zup", "yup")
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """The ground station's MAVLink link to the vehicle.
+
+    ``url``: ``udpin:HOST:PORT`` (listen; PX4 SITL's offboard link is ``udpin:0.0.0.0:14540``),
+    ``udpout:HOST:PORT``, ``tcp:HOST:PORT`` or ``serial:DEVICE:BAUD`` (a radio). ``autopilot``:
+    ``px4`` (OFFBOARD) or ``ardupilot`` (GUIDED_NOGPS). ``radio_baud`` > 0 turns on the link
+    budget check for a radio of that rate (a serial URL's baud is used when this is 0).
+    ``forward_mocap``: ``none``, ``odometry`` or ``vision_position_estimate`` (for onboard
+    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP).
+    """
+
+    url: str = "udpin:127.0.0.1:14540"
+    source_system: int = 255
+    source_component: int = 190
+    target_system: int = 1
+    target_component: int = 1
+    autopilot: str = "px4"
+    heartbeat_hz: float = 1.0
+    connect_timeout_s: float = 10.0
+    command_timeout_s: float = 1.0
+    command_retries: int = 3
+    setpoint_stream_s: float = 1.2
+    radio_baud: int = 0
+    budget_margin: float = 0.5
+    signing_key_file: str | None = None
+    forward_mocap: str = "none"
+    link_timeout_s: float = 1.0
+
+    def validate(self, key: str) -> None:
+        _check(self.url.split(":", 1)[0] in ("udpin", "udpout", "tcp", "serial")
+               and self.url.count(":") >= 2, f"{key}.url",
+               "'udpin:HOST:PORT', 'udpout:HOST:PORT', 'tcp:HOST:PORT' or 'serial:DEVICE:BAUD'",
+               self.url)
+        for name in ("source_system", "target_system"):
+            value = getattr(self, name)
+            _check(1 <= value <= 255, f"{key}.{name}", "a system id in 1..255", value)
+        for name in ("source_component", "target_component"):
+            value = getattr(self, name)
+            _check(0 <= value <= 255, f"{key}.{name}", "a component id in 0..255", value)
+        _check(self.autopilot in ("px4", "ardupilot"), f"{key}.autopilot", "'px4' or 'ardupilot'",
+               self.autopilot)
+        for name in ("heartbeat_hz", "connect_timeout_s", "command_timeout_s",
+                     "setpoint_stream_s", "link_timeout_s"):
+            value = getattr(self, name)
+            _check(value > 0, f"{key}.{name}", "a value > 0", value)
+        _check(self.command_retries >= 1, f"{key}.command_retries", "at least 1",
+               self.command_retries)
+        _check(self.radio_baud >= 0, f"{key}.radio_baud", "a baud rate >= 0 (0: no radio)",
+               self.radio_baud)
+        _check(0 < self.budget_margin <= 1, f"{key}.budget_margin",
+               "the usable share of the radio's capacity, in (0, 1]", self.budget_margin)
+        _check(self.forward_mocap in ("none", "odometry", "vision_position_estimate"),
+               f"{key}.forward_mocap", "'none', 'odometry' or 'vision_position_estimate'",
+               self.forward_mocap)
+
+
+@dataclass(frozen=True)
+class MocapInputConfig:
+    """Where the ground station takes the pose from, and how to read it.
+
+    ``source``: ``mavlink`` (ATT_POS_MOCAP or ODOMETRY arriving on ``url``: what the SITL plant and
+    mocap bridges send) or ``motioncapture`` (libmotioncapture: ``backend`` vicon, optitrack,
+    qualisys, vrpn or mock, at ``hostname``, rigid body ``rigid_body``). ``frame``: the mocap
+    system's world/body convention, converted once to NED/FRD: ``ned``, ``zup`` (x north, y west,
+    z up; body x forward, y left, z up) or ``yup`` (x north, y up, z east; body x forward, y up,
+    z right). ``time_base``: ``vehicle`` (the message's time stamp is the capture time on the
+    vehicle's clock, mapped with TIMESYNC) or ``receive`` (capture = receive time - latency_s).
+    Frames moving faster than ``max_speed_m_s`` from the last good one are rejected.
+    """
+
+    source: str = "mavlink"
+    url: str = "udpin:127.0.0.1:14541"
+    frame: str = "ned"
+    time_base: str = "vehicle"
+    latency_s: float = 0.0
+    backend: str = "vicon"
+    hostname: str = "127.0.0.1"
+    rigid_body: str = "mqx"
+    max_speed_m_s: float = 10.0
+    timeout_s: float = 0.5
+
+    def validate(self, key: str) -> None:
+        _check(self.source in ("mavlink", "motioncapture"), f"{key}.source",
+               "'mavlink' or 'motioncapture'", self.source)
+        _check(self.frame in _MOCAP_FRAMES, f"{key}.frame", "'ned', 'zup' or 'yup'", self.frame)
+        _check(self.time_base in ("vehicle", "receive"), f"{key}.time_base",
+               "'vehicle' or 'receive'", self.time_base)
+        _check(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
+        _check(self.max_speed_m_s > 0, f"{key}.max_speed_m_s", "a speed > 0 m/s",
+               self.max_speed_m_s)
+        _check(self.timeout_s > 0, f"{key}.timeout_s", "a timeout > 0 s", self.timeout_s)
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """A flight: how long the trajectory is flown, the geofence (NED box [m]), failsafe timings.
+
+    The flight takes off along the trajectory's takeoff blend (``trajectory.takeoff_s``) from where
+    the vehicle is, flies ``duration_s`` of the trajectory, then lands (``trajectory.landing_s``)
+    and disarms. ``mocap_timeout_s``: after that long without a valid frame the loop stops flying
+    on prediction and lands.
+    """
+
+    duration_s: float = 60.0
+    geofence_min_m: tuple[float, float, float] = (-4.0, -4.0, -3.0)
+    geofence_max_m: tuple[float, float, float] = (4.0, 4.0, 0.5)
+    mocap_timeout_s: float = 0.5
+    wait_mocap_s: float = 5.0
+    status_hz: float = 2.0
+
+    def validate(self, key: str) -> None:
+        _check(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        _check(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
+               f"{key}.geofence_max_m", "a box with geofence_min_m < geofence_max_m on each axis",
+               self.geofence_max_m)
+        _check(self.mocap_timeout_s > 0, f"{key}.mocap_timeout_s", "a timeout > 0 s",
+               self.mocap_timeout_s)
+        _check(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
+        _check(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
+               self.status_hz)
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Lockstep simulation: duration and where the run directory goes."""
@@ -309,6 +435,9 @@ class Config:
     mocap: MocapConfig = field(default_factory=MocapConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    link: LinkConfig = field(default_factory=LinkConfig)
+    mocap_input: MocapInputConfig = field(default_factory=MocapInputConfig)
+    flight: FlightConfig = field(default_factory=FlightConfig)
 
     def validate(self, key: str = "") -> None:
         for f in dataclasses.fields(self):
