@@ -1,7 +1,9 @@
 """``gcs-hybrid``: the command line.
 
-    gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]   lockstep simulation
-    gcs-hybrid check CONFIG.yaml [--set key=value ...]               feasibility (eqs. 7, 59)
+    gcs-hybrid sitl [SCENARIO.yaml] [--out DIR] [--set key=value ...]  fly the SITL vehicle
+    gcs-hybrid fly CONFIG.yaml [--out DIR] [--set key=value ...]       fly a real vehicle
+    gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]    lockstep simulation
+    gcs-hybrid check CONFIG.yaml [--set key=value ...]                feasibility (eqs. 7, 59)
 
 Errors in the input print one line on stderr and exit with status 2.
 """
@@ -9,8 +11,10 @@ Errors in the input print one line on stderr and exit with status 2.
 from __future__ import annotations
 
 import argparse
+import asyncio
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from .config import Config, ConfigError, load_config, parse_overrides
 from .feasibility import InfeasibleConfigError, check_feasibility, require_feasible
@@ -52,6 +56,28 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_SITL_SCENARIO = Path(__file__).resolve().parent.parent / "config" / "scenarios" / \
+    "sitl_paper.yaml"
+
+
+def _cmd_flight(args: argparse.Namespace) -> int:
+    from .flight import Flight, flight_config
+    from .run_dir import new_run_dir
+    from .sitl import fly_sitl
+
+    cfg = _load(args)
+    require_feasible(flight_config(cfg))  # before anything is written or armed
+    out = new_run_dir(cfg, args.out)
+    if args.command == "sitl":
+        summary = asyncio.run(fly_sitl(cfg, out))
+    else:
+        summary = asyncio.run(Flight(cfg, out).run())
+    _print_summary(summary, out)
+    for key in ("latency_p50_ms", "latency_p99_ms", "mocap_rate_hz", "missed_frames"):
+        print(f"{key:<19} {summary[key]:.3g}")
+    return 0
+
+
 def _print_summary(s: dict, out: object) -> None:
     err = ", ".join(f"{1000 * e:.1f}" for e in s["max_abs_err_after_10s_m"])
     print(f"run directory       {out}")
@@ -62,12 +88,24 @@ def _print_summary(s: dict, out: object) -> None:
     print(f"jumps of h          {s['jumps']}")
     print(f"yaw travel 0-10 s   {s['yaw_travel_deg']:+.1f} deg")
     print(f"thrust command      {s['thrust_cmd_min_N']:.3f} .. {s['thrust_cmd_max_N']:.3f} N")
-    print(f"wall time           {s['wall_s']:.2f} s ({s['realtime_factor']:.0f}x real time)")
+    rt = f" ({s['realtime_factor']:.0f}x real time)" if "realtime_factor" in s else ""
+    print(f"wall time           {s['wall_s']:.2f} s{rt}")
 
 
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="gcs-hybrid", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
+    sitl = sub.add_parser("sitl", help="fly the simulated vehicle over UDP MAVLink (main job)")
+    sitl.add_argument("config", nargs="?", default=str(DEFAULT_SITL_SCENARIO),
+                      help="scenario YAML (default: the paper's experiment, "
+                           "config/scenarios/sitl_paper.yaml)")
+    fly = sub.add_parser("fly", help="fly a real vehicle (link and mocap from the config)")
+    fly.add_argument("config", help="flight config YAML")
+    for p in (sitl, fly):
+        p.add_argument("--out", help="run directory (default: logs/<name>-<UTC time>)")
+        p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                       help="override a config key, e.g. --set controller.h0=-1")
+        p.set_defaults(func=_cmd_flight)
     sim = sub.add_parser("sim", help="lockstep simulation of a scenario")
     sim.add_argument("config", help="scenario YAML (config/scenarios/...)")
     sim.add_argument("--out", help="run directory (default: logs/<name>-<UTC time>)")
@@ -86,6 +124,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ConfigError, InfeasibleConfigError, FileExistsError) as exc:
+        print(f"gcs-hybrid: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:  # FlightError, LinkError: one line, nothing armed or landed
         print(f"gcs-hybrid: {exc}", file=sys.stderr)
         return 2
 

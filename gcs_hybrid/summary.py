@@ -56,3 +56,20 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
         "thrust_cmd_max_N": float(np.max(thrust_cmd)),
         "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
     }
+
+
+def table_summary(columns: tuple[str, ...], table: np.ndarray, jumps: int, t_start: float = 0.0,
+                  t_end: float = np.inf) -> dict[str, object]:
+    """:func:`tracking_summary` of a control table (columns as in control.csv) over the part
+    flown on the trajectory, [t_start, t_end], with time counted from ``t_start``."""
+    col = {name: i for i, name in enumerate(columns)}
+    t = table[:, col["t"]]
+    keep = (t >= t_start) & (t <= t_end)
+    tab = table[keep]
+
+    def cols(*names: str) -> np.ndarray:
+        return tab[:, [col[n] for n in names]]
+
+    return tracking_summary(tab[:, col["t"]] - t_start, cols("p_x", "p_y", "p_z"),
+                            cols("pd_x", "pd_y", "pd_z"), cols("q_w", "q_x", "q_y", "q_z"),
+                            tab[:, col["eta1"]], tab[:, col["thrust_cmd_N"]], jumps)

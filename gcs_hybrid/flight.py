@@ -1,0 +1,454 @@
+"""A flight over MAVLink: pre-flight checks, arm, offboard, takeoff along the reference's C4 blend
+to the trajectory, the trajectory, landing, disarm; with the failsafes of a lab flight.
+
+The loop is driven by mocap frames: each is Kalman-filtered; at the control rate the newest one is
+predicted to the send time (the mocap latency measured with TIMESYNC and the commands already
+sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, each logged:
+- no valid frame for longer than a control period: fly on prediction, for at most
+  ``flight.mocap_timeout_s``; then the vehicle's own LAND mode;
+- outside the ``flight.geofence_*`` box: a controlled landing where it is;
+- the vehicle silent for ``link.link_timeout_s``: a warning (its offboard-loss failsafe acts);
+- first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
+Real vehicle and SITL share this code; only the endpoints differ.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import signal
+import sys
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from .actuator_model import ActuatorState, actuator_at, actuator_command
+from .autopilot import guid_options_take_thrust, land_mode, offboard_mode
+from .commands import Commander
+from .config import Config
+from .console import Status, status_line
+from .controller import HybridController
+from .estimation import KalmanState, kf_init, kf_update
+from .feasibility import require_feasible
+from .flight_log import FlightLog
+from .link_budget import link_budget
+from .lockstep import COLUMNS
+from .mavlink_link import LinkError, MavlinkLink
+from .mocap_forward import odometry, vision_position_estimate
+from .mocap_source import PoseFrame, make_mocap_source
+from .prediction import predict
+from .rotations import quat_from_rotation
+from .setpoints import TYPE_MASK_RATES_THRUST, rate_setpoint
+from .summary import table_summary
+from .timesync import TimeSync
+from .trajectory import Hover, Landing, Reference, reference_from_config
+from .vehicle_state import VehicleTelemetry
+
+_HISTORY = 64  #: commands kept for prediction (>= (latency + timeout) x control rate)
+_LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
+_VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
+
+
+class FlightError(RuntimeError):
+    """A pre-flight check failed: nothing was armed (one-line message)."""
+
+
+def flight_config(cfg: Config) -> Config:
+    """The config as flown: the trajectory's clock starts when the takeoff blend ends, and the
+    landing starts after ``flight.duration_s`` of trajectory."""
+    if cfg.trajectory.takeoff_s <= 0:
+        raise FlightError("trajectory.takeoff_s: expected a takeoff blend > 0 s for a flight")
+    return cfg.replace({"trajectory.start_s": cfg.trajectory.takeoff_s,
+                        "trajectory.land_at_s": cfg.trajectory.takeoff_s + cfg.flight.duration_s})
+
+
+class Flight:
+    """One flight of one vehicle. ``run()`` returns the summary (also written to summary.json)."""
+
+    def __init__(self, cfg: Config, run_dir: Path, out: TextIO = sys.stdout,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.cfg = flight_config(cfg)
+        self.run_dir, self.out, self.clock = run_dir, out, clock
+        self.log = FlightLog(run_dir, self.cfg, COLUMNS, clock)
+        self.t0: float | None = None  #: clock time of the takeoff start (flight time 0)
+        self.phase = "preflight"
+        self.ref: Reference | None = None
+        self.ctrl = HybridController(self.cfg)
+        self.kf: KalmanState | None = None
+        self.frame: PoseFrame | None = None
+        self.history: deque[ActuatorState] = deque(maxlen=_HISTORY)
+        self.latency: list[float] = []
+        self.missed = 0
+        self.signals = 0
+        self.failsafes: list[str] = []
+        self._link_silent = False
+        self._rejected_logged: dict[str, int] = {}
+        self._frames: asyncio.Queue[PoseFrame] = asyncio.Queue()
+        self._landing_end = math.inf
+        self._done = asyncio.Event()
+        self._idle_task: asyncio.Task | None = None
+        self._t_start = clock()
+        self._vehicle_land_t = math.inf
+
+    # -- helpers ----------------------------------------------------------------------------
+    def t(self, now: float | None = None) -> float:
+        """Flight time [s] (negative before the takeoff)."""
+        now = self.clock() if now is None else now
+        return now - self.t0 if self.t0 is not None else now - self._t_start
+
+    def event(self, event: str, **fields: Any) -> None:
+        self.log.event(self.t(), event, **fields)
+
+    def say(self, text: str) -> None:
+        print(text, file=self.out, flush=True)
+
+    def set_phase(self, phase: str) -> None:
+        self.phase = phase
+        self.event("phase", phase=phase)
+
+    # -- the flight -------------------------------------------------------------------------
+    async def run(self) -> dict[str, Any]:
+        self._t_start = self.clock()
+        summary: dict[str, Any] | None = None
+        self.link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock)
+        self.telemetry = VehicleTelemetry(self.link, self.cfg.link.autopilot, self._on_vehicle)
+        self.commander = Commander(self.link, self.telemetry)
+        self.timesync = TimeSync(self.link)
+        self.mocap = make_mocap_source(self.cfg.mocap_input, self.timesync.vehicle_to_local)
+        pump = None
+        try:
+            self.link.start()
+            self.timesync.start()
+            self.set_phase("preflight")
+            await self._preflight()
+            pump = asyncio.get_running_loop().create_task(self._pump())
+            await self._wait_mocap()
+            await self._arm()
+            self._install_signals()
+            await self._fly()
+            summary = self._summary()
+            return summary
+        finally:
+            self._remove_signals()
+            if self._idle_task is not None:
+                self._idle_task.cancel()
+            if pump is not None:
+                pump.cancel()
+                await asyncio.gather(pump, return_exceptions=True)
+            await self.mocap.close()
+            await self.timesync.close()
+            await self.link.close()
+            self.log.close(summary)
+
+    async def _preflight(self) -> None:
+        cfg = self.cfg
+        require_feasible(cfg)
+        hb = await self.link.wait_vehicle()
+        self.say(f"vehicle: system {cfg.link.target_system} on {cfg.link.url} "
+                 f"(autopilot {hb.autopilot}, type {hb.type})")
+        if cfg.link.autopilot == "ardupilot":
+            value = await self.commander.read_param("GUID_OPTIONS")
+            if not guid_options_take_thrust(value):
+                raise FlightError(f"GUID_OPTIONS = {int(value)}: bit 3 (thrust as thrust) is not "
+                                  f"set; ArduPilot would read the thrust field as a climb rate")
+        bytes0, t0 = self.link.stats.bytes_in, self.clock()
+        await asyncio.sleep(1.0)  # the TIMESYNC exchange settles; downlink measured meanwhile
+        budget = link_budget(cfg, (self.link.stats.bytes_in - bytes0) / (self.clock() - t0))
+        self.say(budget.text())
+        self.event("preflight", check="link_budget", verdict=budget.verdict, text=budget.text())
+        if budget.verdict == "refuse":
+            raise FlightError(budget.text())
+        if budget.verdict == "warn":
+            self.event("warning", text=budget.text())
+
+    async def _pump(self) -> None:
+        async for frame in self.mocap:
+            self._frames.put_nowait(frame)
+
+    async def _wait_mocap(self) -> None:
+        wait = self.cfg.flight.wait_mocap_s
+        try:
+            frame = await asyncio.wait_for(self._frames.get(), wait)
+        except TimeoutError:
+            raise FlightError(f"no mocap frames on {self.cfg.mocap_input.url} within "
+                              f"{wait:g} s") from None
+        self._take_frame(frame)
+        self.say(f"mocap: first frame at {np.round(frame.position, 3)} m (NED)")
+
+    async def _arm(self) -> None:
+        cfg = self.cfg
+        hover = ActuatorState(self.clock(), 0.0, np.zeros(3), 0.0, np.zeros(3))
+        self.history.append(hover)
+        self._idle_task = asyncio.get_running_loop().create_task(self._stream_idle())
+        self.set_phase("arming")
+        await asyncio.sleep(cfg.link.setpoint_stream_s)
+        mode = offboard_mode(cfg.link.autopilot)
+        await self.commander.set_mode(mode)  # PX4 takes OFFBOARD only with setpoints streaming
+        await self.commander.arm()
+        self.say(f"armed, {mode.name}")
+        start = self.frame.position if self.frame is not None else None
+        self.ref = reference_from_config(cfg, start_position=start)
+        self._landing_end = cfg.trajectory.land_at_s + cfg.trajectory.landing_s
+        self.t0 = self.clock()
+        self._idle_task.cancel()
+        self._idle_task = None
+        self.set_phase("takeoff")
+
+    async def _stream_idle(self) -> None:
+        period = 1.0 / self.cfg.controller.rate_hz
+        while True:
+            self._send_setpoint(0.0, np.zeros(3))
+            await asyncio.sleep(period)
+
+    # -- the loop ---------------------------------------------------------------------------
+    async def _fly(self) -> None:
+        period = 1.0 / self.cfg.controller.rate_hz
+        next_tick = 0.0
+        last_status = -math.inf
+        while not self._done.is_set():
+            try:
+                frame = await asyncio.wait_for(self._frames.get(), period)
+            except TimeoutError:
+                frame = None
+            if frame is not None:
+                if not self._frames.empty():
+                    self.missed += self._frames.qsize()
+                    while not self._frames.empty():
+                        self._take_frame(frame)
+                        frame = self._frames.get_nowait()
+                self._take_frame(frame)
+            now = self.clock()
+            t = self.t(now)
+            await self._checks(now, t)
+            if self._done.is_set() or self.phase == "vehicle-land":
+                continue
+            if t >= next_tick and self.frame is not None:
+                self._control(t, now, frame)
+                next_tick = max(next_tick + period, t + 0.5 * period)
+            if now - last_status >= 1.0 / self.cfg.flight.status_hz:
+                last_status = now
+                self._status(t)
+            await self._advance_phase(t)
+
+    def _take_frame(self, frame: PoseFrame) -> None:
+        est = self.cfg.estimator
+        self.kf = (kf_init(frame.t_capture, frame.position, est) if self.kf is None
+                   else kf_update(self.kf, frame.t_capture, frame.position, est))
+        self.frame = frame
+
+    def _control(self, t: float, now: float, fresh: PoseFrame | None) -> None:
+        cfg, frame, kf = self.cfg, self.frame, self.kf
+        lam, veh = cfg.vehicle.lag_rad_s, cfg.vehicle
+        pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, now,
+                       self.history, lam, veh.mass_kg, veh.gravity_m_s2)
+        w = pred.w
+        if cfg.controller.rate_source == "telemetry" and self.telemetry.state.rates is not None:
+            w = self.telemetry.state.rates
+        p, v, R = ((pred.p, pred.v, pred.R) if cfg.controller.compensate_latency
+                   else (kf.position, kf.velocity, frame.rotation))
+        ref = self.ref(t)
+        cmd = self.ctrl.update(t, p, v, R, w, ref)
+        sp = self._send_setpoint(cmd.thrust, cmd.body_rates)
+        sent = self.clock()
+        self.history.append(actuator_command(self.history[-1], sent, lam, veh, cmd.thrust,
+                                             cmd.body_rates))
+        if cfg.link.forward_mocap != "none":
+            self._forward(frame, kf, w)
+        if fresh is not None:
+            self.latency.append(sent - fresh.t_receive)
+        if self.ctrl.last.jumped:
+            self.event("jump", h=self.ctrl.state.h, eta1=self.ctrl.state.eta1)
+        st = self.ctrl.state
+        q = quat_from_rotation(frame.rotation)
+        actual = actuator_at(self.history[-1], sent, lam)
+        t0 = self.t0
+        self.log.row([t, *frame.position, *kf.velocity, *q, *ref.p, st.h, st.eta1, cmd.thrust,
+                      *sp.body_rates, *p, *v, *w, actual.thrust, *st.z, *st.b1, *st.b2,
+                      math.nan if st.lyapunov is None else st.lyapunov,
+                      frame.t_capture - t0, frame.t_receive - t0, sent - t0])
+
+    def _send_setpoint(self, thrust_N: float, rates: np.ndarray):
+        cfg = self.cfg
+        sp = rate_setpoint(cfg.vehicle, thrust_N, rates)
+        boot_ms = int((self.clock() - self._t_start) * 1000) & 0xFFFFFFFF
+        self.link.send(self.link.mav.set_attitude_target_encode(
+            boot_ms, cfg.link.target_system, cfg.link.target_component, TYPE_MASK_RATES_THRUST,
+            [1.0, 0.0, 0.0, 0.0], *(float(x) for x in sp.body_rates), sp.thrust))
+        return sp
+
+    def _forward(self, frame: PoseFrame, kf: KalmanState, w: np.ndarray) -> None:
+        usec = int((frame.t_capture - self._t_start) * 1e6)
+        if self.cfg.link.forward_mocap == "odometry":
+            msg = odometry(self.link.mav, usec, frame.position, frame.rotation, kf.velocity, w)
+        else:
+            msg = vision_position_estimate(self.link.mav, usec, frame.position, frame.rotation)
+        self.link.send(msg)
+
+    # -- phases and failsafes -----------------------------------------------------------------
+    async def _advance_phase(self, t: float) -> None:
+        tr = self.cfg.trajectory
+        if self.phase == "takeoff" and t >= tr.takeoff_s:
+            self.set_phase("track")
+        elif self.phase == "track" and t >= tr.land_at_s:
+            self.set_phase("land")
+        elif self.phase == "land" and t >= self._landing_end:
+            near_floor = self.frame is not None and self.frame.position[2] > _LANDED_Z_M
+            if near_floor or t >= self._landing_end + 3.0:
+                await self._disarm(force=False)
+
+    async def _checks(self, now: float, t: float) -> None:
+        cfg = self.cfg
+        self._log_rejections()
+        if self.phase == "vehicle-land":
+            if not self.telemetry.state.armed:
+                self.say("disarmed by the vehicle after its landing")
+                self._done.set()
+            elif now - self._vehicle_land_t > _VEHICLE_LAND_WAIT_S:
+                self.event("warning", text=f"still armed {_VEHICLE_LAND_WAIT_S:g} s after LAND")
+                self._done.set()
+            return
+        age = now - self.frame.t_receive if self.frame is not None else math.inf
+        if age > cfg.flight.mocap_timeout_s and self.phase in ("takeoff", "track", "land"):
+            await self._failsafe("mocap_timeout", f"no valid mocap frame for {age:.2f} s",
+                                 vehicle_land=True)
+            return
+        if self.frame is not None and self.phase in ("takeoff", "track"):
+            p = self.frame.position
+            lo, hi = np.array(cfg.flight.geofence_min_m), np.array(cfg.flight.geofence_max_m)
+            if np.any(p < lo) or np.any(p > hi):
+                await self._failsafe("geofence", f"position {np.round(p, 2)} m outside the box")
+        heard = self.link.last_heard
+        silent = heard is None or now - heard > cfg.link.link_timeout_s
+        if silent and not self._link_silent:
+            self.event("warning", kind="link_silent",
+                       text=f"no message from the vehicle for {cfg.link.link_timeout_s:g} s")
+            self.say("warning: the vehicle is silent; its offboard-loss failsafe will act")
+        self._link_silent = silent
+
+    async def _failsafe(self, kind: str, why: str, vehicle_land: bool = False) -> None:
+        action = "vehicle LAND mode" if vehicle_land else "controlled landing"
+        self.failsafes.append(kind)
+        self.event("failsafe", kind=kind, action=action, text=why)
+        self.say(f"FAILSAFE {kind}: {why} -> {action}")
+        if vehicle_land:
+            self.set_phase("vehicle-land")
+            self._vehicle_land_t = self.clock()
+            try:
+                await self.commander.set_mode(land_mode(self.cfg.link.autopilot))
+            except LinkError as exc:
+                self.event("warning", text=f"LAND mode not confirmed ({exc}); setpoints stop, "
+                                           f"the vehicle's offboard-loss failsafe lands it")
+            return
+        self._land_here()
+
+    def _land_here(self) -> None:
+        """Switch the reference to a C4 descent from where the vehicle is now."""
+        t = self.t()
+        p = self.frame.position if self.frame is not None else self.ref(t).p
+        R = self.ref(t).R
+        hold = Hover((float(p[0]), float(p[1]), float(p[2])), yaw=math.atan2(R[1, 0], R[0, 0]))
+        self.ref = Landing(hold, start_s=t, duration=self.cfg.trajectory.landing_s)
+        self._landing_end = t + self.cfg.trajectory.landing_s
+        self.set_phase("land")
+
+    async def _disarm(self, force: bool) -> None:
+        for _ in range(3):  # motors to idle before the disarm
+            self._send_setpoint(0.0, np.zeros(3))
+        try:
+            await self.commander.disarm(force=force)
+        except LinkError as exc:
+            self.event("warning", text=f"disarm: {exc}; forcing")
+            await self.commander.disarm(force=True)
+        self.set_phase("disarmed")
+        self.say("disarmed")
+        self._done.set()
+
+    def _log_rejections(self) -> None:
+        for reason, count in self.mocap.stats.rejected.items():
+            seen = self._rejected_logged.get(reason, 0)
+            if count > seen:
+                self.event("rejected", source="mocap", reason=reason, count=count - seen)
+                self._rejected_logged[reason] = count
+
+    def _on_vehicle(self, kind: str, data: dict) -> None:
+        if kind == "statustext":
+            self.event("statustext", **data)
+        else:
+            self.event(kind, **data)
+
+    # -- signals ----------------------------------------------------------------------------
+    def _install_signals(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, self._on_signal, sig)
+
+    def _remove_signals(self) -> None:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+
+    def _on_signal(self, sig: int) -> None:
+        self.signals += 1
+        name = signal.Signals(sig).name
+        if self.signals == 1:
+            self.event("failsafe", kind="operator", action="controlled landing", text=name)
+            self.say(f"{name}: landing (again to disarm now)")
+            self.failsafes.append("operator")
+            if self.phase in ("takeoff", "track"):
+                self._land_here()
+        else:
+            self.event("failsafe", kind="operator", action="disarm now", text=name)
+            self.say(f"{name}: disarming now")
+            asyncio.get_running_loop().create_task(self._disarm(force=True))
+
+    # -- reporting --------------------------------------------------------------------------
+    def _status(self, t: float) -> None:
+        st = self.ctrl.state
+        err = (float(np.linalg.norm(self.frame.position - self.ref(t).p))
+               if self.ref is not None and self.frame is not None else math.nan)
+        recent = self.latency[-50:]
+        self.say(status_line(Status(
+            phase=self.phase, t=t, error_m=err, h=st.h, mocap_hz=self.mocap.stats.rate_hz,
+            link_hz=self._link_rate(), loop_ms=1e3 * float(np.median(recent)) if recent else 0.0,
+            mode=self.telemetry.state.mode)))
+
+    def _link_rate(self) -> float:
+        total = sum(self.link.stats.received.values())
+        now = self.clock()
+        prev = getattr(self, "_link_prev", (now - 1.0, total))
+        self._link_prev = (now, total)
+        return (total - prev[1]) / max(now - prev[0], 1e-9)
+
+    def _summary(self) -> dict[str, Any]:
+        tr = self.cfg.trajectory
+        table = _read_table(self.run_dir / "control.csv", self.log)
+        summary = (table_summary(COLUMNS, table, self.ctrl.state.jumps, tr.takeoff_s,
+                                 tr.land_at_s) if len(table) else {})
+        lat = np.array(self.latency) * 1e3
+        flown = max(self.t(), 1e-9)
+        summary.update({
+            "latency_p50_ms": float(np.percentile(lat, 50)) if len(lat) else math.nan,
+            "latency_p99_ms": float(np.percentile(lat, 99)) if len(lat) else math.nan,
+            "latency_max_ms": float(lat.max()) if len(lat) else math.nan,
+            "mocap_rate_hz": self.mocap.stats.accepted / flown,
+            "missed_frames": self.missed,
+            "mocap_rejected": dict(self.mocap.stats.rejected),
+            "failsafes": self.failsafes,
+            "link_bad_frames": self.link.stats.bad,
+            "link_foreign_messages": self.link.stats.foreign,
+            "timesync_rtt_ms": (1e3 * self.timesync.rtt_s if self.timesync.rtt_s is not None
+                                else math.nan),
+            "level": self.cfg.controller.level, "h0": self.cfg.controller.h0,
+            "wall_s": self.clock() - self._t_start,
+        })
+        return summary
+
+
+def _read_table(path: Path, log: FlightLog) -> np.ndarray:
+    log.flush()
+    table = np.genfromtxt(path, delimiter=",", skip_header=1)
+    return table.reshape(-1, len(COLUMNS)) if table.size else np.zeros((0, len(COLUMNS)))

@@ -1,0 +1,79 @@
+"""Time sync plugin: TIMESYNC round trips measure the link latency and the offset between the
+vehicle's clock and the ground station's, so vehicle time stamps (ATT_POS_MOCAP.time_usec from
+the SITL plant, ATTITUDE.time_boot_ms) can be placed on the ground station's clock.
+
+PX4's convention: a request has tc1 = 0 and ts1 = the sender's time [ns]; the answer echoes ts1
+and puts the responder's time in tc1. With the request sent at a and answered at b (local clock),
+offset = tc1 - (a + b)/2 and t_local = t_vehicle - offset. The offset estimate is the one of the
+round trip with the smallest RTT among the last ``window`` (least disturbed by queueing).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .mavlink_link import MavlinkLink
+
+
+class TimeSync:
+    """Sends TIMESYNC requests every ``period_s`` and answers the vehicle's own requests."""
+
+    def __init__(self, link: MavlinkLink, period_s: float = 0.2, window: int = 25,
+                 clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
+        self.link, self.period_s = link, period_s
+        self.clock_ns = clock_ns
+        self._samples: deque[tuple[float, float]] = deque(maxlen=window)  # (rtt_s, offset_s)
+        self._task: asyncio.Task | None = None
+        link.subscribe("TIMESYNC", self._on_timesync)
+
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self._requests())
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            await asyncio.gather(self._task, return_exceptions=True)
+
+    async def _requests(self) -> None:
+        while True:
+            self.link.send(self.link.mav.timesync_encode(0, self.clock_ns()))
+            await asyncio.sleep(self.period_s)
+
+    def _on_timesync(self, msg: Any) -> None:
+        now = self.clock_ns()
+        if msg.tc1 == 0:  # the vehicle asks: answer with our time
+            self.link.send(self.link.mav.timesync_encode(now, msg.ts1))
+            return
+        rtt = now - msg.ts1
+        if rtt < 0 or rtt > 5e9:
+            return  # not an answer to one of ours
+        offset = msg.tc1 - 0.5 * (msg.ts1 + now)
+        self._samples.append((rtt * 1e-9, offset * 1e-9))
+
+    @property
+    def synced(self) -> bool:
+        return len(self._samples) > 0
+
+    @property
+    def rtt_s(self) -> float | None:
+        """The median round-trip time [s] of the recent exchanges."""
+        if not self._samples:
+            return None
+        return float(np.median([r for r, _ in self._samples]))
+
+    @property
+    def offset_s(self) -> float | None:
+        if not self._samples:
+            return None
+        return min(self._samples)[1]
+
+    def vehicle_to_local(self, t_vehicle_s: float) -> float | None:
+        """A vehicle time [s] on the local clock (time.monotonic seconds), or None before sync."""
+        off = self.offset_s
+        return None if off is None else t_vehicle_s - off
