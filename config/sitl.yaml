@@ -59,6 +59,32 @@ plant:
   initial_rates_deg_s: [0.0, 0.0, 0.0]
   disturbance_m_s2: [0.0, 0.0, 0.0]
   disturbance_steps: []
+  # The real-time MAVLink vehicle (sitl-plant) only; the lockstep simulator ignores these.
+  mavlink_url: udpout:127.0.0.1:14540   # PX4 SITL's offboard link: sends there, takes commands on that socket
+  mocap_url: udpout:127.0.0.1:14541     # ATT_POS_MOCAP goes here
+  system_id: 1
+  offboard_loss_timeout_s: 1.0          # PX4's COM_OF_LOSS_T: then AUTO.LAND
+  start_on_floor: true                  # at rest on the floor below initial_position_m
+  state_log_hz: 100.0                   # true-state CSV in the log directory
+  telemetry:                            # stream rates [Hz], 0 = off (HEARTBEAT is always 1 Hz)
+    sys_status_hz: 1.0
+    extended_sys_state_hz: 2.0
+    attitude_hz: 50.0
+    attitude_quaternion_hz: 50.0
+    local_position_ned_hz: 30.0
+    attitude_target_hz: 10.0
+  link:                                 # uplink: ground station -> vehicle; downlink: back
+    uplink_loss: 0.0                    # probability a datagram is lost
+    downlink_loss: 0.0
+    uplink_latency_s: 0.0               # extra latency
+    downlink_latency_s: 0.0
+    seed: 0
+  wind:                                 # NED; pushes with drag_per_mass_1_s * wind [m/s^2]
+    velocity_m_s: [0.0, 0.0, 0.0]       # constant part
+    gust_m_s: 0.0                       # gust standard deviation per axis (Gauss-Markov)
+    gust_time_constant_s: 1.0
+    drag_per_mass_1_s: 0.3
+    seed: 0
 mocap:
   rate_hz: 100.0
   position_noise_m: 0.0005
@@ -67,6 +93,7 @@ mocap:
   dropout_probability: 0.0
   dropouts_s: []
   seed: 0
+  output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, or zup (x north, y west, z up) as Vicon/OptiTrack
 estimator:
   jerk_psd: 400.0
   position_noise_m: 0.0005

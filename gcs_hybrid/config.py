@@ -200,6 +200,82 @@ class DisturbanceStep:
         _check(self.t_s >= 0, f"{key}.t_s", "a time >= 0 s", self.t_s)
 
 
+def _check_url(url: str, key: str) -> None:
+    """A UDP endpoint: ``udpout:HOST:PORT`` (send there, take replies on the same socket) or
+    ``udpin:HOST:PORT`` (bind there, reply to the last sender; port 0 picks a free one)."""
+    kind, _, rest = url.partition(":")
+    host, _, port = rest.rpartition(":")
+    ok = kind in ("udpin", "udpout") and bool(host) and port.isdigit()
+    low = 0 if kind == "udpin" else 1
+    _check(ok and low <= int(port) <= 65535, key,
+           f"'udpout:HOST:PORT' or 'udpin:HOST:PORT' with PORT in [{low}, 65535]", url)
+
+
+@dataclass(frozen=True)
+class TelemetryConfig:
+    """Rates [Hz] of the vehicle's telemetry streams (0 turns a stream off). HEARTBEAT is always
+    1 Hz, as PX4's. A ground station may change them with MAV_CMD_SET_MESSAGE_INTERVAL."""
+
+    sys_status_hz: float = 1.0
+    extended_sys_state_hz: float = 2.0
+    attitude_hz: float = 50.0
+    attitude_quaternion_hz: float = 50.0
+    local_position_ned_hz: float = 30.0
+    attitude_target_hz: float = 10.0
+
+    def validate(self, key: str) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            _check(0 <= value <= 500, f"{key}.{f.name}", "a rate in [0, 500] Hz", value)
+
+
+@dataclass(frozen=True)
+class LinkFaultConfig:
+    """Faults injected on the MAVLink link. Uplink: ground station -> vehicle; downlink: vehicle ->
+    ground station. Each datagram is lost with the given probability, else delivered after the
+    extra latency [s]. The mocap endpoint is not affected (its latency is ``mocap.latency_s``)."""
+
+    uplink_loss: float = 0.0
+    downlink_loss: float = 0.0
+    uplink_latency_s: float = 0.0
+    downlink_latency_s: float = 0.0
+    seed: int = 0
+
+    def validate(self, key: str) -> None:
+        for name in ("uplink_loss", "downlink_loss"):
+            value = getattr(self, name)
+            _check(0 <= value < 1, f"{key}.{name}", "a probability in [0, 1)", value)
+        for name in ("uplink_latency_s", "downlink_latency_s"):
+            value = getattr(self, name)
+            _check(0 <= value <= 10, f"{key}.{name}", "a latency in [0, 10] s", value)
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """Wind [m/s, NED]: ``velocity_m_s`` plus gusts, a first-order Gauss-Markov process per axis
+    with standard deviation ``gust_m_s`` and correlation time ``gust_time_constant_s``. It pushes
+    the vehicle with the acceleration ``drag_per_mass_1_s`` * wind [m/s^2] (linear drag on a
+    vehicle at rest; the identified model has no drag of its own motion, and none is added)."""
+
+    velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_m_s: float = 0.0
+    gust_time_constant_s: float = 1.0
+    drag_per_mass_1_s: float = 0.3
+    seed: int = 0
+
+    def validate(self, key: str) -> None:
+        _check(self.gust_m_s >= 0, f"{key}.gust_m_s", "a standard deviation >= 0 m/s",
+               self.gust_m_s)
+        _check(self.gust_time_constant_s > 0, f"{key}.gust_time_constant_s",
+               "a time constant > 0 s", self.gust_time_constant_s)
+        _check(self.drag_per_mass_1_s >= 0, f"{key}.drag_per_mass_1_s", "a coefficient >= 0 1/s",
+               self.drag_per_mass_1_s)
+
+    @property
+    def enabled(self) -> bool:
+        return self.gust_m_s > 0 or any(w != 0 for w in self.velocity_m_s)
+
+
 @dataclass(frozen=True)
 class PlantConfig:
     """The simulated vehicle (``sitl_plant``): model, initial state, disturbances.
@@ -225,9 +301,36 @@ class PlantConfig:
     #: Constant acceleration disturbance L b [m/s^2, NED], L = I.
     disturbance_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     disturbance_steps: tuple[DisturbanceStep, ...] = ()
+    # The real-time MAVLink vehicle (``sitl-plant``) only; the lockstep simulator ignores these.
+    #: MAVLink endpoint of the vehicle (PX4 SITL's offboard link by default).
+    mavlink_url: str = "udpout:127.0.0.1:14540"
+    #: Where the emulated mocap sends ATT_POS_MOCAP.
+    mocap_url: str = "udpout:127.0.0.1:14541"
+    system_id: int = 1
+    #: PX4's COM_OF_LOSS_T: no valid setpoint for this long in OFFBOARD -> AUTO.LAND [s].
+    offboard_loss_timeout_s: float = 1.0
+    #: Start at rest on the floor below ``initial_position_m`` (a real vehicle is switched on on
+    #: the ground); false: start where ``initial_*`` say.
+    start_on_floor: bool = True
+    #: Rate [Hz] of the true-state CSV in the log directory.
+    state_log_hz: float = 100.0
+    telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
+    link: LinkFaultConfig = field(default_factory=LinkFaultConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
 
     def validate(self, key: str) -> None:
         _check(self.model in ("rate", "torque"), f"{key}.model", "'rate' or 'torque'", self.model)
+        _check_url(self.mavlink_url, f"{key}.mavlink_url")
+        _check_url(self.mocap_url, f"{key}.mocap_url")
+        _check(1 <= self.system_id <= 255, f"{key}.system_id", "an id in [1, 255]",
+               self.system_id)
+        _check(self.offboard_loss_timeout_s > 0, f"{key}.offboard_loss_timeout_s",
+               "a timeout > 0 s", self.offboard_loss_timeout_s)
+        _check(0 < self.state_log_hz <= self.physics_rate_hz, f"{key}.state_log_hz",
+               f"a rate in (0, physics_rate_hz={self.physics_rate_hz}] Hz", self.state_log_hz)
+        self.telemetry.validate(f"{key}.telemetry")
+        self.link.validate(f"{key}.link")
+        self.wind.validate(f"{key}.wind")
         _check(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
                self.physics_rate_hz)
         _check(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
@@ -247,8 +350,13 @@ class MocapConfig:
     dropout_probability: float = 0.0
     dropouts_s: tuple[tuple[float, float], ...] = ()
     seed: int = 0
+    #: Frame of the ATT_POS_MOCAP stream (``sitl-plant``): ``ned`` (NED world, FRD body) or
+    #: ``zup`` (as a Vicon or OptiTrack gives: x north, y west, z up; body x forward, y left, z up).
+    output_frame: str = "ned"
 
     def validate(self, key: str) -> None:
+        _check(self.output_frame in ("ned", "zup"), f"{key}.output_frame", "'ned' or 'zup'",
+               self.output_frame)
         _check(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
         _check(self.position_noise_m >= 0, f"{key}.position_noise_m", "a noise >= 0 m",
                self.position_noise_m)

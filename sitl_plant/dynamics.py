@@ -159,6 +159,24 @@ class _PlantBase:
         self._state = (state.copy() if state is not None
                        else _initial_state(vehicle, plant, t0))
         self._state.q = self._state.q / np.linalg.norm(self._state.q)
+        self._external: np.ndarray | None = None
+
+    def set_external_acceleration(self, accel_m_s2: np.ndarray | None) -> None:
+        """An extra acceleration [m/s^2, NED] (e.g. wind), added to the configured disturbance
+        and held until changed; None removes it. The caller updates it between ``advance`` calls
+        to make it time-varying."""
+        if accel_m_s2 is None:
+            self._external = None
+            return
+        a = np.asarray(accel_m_s2, dtype=float)
+        if a.shape != (3,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"accel_m_s2: expected 3 finite numbers [m/s^2], got {accel_m_s2!r}")
+        self._external = a.copy()
+
+    def _gravity_and_disturbance(self, t: float) -> np.ndarray:
+        """g e3 + b(t) + the external acceleration [m/s^2, NED]."""
+        g = self._g + self._disturbance.at(t)
+        return g if self._external is None else g + self._external
 
     @property
     def state(self) -> PlantState:
@@ -397,7 +415,7 @@ class RatePlant(_PlantBase):
         r_e3 = np.einsum("nij,nj->ni", (q_pts @ _THIRD_COLUMN_FLAT).reshape(-1, 3, 4), q_pts)
         # eq. (4b): thrust along -R e3, lagged, times the efficiency.
         accel = r_e3 * ((-self._accel_per_N) * (thrust + dthrust * coef.decay))[:, None]
-        g = self._g + self._disturbance.at(st.t)
+        g = self._gravity_and_disturbance(st.t)
         nodes_vp = coef.weights @ np.concatenate((accel, (st.v, st.p, g)))  # eqs. (4a), (4b)
         v_nodes, p_nodes = nodes_vp[:n + 1], nodes_vp[n + 1:]
         if self._disturbance.times:
@@ -478,7 +496,7 @@ class TorquePlant(_PlantBase):
                  for vi, b1, b2, b3, b4 in zip(v, a1, a2, a3, a4, strict=True)]
             v_nodes[i + 1], p_nodes[i + 1] = v, p
         offsets = np.concatenate(([0.0], np.cumsum(hs)))
-        g = self._g + self._disturbance.at(st.t)
+        g = self._gravity_and_disturbance(st.t)
         v_nodes += np.outer(offsets, g)
         p_nodes += np.outer(0.5 * offsets**2, g)
         self._add_disturbance_jumps(st.t, t_end, offsets, v_nodes, p_nodes)

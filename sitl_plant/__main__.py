@@ -1,0 +1,83 @@
+"""``sitl-plant``: the identified mQX as a real-time MAVLink vehicle (PX4 face).
+
+    sitl-plant [--config FILE] [--set key=value ...] [--log-dir DIR]
+               [--exit-when-landed-after-offboard-loss]
+
+Prints where it talks, runs until SIGINT / SIGTERM (or, with the last option, until an
+offboard-loss failsafe has landed and disarmed it), then prints the counts as one JSON line
+(``sitl-plant: counts {...}``), also written to ``counts.json`` in the log directory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from collections.abc import Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+
+from gcs_hybrid.config import ConfigError, config_from_dict, load_config, parse_overrides
+
+from .vehicle import SitlVehicle, check_sitl_config
+
+DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sitl.yaml"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sitl-plant", description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", help="YAML config (default: config/sitl.yaml if present, "
+                                    "else the built-in defaults)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key, e.g. --set plant.mavlink_url=udpin:127.0.0.1:0")
+    p.add_argument("--log-dir", help="where link.tlog, state.csv, counts.json go "
+                                     "(default: <sim.logs_dir>/sitl-plant-<UTC time>)")
+    p.add_argument("--exit-when-landed-after-offboard-loss", action="store_true",
+                   help="exit by itself once an offboard-loss failsafe has landed and disarmed "
+                        "the vehicle (for a plant started by a ground station)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        overrides = parse_overrides(args.set)
+        if args.config is not None:
+            cfg = load_config(args.config, overrides)
+        elif DEFAULT_CONFIG.is_file():
+            cfg = load_config(DEFAULT_CONFIG, overrides)
+        else:
+            cfg = config_from_dict({}, overrides)
+        check_sitl_config(cfg)
+    except ConfigError as exc:
+        print(f"sitl-plant: {exc}", file=sys.stderr)
+        return 2
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+    log_dir = Path(args.log_dir or Path(cfg.sim.logs_dir) / f"sitl-plant-{stamp}")
+    stop: list[str] = []
+
+    def on_signal(signum: int, _frame: object) -> None:
+        stop.append(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        vehicle = SitlVehicle(cfg, log_dir, args.exit_when_landed_after_offboard_loss)
+    except OSError as exc:
+        print(f"sitl-plant: cannot open its sockets or log dir: {exc}", file=sys.stderr)
+        return 1
+    for line in vehicle.describe():
+        print(f"sitl-plant: {line}", flush=True)
+    try:
+        vehicle.run(lambda: bool(stop))
+    finally:
+        counts = vehicle.close()
+    reason = vehicle.stop_reason or (stop[0] if stop else "stopped")
+    print(f"sitl-plant: stopped ({reason})", flush=True)
+    print(f"sitl-plant: counts {json.dumps(counts)}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,258 @@
+"""The vehicle's MAVLink 2 link: a UDP endpoint, frame decoding per datagram, counters of what
+was rejected, injected link faults (loss, latency), and the tlog of every message in and out.
+
+Each datagram is decoded on its own (a frame never spans datagrams, as on PX4's UDP links), so
+every datagram is accounted for: either some message in it was acted on, or it is counted as
+rejected under the first reason found (bad bytes, failed CRC, unknown message, ...).
+
+Times: ``t`` is the vehicle clock [s]; the tlog gets wall time [s since the epoch], passed in.
+"""
+
+from __future__ import annotations
+
+import collections
+import errno
+import socket
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.config import LinkFaultConfig
+
+from .tlog import TlogWriter
+
+#: Receive buffer asked of the OS for the vehicle's sockets [bytes] (the OS may cap it).
+_RCVBUF = 1 << 22
+#: Longest UDP payload read [bytes].
+_MAX_DATAGRAM = 65535
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A parsed ``udpout:HOST:PORT`` / ``udpin:HOST:PORT`` URL."""
+
+    kind: str
+    host: str
+    port: int
+
+    @classmethod
+    def parse(cls, url: str) -> Endpoint:
+        kind, _, rest = url.partition(":")
+        host, _, port = rest.rpartition(":")
+        if kind not in ("udpin", "udpout") or not host or not port.isdigit():
+            raise ValueError(f"url: expected 'udpout:HOST:PORT' or 'udpin:HOST:PORT', got {url!r}")
+        return cls(kind, host, int(port))
+
+
+class UdpSocket:
+    """A non-blocking UDP socket for an :class:`Endpoint`.
+
+    ``udpout``: sends to HOST:PORT from an ephemeral local port and takes whatever arrives on
+    that port (PX4 SITL's offboard link). ``udpin``: binds HOST:PORT and replies to the last
+    sender (nothing is sent before someone has sent to it).
+    """
+
+    def __init__(self, endpoint: Endpoint) -> None:
+        self.endpoint = endpoint
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF)
+        self.sock.setblocking(False)
+        if endpoint.kind == "udpin":
+            self.sock.bind((endpoint.host, endpoint.port))
+            self.peer: tuple[str, int] | None = None
+        else:
+            self.sock.bind(("127.0.0.1" if endpoint.host == "127.0.0.1" else "", 0))
+            self.peer = (endpoint.host, endpoint.port)
+        self.send_errors = 0
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self.sock.getsockname()[:2]
+
+    def describe(self) -> str:
+        """One line: the URL and the local address it uses."""
+        host, port = self.local_address
+        e = self.endpoint
+        if e.kind == "udpin":
+            return f"udpin:{host}:{port} (listening; sends to the last sender)"
+        return f"udpout:{e.host}:{e.port} (from {host}:{port}, which takes replies)"
+
+    def receive(self, max_datagrams: int) -> list[bytes]:
+        """Up to ``max_datagrams`` waiting datagrams (no waiting)."""
+        out = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
+                continue
+            if self.endpoint.kind == "udpin":
+                self.peer = addr
+            out.append(data)
+        return out
+
+    def send(self, data: bytes) -> None:
+        """Send one datagram; a peer that is not (yet) listening is counted, not fatal."""
+        if self.peer is None:
+            return
+        try:
+            self.sock.sendto(data, self.peer)
+        except OSError as exc:
+            if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN, errno.ENOBUFS):
+                raise
+            self.send_errors += 1
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class DelayLine:
+    """One direction of the link: each datagram is lost with probability ``loss``, else delivered
+    ``latency_s`` [s] after it was offered. Pure: times are arguments."""
+
+    def __init__(self, loss: float, latency_s: float, rng: np.random.Generator) -> None:
+        self.loss = loss
+        self.latency_s = latency_s
+        self._rng = rng
+        self._queue: collections.deque[tuple[float, bytes]] = collections.deque()
+        self.offered = 0
+        self.lost = 0
+
+    def offer(self, t: float, data: bytes) -> None:
+        self.offered += 1
+        if self.loss > 0 and self._rng.random() < self.loss:
+            self.lost += 1
+            return
+        self._queue.append((t + self.latency_s, data))
+
+    def due(self, t: float) -> list[bytes]:
+        """Datagrams whose delivery time is <= ``t``, in order."""
+        out = []
+        while self._queue and self._queue[0][0] <= t:
+            out.append(self._queue.popleft()[1])
+        return out
+
+
+@dataclass
+class InputCounts:
+    """What came in: datagrams, messages acted on, and rejections by reason.
+
+    ``datagrams_rejected`` counts datagrams in which nothing was acted on; ``rejected`` counts
+    each reason once per datagram, the first reason found in it (``bad_crc``, ``bad_bytes``,
+    ``bad_length``, ``truncated``, ``unknown_message``, ``unsupported_message``, ``other_target``,
+    ``unsupported_type_mask``, ``non_finite``, ``unsupported_command``).
+    """
+
+    datagrams: int = 0
+    datagrams_rejected: int = 0
+    messages_accepted: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+
+    def record(self, accepted_messages: int, first_reason: str | None) -> None:
+        """Account for one datagram."""
+        self.datagrams += 1
+        self.messages_accepted += accepted_messages
+        if accepted_messages == 0:
+            self.datagrams_rejected += 1
+            reason = first_reason or "empty"
+            self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
+    def as_dict(self) -> dict[str, object]:
+        return {"datagrams": self.datagrams, "datagrams_rejected": self.datagrams_rejected,
+                "messages_accepted": self.messages_accepted,
+                "rejected": dict(sorted(self.rejected.items()))}
+
+
+def _bad_data_reason(msg: mavlink.MAVLink_bad_data) -> str:
+    text = str(msg.reason)
+    if "CRC" in text:
+        return "bad_crc"
+    if "length" in text:
+        return "bad_length"
+    return "bad_bytes"
+
+
+@dataclass(frozen=True)
+class Datagram:
+    """One received datagram, decoded: its valid messages and, if some bytes were not a valid
+    frame, the reason."""
+
+    messages: list[mavlink.MAVLink_message]
+    bad_reason: str | None
+
+
+def decode_datagram(data: bytes) -> Datagram:
+    """Decode all frames in ``data`` (MAVLink 2 or 1) with a fresh parser."""
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    messages = []
+    bad: str | None = None
+    for msg in parser.parse_buffer(data) or []:
+        if isinstance(msg, mavlink.MAVLink_bad_data):
+            bad = bad or _bad_data_reason(msg)
+        elif isinstance(msg, mavlink.MAVLink_unknown):
+            bad = bad or "unknown_message"
+        else:
+            messages.append(msg)
+    if parser.buf_len() > 0:
+        bad = bad or "truncated"
+    return Datagram(messages, bad)
+
+
+#: handler(t, message) -> None if acted on, else the reason it was ignored.
+Handler = Callable[[float, mavlink.MAVLink_message], str | None]
+
+
+class MavlinkLink:
+    """The vehicle side of a MAVLink link: ``system_id``, component MAV_COMP_ID_AUTOPILOT1."""
+
+    def __init__(self, sock: UdpSocket, system_id: int, faults: LinkFaultConfig,
+                 tlog: TlogWriter | None, unix_time: Callable[[float], float]) -> None:
+        self.sock = sock
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id,
+                                   srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
+        rng = np.random.default_rng(faults.seed)
+        self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng)
+        self.downlink = DelayLine(faults.downlink_loss, faults.downlink_latency_s, rng)
+        self.counts = InputCounts()
+        self.messages_sent = 0
+        self._tlog = tlog
+        self._unix_time = unix_time
+
+    def poll(self, t: float, handler: Handler, max_datagrams: int = 64) -> int:
+        """Read waiting datagrams into the uplink, then decode and handle those due at ``t``.
+        Returns the number of datagrams handled."""
+        for data in self.sock.receive(max_datagrams):
+            self.uplink.offer(t, data)
+        due = self.uplink.due(t)
+        for data in due:
+            datagram = decode_datagram(data)
+            accepted = 0
+            first = datagram.bad_reason
+            for msg in datagram.messages:
+                if self._tlog is not None:
+                    self._tlog.write(self._unix_time(t), bytes(msg.get_msgbuf()))
+                reason = handler(t, msg)
+                if reason is None:
+                    accepted += 1
+                else:
+                    first = first or reason
+            self.counts.record(accepted, first)
+        return len(due)
+
+    def send(self, t: float, msg: mavlink.MAVLink_message) -> None:
+        """Encode ``msg`` as MAVLink 2 from this vehicle, log it, and queue it on the downlink."""
+        frame = bytes(msg.pack(self.mav))
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.messages_sent += 1
+        if self._tlog is not None:
+            self._tlog.write(self._unix_time(t), frame)
+        self.downlink.offer(t, frame)
+
+    def flush(self, t: float) -> None:
+        """Send the downlink datagrams due at ``t``."""
+        for frame in self.downlink.due(t):
+            self.sock.send(frame)

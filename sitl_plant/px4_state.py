@@ -1,0 +1,241 @@
+"""PX4's commander as a ground station sees it: arming, flight modes, offboard, landing.
+
+Pure logic: every call takes the vehicle time ``t`` [s]; nothing here reads a clock or touches a
+socket. The flight mode is PX4's custom mode: main mode in bits 16-23 of HEARTBEAT.custom_mode,
+sub mode in bits 24-31 (``px4_custom_mode.h``).
+
+Semantics kept from PX4:
+
+- OFFBOARD is entered only once valid setpoints have streamed at more than 2 Hz (no gap over
+  0.5 s) for ``OFFBOARD_STREAM_S`` = 1 s; otherwise the request is DENIED with a STATUSTEXT.
+- In OFFBOARD, no valid setpoint for ``offboard_loss_timeout_s`` (COM_OF_LOSS_T) switches to
+  AUTO.LAND; the last setpoint is flown until then.
+- AUTO.LAND (and, with no RC and no position controller here, any other mode in the air)
+  descends; touchdown detected in AUTO.LAND disarms.
+- Disarming in the air is DENIED unless forced (param2 = 21196, PX4's kill magic).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+#: Setpoint stream needed before OFFBOARD is accepted: longest gap [s] (> 2 Hz) and duration [s].
+OFFBOARD_MAX_GAP_S = 0.5
+OFFBOARD_STREAM_S = 1.0
+#: How long the vehicle must rest on the floor before the land detector says landed [s].
+LANDED_HOLD_S = 0.5
+#: COMPONENT_ARM_DISARM param2 that forces arming/disarming (PX4).
+FORCE_MAGIC = 21196
+
+
+class MainMode(enum.IntEnum):
+    """PX4_CUSTOM_MAIN_MODE_*."""
+
+    MANUAL = 1
+    ALTCTL = 2
+    POSCTL = 3
+    AUTO = 4
+    ACRO = 5
+    OFFBOARD = 6
+    STABILIZED = 7
+
+
+class AutoSubMode(enum.IntEnum):
+    """PX4_CUSTOM_SUB_MODE_AUTO_*."""
+
+    READY = 1
+    TAKEOFF = 2
+    LOITER = 3
+    MISSION = 4
+    RTL = 5
+    LAND = 6
+
+
+class Result(enum.IntEnum):
+    """MAV_RESULT values used in COMMAND_ACK."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
+
+
+class LandedState(enum.IntEnum):
+    """MAV_LANDED_STATE (EXTENDED_SYS_STATE.landed_state)."""
+
+    UNDEFINED = 0
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+
+class Motors(enum.Enum):
+    """What drives the motors: nothing, idle on the floor, the offboard setpoint, the autoland."""
+
+    OFF = "off"
+    IDLE = "idle"
+    OFFBOARD = "offboard"
+    LAND = "land"
+
+
+@dataclass(frozen=True)
+class FlightMode:
+    """A PX4 flight mode: main mode and (for AUTO) sub mode."""
+
+    main: int
+    sub: int = 0
+
+    @property
+    def custom_mode(self) -> int:
+        """HEARTBEAT.custom_mode: main mode in bits 16-23, sub mode in bits 24-31."""
+        return (self.main << 16) | (self.sub << 24)
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> FlightMode:
+        return cls((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+    @property
+    def name(self) -> str:
+        try:
+            main = MainMode(self.main).name
+        except ValueError:
+            return f"mode {self.main}.{self.sub}"
+        if self.main != MainMode.AUTO:
+            return main
+        try:
+            return f"AUTO.{AutoSubMode(self.sub).name}"
+        except ValueError:
+            return f"AUTO.{self.sub}"
+
+
+POSCTL = FlightMode(MainMode.POSCTL)
+OFFBOARD = FlightMode(MainMode.OFFBOARD)
+AUTO_LAND = FlightMode(MainMode.AUTO, AutoSubMode.LAND)
+AUTO_LOITER = FlightMode(MainMode.AUTO, AutoSubMode.LOITER)
+#: Modes a ground station may switch to.
+SUPPORTED_MODES = (POSCTL, OFFBOARD, AUTO_LAND, AUTO_LOITER)
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The answer to a request: a MAV_RESULT and, when the request is refused or changes
+    something a pilot must know, a STATUSTEXT line."""
+
+    result: Result
+    text: str | None = None
+
+
+class SetpointStream:
+    """Times of valid offboard setpoints: whether they form a > 2 Hz stream of >= 1 s."""
+
+    def __init__(self) -> None:
+        self.last: float | None = None
+        self._streak_start = 0.0
+
+    def on_setpoint(self, t: float) -> None:
+        if self.last is None or t - self.last > OFFBOARD_MAX_GAP_S:
+            self._streak_start = t
+        self.last = t
+
+    def established(self, t: float) -> bool:
+        """A setpoint within the last 0.5 s, and no longer gap for the last 1 s."""
+        return (self.last is not None and t - self.last <= OFFBOARD_MAX_GAP_S
+                and t - self._streak_start >= OFFBOARD_STREAM_S)
+
+    def age(self, t: float) -> float:
+        """Seconds since the last valid setpoint (infinite if none)."""
+        return float("inf") if self.last is None else t - self.last
+
+
+class Px4State:
+    """Arming, flight mode, offboard stream and loss, land detector.
+
+    ``landed`` is the land-detector state at ``t0`` [s] (True for a vehicle switched on on the
+    floor).
+    STATUSTEXT lines raised by :meth:`update` (failsafes, auto-disarm) collect in
+    :meth:`pop_texts`.
+    """
+
+    def __init__(self, offboard_loss_timeout_s: float, landed: bool, t0: float = 0.0) -> None:
+        self.offboard_loss_timeout_s = offboard_loss_timeout_s
+        self.armed = False
+        self.mode = POSCTL
+        self.landed = landed
+        self.setpoints = SetpointStream()
+        #: Vehicle time [s] of each offboard-loss failsafe.
+        self.offboard_losses: list[float] = []
+        self._touching_since: float | None = t0 - LANDED_HOLD_S if landed else None
+        self._texts: list[str] = []
+
+    def pop_texts(self) -> list[str]:
+        texts, self._texts = self._texts, []
+        return texts
+
+    def on_setpoint(self, t: float) -> None:
+        """A valid SET_ATTITUDE_TARGET arrived at ``t``."""
+        self.setpoints.on_setpoint(t)
+
+    def request_arm(self, t: float, arm: bool, force: bool) -> Decision:
+        """MAV_CMD_COMPONENT_ARM_DISARM."""
+        if arm:
+            if self.armed:
+                return Decision(Result.ACCEPTED)
+            self.armed = True
+            return Decision(Result.ACCEPTED, "Armed by external command")
+        if not self.armed:
+            return Decision(Result.ACCEPTED)
+        if not self.landed and not force:
+            return Decision(Result.DENIED, "Disarming denied: not landed")
+        self.armed = False
+        return Decision(Result.ACCEPTED, "Disarmed by external command")
+
+    def request_mode(self, t: float, mode: FlightMode) -> Decision:
+        """MAV_CMD_DO_SET_MODE to PX4 custom mode ``mode``."""
+        if mode not in SUPPORTED_MODES:
+            return Decision(Result.UNSUPPORTED, f"Mode {mode.name} is not supported")
+        if mode == OFFBOARD and not self.setpoints.established(t):
+            return Decision(Result.DENIED,
+                            "Switching to Offboard is currently not possible: no offboard signal")
+        self.mode = mode
+        return Decision(Result.ACCEPTED)
+
+    def update(self, t: float, touching_floor: bool) -> None:
+        """Advance the commander to ``t``: land detector, offboard loss, disarm on touchdown.
+
+        ``touching_floor``: the vehicle rests on the floor (its land-detector input).
+        """
+        if touching_floor:
+            if self._touching_since is None:
+                self._touching_since = t
+            self.landed = t - self._touching_since >= LANDED_HOLD_S
+        else:
+            self._touching_since = None
+            self.landed = False
+        if self.mode == OFFBOARD and self.setpoints.age(t) > self.offboard_loss_timeout_s:
+            self.mode = AUTO_LAND
+            self.offboard_losses.append(t)
+            self._texts.append("Failsafe activated: no offboard signal, landing")
+        if self.armed and self.landed and self.mode == AUTO_LAND:
+            self.armed = False
+            self._texts.append("Landing detected, disarmed")
+
+    def motors(self) -> Motors:
+        """What drives the motors now."""
+        if not self.armed:
+            return Motors.OFF
+        if self.mode == OFFBOARD:
+            return Motors.OFFBOARD
+        if self.landed:
+            return Motors.IDLE
+        return Motors.LAND
+
+    @property
+    def landed_state(self) -> LandedState:
+        if self.landed:
+            return LandedState.ON_GROUND
+        if self.armed and self.mode != OFFBOARD:
+            return LandedState.LANDING
+        return LandedState.IN_AIR

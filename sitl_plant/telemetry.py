@@ -1,0 +1,271 @@
+"""The vehicle's MAVLink face, as PX4's: telemetry streams, and answers to what a ground
+station sends (COMMAND_LONG / COMMAND_INT, SET_ATTITUDE_TARGET, TIMESYNC, PING, HEARTBEAT).
+
+Pure: every method takes the vehicle time ``t`` [s] (since boot: ``time_boot_ms`` is t in ms,
+TIMESYNC.tc1 t in ns) and returns the messages to send; nothing here reads a clock or a socket.
+
+Streams: HEARTBEAT 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_SAFETY_ARMED when
+armed, PX4 custom mode), SYS_STATUS, EXTENDED_SYS_STATE, ATTITUDE, ATTITUDE_QUATERNION,
+LOCAL_POSITION_NED, ATTITUDE_TARGET at ``plant.telemetry`` rates, changeable with
+MAV_CMD_SET_MESSAGE_INTERVAL.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.actuator_model import clip_command
+from gcs_hybrid.config import Config
+from gcs_hybrid.rotations import quat_to_euler_zyx
+
+from .commands import RejectedInputError, Setpoint, setpoint_from_attitude_target
+from .dynamics import PlantState, RateCommand
+from .px4_state import FORCE_MAGIC, Decision, FlightMode, Px4State, Result
+
+#: PX4 v1.15.0 release: major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL.
+FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
+#: What AUTOPILOT_VERSION.capabilities claims.
+CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+                | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+#: HOME_POSITION's geodetic origin: PX4 SITL's default home (deg, deg, m AMSL).
+HOME_LAT_DEG, HOME_LON_DEG, HOME_ALT_M = 47.397742, 8.545594, 488.0
+#: SYS_STATUS sensors claimed present, enabled and healthy.
+SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+           | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+           | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+           | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+#: A full 1S LiPo, as the mQX flies [mV].
+BATTERY_MV = 4100
+
+_STREAMS = {
+    "SYS_STATUS": ("sys_status_hz", mavlink.MAVLINK_MSG_ID_SYS_STATUS),
+    "EXTENDED_SYS_STATE": ("extended_sys_state_hz", mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE),
+    "ATTITUDE": ("attitude_hz", mavlink.MAVLINK_MSG_ID_ATTITUDE),
+    "ATTITUDE_QUATERNION": ("attitude_quaternion_hz", mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION),
+    "LOCAL_POSITION_NED": ("local_position_ned_hz", mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    "ATTITUDE_TARGET": ("attitude_target_hz", mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET),
+}
+_STREAM_BY_ID = {msg_id: name for name, (_, msg_id) in _STREAMS.items()}
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the telemetry reports at one instant: the true state, the command the plant is
+    executing (clipped as it executes it), and link figures for SYS_STATUS."""
+
+    state: PlantState
+    command: RateCommand
+    load: float = 0.0
+    uplink_drop_rate: float = 0.0
+    errors_comm: int = 0
+
+
+@dataclass
+class Response:
+    """The outcome of one incoming message: ``reason`` None if acted on (else the counter key of
+    why it was ignored), the replies, and a new valid setpoint if it was one."""
+
+    reason: str | None = None
+    replies: list[mavlink.MAVLink_message] = field(default_factory=list)
+    setpoint: Setpoint | None = None
+
+
+class StreamSchedule:
+    """Per stream: its rate [Hz] and next due time; a stream due is sent and rescheduled one
+    period later (from the due time, so rates do not drift), or from now if it fell behind."""
+
+    def __init__(self, rates_hz: dict[str, float], t0: float) -> None:
+        self.rates_hz = dict(rates_hz)
+        self._next = {name: t0 for name in rates_hz}
+
+    def set_rate(self, name: str, rate_hz: float, t: float) -> None:
+        self.rates_hz[name] = rate_hz
+        self._next[name] = t
+
+    def due(self, t: float) -> list[str]:
+        out = []
+        for name, rate in self.rates_hz.items():
+            if rate <= 0 or t < self._next[name]:
+                continue
+            out.append(name)
+            period = 1.0 / rate
+            nxt = self._next[name] + period
+            self._next[name] = nxt if nxt > t else t + period
+        return out
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+class Telemetry:
+    """PX4's MAVLink behaviour over :class:`Px4State` for the vehicle ``cfg.vehicle``."""
+
+    def __init__(self, cfg: Config, px4: Px4State, t0: float, home: np.ndarray) -> None:
+        self.cfg = cfg
+        self.px4 = px4
+        self.system_id = cfg.plant.system_id
+        rates = {name: getattr(cfg.plant.telemetry, key) for name, (key, _) in _STREAMS.items()}
+        rates["HEARTBEAT"] = 1.0
+        self.schedule = StreamSchedule(rates, t0)
+        self.home = np.asarray(home, dtype=float)
+        self._map_x = np.asarray(cfg.vehicle.thrust_map_normalized)
+        self._map_y = np.asarray(cfg.vehicle.thrust_map_fraction)
+
+    # -- outgoing ---------------------------------------------------------------------------
+
+    def streams(self, t: float, snap: Snapshot) -> list[mavlink.MAVLink_message]:
+        """The stream messages due at ``t``."""
+        return [self.message(name, t, snap) for name in self.schedule.due(t)]
+
+    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO
+                   ) -> mavlink.MAVLink_statustext_message:
+        return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
+
+    def message(self, name: str, t: float, snap: Snapshot) -> mavlink.MAVLink_message:
+        """One stream message (by MAVLink name) describing ``snap`` at ``t``."""
+        ms = int(t * 1000) & 0xFFFFFFFF
+        st = snap.state
+        if name == "HEARTBEAT":
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            if self.px4.armed:
+                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            status = mavlink.MAV_STATE_ACTIVE if self.px4.armed else mavlink.MAV_STATE_STANDBY
+            return mavlink.MAVLink_heartbeat_message(
+                mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base,
+                self.px4.mode.custom_mode, status, 3)
+        if name == "SYS_STATUS":
+            return mavlink.MAVLink_sys_status_message(
+                SENSORS, SENSORS, SENSORS, min(int(snap.load * 1000), 1000), BATTERY_MV, -1, -1,
+                min(int(snap.uplink_drop_rate * 10000), 10000), min(snap.errors_comm, 65535),
+                0, 0, 0, 0)
+        if name == "EXTENDED_SYS_STATE":
+            return mavlink.MAVLink_extended_sys_state_message(
+                mavlink.MAV_VTOL_STATE_UNDEFINED, int(self.px4.landed_state))
+        w = [float(x) for x in st.w]
+        if name == "ATTITUDE":
+            yaw, pitch, roll = quat_to_euler_zyx(st.q)
+            return mavlink.MAVLink_attitude_message(ms, roll, pitch, yaw, *w)
+        if name == "ATTITUDE_QUATERNION":
+            return mavlink.MAVLink_attitude_quaternion_message(
+                ms, *(float(x) for x in st.q), *w, [0.0, 0.0, 0.0, 0.0])
+        if name == "LOCAL_POSITION_NED":
+            return mavlink.MAVLink_local_position_ned_message(
+                ms, *(float(x) for x in st.p), *(float(x) for x in st.v))
+        if name == "ATTITUDE_TARGET":
+            thrust, rates = clip_command(self.cfg.vehicle, snap.command.thrust_N,
+                                         np.asarray(snap.command.body_rates))
+            fraction = thrust / self.cfg.vehicle.max_thrust_N
+            normalized = float(np.interp(fraction, self._map_y, self._map_x))
+            return mavlink.MAVLink_attitude_target_message(
+                ms, mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE, [1.0, 0.0, 0.0, 0.0],
+                *(float(x) for x in rates), normalized)
+        if name == "AUTOPILOT_VERSION":
+            return mavlink.MAVLink_autopilot_version_message(
+                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+                self.system_id)
+        if name == "HOME_POSITION":
+            h = [float(x) for x in self.home]
+            return mavlink.MAVLink_home_position_message(
+                round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7),
+                round((HOME_ALT_M - h[2]) * 1000), *h, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+                round(t * 1e6))
+        raise ValueError(f"message: no telemetry message {name!r}")
+
+    # -- incoming ---------------------------------------------------------------------------
+
+    def _for_us(self, target_system: int) -> bool:
+        return target_system in (0, self.system_id)
+
+    def handle(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
+        """Answer one decoded message received at ``t``."""
+        kind = msg.get_type()
+        if kind == "SET_ATTITUDE_TARGET":
+            try:
+                sp = setpoint_from_attitude_target(
+                    self.cfg.vehicle, self.system_id, msg.target_system, msg.type_mask,
+                    (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), msg.thrust)
+            except RejectedInputError as exc:
+                return Response(exc.reason)
+            self.px4.on_setpoint(t)
+            return Response(setpoint=sp)
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if not self._for_us(msg.target_system):
+                return Response("other_target")
+            return self._command(t, msg, snap)
+        if kind == "TIMESYNC":
+            if msg.tc1 == 0:  # a request: answer with our time, echoing theirs
+                return Response(replies=[mavlink.MAVLink_timesync_message(
+                    round(t * 1e9), msg.ts1)])
+            return Response()
+        if kind == "PING":
+            if msg.target_system == 0:  # a request: echo it back to the sender
+                return Response(replies=[mavlink.MAVLink_ping_message(
+                    msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent())])
+            return Response() if self._for_us(msg.target_system) else Response("other_target")
+        if kind == "HEARTBEAT":
+            return Response()
+        return Response("unsupported_message")
+
+    def _command(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
+        cmd = msg.command
+        params = (msg.param1, msg.param2, msg.param3, msg.param4)
+
+        def ack(result: int, reason: str | None = None, extra: list | None = None,
+                text: str | None = None) -> Response:
+            replies = [mavlink.MAVLink_command_ack_message(
+                cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())]
+            if text is not None:
+                severity = (mavlink.MAV_SEVERITY_INFO if result == Result.ACCEPTED
+                            else mavlink.MAV_SEVERITY_CRITICAL)
+                replies.append(self.statustext(text, severity))
+            return Response(reason, replies + (extra or []))
+
+        def decided(d: Decision) -> Response:
+            return ack(int(d.result), text=d.text)
+
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not _finite(params[0], params[1]) or params[0] not in (0.0, 1.0):
+                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
+            return decided(self.px4.request_arm(t, params[0] == 1.0,
+                                                round(params[1]) == FORCE_MAGIC))
+        if cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            if not _finite(*params[:3]):
+                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
+            if not int(params[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command",
+                           text="DO_SET_MODE: only PX4 custom modes are supported")
+            return decided(self.px4.request_mode(t, FlightMode(int(params[1]), int(params[2]))))
+        if cmd in (mavlink.MAV_CMD_REQUEST_MESSAGE,
+                   mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            msg_id = (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+                      if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else params[0])
+            if not _finite(msg_id):
+                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
+            name = {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: "AUTOPILOT_VERSION",
+                    mavlink.MAVLINK_MSG_ID_HOME_POSITION: "HOME_POSITION",
+                    mavlink.MAVLINK_MSG_ID_HEARTBEAT: "HEARTBEAT",
+                    **_STREAM_BY_ID}.get(int(msg_id))
+            if name is None:
+                return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")
+            return ack(mavlink.MAV_RESULT_ACCEPTED, extra=[self.message(name, t, snap)])
+        if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not _finite(params[0], params[1]):
+                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
+            name = _STREAM_BY_ID.get(int(params[0]))
+            if name is None:
+                return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")
+            interval_us = params[1]
+            if interval_us == 0:
+                key = _STREAMS[name][0]
+                rate = getattr(self.cfg.plant.telemetry, key)
+            else:
+                rate = 0.0 if interval_us < 0 else min(1e6 / interval_us, 500.0)
+            self.schedule.set_rate(name, rate, t)
+            return ack(mavlink.MAV_RESULT_ACCEPTED)
+        return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")

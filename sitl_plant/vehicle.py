@@ -1,0 +1,222 @@
+"""The SITL vehicle: the identified plant, PX4's commander, telemetry, mocap and link, wired
+together on the real-time physics grid.
+
+Per physics step k (vehicle time t_k = k / physics_rate_hz): the plant advances to t_k under
+the command held since t_(k-1); the wind, the commander (land detector, offboard loss, disarm on
+touchdown), mocap captures, telemetry streams and the state CSV are updated at t_k; then the
+command for the next step is chosen (OFFBOARD: the last valid setpoint; AUTO.LAND: the autoland
+law; disarmed: motors off). A setpoint received between steps takes effect at the next step.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+import yaml
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.actuator_model import clip_command
+from gcs_hybrid.config import Config, ConfigError
+
+from .commands import MOTORS_OFF, Setpoint, land_command
+from .dynamics import PlantState, RateCommand, make_plant
+from .mavlink_io import Endpoint, MavlinkLink, UdpSocket
+from .mocap_stream import MocapStream, att_pos_mocap
+from .px4_state import Motors, Px4State
+from .realtime import RealtimeLoop
+from .telemetry import Snapshot, Telemetry
+from .tlog import TlogWriter
+from .wind import Wind
+
+#: The land detector's input: resting on the floor means within this height [m] of it ...
+TOUCH_HEIGHT_M = 0.005
+#: ... and slower than this [m/s].
+TOUCH_SPEED_M_S = 0.05
+
+STATE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "qw", "qx", "qy", "qz",
+                 "p_rad_s", "q_rad_s", "r_rad_s", "thrust_N", "cmd_thrust_N", "cmd_p_rad_s",
+                 "cmd_q_rad_s", "cmd_r_rad_s", "armed", "main_mode", "sub_mode", "landed")
+
+
+def check_sitl_config(cfg: Config) -> None:
+    """What the real-time vehicle needs beyond the config's own validation."""
+    if cfg.plant.model != "rate":
+        raise ConfigError("plant.model: sitl-plant flies the 'rate' plant only "
+                          f"(SET_ATTITUDE_TARGET carries body rates), got {cfg.plant.model!r}")
+
+
+class SitlVehicle:
+    """One vehicle on its sockets, logging into ``log_dir``.
+
+    ``exit_when_landed_after_offboard_loss``: ``stop_reason`` is set (and :meth:`run` returns)
+    once an offboard-loss failsafe has landed and disarmed the vehicle (its ground station is
+    gone), so a plant started by a ground station ends as a real vehicle's flight would.
+    """
+
+    def __init__(self, cfg: Config, log_dir: Path,
+                 exit_when_landed_after_offboard_loss: bool = False) -> None:
+        check_sitl_config(cfg)
+        self.cfg = cfg
+        self.log_dir = Path(log_dir)
+        self.exit_when_landed = exit_when_landed_after_offboard_loss
+        plant_cfg = cfg.plant
+        if plant_cfg.start_on_floor:
+            x, y, _ = plant_cfg.initial_position_m
+            plant_cfg = replace(plant_cfg, initial_position_m=(x, y, 0.0),
+                                initial_velocity_m_s=(0.0, 0.0, 0.0),
+                                initial_rates_deg_s=(0.0, 0.0, 0.0))
+        self.plant = make_plant(cfg.vehicle, plant_cfg, 0.0)
+        self.state = self.plant.state
+        self.px4 = Px4State(cfg.plant.offboard_loss_timeout_s, landed=self._touching(self.state))
+        self.telemetry = Telemetry(cfg, self.px4, 0.0, home=self.state.p)
+        self.mocap = MocapStream(cfg.mocap, 0.0)
+        self.wind = Wind(cfg.plant.wind) if cfg.plant.wind.enabled else None
+        self.setpoint: Setpoint | None = None
+        self.command: RateCommand = MOTORS_OFF
+        self.loop = RealtimeLoop(cfg.plant.physics_rate_hz)
+        self._unix0 = time.time()
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        (self.log_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+        self.tlog = TlogWriter(self.log_dir / "link.tlog")
+        self.link = MavlinkLink(UdpSocket(Endpoint.parse(cfg.plant.mavlink_url)),
+                                cfg.plant.system_id, cfg.plant.link, self.tlog, self._unix_time)
+        self.mocap_sock = UdpSocket(Endpoint.parse(cfg.plant.mocap_url))
+        self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
+                                         srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
+        self.mocap_sent = 0
+        self._csv: TextIO = (self.log_dir / "state.csv").open("w")
+        self._csv.write(",".join(STATE_COLUMNS) + "\n")
+        self._csv_every = max(1, round(cfg.plant.physics_rate_hz / cfg.plant.state_log_hz))
+        self._dt = 1.0 / cfg.plant.physics_rate_hz
+        self.stop_reason: str | None = None
+
+    # -- wiring -----------------------------------------------------------------------------
+
+    def _unix_time(self, t: float) -> float:
+        return self._unix0 + t
+
+    @staticmethod
+    def _touching(state: PlantState) -> bool:
+        return state.p[2] >= -TOUCH_HEIGHT_M and float(np.linalg.norm(state.v)) < TOUCH_SPEED_M_S
+
+    def _snapshot(self) -> Snapshot:
+        up = self.link.uplink
+        return Snapshot(self.state, self.command, self.loop.load,
+                        up.lost / up.offered if up.offered else 0.0,
+                        self.link.counts.datagrams_rejected)
+
+    def describe(self) -> list[str]:
+        """Where it talks and logs, one line each."""
+        m = self.cfg.mocap
+        return [f"MAVLink {self.link.sock.describe()}, system {self.cfg.plant.system_id}",
+                f"mocap ATT_POS_MOCAP {m.rate_hz:g} Hz, frame {m.output_frame}: "
+                f"{self.mocap_sock.describe()}",
+                f"log dir {self.log_dir}",
+                f"physics {self.cfg.plant.physics_rate_hz:g} Hz real time"]
+
+    def step(self, k: int) -> None:
+        """Physics step k: advance to t_k and run everything due then."""
+        t = k * self._dt
+        if self.wind is not None:
+            self.plant.set_external_acceleration(self.wind.acceleration(t))
+        self.state = self.plant.advance(t, self.command)
+        self.px4.update(t, self._touching(self.state))
+        for text in self.px4.pop_texts():
+            self.link.send(t, self.telemetry.statustext(text, mavlink.MAV_SEVERITY_WARNING))
+        self.command = self._next_command()
+        self.mocap.on_step(self.state)
+        for frame in self.mocap.due(t):
+            msg = att_pos_mocap(frame, self.cfg.mocap.output_frame)
+            self.mocap_sock.send(bytes(msg.pack(self.mocap_mav)))
+            self.mocap_mav.seq = (self.mocap_mav.seq + 1) % 256
+            self.mocap_sent += 1
+        snap = self._snapshot()
+        for msg in self.telemetry.streams(t, snap):
+            self.link.send(t, msg)
+        self.link.poll(t, self._handle, max_datagrams=0)
+        self.link.flush(t)
+        if k % self._csv_every == 0:
+            self._write_row()
+        if self.exit_when_landed and self.px4.offboard_losses and not self.px4.armed \
+                and self.px4.landed:
+            self.stop_reason = "landed and disarmed after offboard loss"
+
+    def _next_command(self) -> RateCommand:
+        motors = self.px4.motors()
+        if motors == Motors.OFFBOARD and self.setpoint is not None:
+            return self.setpoint.command
+        if motors == Motors.LAND:
+            return land_command(self.cfg.vehicle, self.state)
+        return MOTORS_OFF
+
+    def on_input(self) -> None:
+        """Datagrams are readable: handle them now (vehicle time)."""
+        t = self.loop.now()
+        self.link.poll(t, self._handle, max_datagrams=8)  # a few at a time: steps stay on time
+        self.link.flush(t)
+        self.mocap_sock.receive(64)  # udpin mocap: learn the peer; its input is not used
+
+    def _handle(self, t: float, msg: mavlink.MAVLink_message) -> str | None:
+        response = self.telemetry.handle(t, msg, self._snapshot())
+        for reply in response.replies:
+            self.link.send(t, reply)
+        if response.setpoint is not None:
+            self.setpoint = response.setpoint
+        return response.reason
+
+    def _write_row(self) -> None:
+        s, c = self.state, self.command
+        thrust_c, rates_c = clip_command(self.cfg.vehicle, c.thrust_N, np.asarray(c.body_rates))
+        values = [s.t, *s.p, *s.v, *s.q, *s.w, s.thrust_N, thrust_c, *rates_c]
+        flags = [int(self.px4.armed), self.px4.mode.main, self.px4.mode.sub, int(self.px4.landed)]
+        self._csv.write(",".join(f"{v:.9g}" for v in values) + ","
+                        + ",".join(str(f) for f in flags) + "\n")
+
+    # -- running ----------------------------------------------------------------------------
+
+    def run(self, stop: Callable[[], bool]) -> None:
+        """Run in real time until ``stop()`` is true or the vehicle sets ``stop_reason``."""
+        def should_stop() -> bool:
+            return self.stop_reason is not None or stop()
+
+        gc.collect()
+        gc.freeze()  # what exists now is never collected: shorter collector pauses
+        self.loop.start()
+        self._unix0 = time.time()
+
+        self.loop.run(self.step, self.on_input, [self.link.sock.sock, self.mocap_sock.sock],
+                      should_stop)
+
+    def counts(self) -> dict[str, object]:
+        """Everything counted: input and its rejections, link faults, output, mocap, real time."""
+        mocap = self.mocap.emulator.stats
+        return {
+            "input": self.link.counts.as_dict(),
+            "uplink_lost": self.link.uplink.lost,
+            "downlink_lost": self.link.downlink.lost,
+            "messages_sent": self.link.messages_sent,
+            "send_errors": self.link.sock.send_errors + self.mocap_sock.send_errors,
+            "mocap": {"sent": self.mocap_sent, "dropped_random": mocap.dropped_random,
+                      "dropped_scheduled": mocap.dropped_scheduled},
+            "realtime": self.loop.stats.as_dict(),
+            "offboard_losses_s": [round(t, 3) for t in self.px4.offboard_losses],
+            "vehicle_time_s": round(self.state.t, 3),
+        }
+
+    def close(self) -> dict[str, object]:
+        """Close sockets and logs; write and return the counts (``counts.json``)."""
+        counts = self.counts()
+        (self.log_dir / "counts.json").write_text(json.dumps(counts, indent=2) + "\n")
+        self._csv.close()
+        self.tlog.close()
+        self.link.sock.close()
+        self.mocap_sock.close()
+        return counts
+
