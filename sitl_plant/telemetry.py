@@ -103,6 +103,11 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def _optional(param: float) -> int:
+    """A COMMAND_LONG parameter a sender may leave unset (NaN, as MAVSDK does): 0 if so."""
+    return round(param) if math.isfinite(param) else 0
+
+
 class Telemetry:
     """PX4's MAVLink behaviour over :class:`Px4State` for the vehicle ``cfg.vehicle``."""
 
@@ -214,7 +219,7 @@ class Telemetry:
 
     def _command(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
         cmd = msg.command
-        params = (msg.param1, msg.param2, msg.param3, msg.param4)
+        params = (msg.param1, msg.param2, msg.param3, msg.param4)  # unused ones may be NaN
 
         def ack(result: int, reason: str | None = None, extra: list | None = None,
                 text: str | None = None) -> Response:
@@ -230,17 +235,18 @@ class Telemetry:
             return ack(int(d.result), text=d.text)
 
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if not _finite(params[0], params[1]) or params[0] not in (0.0, 1.0):
+            if params[0] not in (0.0, 1.0):
                 return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
             return decided(self.px4.request_arm(t, params[0] == 1.0,
-                                                round(params[1]) == FORCE_MAGIC))
+                                                _optional(params[1]) == FORCE_MAGIC))
         if cmd == mavlink.MAV_CMD_DO_SET_MODE:
-            if not _finite(*params[:3]):
+            if not _finite(params[0], params[1]):
                 return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
             if not int(params[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command",
                            text="DO_SET_MODE: only PX4 custom modes are supported")
-            return decided(self.px4.request_mode(t, FlightMode(int(params[1]), int(params[2]))))
+            mode = FlightMode(int(params[1]), _optional(params[2]))
+            return decided(self.px4.request_mode(t, mode))
         if cmd in (mavlink.MAV_CMD_REQUEST_MESSAGE,
                    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             msg_id = (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION

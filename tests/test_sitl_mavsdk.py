@@ -1,0 +1,84 @@
+"""MAVSDK-Python (4.x, its asyncio API) finds the vehicle as a PX4 multicopter, reads its
+attitude and position, arms it, and flies it with the offboard plugin's set_attitude_rate."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+
+import pytest
+
+from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
+
+pytest.importorskip("mavsdk", reason="mavsdk missing (test extras: pip install -e .[test])")
+from mavsdk.asyncio import (  # noqa: E402
+    Autopilot,
+    ComponentType,
+    Configuration,
+    Mavsdk,
+    Vehicle,
+)
+from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
+from mavsdk.asyncio.plugins.offboard import AttitudeRate, OffboardAsync  # noqa: E402
+from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
+
+
+async def _until(probe, timeout_s: float, what: str):
+    """Poll the coroutine factory ``probe`` until it returns something truthy."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        value = await probe()
+        if value:
+            return value
+        await asyncio.sleep(0.05)
+    raise AssertionError(f"{what} within {timeout_s} s")
+
+
+async def _fly(port: int) -> dict:
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await sdk.add_any_connection(f"udpin://{LOOPBACK}:{port}")
+        system = await sdk.first_autopilot(timeout_s=10.0)
+        assert system is not None, "MAVSDK found no autopilot within 10 s"
+        seen = {"autopilot": await system.autopilot_type(),
+                "vehicle": await system.vehicle_type()}
+        telemetry, action, offboard = (TelemetryAsync(system), ActionAsync(system),
+                                       OffboardAsync(system))
+
+        async def level_quaternion():
+            q = await telemetry.attitude_quaternion()
+            return q if math.isfinite(q.w) and abs(q.w - 1.0) < 1e-6 else None
+
+        async def position():
+            pv = await telemetry.position_velocity_ned()
+            return pv if math.isfinite(pv.position.down_m) else None
+
+        seen["quaternion"] = await _until(level_quaternion, 5.0, "no level attitude")
+        seen["start"] = (await _until(position, 5.0, "no position")).position
+        await action.arm()
+        await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.7))
+        await asyncio.sleep(1.2)  # PX4: a setpoint stream must exist before OFFBOARD
+        await offboard.start()
+        seen["mode"] = await _until(
+            lambda: _mode_is(telemetry, FlightMode.OFFBOARD), 3.0, "not in OFFBOARD")
+        await asyncio.sleep(1.0)
+        seen["end"] = (await telemetry.position_velocity_ned()).position
+        await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.0))
+        return seen
+
+
+async def _mode_is(telemetry: TelemetryAsync, mode: FlightMode) -> bool:
+    return await telemetry.flight_mode() == mode
+
+
+def test_mavsdk_discovers_reads_and_flies_it_in_offboard(tmp_path) -> None:
+    port = free_udp_port()
+    with plant_process(tmp_path, f"udpout:{LOOPBACK}:{port}") as plant:
+        seen = asyncio.run(asyncio.wait_for(_fly(port), timeout=30.0))
+    assert seen["autopilot"] == Autopilot.PX4
+    assert seen["vehicle"] == Vehicle.MULTICOPTER
+    start, end = seen["start"], seen["end"]
+    assert (start.north_m, start.east_m, start.down_m) == pytest.approx((0.0, 1.0, 0.0), abs=1e-3)
+    assert end.down_m < -0.3, f"thrust 0.7 > hover for 1 s, yet down = {end.down_m} m"
+    assert plant.counts["input"]["messages_accepted"] > 20
