@@ -106,7 +106,7 @@ def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_pa
                                      5.0, stream.tick)
                 assert reply is not None, f"the vehicle stopped answering after {start} frames"
             stream.run_for(0.3)
-            heartbeat = gcs.latest["HEARTBEAT"]
+            heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", 2.0, stream.tick)
             pos = gcs.latest["LOCAL_POSITION_NED"]
             att = gcs.latest["ATTITUDE"]
         assert plant.proc.returncode == 0, plant.output
