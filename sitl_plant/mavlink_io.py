@@ -20,8 +20,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
-
-from .tlog import TlogWriter
+from gcs_hybrid.tlog import TlogWriter
 
 #: Receive buffer asked of the OS for the vehicle's sockets [bytes] (the OS may cap it).
 _RCVBUF = 1 << 22

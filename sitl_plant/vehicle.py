@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.actuator_model import clip_command
 from gcs_hybrid.config import Config, ConfigError
+from gcs_hybrid.tlog import TlogWriter
 
 from .commands import MOTORS_OFF, Setpoint, land_command
 from .dynamics import PlantState, RateCommand, make_plant
@@ -32,7 +33,6 @@ from .mocap_stream import MocapStream, att_pos_mocap
 from .px4_state import Motors, Px4State
 from .realtime import RealtimeLoop
 from .telemetry import Snapshot, Telemetry
-from .tlog import TlogWriter
 from .wind import Wind
 
 #: The land detector's input: resting on the floor means within this height [m] of it ...

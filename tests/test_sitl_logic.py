@@ -23,6 +23,7 @@ from gcs_hybrid.config import (
     config_from_dict,
 )
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix
+from gcs_hybrid.tlog import TlogWriter
 from sitl_plant.commands import (
     RejectedInputError,
     land_command,
@@ -44,7 +45,6 @@ from sitl_plant.px4_state import (
     Result,
 )
 from sitl_plant.realtime import DeadlineStats
-from sitl_plant.tlog import TlogWriter
 from sitl_plant.wind import Wind
 
 VEHICLE = VehicleConfig()
