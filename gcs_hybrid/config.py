@@ -307,6 +307,9 @@ class PlantConfig:
     #: Where the emulated mocap sends ATT_POS_MOCAP.
     mocap_url: str = "udpout:127.0.0.1:14541"
     system_id: int = 1
+    #: MAVLink 2 signing key file (32 bytes or 64 hex characters): when set, the vehicle signs
+    #: what it sends and ignores unsigned or wrongly signed input.
+    signing_key_file: str | None = None
     #: PX4's COM_OF_LOSS_T: no valid setpoint for this long in OFFBOARD -> AUTO.LAND [s].
     offboard_loss_timeout_s: float = 1.0
     #: Start at rest on the floor below ``initial_position_m`` (a real vehicle is switched on on

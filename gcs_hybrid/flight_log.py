@@ -27,6 +27,7 @@ class FlightLog:
         self.clock, self.flush_s = clock, flush_s
         self._csv: TextIO = (path / "control.csv").open("w")
         self._csv.write(",".join(self.columns) + "\n")
+        self._csv.flush()
         self._events: TextIO = (path / "events.jsonl").open("w")
         self.tlog = TlogWriter(path / "link.tlog")
         self._last_flush = clock()

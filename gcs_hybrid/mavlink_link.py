@@ -10,13 +10,11 @@ out to ``link.tlog``. Plugins (telemetry, commands, time sync, offboard) subscri
 from __future__ import annotations
 
 import asyncio
-import binascii
 import collections
 import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
@@ -25,6 +23,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from .config import LinkConfig  # noqa: E402
+from .signing import SigningKeyError, enable_signing, read_signing_key  # noqa: E402
 from .tlog import TlogWriter  # noqa: E402
 
 Handler = Callable[[Any], None]
@@ -32,21 +31,6 @@ Handler = Callable[[Any], None]
 
 class LinkError(RuntimeError):
     """The link could not be opened, or the vehicle does not answer (one-line message)."""
-
-
-def read_signing_key(path: str | Path) -> bytes:
-    """A 32-byte MAVLink 2 signing key from a file: 32 raw bytes or 64 hex characters."""
-    data = Path(path).read_bytes()
-    text = data.strip()
-    if len(text) == 64:
-        try:
-            return binascii.unhexlify(text)
-        except binascii.Error:
-            pass
-    if len(data) == 32:
-        return data
-    raise LinkError(f"link.signing_key_file {path}: expected 32 bytes or 64 hex characters, "
-                    f"got {len(data)} bytes")
 
 
 def open_connection(cfg: LinkConfig) -> mavutil.mavfile:
@@ -94,8 +78,11 @@ class MavlinkLink:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._heartbeat: asyncio.Task | None = None
         if cfg.signing_key_file:
-            self.conn.setup_signing(read_signing_key(cfg.signing_key_file), sign_outgoing=True,
-                                    allow_unsigned_callback=lambda *_: False)
+            try:
+                enable_signing(self.mav, read_signing_key(cfg.signing_key_file))
+            except SigningKeyError as exc:
+                self.conn.close()
+                raise LinkError(f"link.signing_key_file: {exc}") from None
 
     # -- lifetime ---------------------------------------------------------------------------
     def start(self) -> None:

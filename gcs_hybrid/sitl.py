@@ -33,7 +33,9 @@ def start_plant(cfg: Config, plant_dir: Path, link_port: int, mocap_port: int) -
     """Start the plant sending to our link and mocap ports; its config and logs in plant_dir."""
     plant_dir.mkdir(parents=True, exist_ok=True)
     plant_cfg = cfg.replace({"plant.mavlink_url": f"udpout:127.0.0.1:{link_port}",
-                             "plant.mocap_url": f"udpout:127.0.0.1:{mocap_port}"})
+                             "plant.mocap_url": f"udpout:127.0.0.1:{mocap_port}",
+                             "plant.signing_key_file": (cfg.plant.signing_key_file
+                                                        or cfg.link.signing_key_file)})
     write_config(plant_dir, plant_cfg)
     out = (plant_dir / "stdout.log").open("w")
     return subprocess.Popen(

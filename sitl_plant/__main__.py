@@ -19,6 +19,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from gcs_hybrid.config import ConfigError, config_from_dict, load_config, parse_overrides
+from gcs_hybrid.signing import SigningKeyError
 
 from .vehicle import SitlVehicle, check_sitl_config
 
@@ -64,6 +65,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     try:
         vehicle = SitlVehicle(cfg, log_dir, args.exit_when_landed_after_offboard_loss)
+    except SigningKeyError as exc:
+        print(f"sitl-plant: plant.signing_key_file: {exc}", file=sys.stderr)
+        return 2
     except OSError as exc:
         print(f"sitl-plant: cannot open its sockets or log dir: {exc}", file=sys.stderr)
         return 1

@@ -20,6 +20,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
+from gcs_hybrid.signing import enable_signing
 from gcs_hybrid.tlog import TlogWriter
 
 #: Receive buffer asked of the OS for the vehicle's sockets [bytes] (the OS may cap it).
@@ -167,6 +168,8 @@ class InputCounts:
 
 def _bad_data_reason(msg: mavlink.MAVLink_bad_data) -> str:
     text = str(msg.reason)
+    if "signature" in text:
+        return "bad_signature"
     if "CRC" in text:
         return "bad_crc"
     if "length" in text:
@@ -183,10 +186,13 @@ class Datagram:
     bad_reason: str | None
 
 
-def decode_datagram(data: bytes) -> Datagram:
-    """Decode all frames in ``data`` (MAVLink 2 or 1) with a fresh parser."""
+def decode_datagram(data: bytes, signing_key: bytes | None = None) -> Datagram:
+    """Decode all frames in ``data`` (MAVLink 2 or 1) with a fresh parser; with a signing key,
+    unsigned and wrongly signed frames are rejected (``bad_signature``)."""
     parser = mavlink.MAVLink(None)
     parser.robust_parsing = True
+    if signing_key is not None:
+        enable_signing(parser, signing_key)
     messages = []
     bad: str | None = None
     for msg in parser.parse_buffer(data) or []:
@@ -209,10 +215,14 @@ class MavlinkLink:
     """The vehicle side of a MAVLink link: ``system_id``, component MAV_COMP_ID_AUTOPILOT1."""
 
     def __init__(self, sock: UdpSocket, system_id: int, faults: LinkFaultConfig,
-                 tlog: TlogWriter | None, unix_time: Callable[[float], float]) -> None:
+                 tlog: TlogWriter | None, unix_time: Callable[[float], float],
+                 signing_key: bytes | None = None) -> None:
         self.sock = sock
         self.mav = mavlink.MAVLink(None, srcSystem=system_id,
                                    srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self.signing_key = signing_key
+        if signing_key is not None:
+            enable_signing(self.mav, signing_key)
         rng = np.random.default_rng(faults.seed)
         self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng)
         self.downlink = DelayLine(faults.downlink_loss, faults.downlink_latency_s, rng)
@@ -228,7 +238,7 @@ class MavlinkLink:
             self.uplink.offer(t, data)
         due = self.uplink.due(t)
         for data in due:
-            datagram = decode_datagram(data)
+            datagram = decode_datagram(data, self.signing_key)
             accepted = 0
             first = datagram.bad_reason
             for msg in datagram.messages:

@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.actuator_model import clip_command
 from gcs_hybrid.config import Config, ConfigError
+from gcs_hybrid.signing import read_signing_key
 from gcs_hybrid.tlog import TlogWriter
 
 from .commands import MOTORS_OFF, Setpoint, land_command
@@ -85,8 +86,11 @@ class SitlVehicle:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         (self.log_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
         self.tlog = TlogWriter(self.log_dir / "link.tlog")
+        key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
+               else None)
         self.link = MavlinkLink(UdpSocket(Endpoint.parse(cfg.plant.mavlink_url)),
-                                cfg.plant.system_id, cfg.plant.link, self.tlog, self._unix_time)
+                                cfg.plant.system_id, cfg.plant.link, self.tlog, self._unix_time,
+                                signing_key=key)
         self.mocap_sock = UdpSocket(Endpoint.parse(cfg.plant.mocap_url))
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)

@@ -1,0 +1,97 @@
+"""The ground station's pure pieces: modes, setpoints, link budget, time sync, flight log."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from gcs_hybrid.autopilot import (  # noqa: E402
+    guid_options_take_thrust,
+    heartbeat_mode,
+    land_mode,
+    offboard_mode,
+)
+from gcs_hybrid.config import config_from_dict  # noqa: E402
+from gcs_hybrid.flight_log import FlightLog  # noqa: E402
+from gcs_hybrid.link_budget import link_budget  # noqa: E402
+from gcs_hybrid.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
+from gcs_hybrid.signing import SigningKeyError, read_signing_key  # noqa: E402
+
+
+def test_px4_modes_round_trip_through_the_heartbeat_encoding():
+    for mode in (offboard_mode("px4"), land_mode("px4")):
+        custom = (mode.param2 << 16) | (mode.param3 << 24)
+        assert heartbeat_mode("px4", custom).name == mode.name
+    assert offboard_mode("px4").param2 == 6  # PX4_CUSTOM_MAIN_MODE_OFFBOARD
+    assert land_mode("px4").name == "AUTO.LAND"
+    assert offboard_mode("ardupilot").param2 == 20  # GUIDED_NOGPS
+    assert heartbeat_mode("ardupilot", 20).name == "GUIDED_NOGPS"
+
+
+def test_ardupilot_must_take_the_thrust_field_as_thrust():
+    assert guid_options_take_thrust(8) and guid_options_take_thrust(9)
+    assert not guid_options_take_thrust(0) and not guid_options_take_thrust(7)
+
+
+def test_thrust_is_normalised_through_the_inverse_thrust_map():
+    v = config_from_dict({}, {"vehicle.thrust_map_normalized": [0.0, 0.5, 1.0],
+                              "vehicle.thrust_map_fraction": [0.0, 0.25, 1.0]}).vehicle
+    for n in np.linspace(0.0, 1.0, 21):
+        assert normalise_thrust(v, thrust_newtons(v, n)) == pytest.approx(n)
+    assert normalise_thrust(v, 0.25 * 1.37) == pytest.approx(0.5)
+    assert normalise_thrust(v, 5.0) == 1.0 and normalise_thrust(v, -1.0) == 0.0
+
+
+def test_rate_setpoints_are_clamped_to_the_vehicle_limits():
+    v = config_from_dict({}).vehicle
+    sp = rate_setpoint(v, 0.7, np.array([10.0, -10.0, 10.0]))
+    np.testing.assert_allclose(np.degrees(sp.body_rates), [200.0, -200.0, 300.0])
+    assert sp.thrust == pytest.approx(0.7 / 1.37)
+
+
+def test_link_budget_against_a_57600_baud_radio():
+    cfg = config_from_dict({}, {"link.url": "serial:/dev/ttyUSB0:57600"})
+    budget = link_budget(cfg, downlink_Bps=1500.0)
+    # 51 B x 50 Hz + 21 B x 1 Hz + 30 B x 5 Hz
+    assert budget.uplink_Bps == pytest.approx(51 * 50 + 21 + 30 * 5)
+    assert budget.capacity_Bps == 5760.0
+    assert budget.verdict == "warn"  # 73% of capacity, over the 50% margin
+    assert link_budget(cfg.replace({"controller.rate_hz": 100.0}), 1500.0).verdict == "refuse"
+    assert link_budget(cfg.replace({"link.url": "udpin:0.0.0.0:14540"}), 1500.0).verdict == "ok"
+
+
+def test_signing_keys_are_32_bytes_or_64_hex(tmp_path):
+    raw, hexed, bad = tmp_path / "raw", tmp_path / "hex", tmp_path / "bad"
+    raw.write_bytes(bytes(range(32)))
+    hexed.write_text(bytes(range(32)).hex() + "\n")
+    bad.write_text("short")
+    assert read_signing_key(raw) == read_signing_key(hexed) == bytes(range(32))
+    with pytest.raises(SigningKeyError, match="expected 32 bytes or 64 hex"):
+        read_signing_key(bad)
+    with pytest.raises(SigningKeyError, match="cannot read"):
+        read_signing_key(tmp_path / "none")
+
+
+def test_the_flight_log_flushes_within_its_period(tmp_path):
+    now = [0.0]
+    log = FlightLog(tmp_path, config_from_dict({}), ("t", "x"), clock=lambda: now[0])
+    log.row([0.0, 1.0])
+    assert (tmp_path / "control.csv").read_text() == "t,x\n"  # buffered
+    now[0] = 0.15
+    log.row([0.15, 2.0])
+    assert (tmp_path / "control.csv").read_text().splitlines()[-1] == "0.15,2"
+    log.event(0.15, "phase", phase="track")
+    assert json.loads((tmp_path / "events.jsonl").read_text()) == {
+        "t": 0.15, "event": "phase", "phase": "track"}
+    log.close({"ok": True})
+    assert json.loads((tmp_path / "summary.json").read_text()) == {"ok": True}
+
+
+def test_mavlink_heartbeat_constants_match_what_the_plant_sends():
+    assert mavlink.MAV_AUTOPILOT_PX4 == 12 and mavlink.MAV_TYPE_QUADROTOR == 2
