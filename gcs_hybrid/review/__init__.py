@@ -1,0 +1,7 @@
+"""Log review: read a run directory (or a tlog), compute its metrics, plot it, report it.
+
+``run_reader`` reads control.csv, events.jsonl, summary.json, config.yaml and link.tlog (``tlog``)
+tolerantly; ``signals`` picks each plotted quantity from the best source a run holds; ``metrics``
+are pure functions over arrays; ``plots`` draws the PNGs; ``report`` formats the terminal table,
+the JSON and the HTML file; ``command`` is ``gcs-hybrid review``.
+"""
