@@ -2,6 +2,7 @@
 
     gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]   lockstep simulation
     gcs-hybrid check CONFIG.yaml [--set key=value ...]               feasibility (eqs. 7, 59)
+    gcs-hybrid review RUN_DIR [RUN_DIR ...] [--json] [--out DIR] [--html]   log review
 
 Errors in the input print one line on stderr and exit with status 2.
 """
@@ -65,6 +66,14 @@ def _print_summary(s: dict, out: object) -> None:
     print(f"wall time           {s['wall_s']:.2f} s ({s['realtime_factor']:.0f}x real time)")
 
 
+def _add_review(sub: argparse._SubParsersAction) -> None:
+    """``review``: the log review (``gcs_hybrid.review.command``)."""
+    from .review.command import configure
+
+    configure(sub.add_parser("review", help="review run directories and tlogs: table, "
+                                            "figures, --json, --html"))
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="gcs-hybrid", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -78,6 +87,7 @@ def _parser() -> argparse.ArgumentParser:
     chk.add_argument("config")
     chk.add_argument("--set", action="append", metavar="KEY=VALUE")
     chk.set_defaults(func=_cmd_check)
+    _add_review(sub)
     return ap
 
 

@@ -204,6 +204,7 @@ def run_metrics(run: Run) -> dict[str, object]:
         m["duration_s"] = span[1] - span[0]
         m["phases"] = [{"phase": p.name, "start_s": p.start_s, "end_s": p.end_s,
                         "duration_s": p.duration_s} for p in phases(run.events, span[1])]
+    m.update(_holdings(run))
     m.update(_tracking(run, t))
     m.update(_commands(run))
     m.update(_mocap(run))
@@ -218,8 +219,9 @@ def run_metrics(run: Run) -> dict[str, object]:
                      for x in link_losses(run.tlog)]
         m["message_rates"] = [vars(x) for x in message_rates(run.tlog)]
         m["tlog_modes"] = [vars(x) for x in run.tlog.modes]
-    for kind in ("failsafe", "mode", "warning"):
-        m[f"{kind}_events"] = [e for e in run.events if e.get("event") == kind]
+    if run.table:
+        for kind in ("failsafe", "mode", "warning"):
+            m[f"{kind}_events"] = [e for e in run.events if e.get("event") == kind]
     m["cut"] = bool(run.cuts)
     m["notes"] = [str(n) for n in run.notes]
     return m
@@ -291,7 +293,22 @@ def _mocap(run: Run) -> dict[str, object]:
         m["mocap_rate_hz"] = s["mocap_frames"] / s["duration_s"]
     if run.has("t_capture_s"):
         m.update(frame_stats(run.table["t_capture_s"]))
-    rejected = [e for e in run.events if e.get("event") == "rejected"]
-    m["rejected_frames"] = len(rejected)
-    m["rejected_by_reason"] = dict(Counter(str(e.get("reason", "?")) for e in rejected))
+    if run.table:
+        rejected = [e for e in run.events if e.get("event") == "rejected"]
+        m["rejected_frames"] = len(rejected)
+        m["rejected_by_reason"] = dict(Counter(str(e.get("reason", "?")) for e in rejected))
+    return m
+
+
+def _holdings(run: Run) -> dict[str, object]:
+    """Where attitude and position come from, and the box the position stayed in [m]."""
+    m: dict[str, object] = {}
+    att, pos = signals.euler_rpy(run), signals.position(run)
+    if att is not None:
+        m["attitude_source"] = f"{att.source} ({len(att.t)} samples)"
+    if pos is not None:
+        m["position_source"] = f"{pos.source} ({len(pos.t)} samples)"
+        m["position_range_m"] = [[float(lo), float(hi)] for lo, hi in
+                                 zip(pos.values.min(axis=0), pos.values.max(axis=0),
+                                     strict=True)]
     return m
