@@ -37,6 +37,8 @@ MAX_RATE_RAD_S = np.radians([200.0, 200.0, 300.0])
 LINK_T0_US = 1_700_000_000_000_000  #: the tlog's first record [us since the Unix epoch]
 LINK_DROPPED = (30, 31, 32, 150, 190)  #: vehicle frames counted in seq but not logged
 LINK_VEHICLE_FRAMES = 2 * 101 + 3  #: ATTITUDE + LOCAL_POSITION_NED at 50 Hz, HEARTBEAT 1 Hz
+LINK_ATTITUDE_FRAMES = 101 - 3  #: frames 31, 150, 190 of the vehicle's stream are ATTITUDE
+LINK_POSITION_FRAMES = 101 - 2  #: frames 30, 32 are LOCAL_POSITION_NED
 LINK_SETPOINTS = 101  #: SET_ATTITUDE_TARGET from the ground station at 50 Hz
 
 
