@@ -2,7 +2,6 @@
 
     gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]   lockstep simulation
     gcs-hybrid check CONFIG.yaml [--set key=value ...]               feasibility (eqs. 7, 59)
-    gcs-hybrid review RUN_DIR [RUN_DIR ...] [--json] [--out DIR] [--html]   log review
 
 Errors in the input print one line on stderr and exit with status 2.
 """

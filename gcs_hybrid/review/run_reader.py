@@ -128,7 +128,9 @@ def _tlog_only(path: Path, name: str | None = None) -> Run:
 def _read_tlog(path: Path, notes: list[Note]) -> Tlog:
     try:
         tlog = read_tlog(path)
-    except (OSError, TlogError) as exc:
+    except OSError as exc:
+        raise ReviewError(f"{path}: cannot read ({exc.strerror})") from exc
+    except TlogError as exc:
         raise ReviewError(f"{path}: cannot read: {exc}; expected a MAVLink tlog") from exc
     if tlog.cut:
         notes.append(Note(path.name, "cut", f"cut mid-frame: the last "

@@ -90,8 +90,7 @@ def read_tlog(path: str | Path) -> Tlog:
     finally:
         conn.close()
     if not rows and size > 0:
-        raise TlogError(f"{path}: expected MAVLink tlog records (8-byte time + frame), "
-                        "found none")
+        raise TlogError("no MAVLink records (8-byte time + frame)")
     t0 = min((r[0][0] for r in rows.values()), default=0.0)
     messages = {name: _stack(r, t0) for name, r in rows.items()}
     sources = sorted({(int(s), int(c)) for m in messages.values()
