@@ -9,6 +9,8 @@ $(BIN)/.installed: pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[dev]'
+	# MAVProxy (a peer of the SITL tests) without its GUI dependencies
+	$(BIN)/pip install -q --no-deps mavproxy
 	touch $@
 
 demo: $(BIN)/.installed

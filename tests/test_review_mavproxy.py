@@ -7,6 +7,7 @@ ATTITUDE_TARGET), then stops MAVProxy and reviews the tlog it wrote.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import socket
 import subprocess
@@ -59,6 +60,8 @@ def mavproxy_tlog(tmp_path_factory):
     if not MAVPROXY.exists():
         pytest.skip(f"MAVProxy is not installed in this environment ({MAVPROXY} missing): "
                     "pip install --no-deps mavproxy pyserial")
+    if importlib.util.find_spec("serial") is None:
+        pytest.skip("pyserial is not installed, and mavproxy.py imports it at start-up")
     work = tmp_path_factory.mktemp("mavproxy")
     tlog = work / "flight.tlog"
     port = _free_udp_port()
