@@ -93,9 +93,10 @@ def test_mocap_frames_dropouts_and_rejections(metrics):
 
 
 def test_loop_latency_percentiles(metrics):
-    assert metrics["latency_p50_ms"] == 1e3 * syn.DT
-    assert metrics["latency_p99_ms"] == 2e3 * syn.DT  # 30 of 1920 rows at 2/64 s
-    assert metrics["latency_max_ms"] == 2e3 * syn.DT
+    # receive -> send is half the capture -> send latency of the synthetic run
+    assert metrics["latency_p50_ms"] == 0.5e3 * syn.DT
+    assert metrics["latency_p99_ms"] == 1e3 * syn.DT  # 30 of 1920 rows at 2/64 s
+    assert metrics["latency_max_ms"] == 1e3 * syn.DT
 
 
 def test_link_losses_and_rates_from_the_tlog(metrics):

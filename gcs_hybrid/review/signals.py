@@ -109,9 +109,10 @@ def rate_command(run: Run) -> Command | None:
 
 
 def latency(run: Run) -> Signal | None:
-    """Loop latency t_send_s - t_capture_s [s] per control step."""
-    if run.has("t_send_s", "t_capture_s"):
-        lat = run.table["t_send_s"] - run.table["t_capture_s"]
+    """Loop latency t_send_s - t_receive_s [s] per control step: mocap frame received to
+    SET_ATTITUDE_TARGET sent, as summary.json's latency_p50_ms / latency_p99_ms."""
+    if run.has("t_send_s", "t_receive_s"):
+        lat = run.table["t_send_s"] - run.table["t_receive_s"]
         return Signal(run.table["t"], lat[:, None], "control.csv")
     return None
 
