@@ -14,7 +14,7 @@ $(BIN)/.installed: pyproject.toml
 	touch $@
 
 demo: $(BIN)/.installed
-	$(BIN)/gcs-hybrid sim config/scenarios/paper_yaw175_hneg.yaml
+	$(BIN)/gcs-hybrid sitl
 
 test: $(BIN)/.installed
 	$(BIN)/ruff check .

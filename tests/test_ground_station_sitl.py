@@ -1,0 +1,163 @@
+"""The ground station flies the SITL vehicle (a real process) over real UDP MAVLink.
+
+Each flight is a real-time run of the paper's experiment, shortened where the check allows:
+takeoff blend, the circle of eq. (57), landing, disarm.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs_hybrid.config import Config, load_config
+from gcs_hybrid.flight import flight_config
+from gcs_hybrid.lockstep import COLUMNS, simulate
+from gcs_hybrid.sitl import fly_sitl
+from gcs_hybrid.summary import table_summary
+
+SCENARIO = "config/scenarios/sitl_paper.yaml"
+GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
+
+
+def _cfg(**overrides) -> Config:
+    return load_config(SCENARIO, {"flight.status_hz": 0.5, **overrides})
+
+
+def _fly(cfg: Config, run_dir: Path) -> tuple[dict, str]:
+    out = io.StringIO()
+    summary = asyncio.run(fly_sitl(cfg, run_dir, out))
+    return summary, out.getvalue()
+
+
+def _events(run_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
+
+
+def _phases(run_dir: Path) -> list[str]:
+    return [e["phase"] for e in _events(run_dir) if e["event"] == "phase"]
+
+
+def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path):
+    cfg = _cfg(**{"flight.duration_s": 20.0})
+    summary, out = _fly(cfg, tmp_path / "run")
+    run = tmp_path / "run"
+    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"]
+    assert summary["converged"], out
+    sitl_err = max(summary["max_abs_err_after_10s_m"])
+    lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
+    res = simulate(lock_cfg)
+    lock = table_summary(COLUMNS, res.table, res.jumps, cfg.trajectory.takeoff_s)
+    lock_err = max(lock["max_abs_err_after_10s_m"])
+    assert abs(sitl_err - lock_err) <= 0.5 * lock_err, (sitl_err, lock_err)
+    for name in ("config.yaml", "control.csv", "events.jsonl", "link.tlog", "summary.json"):
+        assert (run / name).stat().st_size > 0
+    assert (run / "plant" / "link.tlog").stat().st_size > 0
+    assert summary["latency_p99_ms"] < 20.0
+    assert 95.0 < summary["mocap_rate_hz"] < 105.0
+
+
+def test_a_short_mocap_dropout_is_flown_through_on_prediction(tmp_path):
+    cfg = _cfg(**{"flight.duration_s": 6.0, "mocap.dropouts_s": [[10.0, 10.3]]})
+    summary, out = _fly(cfg, tmp_path / "run")
+    assert _phases(tmp_path / "run")[-1] == "disarmed", out
+    assert summary["failsafes"] == []
+    assert max(summary["max_abs_err_last_10s_m"]) < 0.10
+
+
+def test_a_dropout_longer_than_the_timeout_lands_the_vehicle(tmp_path):
+    cfg = _cfg(**{"flight.duration_s": 20.0, "mocap.dropouts_s": [[9.0, 30.0]]})
+    summary, out = _fly(cfg, tmp_path / "run")
+    events = _events(tmp_path / "run")
+    fs = [e for e in events if e["event"] == "failsafe"]
+    assert fs and fs[0]["kind"] == "mocap_timeout" and fs[0]["action"] == "vehicle LAND mode"
+    assert any(e["event"] == "mode" and e["mode"] == "AUTO.LAND" for e in events)
+    assert any(e["event"] == "armed" and not e["armed"] for e in events), out
+    assert summary["failsafes"] == ["mocap_timeout"]
+
+
+def _wait_for(predicate, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_after_a_sigkill_of_the_ground_station_the_vehicle_lands_and_disarms(tmp_path):
+    run = tmp_path / "run"
+    gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run)],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
+        time.sleep(1.0)
+    finally:
+        gcs.send_signal(signal.SIGKILL)
+        gcs.wait(10)
+    plant_out = run / "plant" / "stdout.log"
+    assert _wait_for(lambda: "stopped" in plant_out.read_text(), 30), plant_out.read_text()
+    counts = json.loads((run / "plant" / "counts.json").read_text())
+    assert counts["offboard_losses_s"], plant_out.read_text()
+    state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
+    assert state["armed"][-1] == 0 and state["z_m"][-1] > -0.05  # disarmed on the floor
+    rows = (run / "control.csv").read_text().splitlines()
+    assert rows[0].startswith("t,p_x") and len(rows) > 10
+    assert all(json.loads(line) for line in (run / "events.jsonl").read_text().splitlines())
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--set", "gains.kq=-1"], "gains.kq: expected a gain > 0"),
+    (["--set", "vehicle.mass_kg=0.2"], "infeasible configuration"),
+])
+def test_bad_or_infeasible_configs_are_one_line_errors(tmp_path, args, message):
+    done = subprocess.run([*GCS, "sitl", SCENARIO, "--out", str(tmp_path / "r"), *args],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and message in done.stderr and done.stderr.count("\n") == 1
+    assert not (tmp_path / "r").exists()
+
+
+def test_an_unreachable_vehicle_is_a_one_line_error(tmp_path):
+    from gcs_hybrid.sitl import free_udp_port
+
+    done = subprocess.run([*GCS, "fly", SCENARIO, "--out", str(tmp_path / "r"),
+                           "--set", f"link.url=udpin:127.0.0.1:{free_udp_port()}",
+                           "--set", "link.connect_timeout_s=1.0"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "no HEARTBEAT from system 1" in done.stderr
+    assert done.stderr.count("\n") == 1
+
+
+def test_no_mocap_is_a_one_line_error_and_nothing_is_armed(tmp_path):
+    from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
+
+    cfg = _cfg(**{"flight.wait_mocap_s": 1.0})
+    link_port = free_udp_port()
+    plant = start_plant(cfg, tmp_path / "plant", link_port, free_udp_port())  # mocap elsewhere
+    try:
+        done = subprocess.run([*GCS, "fly", SCENARIO, "--out", str(tmp_path / "r"),
+                               "--set", f"link.url=udpin:127.0.0.1:{link_port}",
+                               "--set", f"mocap_input.url=udpin:127.0.0.1:{free_udp_port()}",
+                               "--set", "flight.wait_mocap_s=1.0"],
+                              capture_output=True, text=True, timeout=60)
+    finally:
+        stop_plant(plant)
+    assert done.returncode == 2 and "no mocap frames on udpin:127.0.0.1:" in done.stderr
+    assert done.stderr.count("\n") == 1
+    events = [json.loads(x) for x in (tmp_path / "r" / "events.jsonl").read_text().splitlines()]
+    assert not any(e["event"] == "armed" for e in events)
+    state = np.genfromtxt(tmp_path / "plant" / "state.csv", delimiter=",", names=True)
+    assert np.all(state["armed"] == 0)
+
+
+def test_the_console_script_is_installed():
+    assert os.path.exists(Path(sys.executable).parent / "gcs-hybrid")
