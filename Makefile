@@ -1,4 +1,6 @@
 # Two entry points (README quick start): `make demo` and `make test`. Both create .venv first.
+# MAVProxy (a peer of the SITL tests) is installed with --no-deps: its GUI dependencies are not
+# needed headless.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -9,8 +11,7 @@ $(BIN)/.installed: pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[dev]'
-	# MAVProxy (a peer of the SITL tests) without its GUI dependencies
-	$(BIN)/pip install -q --no-deps mavproxy
+	$(BIN)/pip install -q --no-deps mavproxy  # a peer of the SITL tests, without its GUI deps
 	touch $@
 
 demo: $(BIN)/.installed

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from . import bench_controller, bench_lockstep, bench_plant
+from . import bench_controller, bench_lockstep, bench_plant, bench_sitl
 from .table import print_table
 
 for title, module in (("paper experiment, lockstep", bench_lockstep),
-                      ("controller", bench_controller), ("plant", bench_plant)):
+                      ("controller", bench_controller), ("plant", bench_plant),
+                      ("SITL vehicle, real time", bench_sitl)):
     print_table(module.run(), title)

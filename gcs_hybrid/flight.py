@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from .actuator_model import ActuatorState, actuator_at, actuator_command
 from .autopilot import guid_options_take_thrust, land_mode, offboard_mode
@@ -50,6 +51,7 @@ from .vehicle_state import VehicleTelemetry
 
 _HISTORY = 64  #: commands kept for prediction (>= (latency + timeout) x control rate)
 _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
+_LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
 
 
@@ -296,8 +298,9 @@ class Flight:
         elif self.phase == "track" and t >= tr.land_at_s:
             self.set_phase("land")
         elif self.phase == "land" and t >= self._landing_end:
+            on_ground = self.telemetry.state.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
             near_floor = self.frame is not None and self.frame.position[2] > _LANDED_Z_M
-            if near_floor or t >= self._landing_end + 3.0:
+            if on_ground or (near_floor and t >= self._landing_end + _LANDED_WAIT_S):
                 await self._disarm(force=False)
 
     async def _checks(self, now: float, t: float) -> None:
