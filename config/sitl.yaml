@@ -96,13 +96,14 @@ mocap_input:           # where the ground station reads the pose (see MocapInput
   source: mavlink                  # mavlink (ATT_POS_MOCAP / ODOMETRY) or motioncapture
   url: udpin:127.0.0.1:14541
   frame: ned                       # ned, zup or yup
-  time_base: vehicle               # vehicle (TIMESYNC-mapped time stamps) or receive
+  time_base: vehicle               # vehicle (TIMESYNC-mapped time stamps) or receive (motioncapture: receive)
   latency_s: 0.0                   # with time_base receive: the known mocap latency
   backend: vicon
   hostname: 127.0.0.1
   rigid_body: mqx
-  max_speed_m_s: 10.0
-  timeout_s: 0.5
+  max_speed_m_s: 10.0               # pose gate: faster moves from the last good frame are rejected
+  timeout_s: 0.5                   # longest wait for a frame (counted); gate re-anchors after this gap
+  connect_timeout_s: 5.0           # motioncapture: longest wait for the backend to connect
 flight:
   duration_s: 60.0
   geofence_min_m: [-4.0, -4.0, -3.0]

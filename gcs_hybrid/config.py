@@ -351,7 +351,10 @@ class MocapInputConfig:
     z up; body x forward, y left, z up) or ``yup`` (x north, y up, z east; body x forward, y up,
     z right). ``time_base``: ``vehicle`` (the message's time stamp is the capture time on the
     vehicle's clock, mapped with TIMESYNC) or ``receive`` (capture = receive time - latency_s).
-    Frames moving faster than ``max_speed_m_s`` from the last good one are rejected.
+    ``motioncapture`` gives no capture time stamp and needs ``receive``. Frames moving faster than
+    ``max_speed_m_s`` from the last good one are rejected. ``timeout_s``: the longest wait for a
+    frame before it is counted as a timeout, and the gap after which the pose gate re-anchors;
+    ``connect_timeout_s``: the longest wait for the ``motioncapture`` backend to connect.
     """
 
     source: str = "mavlink"
@@ -364,6 +367,7 @@ class MocapInputConfig:
     rigid_body: str = "mqx"
     max_speed_m_s: float = 10.0
     timeout_s: float = 0.5
+    connect_timeout_s: float = 5.0
 
     def validate(self, key: str) -> None:
         _check(self.source in ("mavlink", "motioncapture"), f"{key}.source",
@@ -375,6 +379,11 @@ class MocapInputConfig:
         _check(self.max_speed_m_s > 0, f"{key}.max_speed_m_s", "a speed > 0 m/s",
                self.max_speed_m_s)
         _check(self.timeout_s > 0, f"{key}.timeout_s", "a timeout > 0 s", self.timeout_s)
+        _check(self.connect_timeout_s > 0, f"{key}.connect_timeout_s", "a timeout > 0 s",
+               self.connect_timeout_s)
+        _check(self.source != "motioncapture" or self.time_base == "receive", f"{key}.time_base",
+               "'receive' with source motioncapture (it gives no capture time stamp)",
+               self.time_base)
 
 
 @dataclass(frozen=True)
