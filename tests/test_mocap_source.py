@@ -1,0 +1,256 @@
+"""MavlinkMocapSource over real UDP sockets on 127.0.0.1, with a pymavlink sender."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import socket
+from collections.abc import Awaitable, Callable
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.config import MocapInputConfig
+from gcs_hybrid.mocap_frames import frame_conversion
+from gcs_hybrid.mocap_source import MavlinkMocapSource, MocapSourceError, PoseFrame
+from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
+
+R_NED = euler_zyx_to_matrix(0.7, -0.2, 0.3)
+Q_NED = quat_from_matrix(R_NED)
+P_NED = np.array([0.5, -1.0, -1.2])
+NAN_COV = [math.nan] * 21
+
+
+class FakeClock:
+    """The ground station's clock, set by the test."""
+
+    def __init__(self, t: float = 50.0) -> None:
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Sender:
+    """A mocap bridge: pymavlink frames sent from a UDP socket to the source."""
+
+    def __init__(self, port: int) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.addr = ("127.0.0.1", port)
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=197)
+
+    def send(self, msg: mavlink.MAVLink_message, v1: bool = False) -> None:
+        self.raw(bytes(msg.pack(self.mav, force_mavlink1=v1)))
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def raw(self, data: bytes) -> None:
+        self.sock.sendto(data, self.addr)
+
+    def mocap(self, t_us: int, p=P_NED, q=Q_NED, v1: bool = False) -> None:
+        self.send(self.mav.att_pos_mocap_encode(t_us, list(q), *p), v1=v1)
+
+    def odometry(self, t_us: int, p=P_NED, q=Q_NED, frame=mavlink.MAV_FRAME_LOCAL_NED,
+                 child=mavlink.MAV_FRAME_BODY_FRD, quality: int = 100) -> None:
+        self.send(self.mav.odometry_encode(t_us, frame, child, *p, list(q), 0, 0, 0, 0, 0, 0,
+                                           NAN_COV, NAN_COV, quality=quality))
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def cfg(**kw) -> MocapInputConfig:
+    c = MocapInputConfig(**{"url": "udpin:127.0.0.1:0", **kw})
+    c.validate("mocap_input")
+    return c
+
+
+async def until(cond: Callable[[], bool], timeout: float = 2.0) -> None:
+    """Wait (bounded) until ``cond()`` holds: datagrams are handled by the event loop."""
+    async with asyncio.timeout(timeout):
+        while not cond():
+            await asyncio.sleep(0.001)
+
+
+def run_with_source(c: MocapInputConfig, body: Callable[..., Awaitable[None]],
+                    vehicle_to_local=None, clock: FakeClock | None = None) -> None:
+    async def main() -> None:
+        async with MavlinkMocapSource(c, vehicle_to_local, clock or FakeClock()) as source:
+            assert source.port > 0
+            sender = Sender(source.port)
+            try:
+                await body(source, sender)
+            finally:
+                sender.close()
+    asyncio.run(main())
+
+
+async def take(source: MavlinkMocapSource, n: int) -> list[PoseFrame]:
+    async with asyncio.timeout(2.0):
+        return [await anext(source) for _ in range(n)]
+
+
+def assert_pose(frame: PoseFrame, p=P_NED, r=R_NED) -> None:
+    np.testing.assert_allclose(frame.position, p, atol=1e-6)
+    np.testing.assert_allclose(frame.rotation, r, atol=1e-6)
+    np.testing.assert_allclose(quat_to_matrix(frame.quaternion), frame.rotation, atol=1e-12)
+    assert np.linalg.norm(frame.quaternion) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_good_frames_mavlink2_and_1_both_messages() -> None:
+    clock = FakeClock(50.0)
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        tx.mocap(1_000_000)
+        tx.odometry(1_010_000)
+        tx.mocap(1_020_000, v1=True)
+        tx.odometry(1_030_000, frame=mavlink.MAV_FRAME_LOCAL_FRD)
+        frames = await take(source, 4)
+        for f in frames:
+            assert_pose(f)
+            assert f.t_receive == 50.0
+        assert [f.t_capture for f in frames] == pytest.approx([1.0, 1.01, 1.02, 1.03], abs=1e-9)
+        s = source.stats
+        assert (s.received, s.accepted, s.rejected, s.time_fallbacks) == (4, 4, {}, 0)
+
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t, clock=clock)
+
+
+@pytest.mark.parametrize("frame", ["zup", "yup"])
+def test_frame_conversion_applied(frame: str) -> None:
+    to_src = frame_conversion(frame).inverse()
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        tx.mocap(1_000_000, p=to_src.position(P_NED), q=to_src.attitude(Q_NED))
+        tx.odometry(1_010_000, p=to_src.position(P_NED), q=to_src.attitude(Q_NED))
+        for f in await take(source, 2):
+            assert_pose(f)
+
+    run_with_source(cfg(frame=frame), body, vehicle_to_local=lambda t: t)
+
+
+def test_bad_frames_counted_by_reason_and_good_ones_still_yielded() -> None:
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        tx.mocap(1_000_000)                                       # good
+        tx.mocap(1_010_000, p=(math.nan, 0.0, 0.0))               # non_finite
+        tx.mocap(1_020_000, q=(0.9, 0.0, 0.0, 0.0))               # non_unit_quaternion
+        tx.mocap(1_000_000)                                       # repeated_timestamp
+        tx.mocap(990_000)                                         # backwards_timestamp
+        tx.mocap(1_030_000, p=P_NED + [10.0, 0.0, 0.0])           # position_jump
+        tx.odometry(1_040_000, frame=mavlink.MAV_FRAME_LOCAL_FLU) # odometry_frame
+        tx.odometry(1_040_000, child=mavlink.MAV_FRAME_BODY_NED)  # odometry_frame
+        tx.odometry(1_040_000, quality=-1)                        # odometry_failed
+        tx.raw(b"\x00garbage\xff\xfe not mavlink at all" * 3)     # bad_bytes
+        good = bytes(tx.mav.att_pos_mocap_encode(1, list(Q_NED), 0, 0, 0).pack(tx.mav))
+        tx.raw(good[:-3] + bytes([good[-3] ^ 0xFF]) + good[-2:])  # bad_crc
+        tx.raw(good[:12])                                         # truncated
+        tx.send(tx.mav.heartbeat_encode(18, 8, 0, 0, 0))          # other_message
+        tx.mocap(1_050_000, p=P_NED + [0.3, 0.0, 0.0])            # good: 0.3 m in 50 ms
+        frames = await take(source, 2)
+        assert_pose(frames[0])
+        assert_pose(frames[1], p=P_NED + [0.3, 0.0, 0.0])
+        await until(lambda: source.stats.received == 14)
+        s = source.stats
+        assert s.accepted == 2
+        assert s.rejected == {"backwards_timestamp": 1, "bad_bytes": 1, "bad_crc": 1,
+                              "non_finite": 1, "non_unit_quaternion": 1, "odometry_failed": 1,
+                              "odometry_frame": 2, "other_message": 1, "position_jump": 1,
+                              "repeated_timestamp": 1, "truncated": 1}
+        assert s.accepted + sum(s.rejected.values()) == s.received
+
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t)
+
+
+def test_vehicle_time_base_maps_and_falls_back() -> None:
+    clock = FakeClock(200.0)
+    mapping: dict[str, float | None] = {"offset": None}
+
+    def vehicle_to_local(t: float) -> float | None:
+        return None if mapping["offset"] is None else t + mapping["offset"]
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        tx.mocap(3_000_000)                    # no mapping yet: receive - latency
+        (f,) = await take(source, 1)
+        assert (f.t_capture, f.t_receive) == pytest.approx((199.97, 200.0))
+        mapping["offset"] = 196.99
+        clock.t = 200.05
+        tx.mocap(3_010_000)
+        (f,) = await take(source, 1)
+        assert (f.t_capture, f.t_receive) == pytest.approx((200.0, 200.05))
+        assert source.stats.time_fallbacks == 1
+
+    run_with_source(cfg(latency_s=0.03), body, vehicle_to_local=vehicle_to_local, clock=clock)
+
+
+def test_vehicle_time_base_without_mapping_callable() -> None:
+    clock = FakeClock(10.0)
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        tx.mocap(5_000_000)
+        (f,) = await take(source, 1)
+        assert f.t_capture == pytest.approx(9.99)
+        assert source.stats.time_fallbacks == 1
+
+    run_with_source(cfg(latency_s=0.01), body, clock=clock)
+
+
+def test_receive_time_base_with_latency_ignores_time_usec() -> None:
+    clock = FakeClock(10.0)
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        for i in range(3):
+            clock.t = 10.0 + 0.01 * i
+            tx.mocap(0)                        # a bridge that sends no time stamp
+            (f,) = await take(source, 1)
+            assert (f.t_capture, f.t_receive) == pytest.approx((clock.t - 0.025, clock.t))
+        s = source.stats
+        assert (s.accepted, s.time_fallbacks, s.rejected) == (3, 0, {})
+
+    run_with_source(cfg(time_base="receive", latency_s=0.025), body,
+                    vehicle_to_local=lambda t: 1e9, clock=clock)
+
+
+def test_rate_estimate_and_slow_consumer() -> None:
+    clock = FakeClock(0.0)
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        for i in range(300):                   # 300 frames at 100 Hz, nobody reading
+            clock.t = 0.01 * i
+            tx.mocap(1_000_000 + 10_000 * i)
+            await until(lambda n=i + 1: source.stats.received == n)
+        s = source.stats
+        assert s.accepted == 300 and s.dropped == 300 - 256
+        assert s.rate_hz == pytest.approx(100.0, abs=1.0)
+        clock.t = 10.0
+        assert source.stats.rate_hz == 0.0
+        frames = await take(source, 256)
+        assert frames[0].t_receive == pytest.approx(0.44)
+
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t, clock=clock)
+
+
+def test_close_ends_iteration_and_bind_errors_are_clear() -> None:
+    async def main() -> None:
+        source = MavlinkMocapSource(cfg())
+        with pytest.raises(MocapSourceError, match="call start"):
+            await anext(source)
+        await source.start()
+        other = MavlinkMocapSource(cfg(url=f"udpin:127.0.0.1:{source.port}"))
+        with pytest.raises(MocapSourceError, match="cannot bind"):
+            await other.start()
+
+        async def consume() -> list[PoseFrame]:
+            return [f async for f in source]
+
+        task = asyncio.create_task(consume())
+        await asyncio.sleep(0.01)
+        source.close()
+        async with asyncio.timeout(1.0):
+            assert await task == []
+
+    asyncio.run(main())
+
+
+def test_url_must_be_udpin() -> None:
+    with pytest.raises(ValueError, match="udpin:HOST:PORT"):
+        MavlinkMocapSource(cfg(url="udpout:127.0.0.1:14550"))
