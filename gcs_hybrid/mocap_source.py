@@ -238,7 +238,9 @@ class MavlinkMocapSource:
         self._transport: asyncio.DatagramTransport | None = None
 
     async def start(self) -> None:
-        """Bind the UDP endpoint; MocapSourceError if it cannot be bound."""
+        """Bind the UDP endpoint (once); MocapSourceError if it cannot be bound."""
+        if self._transport is not None:
+            return
         loop = asyncio.get_running_loop()
         try:
             transport, _ = await loop.create_datagram_endpoint(
