@@ -97,6 +97,7 @@ class PosePipeline:
         self.dropped = 0
         self.timeouts = 0
         self._accepted_at: collections.deque[float] = collections.deque()
+        self._last_capture: float | None = None
 
     def reject(self, reason: str) -> None:
         """Count one input item rejected before it became a pose."""
@@ -110,6 +111,9 @@ class PosePipeline:
         ``stamp``: capture time on the source's clock [s] (for the gate); ``t_capture``,
         ``t_receive``: on the ground station's clock [s]; ``time_fallback``: ``t_capture`` is
         receive - latency because the clock mapping was missing (counted if accepted).
+        Yielded capture times increase strictly: a frame whose ``t_capture`` is not after the
+        last accepted one (the clock mapping appeared or stepped back) is
+        ``capture_time_backwards``.
         """
         candidate = Candidate(stamp, t_receive, self.conversion.position(position),
                               self.conversion.attitude(quaternion))
@@ -120,10 +124,14 @@ class PosePipeline:
         if ok is None:
             self.reject(str(reason))
             return None
+        if self._last_capture is not None and t_capture <= self._last_capture:
+            self.reject("capture_time_backwards")  # a sane pose: the gate keeps it as reference
+            return None
         self.received += 1
         self.accepted += 1
         self.time_fallbacks += time_fallback
         self._accepted_at.append(t_receive)
+        self._last_capture = t_capture
         return PoseFrame(t_capture, t_receive, ok.position, quat_to_matrix(ok.quaternion),
                          ok.quaternion)
 

@@ -177,7 +177,15 @@ def test_vehicle_time_base_maps_and_falls_back() -> None:
         tx.mocap(3_010_000)
         (f,) = await take(source, 1)
         assert (f.t_capture, f.t_receive) == pytest.approx((200.0, 200.05))
-        assert source.stats.time_fallbacks == 1
+        mapping["offset"] = 196.9                # re-estimated: 3.02 s maps before 200.0
+        tx.mocap(3_020_000)
+        await until(lambda: source.stats.received == 3)
+        mapping["offset"] = 196.99
+        tx.mocap(3_030_000)
+        (f,) = await take(source, 1)
+        assert f.t_capture == pytest.approx(200.02)
+        s = source.stats
+        assert (s.time_fallbacks, s.rejected) == (1, {"capture_time_backwards": 1})
 
     run_with_source(cfg(latency_s=0.03), body, vehicle_to_local=vehicle_to_local, clock=clock)
 
