@@ -65,8 +65,11 @@ class MocapStats:
     """What a source has seen.
 
     ``received``: input items (each decoded message or undecodable chunk, each library frame);
-    ``accepted`` + sum(``rejected``) == ``received``; ``rejected`` by reason (the gate's
-    reasons and the source's own). ``time_fallbacks``: accepted frames whose capture time was
+    ``accepted`` + sum(``rejected``) == ``received``; ``rejected`` by reason: the gate's
+    (``pose_filter.GATE_REASONS``), ``capture_time_backwards``, and the source's own (MAVLink:
+    ``bad_crc``, ``bad_length``, ``bad_bytes``, ``unknown_message``, ``truncated``,
+    ``other_message``, ``odometry_frame``, ``odometry_failed``; motioncapture:
+    ``rigid_body_missing``). ``time_fallbacks``: accepted frames whose capture time was
     taken as receive - latency because the vehicle-clock mapping was not available.
     ``dropped``: accepted frames discarded unread (consumer too slow). ``timeouts``: waits for a
     frame that exceeded ``timeout_s`` (motioncapture). ``reanchors``: gate re-anchorings.
@@ -100,7 +103,7 @@ class PosePipeline:
         self._last_capture: float | None = None
 
     def reject(self, reason: str) -> None:
-        """Count one input item rejected before it became a pose."""
+        """Count one input item rejected for ``reason``."""
         self.received += 1
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
 
