@@ -147,7 +147,7 @@ class PosePipeline:
                           len(self._accepted_at) / RATE_WINDOW_S)
 
 
-class FrameQueue:
+class _FrameQueue:
     """Accepted frames waiting for ``async for``: bounded (oldest dropped), closable."""
 
     def __init__(self, pipeline: PosePipeline) -> None:
@@ -245,7 +245,7 @@ class MavlinkMocapSource:
         self._vehicle_to_local = vehicle_to_local
         self._clock = clock
         self._pipeline = PosePipeline(cfg)
-        self._queue = FrameQueue(self._pipeline)
+        self._queue = _FrameQueue(self._pipeline)
         self._transport: asyncio.DatagramTransport | None = None
 
     async def start(self) -> None:
