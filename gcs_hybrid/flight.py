@@ -40,7 +40,8 @@ from .link_budget import link_budget
 from .lockstep import COLUMNS
 from .mavlink_link import LinkError, MavlinkLink
 from .mocap_forward import odometry, vision_position_estimate
-from .mocap_source import PoseFrame, make_mocap_source
+from .mocap_source import MavlinkMocapSource, MocapSourceError, PoseFrame
+from .motioncapture_source import MotionCaptureSource
 from .prediction import predict
 from .rotations import quat_from_rotation
 from .setpoints import TYPE_MASK_RATES_THRUST, rate_setpoint
@@ -57,6 +58,14 @@ _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to d
 
 class FlightError(RuntimeError):
     """A pre-flight check failed: nothing was armed (one-line message)."""
+
+
+def make_mocap_source(cfg: Config, vehicle_to_local: Callable[[float], float | None]
+                      ) -> MavlinkMocapSource | MotionCaptureSource:
+    """The configured mocap source (``mocap_input.source``)."""
+    if cfg.mocap_input.source == "mavlink":
+        return MavlinkMocapSource(cfg.mocap_input, vehicle_to_local)
+    return MotionCaptureSource(cfg.mocap_input)
 
 
 def flight_config(cfg: Config) -> Config:
@@ -94,6 +103,7 @@ class Flight:
         self._done = asyncio.Event()
         self._idle_task: asyncio.Task | None = None
         self._t_start = clock()
+        self._first_frame_t = self._t_start
         self._vehicle_land_t = math.inf
 
     # -- helpers ----------------------------------------------------------------------------
@@ -120,11 +130,15 @@ class Flight:
         self.telemetry = VehicleTelemetry(self.link, self.cfg.link.autopilot, self._on_vehicle)
         self.commander = Commander(self.link, self.telemetry)
         self.timesync = TimeSync(self.link)
-        self.mocap = make_mocap_source(self.cfg.mocap_input, self.timesync.vehicle_to_local)
+        self.mocap = make_mocap_source(self.cfg, self.timesync.vehicle_to_local)
         pump = None
         try:
             self.link.start()
             self.timesync.start()
+            try:
+                await self.mocap.start()
+            except MocapSourceError as exc:
+                raise FlightError(str(exc)) from None
             self.set_phase("preflight")
             await self._preflight()
             pump = asyncio.get_running_loop().create_task(self._pump())
@@ -141,7 +155,7 @@ class Flight:
             if pump is not None:
                 pump.cancel()
                 await asyncio.gather(pump, return_exceptions=True)
-            await self.mocap.close()
+            self.mocap.close()
             await self.timesync.close()
             await self.link.close()
             self.log.close(summary)
@@ -179,6 +193,7 @@ class Flight:
             raise FlightError(f"no mocap frames on {self.cfg.mocap_input.url} within "
                               f"{wait:g} s") from None
         self._take_frame(frame)
+        self._first_frame_t = frame.t_receive
         self.say(f"mocap: first frame at {np.round(frame.position, 3)} m (NED)")
 
     async def _arm(self) -> None:
@@ -432,7 +447,7 @@ class Flight:
         summary = (table_summary(COLUMNS, table, self.ctrl.state.jumps, tr.takeoff_s,
                                  tr.land_at_s) if len(table) else {})
         lat = np.array(self.latency) * 1e3
-        flown = max(self.t(), 1e-9)
+        flown = max(self.clock() - self._first_frame_t, 1e-9)
         summary.update({
             "latency_p50_ms": float(np.percentile(lat, 50)) if len(lat) else math.nan,
             "latency_p99_ms": float(np.percentile(lat, 99)) if len(lat) else math.nan,

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import quat_conjugate, quat_from_rotation, quat_multiply
+from .rotations import quat_conjugate, quat_from_rotation
 
 _MATRICES = {
     "ned": np.eye(3),
@@ -61,9 +61,10 @@ class FrameConversion:
 
     def attitude(self, q: np.ndarray) -> np.ndarray:
         """q_T (x) q (x) q_T^*: a body-to-world quaternion [w, x, y, z] (scalar part kept; the
-        norm is kept too, so a non-unit input stays visibly non-unit)."""
+        norm is kept too, so a non-unit input stays visibly non-unit). Conjugation by q_T turns
+        the vector part by R(q_T) = T, so this is [w, T (x, y, z)]."""
         q = np.asarray(q, dtype=float)
-        return quat_multiply(quat_multiply(self.quaternion, q), quat_conjugate(self.quaternion))
+        return np.concatenate([q[..., :1], q[..., 1:] @ self.matrix.T], axis=-1)
 
     def inverse(self) -> FrameConversion:
         """The conversion back from NED/FRD to this convention (T^T)."""

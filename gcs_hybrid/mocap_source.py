@@ -22,6 +22,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from .config import MocapInputConfig
+from .mavlink_frames import decode_datagram
 from .mocap_frames import frame_conversion
 from .pose_filter import Candidate, GateParams, GateState, gate
 from .rotations import quat_to_matrix
@@ -186,34 +187,6 @@ def parse_udpin(url: str) -> tuple[str, int]:
     return host, int(port)
 
 
-def _bad_data_reason(msg: mavlink.MAVLink_bad_data) -> str:
-    text = str(msg.reason)
-    if "CRC" in text:
-        return "bad_crc"
-    if "length" in text:
-        return "bad_length"
-    return "bad_bytes"
-
-
-def decode_datagram(data: bytes) -> tuple[list[mavlink.MAVLink_message], str | None]:
-    """The valid MAVLink 2/1 messages in one datagram, and the reason if some bytes were not a
-    valid frame (``bad_crc``, ``bad_length``, ``bad_bytes``, ``unknown_message``, ``truncated``)."""
-    parser = mavlink.MAVLink(None)
-    parser.robust_parsing = True
-    messages = []
-    bad: str | None = None
-    for msg in parser.parse_buffer(data) or []:
-        if isinstance(msg, mavlink.MAVLink_bad_data):
-            bad = bad or _bad_data_reason(msg)
-        elif isinstance(msg, mavlink.MAVLink_unknown):
-            bad = bad or "unknown_message"
-        else:
-            messages.append(msg)
-    if parser.buf_len() > 0:
-        bad = bad or "truncated"
-    return messages, bad
-
-
 class _Protocol(asyncio.DatagramProtocol):
     def __init__(self, on_datagram: Callable[[bytes], None]) -> None:
         self._on_datagram = on_datagram
@@ -295,7 +268,8 @@ class MavlinkMocapSource:
 
     def _on_datagram(self, data: bytes) -> None:
         t_receive = self._clock()
-        messages, bad = decode_datagram(data)
+        datagram = decode_datagram(data)
+        messages, bad = datagram.messages, datagram.bad_reason
         if bad is not None:
             self._pipeline.reject(bad)
         for msg in messages:

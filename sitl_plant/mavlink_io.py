@@ -20,6 +20,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
+from gcs_hybrid.mavlink_frames import decode_datagram
 from gcs_hybrid.signing import enable_signing
 from gcs_hybrid.tlog import TlogWriter
 
@@ -164,47 +165,6 @@ class InputCounts:
         return {"datagrams": self.datagrams, "datagrams_rejected": self.datagrams_rejected,
                 "messages_accepted": self.messages_accepted,
                 "rejected": dict(sorted(self.rejected.items()))}
-
-
-def _bad_data_reason(msg: mavlink.MAVLink_bad_data) -> str:
-    text = str(msg.reason)
-    if "signature" in text:
-        return "bad_signature"
-    if "CRC" in text:
-        return "bad_crc"
-    if "length" in text:
-        return "bad_length"
-    return "bad_bytes"
-
-
-@dataclass(frozen=True)
-class Datagram:
-    """One received datagram, decoded: its valid messages and, if some bytes were not a valid
-    frame, the reason."""
-
-    messages: list[mavlink.MAVLink_message]
-    bad_reason: str | None
-
-
-def decode_datagram(data: bytes, signing_key: bytes | None = None) -> Datagram:
-    """Decode all frames in ``data`` (MAVLink 2 or 1) with a fresh parser; with a signing key,
-    unsigned and wrongly signed frames are rejected (``bad_signature``)."""
-    parser = mavlink.MAVLink(None)
-    parser.robust_parsing = True
-    if signing_key is not None:
-        enable_signing(parser, signing_key)
-    messages = []
-    bad: str | None = None
-    for msg in parser.parse_buffer(data) or []:
-        if isinstance(msg, mavlink.MAVLink_bad_data):
-            bad = bad or _bad_data_reason(msg)
-        elif isinstance(msg, mavlink.MAVLink_unknown):
-            bad = bad or "unknown_message"
-        else:
-            messages.append(msg)
-    if parser.buf_len() > 0:
-        bad = bad or "truncated"
-    return Datagram(messages, bad)
 
 
 #: handler(t, message) -> None if acted on, else the reason it was ignored.

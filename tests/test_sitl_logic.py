@@ -22,6 +22,7 @@ from gcs_hybrid.config import (
     WindConfig,
     config_from_dict,
 )
+from gcs_hybrid.mavlink_frames import decode_datagram
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix
 from gcs_hybrid.tlog import TlogWriter
 from sitl_plant.commands import (
@@ -31,7 +32,7 @@ from sitl_plant.commands import (
     thrust_newtons,
 )
 from sitl_plant.dynamics import PlantState, RateCommand, RatePlant
-from sitl_plant.mavlink_io import DelayLine, InputCounts, decode_datagram
+from sitl_plant.mavlink_io import DelayLine, InputCounts
 from sitl_plant.mocap import MocapFrame
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, to_output_frame
 from sitl_plant.px4_state import (
