@@ -283,7 +283,11 @@ class Flight:
         q = quat_from_rotation(frame.rotation)
         actual = actuator_at(self.history[-1], sent, lam)
         t0 = self.t0
-        self.log.row([t, *frame.position, *kf.velocity, *q, *ref.p, st.h, st.eta1, cmd.thrust,
+        # The measured pose is compared with the reference at its capture time (the tracking
+        # error; the controller's own view, predicted to t, is in est_*).
+        pd_measured = self.ref(frame.t_capture - t0).p
+        self.log.row([t, *frame.position, *kf.velocity, *q, *pd_measured, st.h, st.eta1,
+                      cmd.thrust,
                       *sp.body_rates, *p, *v, *w, actual.thrust, *st.z, *st.b1, *st.b2,
                       math.nan if st.lyapunov is None else st.lyapunov,
                       frame.t_capture - t0, frame.t_receive - t0, sent - t0])

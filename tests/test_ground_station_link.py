@@ -1,0 +1,110 @@
+"""The ground station's link: a flight through a MAVProxy relay, and MAVLink 2 signing (setpoints
+from an unsigned or wrongly keyed sender do not move the plant)."""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.config import load_config
+from gcs_hybrid.flight import Flight
+from gcs_hybrid.signing import enable_signing
+from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
+from tests.sitl_support import HOVER_THRUST, LOOPBACK, GroundStation
+from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
+
+SCENARIO = "config/scenarios/sitl_paper.yaml"
+
+
+@pytest.mark.skipif(not MAVPROXY.is_file(),
+                    reason=f"{MAVPROXY} missing: make installs it (pip install --no-deps mavproxy)")
+def test_the_paper_flight_through_a_mavproxy_relay(tmp_path):
+    cfg = load_config(SCENARIO, {"flight.duration_s": 12.0, "flight.status_hz": 0.5})
+    relay_in, gcs_port, mocap_port = free_udp_port(), free_udp_port(), free_udp_port()
+    run = tmp_path / "run"
+    run.mkdir()
+    gs_cfg = cfg.replace({"link.url": f"udpin:{LOOPBACK}:{gcs_port}",
+                          "mocap_input.url": f"udpin:{LOOPBACK}:{mocap_port}"})
+    flight = Flight(gs_cfg, run, io.StringIO())
+    with mavproxy(tmp_path, f"udpin:{LOOPBACK}:{relay_in}", f"udpout:{LOOPBACK}:{gcs_port}"):
+        plant = start_plant(cfg, run / "plant", relay_in, mocap_port)
+        try:
+            summary = asyncio.run(flight.run())
+        finally:
+            stop_plant(plant)
+    assert summary["converged"]
+    assert max(summary["max_abs_err_last_10s_m"]) < 0.10
+    phases = [line for line in (run / "events.jsonl").read_text().splitlines() if '"phase"' in line]
+    assert '"disarmed"' in phases[-1]
+
+
+def _key_file(tmp_path: Path, key: bytes) -> Path:
+    path = tmp_path / f"key-{key[:2].hex()}"
+    path.write_text(key.hex())
+    return path
+
+
+@pytest.fixture
+def signed_plant(tmp_path):
+    key = bytes(range(32))
+    cfg = load_config(SCENARIO, {"plant.signing_key_file": str(_key_file(tmp_path, key)),
+                                 "plant.start_on_floor": True})
+    port = free_udp_port()
+    gcs = GroundStation(port)
+    plant = start_plant(cfg, tmp_path / "plant", port, free_udp_port())
+    try:
+        gcs.wait_heartbeat()
+        yield gcs, key, tmp_path / "plant"
+    finally:
+        stop_plant(plant)
+        gcs.close()
+
+
+def _sign_outgoing(gcs: GroundStation, key: bytes) -> None:
+    """Sign what ``gcs`` sends with ``key``; still read whatever comes back."""
+    enable_signing(gcs.mav, key)
+    gcs.mav.signing.allow_unsigned_callback = lambda *_: True
+
+
+def _try_to_fly(gcs: GroundStation, seconds: float) -> None:
+    """Stream climb setpoints, ask for OFFBOARD and arming, keep streaming."""
+    end = time.monotonic() + seconds
+    asked = False
+    while time.monotonic() < end:
+        gcs.setpoint((0.0, 0.0, 0.0), min(1.0, 1.5 * HOVER_THRUST))
+        if not asked and time.monotonic() > end - seconds + 1.2:
+            for cmd, params in ((mavlink.MAV_CMD_DO_SET_MODE, (1.0, 6.0)),
+                                (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))):
+                p = [*params, *([0.0] * (7 - len(params)))]
+                gcs.send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *p))
+            asked = True
+        gcs.pump(0.02)
+
+
+@pytest.mark.parametrize("sender_key", [None, bytes(32)], ids=["unsigned", "wrong key"])
+def test_unsigned_or_wrongly_signed_setpoints_do_not_move_the_plant(signed_plant, sender_key):
+    gcs, _, plant_dir = signed_plant
+    if sender_key is not None:
+        _sign_outgoing(gcs, sender_key)
+    _try_to_fly(gcs, 2.5)
+    time.sleep(0.2)
+    state = np.genfromtxt(plant_dir / "state.csv", delimiter=",", names=True)
+    assert np.all(state["armed"] == 0)
+    assert np.all(state["z_m"] == 0.0)
+    heartbeat = gcs.latest["HEARTBEAT"]
+    assert not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_correctly_signed_setpoints_fly_it(signed_plant):
+    gcs, key, plant_dir = signed_plant
+    _sign_outgoing(gcs, key)
+    _try_to_fly(gcs, 3.0)
+    time.sleep(0.2)
+    state = np.genfromtxt(plant_dir / "state.csv", delimiter=",", names=True)
+    assert state["armed"][-1] == 1 and state["z_m"][-1] < -0.05  # armed and climbing
