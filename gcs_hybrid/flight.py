@@ -132,6 +132,8 @@ class Flight:
         self.timesync = TimeSync(self.link)
         self.mocap = make_mocap_source(self.cfg, self.timesync.vehicle_to_local)
         pump = None
+        self._main_task = asyncio.current_task()
+        self._install_signals()
         try:
             self.link.start()
             self.timesync.start()
@@ -144,10 +146,15 @@ class Flight:
             pump = asyncio.get_running_loop().create_task(self._pump())
             await self._wait_mocap()
             await self._arm()
-            self._install_signals()
             await self._fly()
             summary = self._summary()
             return summary
+        except asyncio.CancelledError:
+            if self.signals == 0:
+                raise
+            await self._disarm_if_armed()
+            raise FlightError(f"interrupted by the operator in the {self.phase} phase, "
+                              f"before takeoff: nothing flown") from None
         finally:
             self._remove_signals()
             if self._idle_task is not None:
@@ -413,9 +420,20 @@ class Flight:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.remove_signal_handler(sig)
 
+    async def _disarm_if_armed(self) -> None:
+        if self.telemetry.state.armed:
+            try:
+                await self.commander.disarm(force=True)
+            except LinkError as exc:
+                self.say(f"disarm after the interruption: {exc}")
+
     def _on_signal(self, sig: int) -> None:
         self.signals += 1
         name = signal.Signals(sig).name
+        if self.t0 is None:  # not flying yet: stop the pre-flight / arming, disarm if armed
+            self.event("failsafe", kind="operator", action="abort before takeoff", text=name)
+            self._main_task.cancel()
+            return
         if self.signals == 1:
             self.event("failsafe", kind="operator", action="controlled landing", text=name)
             self.say(f"{name}: landing (again to disarm now)")
