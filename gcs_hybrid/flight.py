@@ -126,7 +126,11 @@ class Flight:
     async def run(self) -> dict[str, Any]:
         self._t_start = self.clock()
         summary: dict[str, Any] | None = None
-        self.link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock)
+        try:
+            self.link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock)
+        except LinkError:
+            self.log.close(None)
+            raise
         self.telemetry = VehicleTelemetry(self.link, self.cfg.link.autopilot, self._on_vehicle)
         self.commander = Commander(self.link, self.telemetry)
         self.timesync = TimeSync(self.link)
