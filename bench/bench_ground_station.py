@@ -1,6 +1,7 @@
 """Ground-station loop latency in SITL: mocap frame received -> SET_ATTITUDE_TARGET sent, p50 and
-p99, and missed frames (frames that waited for the loop), over a 60 s flight of the paper's
-experiment at 100 Hz and at 500 Hz mocap. ``--seconds S`` shortens the flights."""
+p99; missed frames (received but never processed) and late frames (that waited behind another),
+over a 60 s flight of the paper's experiment at 100 Hz and at 500 Hz mocap. ``--seconds S``
+shortens the flights."""
 
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ def run(seconds: float = 60.0) -> list[Row]:
         rows += [(f"{tag}: latency p50", s["latency_p50_ms"], "ms"),
                  (f"{tag}: latency p99", s["latency_p99_ms"], "ms"),
                  (f"{tag}: missed frames", float(s["missed_frames"]), ""),
+                 (f"{tag}: late frames", float(s["late_frames"]), ""),
                  (f"{tag}: max |error| after 10 s", 100 * max(s["max_abs_err_after_10s_m"]),
                   "cm")]
     return rows

@@ -93,7 +93,7 @@ class Flight:
         self.frame: PoseFrame | None = None
         self.history: deque[ActuatorState] = deque(maxlen=_HISTORY)
         self.latency: list[float] = []
-        self.missed = 0
+        self.late = 0  #: frames that arrived while the loop was busy with an earlier one
         self.signals = 0
         self.failsafes: list[str] = []
         self._link_silent = False
@@ -244,7 +244,7 @@ class Flight:
                 frame = None
             if frame is not None:
                 if not self._frames.empty():
-                    self.missed += self._frames.qsize()
+                    self.late += self._frames.qsize()
                     while not self._frames.empty():
                         self._take_frame(frame)
                         frame = self._frames.get_nowait()
@@ -271,7 +271,9 @@ class Flight:
     def _control(self, t: float, now: float, fresh: PoseFrame | None) -> None:
         cfg, frame, kf = self.cfg, self.frame, self.kf
         lam, veh = cfg.vehicle.lag_rad_s, cfg.vehicle
-        pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, now,
+        # Predict to when the setpoint reaches the vehicle: now + half the TIMESYNC round trip.
+        uplink = 0.5 * self.timesync.rtt_s if self.timesync.rtt_s is not None else 0.0
+        pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, now + uplink,
                        self.history, lam, veh.mass_kg, veh.gravity_m_s2)
         w = pred.w
         if cfg.controller.rate_source == "telemetry" and self.telemetry.state.rates is not None:
@@ -479,7 +481,8 @@ class Flight:
             "latency_p99_ms": float(np.percentile(lat, 99)) if len(lat) else math.nan,
             "latency_max_ms": float(lat.max()) if len(lat) else math.nan,
             "mocap_rate_hz": self.mocap.stats.accepted / flown,
-            "missed_frames": self.missed,
+            "missed_frames": self.mocap.stats.dropped,
+            "late_frames": self.late,
             "mocap_rejected": dict(self.mocap.stats.rejected),
             "failsafes": self.failsafes,
             "link_bad_frames": self.link.stats.bad,

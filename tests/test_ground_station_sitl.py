@@ -163,3 +163,74 @@ def test_no_mocap_is_a_one_line_error_and_nothing_is_armed(tmp_path):
 
 def test_the_console_script_is_installed():
     assert os.path.exists(Path(sys.executable).parent / "gcs-hybrid")
+
+
+def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
+    cfg = _cfg(**{"flight.duration_s": 20.0, "flight.geofence_max_m": [0.5, 4.0, 0.5]})
+    summary, out = _fly(cfg, tmp_path / "run")
+    events = _events(tmp_path / "run")
+    fs = [e for e in events if e["event"] == "failsafe"]
+    assert [f["kind"] for f in fs] == ["geofence"] and fs[0]["action"] == "controlled landing"
+    assert _phases(tmp_path / "run")[-2:] == ["land", "disarmed"], out
+    table = np.genfromtxt(tmp_path / "run" / "control.csv", delimiter=",", names=True)
+    assert table["p_x"].max() < 0.5 + 0.15  # stopped near the fence
+    assert table["t"][-1] < 20.0  # long before the planned end
+
+
+def _gcs_in_flight(run: Path) -> subprocess.Popen:
+    gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
+                            "--set", "flight.duration_s=30"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
+    return gcs
+
+
+def test_a_first_sigint_lands_and_disarms(tmp_path):
+    run = tmp_path / "run"
+    gcs = _gcs_in_flight(run)
+    gcs.send_signal(signal.SIGINT)
+    out, _ = gcs.communicate(timeout=30)
+    assert gcs.returncode == 0, out
+    fs = [e for e in _events(run) if e["event"] == "failsafe"]
+    assert [(f["kind"], f["action"]) for f in fs] == [("operator", "controlled landing")]
+    assert _phases(run)[-2:] == ["land", "disarmed"]
+    assert json.loads((run / "summary.json").read_text())["failsafes"] == ["operator"]
+
+
+def test_a_second_sigint_disarms_at_once(tmp_path):
+    run = tmp_path / "run"
+    gcs = _gcs_in_flight(run)
+    gcs.send_signal(signal.SIGINT)
+    time.sleep(0.5)
+    gcs.send_signal(signal.SIGINT)
+    out, _ = gcs.communicate(timeout=30)
+    assert gcs.returncode == 0, out
+    actions = [e["action"] for e in _events(run) if e["event"] == "failsafe"]
+    assert actions == ["controlled landing", "disarm now"]
+    state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
+    assert state["armed"][-1] == 0
+
+
+def test_a_silent_vehicle_is_warned_about(tmp_path):
+    """The plant process frozen (SIGSTOP) for longer than link.link_timeout_s."""
+    run = tmp_path / "run"
+    gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
+                            "--set", "flight.duration_s=8", "--set", "link.link_timeout_s=0.4",
+                            "--set", "flight.mocap_timeout_s=3.0"],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
+    plant_pid = _plant_pid(gcs)
+    os.kill(plant_pid, signal.SIGSTOP)
+    time.sleep(1.0)
+    os.kill(plant_pid, signal.SIGCONT)
+    out, _ = gcs.communicate(timeout=40)
+    warnings = [e for e in _events(run) if e["event"] == "warning"]
+    assert any(w.get("kind") == "link_silent" for w in warnings), out
+
+
+def _plant_pid(gcs: subprocess.Popen) -> int:
+    """The plant's pid from the ground station's 'sitl: plant pid N' line."""
+    for line in gcs.stdout:
+        if line.startswith("sitl: plant pid "):
+            return int(line.split()[3].rstrip(","))
+    raise AssertionError("no plant pid printed")
