@@ -54,6 +54,7 @@ _HISTORY = 64  #: commands kept for prediction (>= (latency + timeout) x control
 _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
+_VEHICLE_GONE_S = 5.0  #: silent this long during its LAND: the link is lost, stop waiting
 
 
 class FlightError(RuntimeError):
@@ -339,8 +340,15 @@ class Flight:
         cfg = self.cfg
         self._log_rejections()
         if self.phase == "vehicle-land":
+            heard = self.link.last_heard
             if not self.telemetry.state.armed:
                 self.say("disarmed by the vehicle after its landing")
+                self._done.set()
+            elif heard is None or now - heard > _VEHICLE_GONE_S:
+                self.event("warning", kind="link_lost",
+                           text=f"no message from the vehicle for {_VEHICLE_GONE_S:g} s during "
+                                f"its LAND: link lost")
+                self.say("warning: the vehicle is silent during its LAND; the flight ends")
                 self._done.set()
             elif now - self._vehicle_land_t > _VEHICLE_LAND_WAIT_S:
                 self.event("warning", text=f"still armed {_VEHICLE_LAND_WAIT_S:g} s after LAND")

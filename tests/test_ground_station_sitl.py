@@ -173,7 +173,9 @@ def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
     assert [f["kind"] for f in fs] == ["geofence"] and fs[0]["action"] == "controlled landing"
     assert _phases(tmp_path / "run")[-2:] == ["land", "disarmed"], out
     table = np.genfromtxt(tmp_path / "run" / "control.csv", delimiter=",", names=True)
-    assert table["p_x"].max() < 0.5 + 0.15  # stopped near the fence
+    # Stopped within its stopping distance: v^2 / 2a = 0.5 m at 1 m/s with the position loop's
+    # a = K = 1 m/s^2 per axis.
+    assert table["p_x"].max() < 0.5 + 0.5
     assert table["t"][-1] < 20.0  # long before the planned end
 
 
@@ -212,7 +214,8 @@ def test_a_second_sigint_disarms_at_once(tmp_path):
 
 
 def test_a_silent_vehicle_is_warned_about(tmp_path):
-    """The plant process frozen (SIGSTOP) for longer than link.link_timeout_s."""
+    """The plant process frozen (SIGSTOP) for longer than link.link_timeout_s (0.4 s) and
+    shorter than its offboard-loss timeout (1 s): a warning, and the flight goes on."""
     run = tmp_path / "run"
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
                             "--set", "flight.duration_s=8", "--set", "link.link_timeout_s=0.4",
@@ -221,11 +224,12 @@ def test_a_silent_vehicle_is_warned_about(tmp_path):
     assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
     plant_pid = _plant_pid(gcs)
     os.kill(plant_pid, signal.SIGSTOP)
-    time.sleep(1.0)
+    time.sleep(0.6)
     os.kill(plant_pid, signal.SIGCONT)
     out, _ = gcs.communicate(timeout=40)
     warnings = [e for e in _events(run) if e["event"] == "warning"]
     assert any(w.get("kind") == "link_silent" for w in warnings), out
+    assert _phases(run)[-1] == "disarmed"
 
 
 def _plant_pid(gcs: subprocess.Popen) -> int:
