@@ -45,7 +45,7 @@ from .motioncapture_source import MotionCaptureSource
 from .prediction import predict
 from .rotations import quat_from_rotation
 from .setpoints import TYPE_MASK_RATES_THRUST, rate_setpoint
-from .summary import table_summary
+from .summary import table_summary, unwrapped_yaw
 from .timesync import TimeSync
 from .trajectory import Hover, Landing, Reference, reference_from_config
 from .vehicle_state import VehicleTelemetry
@@ -482,6 +482,12 @@ class Flight:
         table = _read_table(self.run_dir / "control.csv", self.log)
         summary = (table_summary(COLUMNS, table, self.ctrl.state.jumps, tr.takeoff_s,
                                  tr.land_at_s) if len(table) else {})
+        if len(table):
+            # The yaw correction starts with the takeoff: count it from there.
+            early = table[:, COLUMNS.index("t")] <= tr.takeoff_s + 10.0
+            q = table[early][:, [COLUMNS.index(c) for c in ("q_w", "q_x", "q_y", "q_z")]]
+            yaw = unwrapped_yaw(q)
+            summary["yaw_travel_deg"] = float(np.degrees(yaw[-1] - yaw[0]))
         lat = np.array(self.latency) * 1e3
         flown = max(self.clock() - self._first_frame_t, 1e-9)
         summary.update({
