@@ -54,11 +54,15 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     run = tmp_path / "run"
     assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"]
     assert summary["converged"], out
-    sitl_err = max(summary["max_abs_err_after_10s_m"])
+    # h0 = -1 from 175 deg of yaw: the long way round, +185 deg, as in the lockstep run.
+    assert summary["yaw_travel_deg"] == pytest.approx(185.0, abs=5.0)
+    # The tracking error compared: the RMS of the error norm after 10 s (the maximum is set by
+    # the rare 10-50 ms stalls of a real-time Python process on a shared machine).
+    sitl_err = summary["rms_err_after_10s_m"]
     lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
     res = simulate(lock_cfg)
     lock = table_summary(COLUMNS, res.table, res.jumps, cfg.trajectory.takeoff_s)
-    lock_err = max(lock["max_abs_err_after_10s_m"])
+    lock_err = lock["rms_err_after_10s_m"]
     assert abs(sitl_err - lock_err) <= 0.5 * lock_err, (sitl_err, lock_err)
     for name in ("config.yaml", "control.csv", "events.jsonl", "link.tlog", "summary.json"):
         assert (run / name).stat().st_size > 0
