@@ -12,6 +12,7 @@ import numpy as np
 
 from gcs_hybrid.config import VehicleConfig
 from gcs_hybrid.rotations import rot_z, vee
+from gcs_hybrid.setpoints import thrust_newtons
 
 from .dynamics import PlantState, RateCommand
 
@@ -48,13 +49,6 @@ class Setpoint:
     @property
     def command(self) -> RateCommand:
         return RateCommand(self.thrust_N, self.body_rates)
-
-
-def thrust_newtons(vehicle: VehicleConfig, normalized: float) -> float:
-    """The configured thrust map: normalised command (clipped to 0..1) -> thrust [N]."""
-    u = min(max(normalized, 0.0), 1.0)
-    fraction = float(np.interp(u, vehicle.thrust_map_normalized, vehicle.thrust_map_fraction))
-    return fraction * vehicle.max_thrust_N
 
 
 def setpoint_from_attitude_target(vehicle: VehicleConfig, system_id: int, target_system: int,

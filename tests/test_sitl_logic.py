@@ -24,13 +24,9 @@ from gcs_hybrid.config import (
 )
 from gcs_hybrid.mavlink_frames import decode_datagram
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix
+from gcs_hybrid.setpoints import thrust_newtons
 from gcs_hybrid.tlog import TlogWriter
-from sitl_plant.commands import (
-    RejectedInputError,
-    land_command,
-    setpoint_from_attitude_target,
-    thrust_newtons,
-)
+from sitl_plant.commands import RejectedInputError, land_command, setpoint_from_attitude_target
 from sitl_plant.dynamics import PlantState, RateCommand, RatePlant
 from sitl_plant.mavlink_io import DelayLine, InputCounts
 from sitl_plant.mocap import MocapFrame
