@@ -86,7 +86,8 @@ class Flight:
         self.cfg = flight_config(cfg)
         self.run_dir, self.out, self.clock = run_dir, out, clock
         self.log = FlightLog(run_dir, self.cfg, COLUMNS, clock)
-        self.t0: float | None = None  #: clock time of the takeoff start (flight time 0)
+        #: Run time [s] of the takeoff start: the reference's time 0 (None before it).
+        self.t_takeoff: float | None = None
         self.phase = "preflight"
         self.ref: Reference | None = None
         self.ctrl = HybridController(self.cfg)
@@ -109,9 +110,13 @@ class Flight:
 
     # -- helpers ----------------------------------------------------------------------------
     def t(self, now: float | None = None) -> float:
-        """Flight time [s] (negative before the takeoff)."""
+        """Run time [s]: since the flight started (the time of every log line and event)."""
         now = self.clock() if now is None else now
-        return now - self.t0 if self.t0 is not None else now - self._t_start
+        return now - self._t_start
+
+    def t_ref(self, t: float) -> float:
+        """The reference's time [s] at run time ``t``: 0 at the takeoff start."""
+        return t - self.t_takeoff
 
     def event(self, event: str, **fields: Any) -> None:
         self.log.event(self.t(), event, **fields)
@@ -222,7 +227,7 @@ class Flight:
         start = self.frame.position if self.frame is not None else None
         self.ref = reference_from_config(cfg, start_position=start)
         self._landing_end = cfg.trajectory.land_at_s + cfg.trajectory.landing_s
-        self.t0 = self.clock()
+        self.t_takeoff = self.t()
         self._idle_task.cancel()
         self._idle_task = None
         self.set_phase("takeoff")
@@ -252,7 +257,7 @@ class Flight:
                 self._take_frame(frame)
             now = self.clock()
             t = self.t(now)
-            await self._checks(now, t)
+            await self._checks(now)
             if self._done.is_set() or self.phase == "vehicle-land":
                 continue
             if t >= next_tick and self.frame is not None:
@@ -261,7 +266,7 @@ class Flight:
             if now - last_status >= 1.0 / self.cfg.flight.status_hz:
                 last_status = now
                 self._status(t)
-            await self._advance_phase(t)
+            await self._advance_phase(self.t_ref(t))
 
     def _take_frame(self, frame: PoseFrame) -> None:
         est = self.cfg.estimator
@@ -281,7 +286,7 @@ class Flight:
             w = self.telemetry.state.rates
         p, v, R = ((pred.p, pred.v, pred.R) if cfg.controller.compensate_latency
                    else (kf.position, kf.velocity, frame.rotation))
-        ref = self.ref(t)
+        ref = self.ref(self.t_ref(t))
         cmd = self.ctrl.update(t, p, v, R, w, ref)
         sp = self._send_setpoint(cmd.thrust, cmd.body_rates)
         sent = self.clock()
@@ -296,10 +301,10 @@ class Flight:
         st = self.ctrl.state
         q = quat_from_rotation(frame.rotation)
         actual = actuator_at(self.history[-1], sent, lam)
-        t0 = self.t0
+        t0 = self._t_start
         # The measured pose is compared with the reference at its capture time (the tracking
         # error; the controller's own view, predicted to t, is in est_*).
-        pd_measured = self.ref(frame.t_capture - t0).p
+        pd_measured = self.ref(self.t_ref(frame.t_capture - t0)).p
         self.log.row([t, *frame.position, *kf.velocity, *q, *pd_measured, st.h, st.eta1,
                       cmd.thrust,
                       *sp.body_rates, *p, *v, *w, actual.thrust, *st.z, *st.b1, *st.b2,
@@ -336,7 +341,7 @@ class Flight:
             if on_ground or (near_floor and t >= self._landing_end + _LANDED_WAIT_S):
                 await self._disarm(force=False)
 
-    async def _checks(self, now: float, t: float) -> None:
+    async def _checks(self, now: float) -> None:
         cfg = self.cfg
         self._log_rejections()
         if self.phase == "vehicle-land":
@@ -390,7 +395,7 @@ class Flight:
 
     def _land_here(self) -> None:
         """Switch the reference to a C4 descent from where the vehicle is now."""
-        t = self.t()
+        t = self.t_ref(self.t())
         p = self.frame.position if self.frame is not None else self.ref(t).p
         R = self.ref(t).R
         hold = Hover((float(p[0]), float(p[1]), float(p[2])), yaw=math.atan2(R[1, 0], R[0, 0]))
@@ -444,7 +449,7 @@ class Flight:
     def _on_signal(self, sig: int) -> None:
         self.signals += 1
         name = signal.Signals(sig).name
-        if self.t0 is None:  # not flying yet: stop the pre-flight / arming, disarm if armed
+        if self.t_takeoff is None:  # not flying yet: stop the pre-flight / arming, disarm if armed
             self.event("failsafe", kind="operator", action="abort before takeoff", text=name)
             self._main_task.cancel()
             return
@@ -462,8 +467,10 @@ class Flight:
     # -- reporting --------------------------------------------------------------------------
     def _status(self, t: float) -> None:
         st = self.ctrl.state
-        err = (float(np.linalg.norm(self.frame.position - self.ref(t).p))
-               if self.ref is not None and self.frame is not None else math.nan)
+        err = math.nan
+        if self.ref is not None and self.frame is not None:
+            t_meas = self.t_ref(self.frame.t_capture - self._t_start)
+            err = float(np.linalg.norm(self.frame.position - self.ref(t_meas).p))
         recent = self.latency[-50:]
         self.say(status_line(Status(
             phase=self.phase, t=t, error_m=err, h=st.h, mocap_hz=self.mocap.stats.rate_hz,
@@ -480,11 +487,12 @@ class Flight:
     def _summary(self) -> dict[str, Any]:
         tr = self.cfg.trajectory
         table = _read_table(self.run_dir / "control.csv", self.log)
-        summary = (table_summary(COLUMNS, table, self.ctrl.state.jumps, tr.takeoff_s,
-                                 tr.land_at_s) if len(table) else {})
+        t_to = self.t_takeoff or 0.0
+        summary = (table_summary(COLUMNS, table, self.ctrl.state.jumps, t_to + tr.takeoff_s,
+                                 t_to + tr.land_at_s) if len(table) else {})
         if len(table):
             # The yaw correction starts with the takeoff: count it from there.
-            early = table[:, COLUMNS.index("t")] <= tr.takeoff_s + 10.0
+            early = table[:, COLUMNS.index("t")] <= t_to + tr.takeoff_s + 10.0
             q = table[early][:, [COLUMNS.index(c) for c in ("q_w", "q_x", "q_y", "q_z")]]
             yaw = unwrapped_yaw(q)
             summary["yaw_travel_deg"] = float(np.degrees(yaw[-1] - yaw[0]))

@@ -180,7 +180,8 @@ def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
     # Stopped within its stopping distance: v^2 / 2a = 0.5 m at 1 m/s with the position loop's
     # a = K = 1 m/s^2 per axis.
     assert table["p_x"].max() < 0.5 + 0.5
-    assert table["t"][-1] < 20.0  # long before the planned end
+    track = next(e["t"] for e in events if e["event"] == "phase" and e["phase"] == "track")
+    assert table["t"][-1] < track + 20.0  # long before the planned end of the trajectory
 
 
 def _gcs_in_flight(run: Path) -> subprocess.Popen:

@@ -85,13 +85,15 @@ class MessageRate:
 
 
 def phases(events: list[dict], t_end: float) -> list[Phase]:
-    """The ``phase`` events as spans; a phase named ``end`` only closes the one before it."""
+    """The ``phase`` events as spans; a phase named ``end`` only closes the one before it; the
+    last phase ends at ``t_end`` [s], or where it starts if that is later (a phase entered after
+    the last control row, such as ``disarmed``)."""
     marks = sorted((float(e["t"]), str(e.get("phase", "?"))) for e in events
                    if e.get("event") == "phase")
     out = []
     for i, (t, name) in enumerate(marks):
         if name != "end":
-            out.append(Phase(name, t, marks[i + 1][0] if i + 1 < len(marks) else t_end))
+            out.append(Phase(name, t, marks[i + 1][0] if i + 1 < len(marks) else max(t_end, t)))
     return out
 
 
