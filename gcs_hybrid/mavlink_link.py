@@ -42,7 +42,7 @@ def open_connection(cfg: LinkConfig) -> mavutil.mavfile:
             return mavutil.mavlink_connection(device, baud=int(baud), dialect="common",
                                               source_system=cfg.source_system,
                                               source_component=cfg.source_component)
-        return mavutil.mavlink_connection(cfg.url, dialect="common",
+        return mavutil.mavlink_connection(cfg.url, dialect="common", retries=0,
                                           source_system=cfg.source_system,
                                           source_component=cfg.source_component)
     except (OSError, ValueError) as exc:
