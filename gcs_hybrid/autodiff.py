@@ -181,11 +181,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = v.tolist()
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def cross(a: Any, b: Any) -> Any:
     """a x b for 3-vectors (Jets or arrays). Tangent rows: a_i x b = a_i S(b) and
     a x b_i = -b_i S(a) (row-vector forms of S(a) b = a x b)."""
@@ -194,11 +189,11 @@ def cross(a: Any, b: Any) -> Any:
         return _cross(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     av, bv = value(a), value(b)
     if ja and jb:
-        tan = a.tan @ _skew(bv) - b.tan @ _skew(av)
+        tan = a.tan @ rotations.skew(bv) - b.tan @ rotations.skew(av)
     elif ja:
-        tan = a.tan @ _skew(bv)
+        tan = a.tan @ rotations.skew(bv)
     else:
-        tan = -(b.tan @ _skew(av))
+        tan = -(b.tan @ rotations.skew(av))
     return Jet(_cross(av, bv), tan)
 
 

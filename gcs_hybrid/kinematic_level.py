@@ -14,7 +14,7 @@ import numpy as np
 from .autodiff import column, cross, transpose, value
 from .desired_attitude import DesiredAttitude, body_rate, body_rate_jacobian_mu, desired_attitude
 from .params import ControlParams
-from .position_loop import grad_v0_vbar0, virtual_input
+from .position_loop import grad_v0_vbar0_from, virtual_input
 from .rotations import E3
 
 
@@ -57,10 +57,11 @@ def kinematic_terms(P: ControlParams, cmd: AttitudeCommand, p0: Any, v0: Any, z:
     pos = P.pos
     mu = cmd.mu
     v0_dot = -column(R, 2) * cmd.att.mu_norm + P.grav * E3 - a_d + b1  # eq. (12b), T = m|mu|
-    grad_v = grad_v0_vbar0(pos, p0, v0)
-    z_dot = pos.kz * grad_v  # z' = kz L^T D_v0(Vbar0)^T (after eq. 17)
     rt = pos.kp * p0 + pos.kv * v0
-    mu_dot = -pos.sat.deriv(rt) * (pos.kp * v0 + pos.kv * v0_dot) - pos.sat.deriv(z) * z_dot + j_d
+    ds = pos.sat.deriv(rt)
+    grad_v = grad_v0_vbar0_from(pos, pos.sat(rt), ds, v0)
+    z_dot = pos.kz * grad_v  # z' = kz L^T D_v0(Vbar0)^T (after eq. 17)
+    mu_dot = -ds * (pos.kp * v0 + pos.kv * v0_dot) - pos.sat.deriv(z) * z_dot + j_d
     w01 = body_rate(cmd.att, mu_dot, R_d, w_d)  # eq. (23), b = b1
     eta1, eps1 = q1[0], q1[1:]
     g0 = pos.kz * grad_v  # D_v0(V0)^T = kz D_v0(Vbar0)^T

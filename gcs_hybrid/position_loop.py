@@ -52,15 +52,19 @@ def vbar0(g: PositionGains, p0: np.ndarray, v0: np.ndarray) -> float:
     """Vbar0 = sum_i 1/2 [s_i, v0_i] P [s_i, v0_i]^T + int_0^{rt_i} sigma_K (eq. 18)."""
     rt = g.kp * p0 + g.kv * v0
     s = g.sat(rt)
-    quad = 0.5 * (g.p11 * s * s + 2.0 * g.p12 * s * v0 + g.p22 * v0 * v0)
-    return float(np.sum(quad + g.sat.integral(rt)))  # eq. (18)
+    quad = g.p11 * (s @ s) + 2.0 * g.p12 * (s @ v0) + g.p22 * (v0 @ v0)
+    return float(0.5 * quad + np.sum(g.sat.integral(rt)))  # eq. (18)
 
 
 def grad_v0_vbar0(g: PositionGains, p0: Any, v0: Any) -> Any:
     """D_v0(Vbar0)^T, the gradient of eq. (18) with respect to v0 (3-vector)."""
     rt = g.kp * p0 + g.kv * v0
-    s = g.sat(rt)
-    return g.kv * g.sat.deriv(rt) * (g.p11 * s + g.p12 * v0) + (g.p12 + g.kv) * s + g.p22 * v0
+    return grad_v0_vbar0_from(g, g.sat(rt), g.sat.deriv(rt), v0)
+
+
+def grad_v0_vbar0_from(g: PositionGains, s: Any, ds: Any, v0: Any) -> Any:
+    """:func:`grad_v0_vbar0` from s = Sigma_K(rt) and ds = Sigma_K'(rt), rt = kp p0 + kv v0."""
+    return g.kv * ds * (g.p11 * s + g.p12 * v0) + (g.p12 + g.kv) * s + g.p22 * v0
 
 
 def grad_p0_vbar0(g: PositionGains, p0: np.ndarray, v0: np.ndarray) -> np.ndarray:

@@ -18,6 +18,9 @@ _I3 = np.eye(3)
 def skew(w: np.ndarray) -> np.ndarray:
     """S(w), the cross-product matrix: S(a) b = a x b. Works on stacks ``(..., 3)``."""
     w = np.asarray(w)
+    if w.shape == (3,):  # the common case, on plain floats
+        x, y, z = w.tolist()
+        return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     out = np.zeros(w.shape[:-1] + (3, 3), dtype=w.dtype)
     out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
     out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
