@@ -43,6 +43,7 @@ from .mocap_forward import odometry, vision_position_estimate
 from .mocap_source import MavlinkMocapSource, MocapSourceError, PoseFrame
 from .motioncapture_source import MotionCaptureSource
 from .prediction import predict
+from .priority import raise_priority
 from .rotations import quat_from_rotation
 from .setpoints import TYPE_MASK_RATES_THRUST, rate_setpoint
 from .summary import table_summary, unwrapped_yaw
@@ -51,6 +52,7 @@ from .trajectory import Hover, Landing, Reference, reference_from_config
 from .vehicle_state import VehicleTelemetry
 
 _HISTORY = 64  #: commands kept for prediction (>= (latency + timeout) x control rate)
+_LOOP_PRIORITY = 5  #: nice decrement asked for the control loop where permitted
 _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
@@ -152,6 +154,7 @@ class Flight:
             except MocapSourceError as exc:
                 raise FlightError(str(exc)) from None
             self.set_phase("preflight")
+            self.event("preflight", check="priority", text=raise_priority(_LOOP_PRIORITY))
             await self._preflight()
             pump = asyncio.get_running_loop().create_task(self._pump())
             await self._wait_mocap()

@@ -77,6 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         vehicle.run(lambda: bool(stop))
     finally:
         counts = vehicle.close()
+    print(f"sitl-plant: ran with {vehicle.priority}", flush=True)
     reason = vehicle.stop_reason or (stop[0] if stop else "stopped")
     print(f"sitl-plant: stopped ({reason})", flush=True)
     print(f"sitl-plant: counts {json.dumps(counts)}", flush=True)

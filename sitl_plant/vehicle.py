@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.actuator_model import clip_command
 from gcs_hybrid.config import Config, ConfigError
+from gcs_hybrid.priority import raise_priority
 from gcs_hybrid.signing import read_signing_key
 from gcs_hybrid.tlog import TlogWriter
 
@@ -41,6 +42,8 @@ TOUCH_HEIGHT_M = 0.005
 #: ... and slower than this [m/s].
 TOUCH_SPEED_M_S = 0.05
 
+#: How much the physics loop raises its scheduling priority where permitted (nice decrement).
+PHYSICS_PRIORITY = 10
 STATE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "qw", "qx", "qy", "qz",
                  "p_rad_s", "q_rad_s", "r_rad_s", "thrust_N", "cmd_thrust_N", "cmd_p_rad_s",
                  "cmd_q_rad_s", "cmd_r_rad_s", "armed", "main_mode", "sub_mode", "landed")
@@ -100,6 +103,7 @@ class SitlVehicle:
         self._csv_every = max(1, round(cfg.plant.physics_rate_hz / cfg.plant.state_log_hz))
         self._dt = 1.0 / cfg.plant.physics_rate_hz
         self.stop_reason: str | None = None
+        self.priority = "not started"
 
     # -- wiring -----------------------------------------------------------------------------
 
@@ -123,7 +127,8 @@ class SitlVehicle:
                 f"mocap ATT_POS_MOCAP {m.rate_hz:g} Hz, frame {m.output_frame}: "
                 f"{self.mocap_sock.describe()}",
                 f"log dir {self.log_dir}",
-                f"physics {self.cfg.plant.physics_rate_hz:g} Hz real time"]
+                f"physics {self.cfg.plant.physics_rate_hz:g} Hz real time, asking for a "
+                f"raised scheduling priority"]
 
     def step(self, k: int) -> None:
         """Physics step k: advance to t_k and run everything due then."""
@@ -192,6 +197,7 @@ class SitlVehicle:
 
         gc.collect()
         gc.freeze()  # what exists now is never collected: shorter collector pauses
+        self.priority = raise_priority(PHYSICS_PRIORITY)
         self.loop.start()
         self._unix0 = time.time()
 

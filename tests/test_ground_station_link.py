@@ -19,6 +19,9 @@ from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
 from tests.sitl_support import HOVER_THRUST, LOOPBACK, GroundStation
 from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
 
+#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime")
+
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 
 

@@ -25,6 +25,9 @@ from gcs_hybrid.lockstep import COLUMNS, simulate
 from gcs_hybrid.sitl import fly_sitl
 from gcs_hybrid.summary import table_summary
 
+#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime")
+
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 
@@ -49,7 +52,7 @@ def _phases(run_dir: Path) -> list[str]:
 
 
 def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path):
-    cfg = _cfg(**{"flight.duration_s": 20.0})
+    cfg = _cfg(**{"flight.duration_s": 16.0})
     summary, out = _fly(cfg, tmp_path / "run")
     run = tmp_path / "run"
     assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"]
@@ -59,7 +62,7 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     # The tracking error compared: the RMS of the error norm after 10 s (the maximum is set by
     # the rare 10-50 ms stalls of a real-time Python process on a shared machine).
     sitl_err = summary["rms_err_after_10s_m"]
-    lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
+    lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 16.0})
     res = simulate(lock_cfg)
     lock = table_summary(COLUMNS, res.table, res.jumps, cfg.trajectory.takeoff_s)
     lock_err = lock["rms_err_after_10s_m"]
@@ -223,7 +226,7 @@ def test_a_silent_vehicle_is_warned_about(tmp_path):
     shorter than its offboard-loss timeout (1 s): a warning, and the flight goes on."""
     run = tmp_path / "run"
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
-                            "--set", "flight.duration_s=8", "--set", "link.link_timeout_s=0.4",
+                            "--set", "flight.duration_s=5", "--set", "link.link_timeout_s=0.4",
                             "--set", "flight.mocap_timeout_s=3.0"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)

@@ -33,6 +33,9 @@ from tests.sitl_support import (
     plant_process,
 )
 
+#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime")
+
 HOVER_Z_M = -0.5
 HOLD_S = 5.0
 LAM = VEHICLE.lag_rad_s

@@ -23,6 +23,9 @@ from tests.sitl_support import (
     plant_process,
 )
 
+#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime")
+
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 
 

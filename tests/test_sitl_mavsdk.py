@@ -23,6 +23,9 @@ from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
 from mavsdk.asyncio.plugins.offboard import AttitudeRate, OffboardAsync  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
 
+#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime")
+
 
 async def _until(probe, timeout_s: float, what: str):
     """Poll the coroutine factory ``probe`` until it returns something truthy."""
