@@ -52,7 +52,7 @@ def _phases(run_dir: Path) -> list[str]:
 
 
 def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path):
-    cfg = _cfg(**{"flight.duration_s": 16.0})
+    cfg = _cfg(**{"flight.duration_s": 20.0})
     summary, out = _fly(cfg, tmp_path / "run")
     run = tmp_path / "run"
     assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"]
@@ -62,10 +62,12 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     # The tracking error compared: the RMS of the error norm after 10 s (the maximum is set by
     # the rare 10-50 ms stalls of a real-time Python process on a shared machine).
     sitl_err = summary["rms_err_after_10s_m"]
-    lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 16.0})
+    lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
     res = simulate(lock_cfg)
     lock = table_summary(COLUMNS, res.table, res.jumps, cfg.trajectory.takeoff_s)
     lock_err = lock["rms_err_after_10s_m"]
+    print(f"RMS tracking error after 10 s: SITL {1e3 * sitl_err:.2f} mm, "
+          f"lockstep {1e3 * lock_err:.2f} mm")
     assert abs(sitl_err - lock_err) <= 0.5 * lock_err, (sitl_err, lock_err)
     for name in ("config.yaml", "control.csv", "events.jsonl", "link.tlog", "summary.json"):
         assert (run / name).stat().st_size > 0
