@@ -45,7 +45,7 @@ from .motioncapture_source import MotionCaptureSource
 from .prediction import predict
 from .priority import raise_priority
 from .rotations import quat_from_rotation
-from .setpoints import TYPE_MASK_RATES_THRUST, rate_setpoint
+from .setpoints import TYPE_MASK_RATES_THRUST, RateSetpoint, rate_setpoint
 from .summary import table_summary, unwrapped_yaw
 from .timesync import TimeSync
 from .trajectory import Hover, Landing, Reference, reference_from_config
@@ -109,6 +109,7 @@ class Flight:
         self._t_start = clock()
         self._first_frame_t = self._t_start
         self._vehicle_land_t = math.inf
+        self._link_prev = (self._t_start, 0)  #: (clock time, messages) at the last status line
 
     # -- helpers ----------------------------------------------------------------------------
     def t(self, now: float | None = None) -> float:
@@ -314,7 +315,7 @@ class Flight:
                       math.nan if st.lyapunov is None else st.lyapunov,
                       frame.t_capture - t0, frame.t_receive - t0, sent - t0])
 
-    def _send_setpoint(self, thrust_N: float, rates: np.ndarray):
+    def _send_setpoint(self, thrust_N: float, rates: np.ndarray) -> RateSetpoint:
         cfg = self.cfg
         sp = rate_setpoint(cfg.vehicle, thrust_N, rates)
         boot_ms = int((self.clock() - self._t_start) * 1000) & 0xFFFFFFFF
@@ -481,11 +482,12 @@ class Flight:
             mode=self.telemetry.state.mode)))
 
     def _link_rate(self) -> float:
+        """Messages per second from the vehicle since the previous status line."""
         total = sum(self.link.stats.received.values())
         now = self.clock()
-        prev = getattr(self, "_link_prev", (now - 1.0, total))
+        then, before = self._link_prev
         self._link_prev = (now, total)
-        return (total - prev[1]) / max(now - prev[0], 1e-9)
+        return (total - before) / max(now - then, 1e-9)
 
     def _summary(self) -> dict[str, Any]:
         tr = self.cfg.trajectory
