@@ -6,13 +6,20 @@ every datagram is accounted for: either some message in it was acted on, or it i
 rejected under the first reason found (bad bytes, failed CRC, unknown message, ...).
 
 Times: ``t`` is the vehicle clock [s]; the tlog gets wall time [s since the epoch], passed in.
+A datagram's arrival time is the kernel's receive time stamp where the OS gives one (Linux
+SO_TIMESTAMPNS), so input that waited while this process was late (a busy machine) still takes
+effect at the vehicle time it arrived, as on a vehicle whose autopilot never stalls.
 """
 
 from __future__ import annotations
 
 import collections
 import errno
+import platform
 import socket
+import struct
+import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -28,6 +35,36 @@ from gcs_hybrid.tlog import TlogWriter
 _RCVBUF = 1 << 22
 #: Longest UDP payload read [bytes].
 _MAX_DATAGRAM = 65535
+#: Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS), which the socket module does not export: 35 in
+#: asm-generic/socket.h, used by these architectures (others number it differently).
+_SO_TIMESTAMPNS = 35
+_GENERIC_SOCKET_ABI = ("x86_64", "aarch64", "i386", "i686", "armv7l", "riscv64", "ppc64le",
+                       "s390x")
+#: struct timespec: seconds and nanoseconds, as two native longs.
+_TIMESPEC = struct.Struct("@ll")
+
+
+def _enable_arrival_stamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram with its arrival time; False where it cannot."""
+    if sys.platform != "linux" or platform.machine() not in _GENERIC_SOCKET_ABI:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
+def _arrival(ancdata: list[tuple[int, int, bytes]]) -> float | None:
+    """The arrival time [s, time.monotonic] from a datagram's ancillary data, if stamped."""
+    for level, kind, data in ancdata:
+        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
+            sec, nsec = _TIMESPEC.unpack_from(data)
+            # The stamp is on CLOCK_REALTIME; the two clocks are read together to convert it
+            # (never later than now, should the real-time clock have been stepped).
+            now = time.monotonic()
+            return min(now, sec + 1e-9 * nsec - time.time() + now)
+    return None
 
 
 @dataclass(frozen=True)
@@ -60,6 +97,9 @@ class UdpSocket:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF)
         self.sock.setblocking(False)
+        #: Whether datagrams carry the kernel's arrival time (else the time they are read).
+        self.arrival_stamps = _enable_arrival_stamps(self.sock)
+        self._ancbuf = socket.CMSG_SPACE(_TIMESPEC.size) if self.arrival_stamps else 0
         if endpoint.kind == "udpin":
             self.sock.bind((endpoint.host, endpoint.port))
             self.peer: tuple[str, int] | None = None
@@ -80,19 +120,20 @@ class UdpSocket:
             return f"udpin:{host}:{port} (listening; sends to the last sender)"
         return f"udpout:{e.host}:{e.port} (from {host}:{port}, which takes replies)"
 
-    def receive(self, max_datagrams: int) -> list[bytes]:
-        """Up to ``max_datagrams`` waiting datagrams (no waiting)."""
+    def receive(self, max_datagrams: int) -> list[tuple[bytes, float | None]]:
+        """Up to ``max_datagrams`` waiting datagrams (no waiting), each with its arrival time
+        [s, time.monotonic] or None where the OS does not stamp it."""
         out = []
         for _ in range(max_datagrams):
             try:
-                data, addr = self.sock.recvfrom(_MAX_DATAGRAM)
+                data, ancdata, _, addr = self.sock.recvmsg(_MAX_DATAGRAM, self._ancbuf)
             except (BlockingIOError, InterruptedError):
                 break
             except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
                 continue
             if self.endpoint.kind == "udpin":
                 self.peer = addr
-            out.append(data)
+            out.append((data, _arrival(ancdata)))
         return out
 
     def send(self, data: bytes) -> None:
@@ -176,8 +217,12 @@ class MavlinkLink:
 
     def __init__(self, sock: UdpSocket, system_id: int, faults: LinkFaultConfig,
                  tlog: TlogWriter | None, unix_time: Callable[[float], float],
-                 signing_key: bytes | None = None) -> None:
+                 signing_key: bytes | None = None,
+                 vehicle_time: Callable[[float], float] | None = None) -> None:
+        """``vehicle_time`` maps a ``time.monotonic`` arrival stamp to the vehicle clock (None:
+        arrival stamps are not used, input counts from when it is read)."""
         self.sock = sock
+        self._vehicle_time = vehicle_time
         self.mav = mavlink.MAVLink(None, srcSystem=system_id,
                                    srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
         self.signing_key = signing_key
@@ -192,10 +237,12 @@ class MavlinkLink:
         self._unix_time = unix_time
 
     def poll(self, t: float, handler: Handler, max_datagrams: int = 64) -> int:
-        """Read waiting datagrams into the uplink, then decode and handle those due at ``t``.
+        """Read waiting datagrams into the uplink (offered at their arrival time on the vehicle
+        clock, or at ``t`` if unstamped), then decode and handle those due at ``t``.
         Returns the number of datagrams handled."""
-        for data in self.sock.receive(max_datagrams):
-            self.uplink.offer(t, data)
+        for data, arrival in self.sock.receive(max_datagrams):
+            stamped = arrival is not None and self._vehicle_time is not None
+            self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
         due = self.uplink.due(t)
         for data in due:
             datagram = decode_datagram(data, self.signing_key)
