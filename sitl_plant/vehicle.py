@@ -2,16 +2,20 @@
 together on the real-time physics grid.
 
 Per physics step k (vehicle time t_k = k / physics_rate_hz): the plant advances to t_k under
-the command held since t_(k-1); the wind, the commander (land detector, offboard loss, disarm on
-touchdown), mocap captures, telemetry streams and the state CSV are updated at t_k; then the
-command for the next step is chosen (OFFBOARD: the last valid setpoint; AUTO.LAND: the autoland
-law; disarmed: motors off). A setpoint received between steps takes effect at the next step.
+the command held since t_(k-1); the input that arrived by t_k is handled; the wind, the commander
+(land detector, offboard loss, disarm on touchdown), mocap captures, telemetry streams and the
+state CSV are updated at t_k; then the command for the next step is chosen (OFFBOARD: the last
+valid setpoint; AUTO.LAND: the autoland law; disarmed: motors off). A setpoint takes effect at
+the first step after it arrived. Arrival is the kernel's time stamp (see
+:mod:`sitl_plant.mavlink_io`), so when this process runs late and catches up on the physics
+grid, each setpoint still acts from the step it arrived at rather than from when it was read.
 """
 
 from __future__ import annotations
 
 import gc
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -93,7 +97,7 @@ class SitlVehicle:
                else None)
         self.link = MavlinkLink(UdpSocket(Endpoint.parse(cfg.plant.mavlink_url)),
                                 cfg.plant.system_id, cfg.plant.link, self.tlog, self._unix_time,
-                                signing_key=key)
+                                signing_key=key, vehicle_time=self._vehicle_time)
         self.mocap_sock = UdpSocket(Endpoint.parse(cfg.plant.mocap_url))
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
@@ -110,9 +114,13 @@ class SitlVehicle:
     def _unix_time(self, t: float) -> float:
         return self._unix0 + t
 
+    def _vehicle_time(self, monotonic_s: float) -> float:
+        return monotonic_s - self.loop.t0
+
     @staticmethod
     def _touching(state: PlantState) -> bool:
-        return state.p[2] >= -TOUCH_HEIGHT_M and float(np.linalg.norm(state.v)) < TOUCH_SPEED_M_S
+        vx, vy, vz = state.v.tolist()
+        return state.p[2] >= -TOUCH_HEIGHT_M and math.hypot(vx, vy, vz) < TOUCH_SPEED_M_S
 
     def _snapshot(self) -> Snapshot:
         up = self.link.uplink
@@ -136,6 +144,7 @@ class SitlVehicle:
         if self.wind is not None:
             self.plant.set_external_acceleration(self.wind.acceleration(t))
         self.state = self.plant.advance(t, self.command)
+        self.link.poll(t, self._handle, max_datagrams=8)  # what arrived by t (read late if need be)
         self.px4.update(t, self._touching(self.state))
         for text in self.px4.pop_texts():
             self.link.send(t, self.telemetry.statustext(text, mavlink.MAV_SEVERITY_WARNING))
@@ -149,7 +158,6 @@ class SitlVehicle:
         snap = self._snapshot()
         for msg in self.telemetry.streams(t, snap):
             self.link.send(t, msg)
-        self.link.poll(t, self._handle, max_datagrams=0)
         self.link.flush(t)
         if k % self._csv_every == 0:
             self._write_row()
