@@ -389,6 +389,10 @@ class RatePlant(_PlantBase):
         if not self.plant.lag:
             st.w = np.array(rates)
             st.thrust_N = thrust
+        if len(hs) == 1 and not (self._disturbance.times
+                                 and self._disturbance.jumps_in(st.t, t_end)):
+            self._one_step(float(hs[0]), thrust, rates)
+            return
         coef = self._coefficients(key, hs)
         n = coef.n
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
@@ -424,6 +428,56 @@ class RatePlant(_PlantBase):
         q_end = nodes[-1]
         st.q = q_nodes[-1] / math.sqrt(sum(qi * qi for qi in q_end))
         e_end = float(coef.decay[n])
+        st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
+        st.thrust_N = thrust + dthrust * e_end
+
+    def _one_step(self, h: float, thrust: float, rates: list[float]) -> None:
+        """A chunk of one step (the SITL vehicle's physics grid): the formulas of
+        :meth:`_integrate` on plain floats, which costs a fraction of the array version."""
+        st, lam = self._state, self._lam
+        cx, cy, cz = rates
+        wx, wy, wz = st.w.tolist()
+        dx, dy, dz = wx - cx, wy - cy, wz - cz
+        ex, ey, ez = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
+        dthrust = st.thrust_N - thrust
+        w0, x0, y0, z0 = st.q.tolist()
+        points = []  # the quaternions at the end of the step, then at its middle
+        for dur in (h, 0.5 * h):
+            # eq. (4c): the step's rotation vector, two-term Magnus (see _chunk_coefficients).
+            one_minus = -math.expm1(-lam * dur)
+            m1 = one_minus / lam
+            m2 = -0.5 * (dur * (2.0 - one_minus) / lam - 2.0 * one_minus / lam**2)
+            ox, oy, oz = dur * cx + m1 * dx + m2 * ex, dur * cy + m1 * dy + m2 * ey, \
+                dur * cz + m1 * dz + m2 * ez
+            theta = math.sqrt(ox * ox + oy * oy + oz * oz)
+            a = math.cos(0.5 * theta)
+            k = math.sin(0.5 * theta) / max(theta, 1e-300)
+            b, c, e = ox * k, oy * k, oz * k
+            points.append((w0 * a - x0 * b - y0 * c - z0 * e, w0 * b + x0 * a + y0 * e - z0 * c,
+                           w0 * c + y0 * a + z0 * b - x0 * e, w0 * e + z0 * a + x0 * c - y0 * b))
+        e_end, e_mid = math.exp(-lam * h), math.exp(-0.5 * lam * h)
+        # eq. (4b): thrust along -R e3, lagged, at the start, end and middle of the step.
+        acc = []
+        for (qw, qx, qy, qz), decay in zip(((w0, x0, y0, z0), *points), (1.0, e_end, e_mid),
+                                           strict=True):
+            f = -self._accel_per_N * (thrust + dthrust * decay)
+            acc.append((2.0 * (qx * qz + qw * qy) * f, 2.0 * (qy * qz - qw * qx) * f,
+                        (qw * qw - qx * qx - qy * qy + qz * qz) * f))
+        (a0, a1, am), g = acc, self._gravity_and_disturbance(st.t).tolist()
+        v0, p0 = st.v.tolist(), st.p.tolist()
+        # eqs. (4a), (4b): Simpson's rule for the thrust, exact for g e3 + b.
+        v1 = [v + h / 6.0 * (x0_ + x1_ + 4.0 * xm) + gi * h
+              for v, x0_, x1_, xm, gi in zip(v0, a0, a1, am, g, strict=True)]
+        p1 = [p + v * h + h * h / 6.0 * (x0_ + 2.0 * xm) + 0.5 * gi * h * h
+              for p, v, x0_, xm, gi in zip(p0, v0, a0, am, g, strict=True)]
+        if self.plant.floor and max(p0[2], p1[2]) >= 0.0:
+            dv = np.array([v1]) - np.array([v0])
+            dp = np.array([p1]) - np.array([p0]) - np.array([v0]) * h
+            st.p, st.v = self._walk_with_floor(st.p, st.v, np.array([h]), dv, dp)
+        else:
+            st.p, st.v = np.array(p1), np.array(v1)
+        q_end = points[0]
+        st.q = np.array(q_end) / math.sqrt(sum(qi * qi for qi in q_end))
         st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
         st.thrust_N = thrust + dthrust * e_end
 

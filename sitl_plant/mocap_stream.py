@@ -66,15 +66,16 @@ class MocapStream:
         rate = self.cfg.rate_hz
         k0 = math.floor(self._t * rate + _GRID_TOL) + 1
         k1 = math.floor(state.t * rate + _GRID_TOL)
-        times = np.arange(k0, k1 + 1) / rate
+        self._t = state.t
+        if k1 < k0:
+            return  # no capture in this step (most physics steps)
         r = state.R
-        for tc in times.tolist():
+        for tc in (np.arange(k0, k1 + 1) / rate).tolist():
             dt = state.t - tc
             r_c = r @ quat_to_matrix(quat_from_axis_angle(-state.w * dt)) if dt > 0 else r
             frame = self.emulator.capture(tc, state.p - state.v * dt, r_c)
             if frame is not None:
                 self._pending.append(frame)
-        self._t = state.t
 
     def due(self, t: float) -> list[MocapFrame]:
         """Frames whose t_available is <= ``t``, oldest first."""

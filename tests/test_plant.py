@@ -204,6 +204,24 @@ def test_chunking_does_not_change_the_result_beyond_round_off() -> None:
     np.testing.assert_allclose(many.q, one.q, atol=1e-12)
 
 
+@pytest.mark.parametrize("start", ["airborne", "on the floor"])
+def test_one_step_at_a_time_as_the_sitl_vehicle_steps_matches_the_chunked_result(
+        start: str) -> None:
+    """The SITL vehicle advances one 1 ms step at a time (a path of its own, on plain floats);
+    over a varying command sequence, with a lift-off from the floor, it agrees with 20 ms
+    chunks to round-off."""
+    cfg = airborne() if start == "airborne" else PlantConfig(initial_position_m=(0.0, 1.0, 0.0))
+    chunked, stepped = RatePlant(VEHICLE, cfg), RatePlant(VEHICLE, cfg)
+    for _t_a, t_b, cmd in _varying_segments("rate"):
+        a = chunked.advance(t_b, cmd)
+        while stepped.state.t < t_b - 1e-12:
+            b = stepped.advance(min(t_b, round(stepped.state.t * 1000.0 + 1.0) / 1000.0), cmd)
+    assert a.p[2] < -0.05  # it flew
+    for name in ("p", "v", "q", "w"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), atol=1e-9, err_msg=name)
+    assert b.thrust_N == pytest.approx(a.thrust_N, abs=1e-12)
+
+
 # --- disturbance ---------------------------------------------------------------------------
 
 
