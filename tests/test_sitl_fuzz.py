@@ -113,7 +113,8 @@ def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_pa
             pos = gcs.latest["LOCAL_POSITION_NED"]
             att = gcs.latest["ATTITUDE"]
         assert plant.proc.returncode == 0, plant.output
-        assert is_armed(heartbeat) and custom_mode(heartbeat) == (PX4_OFFBOARD, 0)
+        assert is_armed(heartbeat) and custom_mode(heartbeat) == (PX4_OFFBOARD, 0), (
+            custom_mode(heartbeat), plant.counts["offboard_losses_s"], plant.counts["realtime"])
         assert (pos.x, pos.y, pos.z, pos.vx, pos.vy, pos.vz) == pytest.approx(
             (0.0, 1.0, 0.0, 0.0, 0.0, 0.0), abs=1e-9)
         assert (att.roll, att.pitch, att.yaw) == (0.0, 0.0, 0.0)
