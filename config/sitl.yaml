@@ -95,7 +95,7 @@ mocap:
   seed: 0
   output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, or zup (x north, y west, z up) as Vicon/OptiTrack
 estimator:
-  jerk_psd: 400.0
+  jerk_psd: 30.0         # (m/s^3)^2/Hz; tuned on the scenarios for 0.5 mm noise (EstimatorConfig)
   position_noise_m: 0.0005
 sim:
   duration_s: 60.0

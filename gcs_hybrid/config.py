@@ -379,9 +379,16 @@ class MocapConfig:
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """Velocity from mocap: a constant-acceleration Kalman filter (white-jerk process noise)."""
+    """Velocity from mocap: a constant-acceleration Kalman filter (white-jerk process noise).
 
-    jerk_psd: float = 400.0
+    ``jerk_psd`` [(m/s^3)^2/Hz] sets the filter's bandwidth against the 0.5 mm mocap noise. The
+    full level differentiates the velocity estimate twice (through mu and the desired attitude),
+    so a wide filter turns noise into rate-command chatter. Lockstep, paper experiment, RMS error
+    after 10 s: 5.2 mm at 400, 2.4 mm at 30, 2.0 mm at 10; on the faster figure-eight 5.2, 3.5
+    and 4.1 mm (a narrow filter lags its jerk). 30 is the better of the two across the scenarios.
+    """
+
+    jerk_psd: float = 30.0
     position_noise_m: float = 0.0005
 
     def validate(self, key: str) -> None:

@@ -39,7 +39,8 @@ def kf_init(t: float, position: np.ndarray, cfg: EstimatorConfig) -> KalmanState
     return KalmanState(t, x, np.diag([cfg.position_noise_m ** 2, 4.0, 100.0]))
 
 
-def _transition(dt: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+def transition(dt: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """F and Q of the white-jerk model over ``dt`` [s] for jerk density ``q`` (per axis)."""
     F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
     Q = q * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
                       [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
@@ -52,7 +53,7 @@ def kf_predict(s: KalmanState, t: float, cfg: EstimatorConfig) -> KalmanState:
     dt = t - s.t
     if dt < 0:
         raise ValueError(f"t: expected a time >= {s.t!r} s, got {t!r}")
-    F, Q = _transition(dt, cfg.jerk_psd)
+    F, Q = transition(dt, cfg.jerk_psd)
     return KalmanState(t, F @ s.x, F @ s.cov @ F.T + Q)
 
 
