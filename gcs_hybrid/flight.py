@@ -52,6 +52,10 @@ from .trajectory import Hover, Landing, Reference, reference_from_config
 from .vehicle_state import VehicleTelemetry
 
 _HISTORY = 64  #: commands kept for prediction (>= (latency + timeout) x control rate)
+_STEP_DELAY_WINDOW = 50  #: control steps over which the step's own delay is estimated (median)
+#: Longest look-ahead to when a command acts, in control periods (control steps are at least
+#: half a period apart: see _fly).
+_MAX_HORIZON_PERIODS = 0.4
 _LOOP_PRIORITY = 5  #: nice decrement asked for the control loop where permitted
 _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
@@ -97,6 +101,8 @@ class Flight:
         self.frame: PoseFrame | None = None
         self.history: deque[ActuatorState] = deque(maxlen=_HISTORY)
         self.latency: list[float] = []
+        #: Recent delays [s] from the start of a control step to its setpoint being sent.
+        self._step_delay: deque[float] = deque(maxlen=_STEP_DELAY_WINDOW)
         self.late = 0  #: frames that arrived while the loop was busy with an earlier one
         self.signals = 0
         self.failsafes: list[str] = []
@@ -281,21 +287,27 @@ class Flight:
     def _control(self, t: float, now: float, fresh: PoseFrame | None) -> None:
         cfg, frame, kf = self.cfg, self.frame, self.kf
         lam, veh = cfg.vehicle.lag_rad_s, cfg.vehicle
-        # Predict to when the setpoint reaches the vehicle: now + half the TIMESYNC round trip.
+        # The command is computed for when it reaches the vehicle: after this step's own delay
+        # (the median of the recent ones) and half the TIMESYNC round trip. The state is
+        # predicted to that time and the reference taken there, so the two agree. The horizon
+        # is capped below the spacing of control steps, so the controller's clock only advances.
         uplink = 0.5 * self.timesync.rtt_s if self.timesync.rtt_s is not None else 0.0
-        pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, now + uplink,
+        step = float(np.median(self._step_delay)) if self._step_delay else 0.0
+        t_act = now + min(step + uplink, _MAX_HORIZON_PERIODS / cfg.controller.rate_hz)
+        pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, t_act,
                        self.history, lam, veh.mass_kg, veh.gravity_m_s2)
         w = pred.w
         if cfg.controller.rate_source == "telemetry" and self.telemetry.state.rates is not None:
             w = self.telemetry.state.rates
         p, v, R = ((pred.p, pred.v, pred.R) if cfg.controller.compensate_latency
                    else (kf.position, kf.velocity, frame.rotation))
-        ref = self.ref(self.t_ref(t))
-        cmd = self.ctrl.update(t, p, v, R, w, ref)
+        t_cmd = self.t(t_act)
+        cmd = self.ctrl.update(t_cmd, p, v, R, w, self.ref(self.t_ref(t_cmd)))
         sp = self._send_setpoint(cmd.thrust, cmd.body_rates)
         sent = self.clock()
-        self.history.append(actuator_command(self.history[-1], sent, lam, veh, cmd.thrust,
-                                             cmd.body_rates))
+        self._step_delay.append(sent - now)
+        self.history.append(actuator_command(self.history[-1], sent + uplink, lam, veh,
+                                             cmd.thrust, cmd.body_rates))
         if cfg.link.forward_mocap != "none":
             self._forward(frame, kf, w)
         if fresh is not None:
@@ -304,10 +316,10 @@ class Flight:
             self.event("jump", h=self.ctrl.state.h, eta1=self.ctrl.state.eta1)
         st = self.ctrl.state
         q = quat_from_rotation(frame.rotation)
-        actual = actuator_at(self.history[-1], sent, lam)
+        actual = actuator_at(self.history[-1], self.history[-1].t, lam)
         t0 = self._t_start
         # The measured pose is compared with the reference at its capture time (the tracking
-        # error; the controller's own view, predicted to t, is in est_*).
+        # error; the controller's own view, predicted to when the command acts, is in est_*).
         pd_measured = self.ref(self.t_ref(frame.t_capture - t0)).p
         self.log.row([t, *frame.position, *kf.velocity, *q, *pd_measured, st.h, st.eta1,
                       cmd.thrust,
