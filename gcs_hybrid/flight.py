@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import math
 import signal
+import statistics
 import sys
 import time
 from collections import deque
@@ -292,7 +293,7 @@ class Flight:
         # predicted to that time and the reference taken there, so the two agree. The horizon
         # is capped below the spacing of control steps, so the controller's clock only advances.
         uplink = 0.5 * self.timesync.rtt_s if self.timesync.rtt_s is not None else 0.0
-        step = float(np.median(self._step_delay)) if self._step_delay else 0.0
+        step = statistics.median(self._step_delay) if self._step_delay else 0.0
         t_act = now + min(step + uplink, _MAX_HORIZON_PERIODS / cfg.controller.rate_hz)
         pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, t_act,
                        self.history, lam, veh.mass_kg, veh.gravity_m_s2)

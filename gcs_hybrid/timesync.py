@@ -11,12 +11,11 @@ round trip with the smallest RTT among the last ``window`` (least disturbed by q
 from __future__ import annotations
 
 import asyncio
+import statistics
 import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
-
-import numpy as np
 
 from .mavlink_link import MavlinkLink
 
@@ -29,6 +28,8 @@ class TimeSync:
         self.link, self.period_s = link, period_s
         self.clock_ns = clock_ns
         self._samples: deque[tuple[float, float]] = deque(maxlen=window)  # (rtt_s, offset_s)
+        self._rtt_s: float | None = None
+        self._offset_s: float | None = None
         self._task: asyncio.Task | None = None
         link.subscribe("TIMESYNC", self._on_timesync)
 
@@ -55,6 +56,8 @@ class TimeSync:
             return  # not an answer to one of ours
         offset = msg.tc1 - 0.5 * (msg.ts1 + now)
         self._samples.append((rtt * 1e-9, offset * 1e-9))
+        self._rtt_s = statistics.median(r for r, _ in self._samples)
+        self._offset_s = min(self._samples)[1]
 
     @property
     def synced(self) -> bool:
@@ -63,15 +66,12 @@ class TimeSync:
     @property
     def rtt_s(self) -> float | None:
         """The median round-trip time [s] of the recent exchanges."""
-        if not self._samples:
-            return None
-        return float(np.median([r for r, _ in self._samples]))
+        return self._rtt_s
 
     @property
     def offset_s(self) -> float | None:
-        if not self._samples:
-            return None
-        return min(self._samples)[1]
+        """Vehicle clock minus local clock [s], from the least-delayed recent exchange."""
+        return self._offset_s
 
     def vehicle_to_local(self, t_vehicle_s: float) -> float | None:
         """A vehicle time [s] on the local clock (time.monotonic seconds), or None before sync."""
