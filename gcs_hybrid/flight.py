@@ -44,7 +44,7 @@ from .mocap_forward import odometry, vision_position_estimate
 from .mocap_source import MavlinkMocapSource, MocapSourceError, PoseFrame
 from .motioncapture_source import MotionCaptureSource
 from .prediction import predict
-from .priority import raise_priority
+from .priority import raised_priority
 from .rotations import quat_from_rotation
 from .setpoints import TYPE_MASK_RATES_THRUST, RateSetpoint, rate_setpoint
 from .summary import table_summary, unwrapped_yaw
@@ -57,7 +57,11 @@ _STEP_DELAY_WINDOW = 50  #: control steps over which the step's own delay is est
 #: Longest look-ahead to when a command acts, in control periods (control steps are at least
 #: half a period apart: see _fly).
 _MAX_HORIZON_PERIODS = 0.4
-_LOOP_PRIORITY = 5  #: nice decrement asked for the control loop where permitted
+#: Scheduling priority asked for the control loop where permitted: SCHED_RR priority, else a
+#: nice decrement (see gcs_hybrid.priority; below the SITL vehicle's, which stands for a
+#: vehicle with its own processor).
+_LOOP_RT_PRIORITY = 10
+_LOOP_NICE = 5
 _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
@@ -140,6 +144,11 @@ class Flight:
 
     # -- the flight -------------------------------------------------------------------------
     async def run(self) -> dict[str, Any]:
+        with raised_priority(_LOOP_RT_PRIORITY, _LOOP_NICE) as priority:
+            self._priority = priority
+            return await self._run()
+
+    async def _run(self) -> dict[str, Any]:
         self._t_start = self.clock()
         summary: dict[str, Any] | None = None
         try:
@@ -162,7 +171,7 @@ class Flight:
             except MocapSourceError as exc:
                 raise FlightError(str(exc)) from None
             self.set_phase("preflight")
-            self.event("preflight", check="priority", text=raise_priority(_LOOP_PRIORITY))
+            self.event("preflight", check="priority", text=self._priority)
             await self._preflight()
             pump = asyncio.get_running_loop().create_task(self._pump())
             await self._wait_mocap()

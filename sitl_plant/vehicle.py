@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.actuator_model import clip_command
 from gcs_hybrid.config import Config, ConfigError
-from gcs_hybrid.priority import raise_priority
+from gcs_hybrid.priority import raised_priority
 from gcs_hybrid.signing import read_signing_key
 from gcs_hybrid.tlog import TlogWriter
 
@@ -46,8 +46,11 @@ TOUCH_HEIGHT_M = 0.005
 #: ... and slower than this [m/s].
 TOUCH_SPEED_M_S = 0.05
 
-#: How much the physics loop raises its scheduling priority where permitted (nice decrement).
-PHYSICS_PRIORITY = 10
+#: The physics loop's scheduling priority where permitted (see gcs_hybrid.priority): SCHED_RR
+#: priority, above the ground station's (the vehicle it stands for has a processor of its own),
+#: else a nice decrement.
+PHYSICS_RT_PRIORITY = 20
+PHYSICS_NICE = 10
 STATE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "qw", "qx", "qy", "qz",
                  "p_rad_s", "q_rad_s", "r_rad_s", "thrust_N", "cmd_thrust_N", "cmd_p_rad_s",
                  "cmd_q_rad_s", "cmd_r_rad_s", "armed", "main_mode", "sub_mode", "landed")
@@ -205,12 +208,11 @@ class SitlVehicle:
 
         gc.collect()
         gc.freeze()  # what exists now is never collected: shorter collector pauses
-        self.priority = raise_priority(PHYSICS_PRIORITY)
-        self.loop.start()
-        self._unix0 = time.time()
-
-        self.loop.run(self.step, self.on_input, [self.link.sock.sock, self.mocap_sock.sock],
-                      should_stop)
+        with raised_priority(PHYSICS_RT_PRIORITY, PHYSICS_NICE) as self.priority:
+            self.loop.start()
+            self._unix0 = time.time()
+            self.loop.run(self.step, self.on_input, [self.link.sock.sock, self.mocap_sock.sock],
+                          should_stop)
 
     def counts(self) -> dict[str, object]:
         """Everything counted: input and its rejections, link faults, output, mocap, real time."""
