@@ -88,6 +88,8 @@ def bad_datagrams(rng: np.random.Generator, n: int) -> list[bytes]:
 
 
 def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_path) -> None:
+    # Made first: making them takes longer than the vehicle's 1 s offboard-loss timeout.
+    frames = bad_datagrams(np.random.default_rng(3), N_FRAMES)
     gcs = GroundStation()
     try:
         with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}") as plant:
@@ -96,7 +98,6 @@ def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_pa
             assert gcs.arm(tick=stream.tick) == mavlink.MAV_RESULT_ACCEPTED
             stream.run_for(1.2)
             assert gcs.set_mode(PX4_OFFBOARD, tick=stream.tick)[0] == mavlink.MAV_RESULT_ACCEPTED
-            frames = bad_datagrams(np.random.default_rng(3), N_FRAMES)
             pings = 0
             for start in range(0, N_FRAMES, BURST):
                 for data in frames[start:start + BURST]:
