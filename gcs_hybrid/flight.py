@@ -57,10 +57,7 @@ _STEP_DELAY_WINDOW = 50  #: control steps over which the step's own delay is est
 #: Longest look-ahead to when a command acts, in control periods (control steps are at least
 #: half a period apart: see _fly).
 _MAX_HORIZON_PERIODS = 0.4
-#: Scheduling priority asked for the control loop where permitted: SCHED_RR priority, else a
-#: nice decrement (see gcs_hybrid.priority; below the SITL vehicle's, which stands for a
-#: vehicle with its own processor).
-_LOOP_RT_PRIORITY = 10
+#: The control loop's nice decrement where permitted (see gcs_hybrid.priority).
 _LOOP_NICE = 5
 _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
@@ -144,7 +141,7 @@ class Flight:
 
     # -- the flight -------------------------------------------------------------------------
     async def run(self) -> dict[str, Any]:
-        with raised_priority(_LOOP_RT_PRIORITY, _LOOP_NICE) as priority:
+        with raised_priority(_LOOP_NICE) as priority:
             self._priority = priority
             return await self._run()
 
@@ -298,12 +295,13 @@ class Flight:
         cfg, frame, kf = self.cfg, self.frame, self.kf
         lam, veh = cfg.vehicle.lag_rad_s, cfg.vehicle
         # The command is computed for when it reaches the vehicle: after this step's own delay
-        # (the median of the recent ones) and half the TIMESYNC round trip. The state is
-        # predicted to that time and the reference taken there, so the two agree. The horizon
-        # is capped below the spacing of control steps, so the controller's clock only advances.
-        uplink = 0.5 * self.timesync.rtt_s if self.timesync.rtt_s is not None else 0.0
+        # (the median of the recent ones) and the link's one-way latency (TIMESYNC). The state is
+        # predicted to that time and the reference taken there, so the two agree. Both are
+        # capped below the spacing of control steps, so the controller's clock only advances.
+        cap = _MAX_HORIZON_PERIODS / cfg.controller.rate_hz
+        uplink = min(self.timesync.one_way_s or 0.0, cap)
         step = statistics.median(self._step_delay) if self._step_delay else 0.0
-        t_act = now + min(step + uplink, _MAX_HORIZON_PERIODS / cfg.controller.rate_hz)
+        t_act = now + min(step + uplink, cap)
         pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, t_act,
                        self.history, lam, veh.mass_kg, veh.gravity_m_s2)
         w = pred.w

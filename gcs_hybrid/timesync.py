@@ -29,6 +29,7 @@ class TimeSync:
         self.clock_ns = clock_ns
         self._samples: deque[tuple[float, float]] = deque(maxlen=window)  # (rtt_s, offset_s)
         self._rtt_s: float | None = None
+        self._min_rtt_s: float | None = None
         self._offset_s: float | None = None
         self._task: asyncio.Task | None = None
         link.subscribe("TIMESYNC", self._on_timesync)
@@ -57,7 +58,7 @@ class TimeSync:
         offset = msg.tc1 - 0.5 * (msg.ts1 + now)
         self._samples.append((rtt * 1e-9, offset * 1e-9))
         self._rtt_s = statistics.median(r for r, _ in self._samples)
-        self._offset_s = min(self._samples)[1]
+        self._min_rtt_s, self._offset_s = min(self._samples)
 
     @property
     def synced(self) -> bool:
@@ -67,6 +68,12 @@ class TimeSync:
     def rtt_s(self) -> float | None:
         """The median round-trip time [s] of the recent exchanges."""
         return self._rtt_s
+
+    @property
+    def one_way_s(self) -> float | None:
+        """Half the least-delayed recent round trip [s]: the link's latency without queueing
+        (a relay such as MAVProxy can hold some messages for hundreds of milliseconds)."""
+        return None if self._min_rtt_s is None else 0.5 * self._min_rtt_s
 
     @property
     def offset_s(self) -> float | None:

@@ -46,10 +46,7 @@ TOUCH_HEIGHT_M = 0.005
 #: ... and slower than this [m/s].
 TOUCH_SPEED_M_S = 0.05
 
-#: The physics loop's scheduling priority where permitted (see gcs_hybrid.priority): SCHED_RR
-#: priority, above the ground station's (the vehicle it stands for has a processor of its own),
-#: else a nice decrement.
-PHYSICS_RT_PRIORITY = 20
+#: The physics loop's nice decrement where permitted (see gcs_hybrid.priority).
 PHYSICS_NICE = 10
 STATE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "qw", "qx", "qy", "qz",
                  "p_rad_s", "q_rad_s", "r_rad_s", "thrust_N", "cmd_thrust_N", "cmd_p_rad_s",
@@ -208,7 +205,7 @@ class SitlVehicle:
 
         gc.collect()
         gc.freeze()  # what exists now is never collected: shorter collector pauses
-        with raised_priority(PHYSICS_RT_PRIORITY, PHYSICS_NICE) as self.priority:
+        with raised_priority(PHYSICS_NICE) as self.priority:
             self.loop.start()
             self._unix0 = time.time()
             self.loop.run(self.step, self.on_input, [self.link.sock.sock, self.mocap_sock.sock],

@@ -41,7 +41,7 @@ def test_the_paper_flight_through_a_mavproxy_relay(tmp_path):
             summary = asyncio.run(flight.run())
         finally:
             stop_plant(plant)
-    assert summary["converged"]
+    assert summary["converged"], summary
     assert max(summary["max_abs_err_last_10s_m"]) < 0.10
     phases = [line for line in (run / "events.jsonl").read_text().splitlines() if '"phase"' in line]
     assert '"disarmed"' in phases[-1]

@@ -50,7 +50,8 @@ def _exchange(sync: TimeSync, link: FakeLink, clock: Clock, up_s: float, down_s:
 def test_before_any_answer_nothing_is_claimed() -> None:
     sync = TimeSync(FakeLink(), clock_ns=Clock())
     assert not sync.synced
-    assert sync.rtt_s is None and sync.offset_s is None and sync.vehicle_to_local(3.0) is None
+    assert sync.rtt_s is None and sync.one_way_s is None and sync.offset_s is None
+    assert sync.vehicle_to_local(3.0) is None
 
 
 def test_the_least_delayed_exchange_gives_the_offset_and_the_median_the_round_trip() -> None:
@@ -61,6 +62,7 @@ def test_the_least_delayed_exchange_gives_the_offset_and_the_median_the_round_tr
         _exchange(sync, link, clock, up, down)
     assert sync.offset_s == pytest.approx(OFFSET_S, abs=1e-9)
     assert sync.rtt_s == pytest.approx(0.5 * (0.002 + 0.031))
+    assert sync.one_way_s == pytest.approx(0.001)
     assert sync.vehicle_to_local(OFFSET_S + 2.0) == pytest.approx(2.0, abs=1e-9)
 
 
