@@ -21,6 +21,12 @@ def _result_name(result: int) -> str:
     return entry.name if entry is not None else str(result)
 
 
+#: Longest wait [s] for the HEARTBEAT that shows an accepted command's effect. Vehicles send it
+#: at 1 Hz, so the next one can come a full second after the ACK, plus the link's latency; a
+#: wait of one period raced it (and every retry did again). 2.5 s also covers one lost HEARTBEAT.
+_CONFIRM_S = 2.5
+
+
 class Commander:
     """Sends commands to the target vehicle and waits until they have taken effect."""
 
@@ -46,7 +52,7 @@ class Commander:
                 texts = list(self.telemetry.state.statustext)
                 why = f" ({texts[-1]})" if texts else ""
                 raise LinkError(f"{what}: {_result_name(ack.result)}{why}")
-            if await self._confirm(confirmed, cfg.command_timeout_s):
+            if await self._confirm(confirmed, max(cfg.command_timeout_s, _CONFIRM_S)):
                 return
         raise LinkError(f"{what}: no confirmation after {cfg.command_retries} tries "
                         f"({cfg.command_timeout_s:g} s each)")
