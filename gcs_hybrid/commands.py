@@ -41,6 +41,7 @@ class Commander:
         last STATUSTEXT) or when every retry timed out."""
         cfg = self.link.cfg
         p = tuple(params) + (0.0,) * (7 - len(params))
+        confirm_s = max(cfg.command_timeout_s, _CONFIRM_S)
         for attempt in range(cfg.command_retries):
             self.link.send(self.link.mav.command_long_encode(
                 cfg.target_system, cfg.target_component, command, attempt, *p))
@@ -52,10 +53,11 @@ class Commander:
                 texts = list(self.telemetry.state.statustext)
                 why = f" ({texts[-1]})" if texts else ""
                 raise LinkError(f"{what}: {_result_name(ack.result)}{why}")
-            if await self._confirm(confirmed, max(cfg.command_timeout_s, _CONFIRM_S)):
+            if await self._confirm(confirmed, confirm_s):
                 return
         raise LinkError(f"{what}: no confirmation after {cfg.command_retries} tries "
-                        f"({cfg.command_timeout_s:g} s each)")
+                        f"({cfg.command_timeout_s:g} s for the ACK, {confirm_s:g} s for the "
+                        f"HEARTBEAT, each)")
 
     async def _confirm(self, confirmed: Callable[[], bool], timeout: float) -> bool:
         if confirmed():

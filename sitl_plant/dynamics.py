@@ -22,6 +22,7 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -295,6 +296,24 @@ class _ChunkCoefficients:
     weights: np.ndarray
 
 
+def _lag_magnus(dur: Any, lam: float) -> tuple[Any, Any]:
+    """The coefficients of d and of (w_cmd x d) in the rotation vector of a step of ``dur`` [s]
+    that starts with the lagged rate w(s) = w_cmd + d e^(-lam s) (floats or arrays alike):
+    Omega = dur w_cmd + m1 d + m2 (w_cmd x d), two-term Magnus, with
+    Omega_2 = -1/2 int_0^dur int_0^s1 w(s1) x w(s2) = m2 (w_cmd x d)."""
+    one_minus = -np.expm1(-lam * dur)
+    double = dur * (2.0 - one_minus) / lam - 2.0 * one_minus / lam**2
+    return one_minus / lam, -0.5 * double
+
+
+def _quat_times(q: tuple[float, ...], d: tuple[float, ...]) -> tuple[float, ...]:
+    """The Hamilton product q (x) d of two quaternions (w, x, y, z) given as plain floats."""
+    w0, x0, y0, z0 = q
+    a, b, c, e = d
+    return (w0 * a - x0 * b - y0 * c - z0 * e, w0 * b + x0 * a + y0 * e - z0 * c,
+            w0 * c + y0 * a + z0 * b - x0 * e, w0 * e + z0 * a + x0 * c - y0 * b)
+
+
 def _chunk_coefficients(hs: np.ndarray, lam: float) -> _ChunkCoefficients:
     n = len(hs)
     offsets = np.concatenate(([0.0], np.cumsum(hs)))
@@ -302,14 +321,11 @@ def _chunk_coefficients(hs: np.ndarray, lam: float) -> _ChunkCoefficients:
     e_start = np.exp(-lam * starts)
     magnus = np.empty((2 * n, 3))
     for rows, dur in ((slice(0, n), hs), (slice(n, 2 * n), 0.5 * hs)):
-        e_dur = np.exp(-lam * dur)
-        one_minus = -np.expm1(-lam * dur)
-        # Omega = int w + Omega_2, with w(s) = w_cmd + d e^(-lam s) and
-        # Omega_2 = -1/2 int_0^h int_0^s1 w(s1) x w(s2) = -1/2 e_start I (w_cmd x d).
-        double = dur * (1.0 + e_dur) / lam - 2.0 * one_minus / lam**2
+        # A step starting at s0 has d e^(-lam s0) in place of d.
+        m1, m2 = _lag_magnus(dur, lam)
         magnus[rows, 0] = dur
-        magnus[rows, 1] = e_start * one_minus / lam
-        magnus[rows, 2] = -0.5 * e_start * double
+        magnus[rows, 1] = e_start * m1
+        magnus[rows, 2] = e_start * m2
     decay = np.exp(-lam * np.concatenate((offsets, starts + 0.5 * hs)))
     pts = 2 * n + 1
     idx = np.arange(n)
@@ -407,12 +423,9 @@ class RatePlant(_PlantBase):
         dq = np.empty((2 * n, 4))
         dq[:, 0] = np.cos(0.5 * theta)
         dq[:, 1:] = omega * (np.sin(0.5 * theta) / np.maximum(theta, 1e-300))[:, None]
-        w0, x0, y0, z0 = st.q.tolist()
-        nodes = [(w0, x0, y0, z0)]
-        for a, b, c, e in dq[:n].tolist():
-            w0, x0, y0, z0 = (w0 * a - x0 * b - y0 * c - z0 * e, w0 * b + x0 * a + y0 * e - z0 * c,
-                              w0 * c + y0 * a + z0 * b - x0 * e, w0 * e + z0 * a + x0 * c - y0 * b)
-            nodes.append((w0, x0, y0, z0))
+        nodes = [tuple(st.q.tolist())]
+        for d in dq[:n].tolist():
+            nodes.append(_quat_times(nodes[-1], d))
         q_nodes = np.array(nodes)
         left = (q_nodes[:n] @ _HAMILTON_FLAT).reshape(n, 4, 4)
         q_pts = np.concatenate((q_nodes, np.matmul(left, dq[n:, :, None])[:, :, 0]))
@@ -440,26 +453,20 @@ class RatePlant(_PlantBase):
         dx, dy, dz = wx - cx, wy - cy, wz - cz
         ex, ey, ez = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
         dthrust = st.thrust_N - thrust
-        w0, x0, y0, z0 = st.q.tolist()
+        q0 = tuple(st.q.tolist())
         points = []  # the quaternions at the end of the step, then at its middle
         for dur in (h, 0.5 * h):
-            # eq. (4c): the step's rotation vector, two-term Magnus (see _chunk_coefficients).
-            one_minus = -math.expm1(-lam * dur)
-            m1 = one_minus / lam
-            m2 = -0.5 * (dur * (2.0 - one_minus) / lam - 2.0 * one_minus / lam**2)
+            # eq. (4c): the step's rotation vector, two-term Magnus.
+            m1, m2 = (float(m) for m in _lag_magnus(dur, lam))
             ox, oy, oz = dur * cx + m1 * dx + m2 * ex, dur * cy + m1 * dy + m2 * ey, \
                 dur * cz + m1 * dz + m2 * ez
             theta = math.sqrt(ox * ox + oy * oy + oz * oz)
-            a = math.cos(0.5 * theta)
             k = math.sin(0.5 * theta) / max(theta, 1e-300)
-            b, c, e = ox * k, oy * k, oz * k
-            points.append((w0 * a - x0 * b - y0 * c - z0 * e, w0 * b + x0 * a + y0 * e - z0 * c,
-                           w0 * c + y0 * a + z0 * b - x0 * e, w0 * e + z0 * a + x0 * c - y0 * b))
+            points.append(_quat_times(q0, (math.cos(0.5 * theta), ox * k, oy * k, oz * k)))
         e_end, e_mid = math.exp(-lam * h), math.exp(-0.5 * lam * h)
         # eq. (4b): thrust along -R e3, lagged, at the start, end and middle of the step.
         acc = []
-        for (qw, qx, qy, qz), decay in zip(((w0, x0, y0, z0), *points), (1.0, e_end, e_mid),
-                                           strict=True):
+        for (qw, qx, qy, qz), decay in zip((q0, *points), (1.0, e_end, e_mid), strict=True):
             f = -self._accel_per_N * (thrust + dthrust * decay)
             acc.append((2.0 * (qx * qz + qw * qy) * f, 2.0 * (qy * qz - qw * qx) * f,
                         (qw * qw - qx * qx - qy * qy + qz * qz) * f))
