@@ -8,29 +8,17 @@ rate w [rad/s], and a reference sample (p_d and four derivatives, R_d, w_d, wdot
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .config import Config
-from .full_level import FlowInputs, flow_v0_dot, full_level_output, w1_derivatives
+from .control.kernel import NR1, NX, NY, X, Y, load_kernel
 from .hybrid_logic import full_level_jump, kinematic_jump
-from .kinematic_level import (
-    AttitudeCommand,
-    KinematicTerms,
-    attitude_command,
-    estimator1_rate,
-    kinematic_terms,
-    r0_rate_jacobian,
-    thrust_rate,
-)
-from .params import ControlParams
+from .params import ControlParams, gain_vector
 from .path_lifting import lift
-from .position_loop import integral_rate, vbar0
 from .rotations import check_rotation
-
-_ZERO3 = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -78,20 +66,76 @@ class Evaluation:
     R0: np.ndarray
     w1: np.ndarray
 
+    @property
+    def zb(self) -> np.ndarray:
+        """(z, b1, b2) at which the law was evaluated, stacked (9,)."""
+        return np.concatenate((self.state.z, self.state.b1, self.state.b2))
 
-def _kinematic(P: ControlParams, cmd: AttitudeCommand, p0: np.ndarray, v0: np.ndarray,
-               st: ControllerState, R: np.ndarray, ref: Any, h: int,
-               q1: np.ndarray) -> KinematicTerms:
-    return kinematic_terms(P, cmd, p0, v0, st.z, st.b1, R, ref.a, ref.j, ref.R, ref.w, h, q1)
+    @property
+    def zb_dot(self) -> np.ndarray:
+        """(z', b1', b2') stacked (9,)."""
+        return np.concatenate((self.z_dot, self.b1_dot, self.b2_dot))
 
 
-def _full(P: ControlParams, cmd: AttitudeCommand, p0: np.ndarray, v0: np.ndarray,
-          st: ControllerState, R: np.ndarray, w: np.ndarray, ref: Any, h: int, q1: np.ndarray,
-          z_dot: np.ndarray, b1_dot: np.ndarray) -> tuple[np.ndarray, ...]:
-    x = FlowInputs(p0=p0, v0=v0, z=st.z, b1=st.b1, R=R, a_d=ref.a, j_d=ref.j, R_d=ref.R,
-                   w_d=ref.w, v0_dot=flow_v0_dot(P, R, cmd.att.mu_norm, ref.a, st.b2),
-                   z_dot=z_dot, b1_dot=b1_dot, w=w, s_d=ref.s, wdot_d=ref.wdot)
-    return w1_derivatives(P, x, h, q1)
+class LawEvaluator:
+    """The law for one set of parameters, on the compiled kernel with its buffers allocated once.
+
+    The smooth part (eqs. 11-46) is one kernel call (:mod:`gcs_hybrid.control.kernel`); around
+    it, in Python, the path lifting with memory (eq. 55) and the jump logic of h (eq. 26 at the
+    kinematic level, the V2 rule at the full level, :mod:`gcs_hybrid.hybrid_logic`)."""
+
+    def __init__(self, P: ControlParams) -> None:
+        self.P = P
+        kernel = load_kernel(P.level, P.pos.sat.name)
+        self._x = np.zeros(NX)
+        self._head = self._x[:X["q1"].start]
+        self._q1 = self._x[X["q1"]]
+        self._r1 = np.zeros(NR1)
+        self._y = np.zeros(NY)
+        self._g = gain_vector(P)
+        self._attitude = kernel.bind_attitude(self._x, self._g, self._r1)
+        self._flow = kernel.bind_flow(self._x, self._g, self._y)
+        self._full = P.level == "full"
+
+    def _flow_at(self, h: int) -> np.ndarray:
+        self._x[-1] = h
+        self._flow()
+        return self._y
+
+    def evaluate(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
+                 ref: Any, st: ControllerState, allow_jump: bool = True) -> Evaluation:
+        """As :func:`control_law`."""
+        return self.evaluate_states(t, p, v, R, w, ref, st.h, np.concatenate((st.z, st.b1, st.b2)),
+                                    st.q_hat, st.jumps, allow_jump)
+
+    def evaluate_states(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
+                        w: np.ndarray, ref: Any, h: int, zb: np.ndarray, q_hat: np.ndarray | None,
+                        jumps: int, allow_jump: bool = True) -> Evaluation:
+        """:meth:`evaluate` with the controller's states given apart: h, (z, b1, b2) stacked in
+        one 9-vector ``zb``, the lifting memory and the count of jumps so far."""
+        P = self.P
+        np.concatenate((p - ref.p, v - ref.v, zb, R.ravel(), w, ref.a, ref.j, ref.s,
+                        ref.R.ravel(), ref.w, ref.wdot), out=self._head)  # eq. (11)
+        self._attitude()
+        q1, q_hat = lift(q_hat, self._r1.reshape(3, 3), P.alpha)  # eq. (21), (55)
+        self._q1[:] = q1
+        eta1 = float(q1[0])
+        if self._full:
+            y = self._flow_at(h)
+            jump = allow_jump and full_level_jump(h, eta1, P.k, P.delta, y[Y["w_tilde"]],
+                                                  y[Y["dw1"]])
+        else:
+            jump = allow_jump and kinematic_jump(h, eta1, P.delta)
+        if jump or not self._full:
+            h = -h if jump else h
+            y = self._flow_at(h)
+        y = y.copy()
+        state = ControllerState(h, zb[0:3], zb[3:6], zb[6:9], q_hat, q1, eta1, float(y[-1]),
+                                jumps + int(jump))
+        torque = y[Y["torque"]] if self._full else None
+        return Evaluation(Command(t, float(y[0]), y[Y["rates"]], torque), state, y[Y["z_dot"]],
+                          y[Y["b1_dot"]], y[Y["b2_dot"]], jump, y[Y["mu"]],
+                          y[Y["R0"]].reshape(3, 3), y[Y["w1"]])
 
 
 def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
@@ -101,48 +145,12 @@ def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.
 
     With ``allow_jump=False`` it evaluates the flow map with the current h even in the jump set
     (for analysis: the value of V just before a jump)."""
-    p0, v0 = p - ref.p, v - ref.v  # eq. (11)
-    cmd = attitude_command(P, p0, v0, st.z, ref.a, ref.R)
-    q1, q_hat = lift(st.q_hat, R @ cmd.R0.T, P.alpha)  # eq. (21), (55)
-    eta1, eps1 = float(q1[0]), q1[1:]
-    omega = r0_rate_jacobian(P, cmd, p0, v0, ref.R)
-    h = st.h
-    if P.level == "kinematic":
-        jump = allow_jump and kinematic_jump(h, eta1, P.delta)
-        h = -h if jump else h
-        kin = _kinematic(P, cmd, p0, v0, st, R, ref, h, q1)
-        b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
-        w1, mu_dot, z_dot = kin.w1, kin.mu_dot, kin.z_dot
-        rates, torque, b2_dot, w_tilde = w1, None, _ZERO3, None
-    else:
-        z_dot = integral_rate(P.pos, p0, v0)
-        b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
-        w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h, q1, z_dot,
-                                                    b1_dot)
-        dw1 = 2.0 * cmd.R0.T @ (w1_star + P.kq * h * eps1)
-        jump = allow_jump and full_level_jump(h, eta1, P.k, P.delta, w - w1, dw1)
-        if jump:
-            h = -h
-            b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
-            w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h, q1,
-                                                        z_dot, b1_dot)
-        out = full_level_output(P, w, w1, w1_dot, dv0_w1, cmd.R0, h, eps1)
-        rates, torque, b2_dot, w_tilde = out.rate_command, out.torque, out.b2_dot, out.w_tilde
-    thrust = P.mass * float(cmd.att.mu_norm)  # eq. (13)
-    if P.compensate_lag:
-        thrust += thrust_rate(P, cmd, mu_dot) / P.lam
-    v_lyap = P.kV0 * P.pos.kz * vbar0(P.pos, p0, v0) + 2.0 * P.k * (1.0 - h * eta1)
-    if w_tilde is not None:
-        v_lyap += 0.5 * w_tilde @ w_tilde
-    new_state = replace(st, h=h, q_hat=q_hat, q1=q1, eta1=eta1, lyapunov=float(v_lyap),
-                        jumps=st.jumps + int(jump))
-    return Evaluation(Command(t, thrust, rates, torque), new_state, z_dot, b1_dot, b2_dot,
-                      jump, cmd.mu, cmd.R0, w1)
+    return LawEvaluator(P).evaluate(t, p, v, R, w, ref, st, allow_jump)
 
 
 def _vector(name: str, x: Any) -> np.ndarray:
     a = np.asarray(x, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
+    if a.shape != (3,) or not all(map(math.isfinite, a.tolist())):
         raise ValueError(f"{name}: expected 3 finite numbers, got {x!r}")
     return a
 
@@ -157,6 +165,7 @@ class HybridController:
         if h not in (-1, 1):
             raise ValueError(f"h0: expected +1 or -1, got {h!r}")
         self._state = ControllerState(h=h)
+        self._law = LawEvaluator(self.params)
         self._last: Evaluation | None = None
 
     @property
@@ -175,15 +184,15 @@ class HybridController:
         p, v, w = _vector("p", p), _vector("v", v), _vector("w", w)
         R = np.asarray(R, dtype=float)
         check_rotation(R, "R")
-        st = self._state
-        if self._last is not None:
-            dt = t - self._last.command.t
+        st, last = self._state, self._last
+        if last is None:
+            zb = np.concatenate((st.z, st.b1, st.b2))
+        else:
+            dt = t - last.command.t
             if dt <= 0:
                 raise ValueError(f"t: expected a time after the previous update "
-                                 f"({self._last.command.t!r} s), got {t!r}")
-            last = self._last
-            st = replace(st, z=st.z + dt * last.z_dot, b1=st.b1 + dt * last.b1_dot,
-                         b2=st.b2 + dt * last.b2_dot)
-        ev = control_law(self.params, t, p, v, R, w, ref, st)
+                                 f"({last.command.t!r} s), got {t!r}")
+            zb = last.zb + dt * last.zb_dot  # zero-order hold of the flow of z, b1, b2
+        ev = self._law.evaluate_states(t, p, v, R, w, ref, st.h, zb, st.q_hat, st.jumps)
         self._state, self._last = ev.state, ev
         return ev.command

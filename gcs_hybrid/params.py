@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import Config
+from .control.kernel import NG, G
 from .position_loop import PositionGains
 from .saturation import make_saturation
 
@@ -40,3 +41,15 @@ class ControlParams:
                    delta=g.delta, alpha=g.alpha, mass=v.mass_kg, grav=v.gravity_m_s2,
                    lam=v.lag_rad_s, inertia=np.diag(v.inertia_kg_m2), level=c.level,
                    compensate_lag=c.compensate_lag)
+
+
+def gain_vector(P: ControlParams) -> np.ndarray:
+    """The gains in the compiled kernel's layout (:data:`gcs_hybrid.control.kernel.GAINS`)."""
+    g, pos = np.zeros(NG), P.pos
+    values = {"kp": pos.kp, "kv": pos.kv, "kz": pos.kz, "beta": pos.beta, "K": pos.sat.K,
+              "kV0": P.kV0, "k": P.k, "kq": P.kq, "kb1": P.kb1, "kb2": P.kb2, "kw": P.kw,
+              "mass": P.mass, "grav": P.grav, "lam": P.lam, "J": np.diag(P.inertia),
+              "lag": float(P.compensate_lag)}
+    for name, sl in G.items():
+        g[sl] = values[name]
+    return g

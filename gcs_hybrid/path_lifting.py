@@ -9,6 +9,7 @@ continuous, and the hysteresis makes it robust to measurement noise.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,8 @@ def lift(q_hat: np.ndarray | None, R1: np.ndarray, alpha: float) -> tuple[np.nda
         return q, q
     if q_hat @ q < 0.0:  # Phi(q_hat, R1)
         q = -q
-    if np.linalg.norm(q_hat - q) >= alpha:  # memory jump (eq. 55, Euclidean form)
+    d = q_hat - q
+    if math.sqrt(d @ d) >= alpha:  # memory jump (eq. 55, Euclidean form)
         return q, q
     return q, q_hat
 

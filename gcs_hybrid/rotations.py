@@ -104,7 +104,10 @@ def quat_from_rotation(r: np.ndarray) -> np.ndarray:
     """:func:`quat_from_matrix` for a matrix already known to be a rotation (no check)."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
     tr = r00 + r11 + r22
-    i = max(range(4), key=(tr, r00, r11, r22).__getitem__)
+    i, best = 0, tr  # the largest of (tr, r00, r11, r22), the first one on a tie
+    for j, d in ((1, r00), (2, r11), (3, r22)):
+        if d > best:
+            i, best = j, d
     if i == 0:
         s = 2.0 * math.sqrt(1.0 + tr)
         q = [0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s]
@@ -117,9 +120,9 @@ def quat_from_rotation(r: np.ndarray) -> np.ndarray:
     else:
         s = 2.0 * math.sqrt(1.0 - r00 - r11 + r22)
         q = [(r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s]
-    norm = math.sqrt(sum(x * x for x in q))
-    sign = 1.0 if q[0] >= 0 else -1.0
-    return np.array(q) * (sign / norm)
+    a, b, c, d = q
+    scale = (1.0 if a >= 0 else -1.0) / math.sqrt(a * a + b * b + c * c + d * d)
+    return np.array((a * scale, b * scale, c * scale, d * scale))
 
 
 def check_rotation(r: np.ndarray, name: str, tol: float = 1e-6) -> None:

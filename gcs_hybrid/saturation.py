@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -19,6 +19,7 @@ class AtanSaturation:
     """sigma_K(s) = (2K/pi) atan(s), the paper's choice (Section 7)."""
 
     K: float = 1.0
+    name: ClassVar[str] = "atan"
 
     def __call__(self, s: Any) -> Any:
         return (2.0 * self.K / math.pi) * fn(np.arctan, s)
@@ -41,6 +42,7 @@ class TanhSaturation:
     """sigma_K(s) = K tanh(s / K) (unit slope at 0)."""
 
     K: float = 1.0
+    name: ClassVar[str] = "tanh"
 
     def __call__(self, s: Any) -> Any:
         return self.K * fn(np.tanh, s / self.K)
