@@ -19,21 +19,27 @@ jump dV2 >= 4 k delta, so the rule has the same hysteresis as eq. (26). At the k
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 
-def kinematic_jump(h: int, eta1: float, delta: float) -> bool:
-    """True in the jump set D1 = {h eta1 <= -delta} (eqs. 26, 28b)."""
+def kinematic_jump(h: Any, eta1: Any, delta: Any) -> Any:
+    """True in the jump set D1 = {h eta1 <= -delta} (eqs. 26, 28b); elementwise on arrays."""
     return h * eta1 <= -delta  # eq. (26)
 
 
-def v2_jump_change(h: int, eta1: float, k: float, w_tilde: np.ndarray,
-                   dw1: np.ndarray) -> float:
-    """V2(x, -h) - V2(x, h) = 4 k h eta1 - w~ . dw1 + 1/2 |dw1|^2 (eq. 46 at fixed state)."""
-    return float(4.0 * k * h * eta1 - w_tilde @ dw1 + 0.5 * dw1 @ dw1)
+def _dot(a: np.ndarray, b: np.ndarray) -> Any:
+    return a @ b if a.ndim == 1 else np.einsum("...i,...i->...", a, b)
 
 
-def full_level_jump(h: int, eta1: float, k: float, delta: float, w_tilde: np.ndarray,
-                    dw1: np.ndarray) -> bool:
+def v2_jump_change(h: Any, eta1: Any, k: Any, w_tilde: np.ndarray, dw1: np.ndarray) -> Any:
+    """V2(x, -h) - V2(x, h) = 4 k h eta1 - w~ . dw1 + 1/2 |dw1|^2 (eq. 46 at fixed state); on
+    one state or on stacks (n,) / (n, 3)."""
+    return 4.0 * k * h * eta1 - _dot(w_tilde, dw1) + 0.5 * _dot(dw1, dw1)
+
+
+def full_level_jump(h: Any, eta1: Any, k: Any, delta: Any, w_tilde: np.ndarray,
+                    dw1: np.ndarray) -> Any:
     """True when flipping h lowers V2 by at least 4 k delta (see the module docstring)."""
     return v2_jump_change(h, eta1, k, w_tilde, dw1) <= -4.0 * k * delta

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .autodiff import Jet, vee
-from .rotations import pi_matrix, quat_from_rotation
+from .rotations import pi_matrix, quat_from_rotation, quat_from_rotation_batch
 
 
 def lift(q_hat: np.ndarray | None, R1: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
@@ -30,6 +30,19 @@ def lift(q_hat: np.ndarray | None, R1: np.ndarray, alpha: float) -> tuple[np.nda
     if math.sqrt(d @ d) >= alpha:  # memory jump (eq. 55, Euclidean form)
         return q, q
     return q, q_hat
+
+
+def lift_batch(q_hat: np.ndarray, has_memory: np.ndarray, R1: np.ndarray,
+               alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`lift` on stacks: memories ``q_hat`` (n, 4) (rows with ``has_memory`` False are a
+    first sample), rotations ``R1`` (n, 3, 3), thresholds ``alpha`` (n,). Returns (q1, new
+    memory), both (n, 4)."""
+    q = quat_from_rotation_batch(R1)
+    flip = has_memory & (np.einsum("ij,ij->i", q_hat, q) < 0.0)  # Phi(q_hat, R1)
+    q[flip] *= -1.0
+    d = q_hat - q
+    anchor = ~has_memory | (np.sqrt(np.einsum("ij,ij->i", d, d)) >= alpha)  # eq. (55)
+    return q, np.where(anchor[:, None], q, q_hat)
 
 
 def error_quaternion(q1: np.ndarray, R: Any, R0: Any) -> Any:

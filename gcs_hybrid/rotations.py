@@ -125,6 +125,27 @@ def quat_from_rotation(r: np.ndarray) -> np.ndarray:
     return np.array((a * scale, b * scale, c * scale, d * scale))
 
 
+def quat_from_rotation_batch(r: np.ndarray) -> np.ndarray:
+    """:func:`quat_from_rotation` on a stack of rotations ``(n, 3, 3)`` -> ``(n, 4)``: the same
+    branch (the largest of tr, r00, r11, r22, the first on a tie) and formulas per row."""
+    r00, r01, r02 = r[:, 0, 0], r[:, 0, 1], r[:, 0, 2]
+    r10, r11, r12 = r[:, 1, 0], r[:, 1, 1], r[:, 1, 2]
+    r20, r21, r22 = r[:, 2, 0], r[:, 2, 1], r[:, 2, 2]
+    tr = r00 + r11 + r22
+    branch = np.argmax(np.stack((tr, r00, r11, r22), axis=1), axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):  # rows of the other branches
+        s = 2.0 * np.sqrt(np.stack((1.0 + tr, 1.0 + r00 - r11 - r22, 1.0 - r00 + r11 - r22,
+                                    1.0 - r00 - r11 + r22)))
+        cand = np.stack((
+            (0.25 * s[0], (r21 - r12) / s[0], (r02 - r20) / s[0], (r10 - r01) / s[0]),
+            ((r21 - r12) / s[1], 0.25 * s[1], (r01 + r10) / s[1], (r02 + r20) / s[1]),
+            ((r02 - r20) / s[2], (r01 + r10) / s[2], 0.25 * s[2], (r12 + r21) / s[2]),
+            ((r10 - r01) / s[3], (r02 + r20) / s[3], (r12 + r21) / s[3], 0.25 * s[3])))
+    q = cand[branch, :, np.arange(len(branch))]
+    sign = np.where(q[:, 0] >= 0, 1.0, -1.0)
+    return q * (sign / np.sqrt(np.einsum("ij,ij->i", q, q)))[:, None]
+
+
 def check_rotation(r: np.ndarray, name: str, tol: float = 1e-6) -> None:
     """Raise ValueError naming ``name`` unless ``r`` is a finite rotation matrix within ``tol``."""
     if r.shape != (3, 3):
