@@ -1,12 +1,33 @@
-"""``python -m bench`` (or ``make bench``): every benchmark, one table each."""
+"""``python -m bench`` (or ``make bench``): every benchmark, in one table.
+
+``--quick`` shortens the real-time flights (20 s instead of 60 s)."""
 
 from __future__ import annotations
 
-from . import bench_controller, bench_ground_station, bench_lockstep, bench_plant, bench_sitl
-from .table import print_table
+import argparse
 
-for title, module in (("paper experiment, lockstep", bench_lockstep),
-                      ("controller", bench_controller), ("plant", bench_plant),
-                      ("SITL vehicle, real time", bench_sitl),
-                      ("ground station in SITL", bench_ground_station)):
-    print_table(module.run(), title)
+from . import (
+    bench_controller,
+    bench_ground_station,
+    bench_lockstep,
+    bench_plant,
+    bench_sitl,
+)
+from .table import Row, print_table
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(prog="python -m bench")
+    ap.add_argument("--quick", action="store_true", help="20 s real-time flights")
+    seconds = 20.0 if ap.parse_args().quick else 60.0
+    rows: list[Row] = []
+    for section, run in (("controller", bench_controller.run),
+                         ("lockstep", bench_lockstep.run),
+                         ("plant", bench_plant.run),
+                         ("SITL vehicle", lambda: bench_sitl.run(seconds)),
+                         ("ground station", lambda: bench_ground_station.run(seconds))):
+        rows += [(f"{section}: {row[0]}", *row[1:]) for row in run()]
+    print_table(rows)
+
+
+main()

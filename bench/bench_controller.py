@@ -41,10 +41,10 @@ def _time_level(level: str) -> np.ndarray:
 
 def run() -> list[Row]:
     rows: list[Row] = []
-    for level in ("kinematic", "full"):
+    for level, median, p99 in (("kinematic", 30, 100), ("full", 50, 150)):
         dt = _time_level(level) * 1e6
-        rows += [(f"controller update ({level}), median", float(np.median(dt)), "us"),
-                 (f"controller update ({level}), p99", float(np.percentile(dt, 99)), "us")]
+        rows += [(f"update ({level}), median", float(np.median(dt)), "us", f"<= {median}"),
+                 (f"update ({level}), p99", float(np.percentile(dt, 99)), "us", f"<= {p99}")]
     return rows
 
 

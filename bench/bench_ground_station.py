@@ -27,9 +27,9 @@ def run(seconds: float = 60.0) -> list[Row]:
         with tempfile.TemporaryDirectory() as tmp:
             s = asyncio.run(fly_sitl(cfg, Path(tmp), io.StringIO()))
         tag = f"mocap {rate:g} Hz, {seconds:g} s flight"
-        rows += [(f"{tag}: latency p50", s["latency_p50_ms"], "ms"),
-                 (f"{tag}: latency p99", s["latency_p99_ms"], "ms"),
-                 (f"{tag}: missed frames", float(s["missed_frames"]), ""),
+        rows += [(f"{tag}: latency p50", s["latency_p50_ms"], "ms", "<= 1"),
+                 (f"{tag}: latency p99", s["latency_p99_ms"], "ms", "<= 2"),
+                 (f"{tag}: missed frames", float(s["missed_frames"]), "", "<= 0"),
                  (f"{tag}: late frames", float(s["late_frames"]), ""),
                  (f"{tag}: max |error| after 10 s", 100 * max(s["max_abs_err_after_10s_m"]),
                   "cm")]

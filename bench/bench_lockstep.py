@@ -36,7 +36,8 @@ def run() -> list[Row]:
             tag = f"{level}, compensation {'on' if comp else 'off'}"
             rows.append((f"max |error| after 10 s ({tag})", 100.0 * worst, "cm"))
             if comp:
-                rows.append((f"lockstep speed, 60 s flight ({level})", min(speed), "x real time"))
+                rows.append((f"speed, 60 s flight ({level})", min(speed), "x real time",
+                             ">= 100"))
     return rows
 
 
