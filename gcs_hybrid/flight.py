@@ -262,7 +262,8 @@ class Flight:
         last_status = -math.inf
         while not self._done.is_set():
             try:
-                frame = await asyncio.wait_for(self._frames.get(), period)
+                async with asyncio.timeout(period):  # no task per wait, unlike wait_for
+                    frame = await self._frames.get()
             except TimeoutError:
                 frame = None
             if frame is not None:

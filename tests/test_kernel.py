@@ -11,13 +11,15 @@ from hypothesis import strategies as st
 
 from gcs_hybrid.config import config_from_dict
 from gcs_hybrid.control import oracle
-from gcs_hybrid.control.kernel import NG, NX, NY, load_kernel
+from gcs_hybrid.control.kernel import NG, NX, NY, X, Y, load_kernel
 from gcs_hybrid.controller import ControllerState, control_law
-from gcs_hybrid.params import ControlParams
-from gcs_hybrid.rotations import random_rotation
+from gcs_hybrid.params import ControlParams, gain_vector
+from gcs_hybrid.rotations import E3, quat_from_rotation, random_rotation, rotation_from_vector
 from tests.randomstates import random_reference, random_state
 
 TOL = 1e-9
+GRAVITY = 9.81  #: the default config's [m/s^2]
+STEP = 1e-4  #: finite-difference step [s, or m/s along v0]
 
 
 def _rel(a, b) -> float:
@@ -107,3 +109,89 @@ def test_a_wrong_buffer_is_refused_with_a_clear_error():
         kernel.flow(np.zeros(NX, dtype=np.float32), np.zeros(NG), np.zeros(NY))
     with pytest.raises(ValueError, match="kernel buffers"):
         kernel.flow(np.zeros((3, NX)), np.zeros(NG), np.zeros((2, NY)))
+
+
+class _KernelPoint:
+    """The kernel's inputs at one random state, movable along the closed-loop flow: p0' = v0,
+    v0' from the plant's eq. (4b) with the law's thrust T = m|mu| and b = b2 (eq. 42's flow),
+    z' and b1' the law's own, R' = R S(w), and the reference's derivatives."""
+
+    def __init__(self, level: str, rng: np.random.Generator) -> None:
+        self.kernel = load_kernel(level)
+        self.g = gain_vector(_params(level, "atan", False))
+        ref, s = random_reference(rng), random_state(rng)
+        self.x = np.zeros(NX)
+        self.x[X["p0"]], self.x[X["v0"]] = s["p"] - ref.p, s["v"] - ref.v
+        for name in ("z", "b1", "b2"):
+            self.x[X[name]] = rng.normal(scale=0.5, size=3)
+        self.x[X["R"]], self.x[X["w"]] = s["R"].ravel(), s["w"]
+        for name, val in (("a_d", ref.a), ("j_d", ref.j), ("s_d", ref.s), ("w_d", ref.w),
+                          ("wdot_d", ref.wdot)):
+            self.x[X[name]] = val
+        self.x[X["R_d"]] = ref.R.ravel()
+        self.x[X["h"]] = rng.choice([-1.0, 1.0])
+        self.q_ref = self.lifted(self.x)
+        self.x[X["q1"]] = self.q_ref
+        self.y = self.flow(self.x)
+
+    def lifted(self, x: np.ndarray, q_ref: np.ndarray | None = None) -> np.ndarray:
+        r1 = np.empty(9)
+        self.kernel.attitude(x, self.g, r1)
+        q = quat_from_rotation(r1.reshape(3, 3))
+        return -q if q_ref is not None and q @ q_ref < 0 else q
+
+    def flow(self, x: np.ndarray) -> np.ndarray:
+        y = np.empty(NY)
+        self.kernel.flow(x, self.g, y)
+        return y
+
+    def moved(self, h: float, v0_axis: int | None = None) -> np.ndarray:
+        """The inputs h seconds along the flow (or h along a v0 axis, all else fixed), with q1
+        re-lifted continuously from the starting one."""
+        x, y = self.x.copy(), self.y
+        if v0_axis is not None:
+            x[X["v0"].start + v0_axis] += h
+        else:
+            R, Rd = x[X["R"]].reshape(3, 3), x[X["R_d"]].reshape(3, 3)
+            mu_norm = np.linalg.norm(y[Y["mu"]])
+            v0_dot = -R[:, 2] * mu_norm + GRAVITY * E3 - x[X["a_d"]] \
+                + x[X["b2"]]  # eq. (4b) - p_d'', T = m|mu|, b = b2
+            x[X["p0"]] += h * self.x[X["v0"]]
+            x[X["v0"]] += h * v0_dot
+            x[X["z"]] += h * y[Y["z_dot"]]
+            x[X["b1"]] += h * y[Y["b1_dot"]]
+            x[X["R"]] = (R @ rotation_from_vector(h * x[X["w"]])).ravel()  # R' = R S(w)
+            x[X["R_d"]] = (Rd @ rotation_from_vector(h * x[X["w_d"]])).ravel()
+            x[X["a_d"]] += h * self.x[X["j_d"]]
+            x[X["j_d"]] += h * self.x[X["s_d"]]
+            x[X["w_d"]] += h * self.x[X["wdot_d"]]
+        x[X["q1"]] = self.lifted(x, self.q_ref)
+        return x
+
+    def w1_rate(self, step: float, v0_axis: int | None = None) -> np.ndarray:
+        """d w1 / dh by central differences, Richardson-extrapolated twice (sixth order)."""
+        def central(h: float) -> np.ndarray:
+            plus = self.flow(self.moved(h, v0_axis))[Y["w1"]]
+            minus = self.flow(self.moved(-h, v0_axis))[Y["w1"]]
+            return (plus - minus) / (2.0 * h)
+
+        c1, c2, c4 = central(step), central(step / 2), central(step / 4)
+        return (16.0 * (4.0 * c4 - c2) / 3.0 - (4.0 * c2 - c1) / 3.0) / 15.0
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_the_kernels_w1_derivatives_match_central_differences_along_the_flow(seed):
+    """w1dot_{1,2} (eq. 42) and D_v0(w1) from the kernel's AD, recovered from its outputs
+    (rate command = w + (w1dot + u)/lam, b2' = -kb2 D_v0(w1)^T w~), against Richardson-
+    extrapolated central differences of its own w1 along the flow of the plant's equations."""
+    pt = _KernelPoint("full", np.random.default_rng(seed))
+    P, x, y = _params("full", "atan", False), pt.x, pt.y
+    h = x[X["h"]][0]
+    R0, eps1 = y[Y["R0"]].reshape(3, 3), x[X["q1"]][1:]
+    u = -P.kw * y[Y["w_tilde"]] - P.k * h * R0.T @ eps1  # eq. (45a)
+    w1_dot = P.lam * (y[Y["rates"]] - x[X["w"]]) - u
+    assert _rel(w1_dot, pt.w1_rate(STEP)) < TOL
+    # b2' = -kb2 D_v0(w1)^T w~ for every w~: probe D_v0(w1) through three choices of w.
+    fd = np.column_stack([pt.w1_rate(STEP, j) for j in range(3)])
+    w_tilde = y[Y["w_tilde"]]
+    assert _rel(y[Y["b2_dot"]], -P.kb2 * fd.T @ w_tilde) < TOL
