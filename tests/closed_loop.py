@@ -36,8 +36,11 @@ class Loop:
         return control_law(self.P, t, X[0:3], X[3:6], quat_to_matrix(q), X[10:13], self.ref(t), st,
                            allow_jump)
 
-    def rate(self, t: float, X: np.ndarray) -> tuple[np.ndarray, Evaluation]:
-        ev = self._eval(t, X)
+    def rate(self, t: float, X: np.ndarray,
+             allow_jump: bool = True) -> tuple[np.ndarray, Evaluation]:
+        """dX/dt of the nominal closed loop and the law's evaluation at (t, X). With
+        ``allow_jump=False`` the flow map keeps the current h even in the jump set."""
+        ev = self._eval(t, X, allow_jump)
         P = self.P
         q, w = X[6:10] / np.linalg.norm(X[6:10]), X[10:13]
         R = quat_to_matrix(q)
@@ -73,18 +76,29 @@ class Loop:
         self.st = ev.state
         return ev, None
 
-    def step(self, dt: float) -> None:
-        t, X = self.t, self.X
-        k1, _ = self.rate(t, X)
-        k2, _ = self.rate(t + dt / 2, X + dt / 2 * k1)
-        k3, _ = self.rate(t + dt / 2, X + dt / 2 * k2)
-        k4, _ = self.rate(t + dt, X + dt * k3)
+    def anchor(self) -> Evaluation:
+        """The flow map at the current state with the current h (no jump), keeping the path
+        lifting's memory from it so that evaluations nearby lift q1 with the same sign."""
+        ev = self._eval(self.t, self.X, allow_jump=False)
+        self.st = ev.state
+        return ev
+
+    def step(self, dt: float, allow_jump: bool = True) -> None:
+        """One RK4 step of ``dt`` seconds (negative: backwards); h stays as it is within it."""
+        t, X, j = self.t, self.X, allow_jump
+        k1, _ = self.rate(t, X, j)
+        k2, _ = self.rate(t + dt / 2, X + dt / 2 * k1, j)
+        k3, _ = self.rate(t + dt / 2, X + dt / 2 * k2, j)
+        k4, _ = self.rate(t + dt, X + dt * k3, j)
         X = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         X[6:10] /= np.linalg.norm(X[6:10])
         self.t, self.X = t + dt, X
 
 
 def start(P: ControlParams, ref: object, b: np.ndarray, p: np.ndarray, v: np.ndarray,
-          q: np.ndarray, w: np.ndarray, h0: int) -> Loop:
-    X = np.concatenate([p, v, q, w, np.zeros(9)])
+          q: np.ndarray, w: np.ndarray, h0: int, z: np.ndarray | None = None,
+          b1: np.ndarray | None = None, b2: np.ndarray | None = None) -> Loop:
+    """The loop at t = 0 from the vehicle's state, h0 and the controller's z, b1, b2 (default 0)."""
+    zero = np.zeros(3)
+    X = np.concatenate([p, v, q, w] + [zero if x is None else x for x in (z, b1, b2)])
     return Loop(P, ref, b, X, ControllerState(h=h0))
