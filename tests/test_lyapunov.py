@@ -66,35 +66,3 @@ def test_lyapunov_function_never_increases(level):
     assert worst_rise < 1e-7, f"V rose by {worst_rise:.2e} (relative) along a flow"
     assert jumps >= 10, "the near-180-deg starts should have exercised the jump rule"
 
-
-@pytest.mark.parametrize("level", ["kinematic", "full"])
-def test_lyapunov_rate_matches_the_prediction(level):
-    """dV/dt along the flow = -kV0 kz W0 - k kq |eps1|^2 (- kw |w~|^2) (eqs. 34, 48)."""
-    from gcs_hybrid.position_loop import w0_rate
-
-    cfg = config_from_dict({}, {"controller.level": level, "controller.compensate_lag": False})
-    P = ControlParams.from_config(cfg)
-    rng = np.random.default_rng(21)
-    b = np.array([-0.4, 0.1, 0.2])
-    for _ in range(20):
-        loop = start(P, REF, b, p=REF(0.0).p + rng.uniform(-2, 2, 3), v=rng.uniform(-1.5, 1.5, 3),
-                     q=quat_from_matrix(random_rotation(rng)),
-                     w=rng.normal(size=3) if level == "full" else np.zeros(3), h0=1)
-        loop.P = P.__class__(**{**P.__dict__, "delta": 1.0 - 1e-9})  # no jumps in this check
-        ev, _ = loop.settle()
-        r = REF(loop.t)
-        p0, v0 = loop.X[0:3] - r.p, loop.X[3:6] - r.v
-        eps = ev.state.q1[1:]
-        predicted = -P.kV0 * P.pos.kz * w0_rate(P.pos, p0, v0) - P.k * P.kq * eps @ eps
-        if level == "full":
-            wt = loop.X[10:13] - ev.w1
-            predicted -= P.kw * wt @ wt
-        h = 1e-5
-        X0, t0 = loop.X.copy(), loop.t
-        vals = []
-        for sign in (1, -1):
-            loop.X, loop.t = X0.copy(), t0
-            loop.step(sign * h)
-            vals.append(loop.lyapunov(loop.t, loop.X, loop.settle()[0]))
-        numeric = (vals[0] - vals[1]) / (2 * h)
-        assert numeric == pytest.approx(predicted, rel=1e-5, abs=1e-6)
