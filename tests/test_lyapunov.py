@@ -2,7 +2,9 @@
 flows beyond integration error, and no jump of h increases them (NOTES.md, "Checks that decide").
 
 Initial states: attitude uniform on SO(3), plus starts with the attitude error near 180 deg and
-upside down; b constant and nonzero; the reference is the paper's circle with a turning R_d.
+upside down; the controller's z, b1, b2 random and nonzero (b1, b2 != b, so the estimate errors
+count); b constant and nonzero; the reference is the paper's circle with a turning R_d. The
+pointwise identity dV/dt = prediction is tests/test_lyapunov_rate.py.
 """
 
 from __future__ import annotations
@@ -49,9 +51,10 @@ def test_lyapunov_function_never_increases(level):
     jumps = 0
     worst_rise = -np.inf
     for q, h0 in _initial_attitudes(rng):
+        z, b1, b2 = rng.normal(scale=0.5, size=(3, 3))
         loop = start(P, REF, b, p=REF(0.0).p + rng.uniform(-2, 2, 3), v=rng.uniform(-1.5, 1.5, 3),
                      q=q, w=rng.normal(scale=1.0, size=3) if level == "full" else np.zeros(3),
-                     h0=h0)
+                     h0=h0, z=z, b1=b1, b2=b2)
         ev, change = loop.settle()
         v_prev = loop.lyapunov(loop.t, loop.X, ev)
         for _ in range(STEPS):
