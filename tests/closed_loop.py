@@ -9,7 +9,7 @@ says so (its memory q_hat too).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -29,6 +29,9 @@ class Loop:
     X: np.ndarray
     st: ControllerState
     t: float = 0.0
+    #: settle()'s evaluation and the (t, X, st) it holds for: step() reuses it as its first stage.
+    _settled: tuple[float, np.ndarray, ControllerState, Evaluation] | None = field(
+        default=None, repr=False)
 
     def _eval(self, t: float, X: np.ndarray, allow_jump: bool = True) -> Evaluation:
         q = X[6:10] / np.linalg.norm(X[6:10])
@@ -36,11 +39,11 @@ class Loop:
         return control_law(self.P, t, X[0:3], X[3:6], quat_to_matrix(q), X[10:13], self.ref(t), st,
                            allow_jump)
 
-    def rate(self, t: float, X: np.ndarray,
-             allow_jump: bool = True) -> tuple[np.ndarray, Evaluation]:
-        """dX/dt of the nominal closed loop and the law's evaluation at (t, X). With
-        ``allow_jump=False`` the flow map keeps the current h even in the jump set."""
-        ev = self._eval(t, X, allow_jump)
+    def rate(self, t: float, X: np.ndarray, allow_jump: bool = True,
+             ev: Evaluation | None = None) -> tuple[np.ndarray, Evaluation]:
+        """dX/dt of the nominal closed loop and the law's evaluation at (t, X) (``ev`` if given).
+        With ``allow_jump=False`` the flow map keeps the current h even in the jump set."""
+        ev = self._eval(t, X, allow_jump) if ev is None else ev
         P = self.P
         q, w = X[6:10] / np.linalg.norm(X[6:10]), X[10:13]
         R = quat_to_matrix(q)
@@ -72,8 +75,10 @@ class Loop:
         if ev.jumped:
             before = self.lyapunov(self.t, self.X, self._eval(self.t, self.X, allow_jump=False))
             self.st = ev.state
+            self._settled = (self.t, self.X, self.st, ev)
             return ev, self.lyapunov(self.t, self.X, ev) - before
         self.st = ev.state
+        self._settled = (self.t, self.X, self.st, ev)
         return ev, None
 
     def anchor(self) -> Evaluation:
@@ -83,10 +88,20 @@ class Loop:
         self.st = ev.state
         return ev
 
+    def _settled_here(self) -> Evaluation | None:
+        """settle()'s evaluation if t, X and st are still the ones it was made at. It is the flow
+        map there: after a jump the law does not jump back (the jump rules have hysteresis), and
+        a re-anchored lift memory lifts the same q1."""
+        if self._settled is None:
+            return None
+        t, X, st, ev = self._settled
+        return ev if (t == self.t and X is self.X and st is self.st) else None
+
     def step(self, dt: float, allow_jump: bool = True) -> None:
-        """One RK4 step of ``dt`` seconds (negative: backwards); h stays as it is within it."""
+        """One RK4 step of ``dt`` seconds (negative: backwards). With ``allow_jump=False`` every
+        stage keeps the current h; otherwise a stage in the jump set uses the law's flipped h."""
         t, X, j = self.t, self.X, allow_jump
-        k1, _ = self.rate(t, X, j)
+        k1, _ = self.rate(t, X, j, self._settled_here() if j else None)
         k2, _ = self.rate(t + dt / 2, X + dt / 2 * k1, j)
         k3, _ = self.rate(t + dt / 2, X + dt / 2 * k2, j)
         k4, _ = self.rate(t + dt, X + dt * k3, j)
