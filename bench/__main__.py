@@ -12,6 +12,7 @@ from . import (
     bench_lockstep,
     bench_plant,
     bench_sitl,
+    bench_startup,
 )
 from .table import Row, print_table
 
@@ -24,6 +25,7 @@ def main() -> None:
     for section, run in (("controller", bench_controller.run),
                          ("lockstep", bench_lockstep.run),
                          ("plant", bench_plant.run),
+                         ("cold start", bench_startup.run),
                          ("SITL vehicle", lambda: bench_sitl.run(seconds)),
                          ("ground station", lambda: bench_ground_station.run(seconds))):
         rows += [(f"{section}: {row[0]}", *row[1:]) for row in run()]
