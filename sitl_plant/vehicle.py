@@ -4,9 +4,9 @@ together on the real-time physics grid.
 Per physics step k (vehicle time t_k = k / physics_rate_hz): the plant advances to t_k under
 the command held since t_(k-1); the input that arrived by t_k is handled; the wind, the commander
 (land detector, offboard loss, disarm on touchdown), mocap captures, telemetry streams and the
-state CSV are updated at t_k; then the command for the next step is chosen (OFFBOARD: the last
-valid setpoint; AUTO.LAND: the autoland law; disarmed: motors off). A setpoint takes effect at
-the first step after it arrived. Arrival is the kernel's time stamp (see
+state CSV (flushed every 100 ms) are updated at t_k; then the command for the next step is
+chosen (OFFBOARD: the last valid setpoint; AUTO.LAND: the autoland law; disarmed: motors off).
+A setpoint takes effect at the first step after it arrived. Arrival is the kernel's time stamp (see
 :mod:`sitl_plant.mavlink_io`), so when this process runs late and catches up on the physics
 grid, each setpoint still acts from the step it arrived at rather than from when it was read.
 """
@@ -48,6 +48,9 @@ TOUCH_SPEED_M_S = 0.05
 
 #: The physics loop's nice decrement where permitted (see gcs_hybrid.priority).
 PHYSICS_NICE = 10
+#: The state CSV is flushed this often [s of vehicle time], so that a reader of a running
+#: plant's log (a test, a person) sees all but the last 100 ms of it.
+STATE_FLUSH_S = 0.1
 STATE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "qw", "qx", "qy", "qz",
                  "p_rad_s", "q_rad_s", "r_rad_s", "thrust_N", "cmd_thrust_N", "cmd_p_rad_s",
                  "cmd_q_rad_s", "cmd_r_rad_s", "armed", "main_mode", "sub_mode", "landed")
@@ -104,7 +107,9 @@ class SitlVehicle:
         self.mocap_sent = 0
         self._csv: TextIO = (self.log_dir / "state.csv").open("w")
         self._csv.write(",".join(STATE_COLUMNS) + "\n")
+        self._csv.flush()
         self._csv_every = max(1, round(cfg.plant.physics_rate_hz / cfg.plant.state_log_hz))
+        self._flush_every = max(1, math.floor(STATE_FLUSH_S * cfg.plant.physics_rate_hz))
         self._dt = 1.0 / cfg.plant.physics_rate_hz
         self.stop_reason: str | None = None
         self.priority = "not started"
@@ -161,6 +166,8 @@ class SitlVehicle:
         self.link.flush(t)
         if k % self._csv_every == 0:
             self._write_row()
+        if k % self._flush_every == 0:
+            self._csv.flush()
         if self.exit_when_landed and self.px4.offboard_losses and not self.px4.armed \
                 and self.px4.landed:
             self.stop_reason = "landed and disarmed after offboard loss"
