@@ -1,4 +1,5 @@
-"""The ground station's pure pieces: modes, setpoints, link budget, time sync, flight log."""
+"""The ground station's pure pieces: modes, setpoints, link budget, time sync, flight log, and
+its reading of the plant's HEARTBEAT."""
 
 from __future__ import annotations
 
@@ -22,6 +23,11 @@ from gcs_hybrid.flight_log import FlightLog  # noqa: E402
 from gcs_hybrid.link_budget import link_budget  # noqa: E402
 from gcs_hybrid.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
 from gcs_hybrid.signing import SigningKeyError, read_signing_key  # noqa: E402
+from gcs_hybrid.vehicle_state import VehicleTelemetry  # noqa: E402
+from sitl_plant.commands import MOTORS_OFF  # noqa: E402
+from sitl_plant.dynamics import make_plant  # noqa: E402
+from sitl_plant.px4_state import FlightMode, Px4State, Result  # noqa: E402
+from sitl_plant.telemetry import Snapshot, Telemetry  # noqa: E402
 
 
 def test_px4_modes_round_trip_through_the_heartbeat_encoding():
@@ -93,5 +99,53 @@ def test_the_flight_log_flushes_within_its_period(tmp_path):
     assert json.loads((tmp_path / "summary.json").read_text()) == {"ok": True}
 
 
+class _Wire:
+    """What VehicleTelemetry uses of the ground station's link: ``subscribe`` and ``clock``."""
+
+    def __init__(self) -> None:
+        self.handlers: dict = {}
+
+    def subscribe(self, msg_type: str, handler) -> None:
+        self.handlers[msg_type] = handler
+
+    def clock(self) -> float:
+        return 7.0
+
+
 def test_mavlink_heartbeat_constants_match_what_the_plant_sends():
-    assert mavlink.MAV_AUTOPILOT_PX4 == 12 and mavlink.MAV_TYPE_QUADROTOR == 2
+    """The plant's own HEARTBEAT, packed and parsed as on the wire, read by the ground station's
+    telemetry: a PX4 quadrotor (not a GCS, which it ignores), armed and in the mode the plant's
+    commander is in, for each mode the ground station asks for (OFFBOARD) or reacts to (LAND)."""
+    cfg = config_from_dict({})
+    px4 = Px4State(cfg.plant.offboard_loss_timeout_s, landed=True)
+    plant = Telemetry(cfg, px4, 0.0, home=np.zeros(3))
+    snap = Snapshot(make_plant(cfg.vehicle, cfg.plant).state, MOTORS_OFF)
+    tx = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id, srcComponent=1)
+    rx = mavlink.MAVLink(None)
+    wire, changes = _Wire(), []
+    seen = VehicleTelemetry(wire, "px4", lambda kind, data: changes.append((kind, data)))
+
+    def hear(t: float):
+        [msg] = rx.parse_buffer(bytes(plant.message("HEARTBEAT", t, snap).pack(tx)))
+        wire.handlers["HEARTBEAT"](msg)
+        return msg, seen.state
+
+    hb, st = hear(0.0)
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4)
+    assert (st.heartbeat_t, st.autopilot_type) == (7.0, mavlink.MAV_AUTOPILOT_PX4)
+    assert (st.armed, st.mode) == (False, "POSCTL")
+    assert px4.request_arm(0.1, True, False).result == Result.ACCEPTED
+    for t in np.arange(0.1, 1.3, 0.02):
+        px4.on_setpoint(float(t))
+    offboard = offboard_mode("px4")
+    assert px4.request_mode(1.3, FlightMode(offboard.param2, offboard.param3)).result == (
+        Result.ACCEPTED)
+    _, st = hear(1.3)
+    assert (st.armed, st.mode) == (True, offboard.name)
+    px4.update(2.5, touching_floor=False)  # no setpoint for over 1 s: the vehicle's own LAND
+    _, st = hear(2.5)
+    assert (st.armed, st.mode) == (True, land_mode("px4").name)
+    assert changes == [("mode", {"mode": "POSCTL", "previous": "UNKNOWN"}),
+                       ("armed", {"armed": True}),
+                       ("mode", {"mode": "OFFBOARD", "previous": "POSCTL"}),
+                       ("mode", {"mode": "AUTO.LAND", "previous": "OFFBOARD"})]
