@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -72,7 +74,20 @@ def test_sim_refuses_a_non_empty_out_directory(tmp_path, capsys):
     assert "expected an empty or new directory" in capsys.readouterr().err
 
 
+def _console_script(name: str) -> str:
+    """The console script ``name`` installed next to this interpreter (in its environment)."""
+    script = shutil.which(name, path=str(Path(sys.executable).parent))
+    assert script is not None, f"no {name} next to {sys.executable} (pip install -e .)"
+    return script
+
+
 def test_the_console_script_runs():
-    done = subprocess.run([sys.executable, "-m", "gcs_hybrid.cli", "check", "config/sitl.yaml"],
+    done = subprocess.run([_console_script("gcs-hybrid"), "check", "config/sitl.yaml"],
                           capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0 and "feasible" in done.stdout
+    assert done.returncode == 0, done.stderr
+    assert "eq. (59)" in done.stdout and done.stdout.splitlines()[-1] == "feasible"
+    # The plant's script: its bad-input path, which opens no socket.
+    done = subprocess.run([_console_script("sitl-plant"), "--set", "plant.model=torque"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.startswith("sitl-plant: plant.model: ") and done.stderr.count("\n") == 1
