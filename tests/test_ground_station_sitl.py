@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -171,7 +172,18 @@ def test_no_mocap_is_a_one_line_error_and_nothing_is_armed(tmp_path):
 
 
 def test_the_console_script_is_installed():
-    assert os.path.exists(Path(sys.executable).parent / "gcs-hybrid")
+    """Each of pyproject.toml's [project.scripts] is an executable next to this interpreter that
+    runs this interpreter (this environment) on the entry point declared there."""
+    scripts = tomllib.loads(Path("pyproject.toml").read_text())["project"]["scripts"]
+    assert set(scripts) == {"gcs-hybrid", "sitl-plant"}
+    bin_dir = Path(sys.executable).parent
+    for name, entry in scripts.items():
+        script = bin_dir / name
+        assert script.is_file() and os.access(script, os.X_OK), script
+        module, func = entry.split(":")
+        head = script.read_text().splitlines()
+        assert head[0].startswith("#!") and str(bin_dir) in "".join(head[:2]), head[:2]
+        assert f"from {module} import {func}" in head, head
 
 
 def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
