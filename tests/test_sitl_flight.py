@@ -38,6 +38,15 @@ pytestmark = pytest.mark.xdist_group("realtime")
 
 HOVER_Z_M = -0.5
 HOLD_S = 5.0
+#: LOCAL_POSITION_NED rate asked for [Hz].
+POSITION_HZ = 50.0
+#: The offboard-loss failsafe on the vehicle's clock, from the last setpoint sent: no earlier than
+#: COM_OF_LOSS_T (1 s) less the TIMESYNC offset's error and the counts' rounding to the ms ...
+LOSS_EARLY_S = 0.002
+#: ... and no later than it plus the uplink, the 1 ms physics step, the rounding and that error.
+LOSS_LATE_S = 0.005
+#: How long after the vehicle acts its STATUSTEXT may reach this ground station [s].
+TEXT_LATE_S = 0.1
 LAM = VEHICLE.lag_rad_s
 MAX_RATE = VEHICLE.max_rate_rad_s
 #: (axis, commanded rate [rad/s], duration [s]) of the rate steps flown after the hold.
@@ -56,6 +65,8 @@ class Flight:
     hold_window: tuple[float, float]
     steps: list[tuple[float, int, float]] = field(default_factory=list)
     stop_time: float = 0.0
+    last_setpoint: float = 0.0
+    setpoints_sent: int = 0
     landed_and_disarmed: float | None = None
 
 
@@ -75,7 +86,7 @@ def _fly(gcs: GroundStation, plant: PlantProcess) -> Flight:
     gcs.wait_heartbeat()
     gcs.sync_clock()
     assert gcs.set_rate(mavlink.MAVLINK_MSG_ID_ATTITUDE, 200.0) == mavlink.MAV_RESULT_ACCEPTED
-    assert gcs.set_rate(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 50.0) == 0
+    assert gcs.set_rate(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, POSITION_HZ) == 0
     early = gcs.set_mode(PX4_OFFBOARD)
     hold = AltitudeHold(gcs)
     stream = Streamer(gcs, lambda: (hold.rates, hold.thrust()))
@@ -109,9 +120,12 @@ def _fly(gcs: GroundStation, plant: PlantProcess) -> Flight:
     hold.rates = (0.0, 0.0, 0.0)
     stream.run_for(0.5)
     record.stop_time = time.monotonic()
+    record.last_setpoint, record.setpoints_sent = stream.sent[-1][0], len(stream.sent)
     disarmed = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not is_armed(m), 8.0)
     record.landed_and_disarmed = None if disarmed is None else time.monotonic()
-    gcs.pump(0.3)
+    # What the vehicle reports after it disarmed: the next landed state and position.
+    for name in ("EXTENDED_SYS_STATE", "LOCAL_POSITION_NED"):
+        gcs.wait_for(lambda m, name=name: m.get_type() == name, 5.0)
     return record
 
 
@@ -129,9 +143,14 @@ def test_offboard_is_accepted_after_a_second_of_setpoints(flight: Flight) -> Non
 
 
 def test_hover_holds_altitude_within_5_cm_for_5_s(flight: Flight) -> None:
-    t0, t1 = flight.hold_window
-    z = np.array([m.z for t, m in flight.gcs.messages("LOCAL_POSITION_NED") if t0 <= t <= t1])
-    assert t1 - t0 >= HOLD_S and len(z) > 100 * HOLD_S * 0.3
+    """Every LOCAL_POSITION_NED the vehicle stamped inside the hold (its own clock: TIMESYNC)."""
+    gcs = flight.gcs
+    t0, t1 = (gcs.vehicle_time(t) for t in flight.hold_window)
+    z = np.array([m.z for _, m in gcs.messages("LOCAL_POSITION_NED")
+                  if t0 <= m.time_boot_ms * 1e-3 <= t1])
+    assert t1 - t0 >= HOLD_S and len(z) >= math.floor(POSITION_HZ * (t1 - t0)), len(z)
+    print(f"hover: |z - z_ref| max {1e3 * np.max(np.abs(z - HOVER_Z_M)):.1f} mm "
+          f"over {len(z)} samples")
     assert np.max(np.abs(z - HOVER_Z_M)) < 0.05, (z.min(), z.max())
 
 
@@ -153,12 +172,14 @@ def test_body_rate_steps_follow_the_first_order_model_and_the_limits(flight: Fli
     bounds = [gcs.vehicle_time(s[0]) for s in flight.steps] + [
         gcs.vehicle_time(flight.steps[-1][0]) + RATE_STEPS[-1][2]]
     previous = {0: 0.0, 1: 0.0, 2: 0.0}
+    worst = 0.0
     for (_, axis, rate), ts, t_next in zip(flight.steps, bounds, bounds[1:], strict=False):
         c = float(np.clip(rate, -MAX_RATE[axis], MAX_RATE[axis]))
         t, x = _rate_samples(flight, axis, ts + 0.003, t_next)
         w0 = previous[axis]
         model = c + (w0 - c) * np.exp(-LAM * (t - ts))
         tol = 0.03 * abs(c - w0) + 0.03
+        worst = max(worst, np.max(np.abs(x - model)) / tol)
         assert np.max(np.abs(x - model)) < tol, (axis, rate, np.max(np.abs(x - model)))
         previous[axis] = float(c + (w0 - c) * math.exp(-LAM * (t_next - ts)))
         # The pole itself: log-linear fit of the approach to c.
@@ -167,27 +188,47 @@ def test_body_rate_steps_follow_the_first_order_model_and_the_limits(flight: Fli
         if abs(c - w0) > 0.5 and use.sum() > 20:
             slope = np.polyfit(t[use] - ts, np.log(gap[use]), 1)[0]
             assert -slope == pytest.approx(LAM, rel=0.05)
+    print(f"rate steps: worst |w - model| {worst:.2f} of its tolerance")
     saturated = [s for s in flight.steps if abs(s[2]) > MAX_RATE[s[1]]]
     assert saturated, "the steps include one beyond the rate limit"
 
 
+def _first_text(flight: Flight, part: str) -> float:
+    """Vehicle time [s] at which the first STATUSTEXT containing ``part`` after the setpoints
+    stopped was received."""
+    gcs = flight.gcs
+    return next(gcs.vehicle_time(t) for t, m in gcs.messages("STATUSTEXT")
+                if t > flight.stop_time and part in m.text)
+
+
 def test_stopping_the_setpoints_lands_and_disarms(flight: Flight) -> None:
+    """On the vehicle's clock: the failsafe acts COM_OF_LOSS_T = 1 s after the last setpoint
+    arrived (to its 1 ms physics step) and says so at once; its 1 Hz HEARTBEAT shows AUTO.LAND
+    within a period; the descent is at 0.5 m/s; touchdown disarms."""
     gcs = flight.gcs
     assert flight.landed_and_disarmed is not None, "not disarmed within 8 s of the last setpoint"
-    after = [(t, m) for t, m in gcs.messages("HEARTBEAT") if t > flight.stop_time]
-    land_t = next(t for t, m in after if custom_mode(m) == PX4_AUTO_LAND)
-    assert land_t - flight.stop_time == pytest.approx(1.0, abs=1.1)  # COM_OF_LOSS_T, 1 Hz HB
-    texts = [m.text for t, m in gcs.messages("STATUSTEXT") if t > flight.stop_time]
-    assert any("no offboard" in s for s in texts) and any("disarmed" in s for s in texts)
-    last = gcs.latest["LOCAL_POSITION_NED"]
+    [loss_t] = flight.plant.counts["offboard_losses_s"]  # vehicle time, to the ms
+    delay = loss_t - gcs.vehicle_time(flight.last_setpoint)
+    land_t = next(gcs.vehicle_time(t) for t, m in gcs.messages("HEARTBEAT")
+                  if t > flight.stop_time and custom_mode(m) == PX4_AUTO_LAND)
+    said_t, disarmed_t = _first_text(flight, "no offboard"), _first_text(flight, "disarmed")
+    print(f"offboard loss {1e3 * delay:.2f} ms after the last setpoint; STATUSTEXT "
+          f"{1e3 * (said_t - loss_t):.1f} ms, AUTO.LAND HEARTBEAT {1e3 * (land_t - loss_t):.0f} ms "
+          f"after it")
+    assert 1.0 - LOSS_EARLY_S <= delay <= 1.0 + LOSS_LATE_S, delay
+    assert -LOSS_EARLY_S <= said_t - loss_t <= TEXT_LATE_S, said_t - loss_t
+    assert -LOSS_EARLY_S <= land_t - loss_t <= 1.0 + TEXT_LATE_S, land_t - loss_t
+    last = gcs.latest["LOCAL_POSITION_NED"]  # one sent after the disarm
     assert last.z == pytest.approx(0.0, abs=0.01) and abs(last.vz) < 0.05
     states = [m.landed_state for t, m in gcs.messages("EXTENDED_SYS_STATE")
               if t > flight.stop_time]
     assert mavlink.MAV_LANDED_STATE_LANDING in states
-    assert states[-1] == mavlink.MAV_LANDED_STATE_ON_GROUND
-    descent = [m.vz for t, m in gcs.messages("LOCAL_POSITION_NED")
-               if land_t + 1.0 < t < flight.landed_and_disarmed - 0.7]
-    assert descent and np.median(descent) == pytest.approx(0.5, abs=0.1)
+    assert states[-1] == mavlink.MAV_LANDED_STATE_ON_GROUND  # one sent after the disarm
+    # From 1 s into the landing to 0.2 s before touchdown (disarm - the land detector's 0.5 s).
+    descent = [m.vz for _, m in gcs.messages("LOCAL_POSITION_NED")
+               if loss_t + 1.0 < m.time_boot_ms * 1e-3 < disarmed_t - 0.7]
+    print(f"descent: median {np.median(descent):.3f} m/s over {len(descent)} samples")
+    assert len(descent) >= 10 and np.median(descent) == pytest.approx(0.5, abs=0.1)
 
 
 def test_mavlogdump_reads_the_tlog(flight: Flight) -> None:
@@ -201,10 +242,14 @@ def test_mavlogdump_reads_the_tlog(flight: Flight) -> None:
 
 
 def test_the_state_csv_and_counts_are_written(flight: Flight) -> None:
+    """A row every 10 ms (plant.state_log_hz) of the vehicle's whole run; every setpoint sent
+    accepted, no datagram rejected."""
     log_dir = Path(flight.plant.log_dir)
     table = np.genfromtxt(log_dir / "state.csv", delimiter=",", names=True)
-    assert len(table) > 100 * 15 and np.all(np.isfinite(table["z_m"]))
-    assert table["z_m"].min() == pytest.approx(HOVER_Z_M, abs=0.15)
     counts = flight.plant.counts
+    assert abs(len(table) - 100 * counts["vehicle_time_s"]) <= 1, (len(table), counts)
+    np.testing.assert_allclose(np.diff(table["t_s"]), 0.01, atol=1e-9)
+    assert np.all(np.isfinite(table["z_m"]))
+    assert table["z_m"].min() == pytest.approx(HOVER_Z_M, abs=0.15)
     assert counts["input"]["datagrams_rejected"] == 0, counts["input"]
-    assert counts["input"]["messages_accepted"] > 500
+    assert counts["input"]["messages_accepted"] >= flight.setpoints_sent > 500
