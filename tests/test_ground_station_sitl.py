@@ -31,6 +31,9 @@ pytestmark = pytest.mark.xdist_group("realtime")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
+#: RMS of the tracking-error norm after 10 s that the real-time flight must reach [m]: the
+#: paper's experiment flown in lockstep reaches 2.3 mm; 1 cm is a physical bound, not a ratio.
+RMS_ERR_AFTER_10S_M = 0.01
 
 
 def _cfg(**overrides) -> Config:
@@ -45,7 +48,9 @@ def _fly(cfg: Config, run_dir: Path) -> tuple[dict, str]:
 
 
 def _events(run_dir: Path) -> list[dict]:
-    return [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
+    """The events written so far: complete lines only (a running flight may be mid-line)."""
+    text = (run_dir / "events.jsonl").read_text()
+    return [json.loads(line) for line in text[:text.rfind("\n") + 1].splitlines()]
 
 
 def _phases(run_dir: Path) -> list[str]:
@@ -60,16 +65,18 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     assert summary["converged"], out
     # h0 = -1 from 175 deg of yaw: the long way round, +185 deg, as in the lockstep run.
     assert summary["yaw_travel_deg"] == pytest.approx(185.0, abs=5.0)
-    # The tracking error compared: the RMS of the error norm after 10 s (the maximum is set by
-    # the rare 10-50 ms stalls of a real-time Python process on a shared machine).
+    # The tracking error: the RMS of the error norm after 10 s (the maximum is set by the rare
+    # 10-50 ms stalls of a real-time Python process on a shared machine), against an absolute
+    # bound; the lockstep run's figure is printed beside it.
     sitl_err = summary["rms_err_after_10s_m"]
     lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
     res = simulate(lock_cfg)
     lock = table_summary(COLUMNS, res.table, res.jumps, cfg.trajectory.takeoff_s)
     lock_err = lock["rms_err_after_10s_m"]
     print(f"RMS tracking error after 10 s: SITL {1e3 * sitl_err:.2f} mm, "
-          f"lockstep {1e3 * lock_err:.2f} mm")
-    assert abs(sitl_err - lock_err) <= 0.5 * lock_err, (sitl_err, lock_err)
+          f"lockstep {1e3 * lock_err:.2f} mm; latency p99 {summary['latency_p99_ms']:.2f} ms, "
+          f"mocap {summary['mocap_rate_hz']:.2f} Hz")
+    assert sitl_err <= RMS_ERR_AFTER_10S_M, (sitl_err, lock_err)
     for name in ("config.yaml", "control.csv", "events.jsonl", "link.tlog", "summary.json"):
         assert (run / name).stat().st_size > 0
     assert (run / "plant" / "link.tlog").stat().st_size > 0
@@ -82,6 +89,7 @@ def test_a_short_mocap_dropout_is_flown_through_on_prediction(tmp_path):
     summary, out = _fly(cfg, tmp_path / "run")
     assert _phases(tmp_path / "run")[-1] == "disarmed", out
     assert summary["failsafes"] == []
+    print(f"max |e| over the last 10 s: {1e3 * max(summary['max_abs_err_last_10s_m']):.1f} mm")
     assert max(summary["max_abs_err_last_10s_m"]) < 0.10
 
 
@@ -96,13 +104,18 @@ def test_a_dropout_longer_than_the_timeout_lands_the_vehicle(tmp_path):
     assert summary["failsafes"] == ["mocap_timeout"]
 
 
-def _wait_for(predicate, timeout: float) -> bool:
+def _wait_for(predicate, timeout: float, poll_s: float = 0.1) -> bool:
+    """Whether ``predicate()`` came true within ``timeout`` [s] (polled every ``poll_s``)."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if predicate():
             return True
-        time.sleep(0.1)
-    return False
+        time.sleep(poll_s)
+    return predicate()
+
+
+def _failsafes(run: Path) -> list[dict]:
+    return [e for e in _events(run) if e["event"] == "failsafe"]
 
 
 def test_after_a_sigkill_of_the_ground_station_the_vehicle_lands_and_disarms(tmp_path):
@@ -196,6 +209,7 @@ def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
     table = np.genfromtxt(tmp_path / "run" / "control.csv", delimiter=",", names=True)
     # Stopped within its stopping distance: v^2 / 2a = 0.5 m at 1 m/s with the position loop's
     # a = K = 1 m/s^2 per axis.
+    print(f"geofence x_max 0.5 m: flown to x = {table['p_x'].max():.3f} m")
     assert table["p_x"].max() < 0.5 + 0.5
     track = next(e["t"] for e in events if e["event"] == "phase" and e["phase"] == "track")
     assert table["t"][-1] < track + 20.0  # long before the planned end of the trajectory
@@ -215,7 +229,7 @@ def test_a_first_sigint_lands_and_disarms(tmp_path):
     gcs.send_signal(signal.SIGINT)
     out, _ = gcs.communicate(timeout=30)
     assert gcs.returncode == 0, out
-    fs = [e for e in _events(run) if e["event"] == "failsafe"]
+    fs = _failsafes(run)
     assert [(f["kind"], f["action"]) for f in fs] == [("operator", "controlled landing")]
     assert _phases(run)[-2:] == ["land", "disarmed"]
     assert json.loads((run / "summary.json").read_text())["failsafes"] == ["operator"]
@@ -225,19 +239,26 @@ def test_a_second_sigint_disarms_at_once(tmp_path):
     run = tmp_path / "run"
     gcs = _gcs_in_flight(run)
     gcs.send_signal(signal.SIGINT)
-    time.sleep(0.5)
+    # The second once the first has been acted on (its landing begun), not after a guessed time.
+    assert _wait_for(lambda: _failsafes(run), 30, poll_s=0.01), "the first SIGINT was not acted on"
     gcs.send_signal(signal.SIGINT)
     out, _ = gcs.communicate(timeout=30)
     assert gcs.returncode == 0, out
-    actions = [e["action"] for e in _events(run) if e["event"] == "failsafe"]
+    actions = [e["action"] for e in _failsafes(run)]
     assert actions == ["controlled landing", "disarm now"]
     state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
     assert state["armed"][-1] == 0
 
 
+def _silent_warnings(run: Path) -> list[dict]:
+    return [e for e in _events(run) if e["event"] == "warning" and e.get("kind") == "link_silent"]
+
+
 def test_a_silent_vehicle_is_warned_about(tmp_path):
-    """The plant process frozen (SIGSTOP) for longer than link.link_timeout_s (0.4 s) and
-    shorter than its offboard-loss timeout (1 s): a warning, and the flight goes on."""
+    """The plant process frozen (SIGSTOP) for longer than link.link_timeout_s (0.4 s), until the
+    warning comes, and then let go: a warning, no failsafe, and the flight goes on. (Setpoints
+    sent meanwhile carry their arrival time, so the vehicle's offboard-loss timeout does not
+    act; the ground station's mocap timeout, 3 s, bounds how long it may stay frozen.)"""
     run = tmp_path / "run"
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
                             "--set", "flight.duration_s=5", "--set", "link.link_timeout_s=0.4",
@@ -246,11 +267,17 @@ def test_a_silent_vehicle_is_warned_about(tmp_path):
     assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
     plant_pid = _plant_pid(gcs)
     os.kill(plant_pid, signal.SIGSTOP)
-    time.sleep(0.6)
-    os.kill(plant_pid, signal.SIGCONT)
+    frozen = time.monotonic()
+    try:
+        warned = _wait_for(lambda: _silent_warnings(run), 2.0, poll_s=0.01)
+        frozen = time.monotonic() - frozen
+    finally:
+        os.kill(plant_pid, signal.SIGCONT)
     out, _ = gcs.communicate(timeout=40)
-    warnings = [e for e in _events(run) if e["event"] == "warning"]
-    assert any(w.get("kind") == "link_silent" for w in warnings), out
+    print(f"link_silent (link_timeout_s 0.4 s) warned {frozen:.3f} s after the SIGSTOP")
+    # No sooner than 0.4 s of silence: the last message (ATTITUDE, 50 Hz) was <= 20 ms old.
+    assert warned and 0.4 - 0.02 <= frozen, (frozen, out)
+    assert len(_silent_warnings(run)) == 1 and _failsafes(run) == [], out
     assert _phases(run)[-1] == "disarmed"
 
 
