@@ -23,6 +23,8 @@ from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
 pytestmark = pytest.mark.xdist_group("realtime")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
+#: Deadline for a running plant's state.csv to reach a vehicle time (flushed every 0.1 s) [s].
+STATE_WAIT_S = 10.0
 
 
 @pytest.mark.skipif(not MAVPROXY.is_file(),
@@ -42,6 +44,9 @@ def test_the_paper_flight_through_a_mavproxy_relay(tmp_path):
         finally:
             stop_plant(plant)
     assert summary["converged"], summary
+    print(f"through MAVProxy: max |e| over the last 10 s "
+          f"{1e3 * max(summary['max_abs_err_last_10s_m']):.1f} mm, RMS after 10 s "
+          f"{1e3 * summary['rms_err_after_10s_m']:.2f} mm")
     assert max(summary["max_abs_err_last_10s_m"]) < 0.10
     phases = [line for line in (run / "events.jsonl").read_text().splitlines() if '"phase"' in line]
     assert '"disarmed"' in phases[-1]
@@ -75,8 +80,9 @@ def _sign_outgoing(gcs: GroundStation, key: bytes) -> None:
     gcs.mav.signing.allow_unsigned_callback = lambda *_: True
 
 
-def _try_to_fly(gcs: GroundStation, seconds: float) -> None:
-    """Stream climb setpoints, ask for OFFBOARD and arming, keep streaming."""
+def _try_to_fly(gcs: GroundStation, seconds: float) -> float:
+    """Stream climb setpoints, ask for OFFBOARD and arming, keep streaming; the vehicle time [s]
+    of the last ATTITUDE heard (the vehicle's clock when the attempt ended)."""
     end = time.monotonic() + seconds
     asked = False
     while time.monotonic() < end:
@@ -88,6 +94,22 @@ def _try_to_fly(gcs: GroundStation, seconds: float) -> None:
                 gcs.send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *p))
             asked = True
         gcs.pump(0.02)
+    return gcs.latest["ATTITUDE"].time_boot_ms * 1e-3
+
+
+def _state_until(plant_dir: Path, t_s: float, timeout_s: float = STATE_WAIT_S) -> np.ndarray:
+    """The running plant's state.csv (complete rows; it is flushed every 100 ms) once it holds
+    the row of vehicle time ``t_s``."""
+    end = time.monotonic() + timeout_s
+    while True:
+        text = (plant_dir / "state.csv").read_text()
+        rows = text[:text.rfind("\n") + 1]
+        if rows.count("\n") > 1:
+            table = np.atleast_1d(np.genfromtxt(io.StringIO(rows), delimiter=",", names=True))
+            if table["t_s"][-1] >= t_s:
+                return table
+        assert time.monotonic() < end, f"state.csv has no row of t = {t_s} s after {timeout_s} s"
+        time.sleep(0.02)
 
 
 @pytest.mark.parametrize("sender_key", [None, bytes(32)], ids=["unsigned", "wrong key"])
@@ -95,9 +117,8 @@ def test_unsigned_or_wrongly_signed_setpoints_do_not_move_the_plant(signed_plant
     gcs, _, plant_dir = signed_plant
     if sender_key is not None:
         _sign_outgoing(gcs, sender_key)
-    _try_to_fly(gcs, 2.5)
-    time.sleep(0.2)
-    state = np.genfromtxt(plant_dir / "state.csv", delimiter=",", names=True)
+    t_end = _try_to_fly(gcs, 2.5)
+    state = _state_until(plant_dir, t_end)
     assert np.all(state["armed"] == 0)
     assert np.all(state["z_m"] == 0.0)
     heartbeat = gcs.latest["HEARTBEAT"]
@@ -107,7 +128,7 @@ def test_unsigned_or_wrongly_signed_setpoints_do_not_move_the_plant(signed_plant
 def test_correctly_signed_setpoints_fly_it(signed_plant):
     gcs, key, plant_dir = signed_plant
     _sign_outgoing(gcs, key)
-    _try_to_fly(gcs, 3.0)
-    time.sleep(0.2)
-    state = np.genfromtxt(plant_dir / "state.csv", delimiter=",", names=True)
-    assert state["armed"][-1] == 1 and state["z_m"][-1] < -0.05  # armed and climbing
+    t_end = _try_to_fly(gcs, 3.0)
+    state = _state_until(plant_dir, t_end)
+    flown = state[state["t_s"] <= t_end]
+    assert flown["armed"][-1] == 1 and flown["z_m"][-1] < -0.05  # armed and climbing
