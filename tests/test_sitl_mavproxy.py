@@ -6,9 +6,11 @@ from __future__ import annotations
 import contextlib
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -16,6 +18,7 @@ from tests.sitl_support import (
     LOOPBACK,
     PX4_OFFBOARD,
     STOP_TIMEOUT_S,
+    VEHICLE,
     GroundStation,
     Streamer,
     custom_mode,
@@ -27,6 +30,23 @@ from tests.sitl_support import (
 pytestmark = pytest.mark.xdist_group("realtime")
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+#: Collective thrust flown (normalised; above hover) and the climb it must give in its first
+#: second, on the vehicle's clock [m].
+THRUST = 0.7
+CLIMB_IN_1S_M = 0.3
+#: Deadline of each wait for the relayed vehicle to get somewhere [s] (a failure's cost only).
+WAIT_S = 10.0
+
+
+def _enter_offboard(gcs: GroundStation, stream: Streamer) -> int:
+    """DO_SET_MODE OFFBOARD while streaming, asked again while the vehicle denies it (its view of
+    the stream, through the relay, not 1 s old yet), until WAIT_S; the last result."""
+    end = time.monotonic() + WAIT_S
+    while True:
+        result = gcs.set_mode(PX4_OFFBOARD, tick=stream.tick)[0]
+        if result != mavlink.MAV_RESULT_DENIED or time.monotonic() > end:
+            return result
+        stream.run_for(0.1)
 
 
 @contextlib.contextmanager
@@ -61,15 +81,25 @@ def test_a_ground_station_flies_it_through_a_mavproxy_relay(tmp_path: Path) -> N
             stream = Streamer(gcs, lambda: ((0.0, 0.0, 0.0), command["thrust"]))
             assert gcs.arm(tick=stream.tick) == mavlink.MAV_RESULT_ACCEPTED
             stream.run_for(1.2)
-            assert gcs.set_mode(PX4_OFFBOARD, tick=stream.tick)[0] == mavlink.MAV_RESULT_ACCEPTED
-            command["thrust"] = 0.7
-            stream.run_for(1.0)
-            climbed = gcs.latest["LOCAL_POSITION_NED"].z
+            assert _enter_offboard(gcs, stream) == mavlink.MAV_RESULT_ACCEPTED
+            command["thrust"] = THRUST
+            climbed = gcs.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED"
+                                   and m.z < -CLIMB_IN_1S_M, WAIT_S, stream.tick)
             command["thrust"] = 0.0
-            heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", 2.0, stream.tick)
+            heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", WAIT_S, stream.tick)
             assert relay.poll() is None, "MAVProxy exited early"
-        assert custom_mode(heartbeat) == (PX4_OFFBOARD, 0)
-        assert climbed < -0.3, f"thrust 0.7 > hover for 1 s through the relay, yet z = {climbed}"
-        assert plant.counts["input"]["messages_accepted"] > 50
+        assert climbed is not None, f"no {CLIMB_IN_1S_M} m climb relayed within {WAIT_S} s"
+        assert heartbeat is not None and custom_mode(heartbeat) == (PX4_OFFBOARD, 0)
+        # The climb on the vehicle's own clock (its state log, complete once it has stopped):
+        # one second after the thrust command reached it through the relay.
+        state = np.genfromtxt(plant.log_dir / "state.csv", delimiter=",", names=True)
+        lifting = state["cmd_thrust_N"] > VEHICLE.mass_kg * VEHICLE.gravity_m_s2
+        t_thrust = state["t_s"][np.argmax(lifting)]
+        z_1s = np.interp(t_thrust + 1.0, state["t_s"], state["z_m"])
+        print(f"MAVProxy relay: {-z_1s:.3f} m climbed in the first second of thrust {THRUST}")
+        assert np.any(lifting) and z_1s < -CLIMB_IN_1S_M, (
+            f"thrust {THRUST} > hover for 1 s through the relay, yet z = {z_1s} m")
+        assert plant.counts["input"]["messages_accepted"] >= len(stream.sent)
+        assert len(stream.sent) > 50
     finally:
         gcs.close()

@@ -6,7 +6,9 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
@@ -20,11 +22,23 @@ from mavsdk.asyncio import (  # noqa: E402
     Vehicle,
 )
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402
-from mavsdk.asyncio.plugins.offboard import AttitudeRate, OffboardAsync  # noqa: E402
+from mavsdk.asyncio.plugins.offboard import (  # noqa: E402
+    AttitudeRate,
+    OffboardAsync,
+    OffboardError,
+    OffboardResult,
+)
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
 
 #: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
 pytestmark = pytest.mark.xdist_group("realtime")
+
+#: Collective thrust flown in OFFBOARD (normalised; above hover) and the climb it must give in
+#: its first second, on the vehicle's clock [m].
+THRUST = 0.7
+CLIMB_IN_1S_M = 0.3
+#: Deadline of each wait for the vehicle or MAVSDK to get somewhere [s] (a failure's cost only).
+WAIT_S = 10.0
 
 
 async def _until(probe, timeout_s: float, what: str):
@@ -60,15 +74,32 @@ async def _fly(port: int) -> dict:
         seen["quaternion"] = await _until(level_quaternion, 5.0, "no level attitude")
         seen["start"] = (await _until(position, 5.0, "no position")).position
         await action.arm()
-        await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.7))
-        await asyncio.sleep(1.2)  # PX4: a setpoint stream must exist before OFFBOARD
-        await offboard.start()
+        await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, THRUST))
+        await asyncio.sleep(1.2)  # PX4: a setpoint stream must exist before OFFBOARD ...
+        await _start_offboard(offboard)  # ... asked again while it is denied for want of one
         seen["mode"] = await _until(
-            lambda: _mode_is(telemetry, FlightMode.OFFBOARD), 3.0, "not in OFFBOARD")
-        await asyncio.sleep(1.0)
-        seen["end"] = (await telemetry.position_velocity_ned()).position
+            lambda: _mode_is(telemetry, FlightMode.OFFBOARD), WAIT_S, "not in OFFBOARD")
+
+        async def climbed():
+            pv = await telemetry.position_velocity_ned()
+            return pv.position if pv.position.down_m < -CLIMB_IN_1S_M else None
+
+        seen["end"] = await _until(climbed, WAIT_S, f"MAVSDK saw no {CLIMB_IN_1S_M} m climb")
         await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.0))
         return seen
+
+
+async def _start_offboard(offboard: OffboardAsync) -> None:
+    """``offboard.start()``, again while PX4 denies it (its stream not 1 s old yet), to WAIT_S."""
+    end = time.monotonic() + WAIT_S
+    while True:
+        try:
+            await offboard.start()
+            return
+        except OffboardError as exc:
+            if exc.result != OffboardResult.COMMAND_DENIED or time.monotonic() > end:
+                raise
+        await asyncio.sleep(0.1)
 
 
 async def _mode_is(telemetry: TelemetryAsync, mode: FlightMode) -> bool:
@@ -78,10 +109,18 @@ async def _mode_is(telemetry: TelemetryAsync, mode: FlightMode) -> bool:
 def test_mavsdk_discovers_reads_and_flies_it_in_offboard(tmp_path) -> None:
     port = free_udp_port()
     with plant_process(tmp_path, f"udpout:{LOOPBACK}:{port}") as plant:
-        seen = asyncio.run(asyncio.wait_for(_fly(port), timeout=30.0))
+        seen = asyncio.run(asyncio.wait_for(_fly(port), timeout=60.0))
     assert seen["autopilot"] == Autopilot.PX4
     assert seen["vehicle"] == Vehicle.MULTICOPTER
     start, end = seen["start"], seen["end"]
     assert (start.north_m, start.east_m, start.down_m) == pytest.approx((0.0, 1.0, 0.0), abs=1e-3)
-    assert end.down_m < -0.3, f"thrust 0.7 > hover for 1 s, yet down = {end.down_m} m"
+    assert end.down_m < -CLIMB_IN_1S_M
+    # The climb on the vehicle's own clock (its state log, complete once it has stopped): one
+    # second after it entered OFFBOARD under MAVSDK's thrust.
+    state = np.genfromtxt(Path(plant.log_dir) / "state.csv", delimiter=",", names=True)
+    t_offboard = state["t_s"][np.argmax(state["main_mode"] == 6)]
+    z_1s = np.interp(t_offboard + 1.0, state["t_s"], state["z_m"])
+    print(f"MAVSDK: {-z_1s:.3f} m climbed in the first second of OFFBOARD")
+    assert np.any(state["main_mode"] == 6) and z_1s < -CLIMB_IN_1S_M, (
+        f"thrust {THRUST} > hover for 1 s, yet z = {z_1s} m")
     assert plant.counts["input"]["messages_accepted"] > 20
