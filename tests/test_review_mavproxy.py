@@ -1,8 +1,9 @@
 """A tlog written by MAVProxy (another ground station) is reviewed for what it holds.
 
 MAVProxy runs headless on loopback with ``--master udpin`` on a free port; the test plays the
-vehicle for a second through a pymavlink ``udpout`` (HEARTBEAT, ATTITUDE, LOCAL_POSITION_NED,
-ATTITUDE_TARGET), then stops MAVProxy and reviews the tlog it wrote.
+vehicle through a pymavlink ``udpout`` for a fixed count of 50 Hz frames (HEARTBEAT, ATTITUDE,
+LOCAL_POSITION_NED, ATTITUDE_TARGET; their times and values from the frame's index, not from a
+clock), then stops MAVProxy and reviews the tlog it wrote.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
+#: Frames of the reviewed flight, one every PERIOD_S [s] of its own time (a HEARTBEAT every 10th).
+N_FRAMES = 50
+PERIOD_S = 0.02
 
 
 def _free_udp_port() -> int:
@@ -40,19 +44,19 @@ def _stop(proc: subprocess.Popen) -> str:
     return out
 
 
-def _fly_for(vehicle, seconds: float) -> None:
-    """Stream as an ArduCopter in GUIDED would, at 50 Hz (heartbeat 5 Hz)."""
-    t0 = time.monotonic()
-    i = 0
-    while (t := time.monotonic() - t0) < seconds:
-        ms = int(1e3 * t)
+def _fly(vehicle, frames: int) -> None:
+    """Stream ``frames`` frames as an ArduCopter in GUIDED would, at 50 Hz (heartbeat 5 Hz):
+    frame i at t = i PERIOD_S of the flight's own time, sent on monotonic deadlines."""
+    start = time.monotonic()
+    for i in range(frames):
+        t = i * PERIOD_S
+        ms = round(1e3 * t)
         if i % 10 == 0:
             vehicle.mav.heartbeat_send(2, 3, 217, 4, 4)  # quadrotor, ArduPilot, GUIDED
         vehicle.mav.attitude_send(ms, 0.1, -0.05, 0.3 * t, 0.0, 0.0, 0.3)
         vehicle.mav.local_position_ned_send(ms, 0.5 * t, 1.0, -1.0, 0.5, 0.0, 0.0)
         vehicle.mav.attitude_target_send(ms, 0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.3, 0.55)
-        i += 1
-        time.sleep(0.02)
+        time.sleep(max(0.0, start + (i + 1) * PERIOD_S - time.monotonic()))
 
 
 @pytest.fixture(scope="module")
@@ -78,8 +82,8 @@ def mavproxy_tlog(tmp_path_factory):
         while not (tlog.exists() and tlog.stat().st_size > 0):  # MAVProxy is up and logging
             if proc.poll() is not None or time.monotonic() > deadline:
                 pytest.fail(f"MAVProxy did not start logging: {_stop(proc)[-500:]}")
-            _fly_for(vehicle, 0.1)
-        _fly_for(vehicle, 1.0)
+            _fly(vehicle, 5)
+        _fly(vehicle, N_FRAMES)
     finally:
         vehicle.close()
         _stop(proc)
@@ -91,14 +95,16 @@ def test_a_mavproxy_tlog_is_reviewed_for_attitude_position_setpoints_and_modes(m
     assert m["cut"] is False
     assert m["attitude_source"].startswith("tlog ATTITUDE (")
     assert m["position_source"].startswith("tlog LOCAL_POSITION_NED (")
-    assert m["duration_s"] >= 0.9
+    assert m["duration_s"] >= (N_FRAMES - 1) * PERIOD_S  # the last frame no earlier than due
     rates = {(r["message"], r["system"]): r for r in m["message_rates"]}
     for name in ("ATTITUDE", "LOCAL_POSITION_NED", "ATTITUDE_TARGET"):
-        assert rates[name, 1]["count"] >= 40 and 20 < rates[name, 1]["rate_hz"] < 60, name
+        assert rates[name, 1]["count"] >= N_FRAMES and 20 < rates[name, 1]["rate_hz"] < 60, name
     assert ("HEARTBEAT", 255) in rates  # MAVProxy's own heartbeat is in its log too
     assert m["thrust_setpoint_min"] == m["thrust_setpoint_max"] == pytest.approx(0.55)
     assert m["tlog_modes"][0]["mode"] == "GUIDED" and m["tlog_modes"][0]["system"] == 1
     vehicle = next(x for x in m["link"] if x["system"] == 1)
-    assert vehicle["lost"] == 0 and vehicle["received"] >= 150  # loopback loses nothing
-    x_lo, x_hi = m["position_range_m"][0]
-    assert x_hi - x_lo == pytest.approx(0.5 * 1.0, abs=0.2) and not math.isnan(x_lo)
+    # Loopback loses nothing: every frame of the flight (3 messages, a HEARTBEAT every 10th).
+    assert vehicle["lost"] == 0 and vehicle["received"] >= 3 * N_FRAMES + N_FRAMES // 10
+    x_lo, x_hi = m["position_range_m"][0]  # x = 0.5 m/s t, from frame 0 to frame N_FRAMES - 1
+    assert x_hi - x_lo == pytest.approx(0.5 * (N_FRAMES - 1) * PERIOD_S, abs=1e-6)
+    assert not math.isnan(x_lo)
