@@ -18,6 +18,8 @@ pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="arrival stamps:
 
 #: How long the "stalled" plant leaves a datagram unread [s].
 STALL_S = 0.05
+#: Error of an arrival stamp's conversion from the real-time clock to the monotonic one [s].
+CLOCK_TOL_S = 1e-4
 
 
 def _link(t0: float) -> tuple[MavlinkLink, socket.socket]:
@@ -38,12 +40,16 @@ def _heartbeat() -> bytes:
 def test_a_datagram_read_late_carries_the_time_it_arrived() -> None:
     vehicle = UdpSocket(Endpoint.parse("udpin:127.0.0.1:0"))
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    sent = time.monotonic()
-    sender.sendto(b"x", vehicle.local_address)
+    before = time.monotonic()
+    sender.sendto(b"x", vehicle.local_address)  # loopback: delivered within the call
+    after = time.monotonic()
     time.sleep(STALL_S)
     [(data, arrival)] = vehicle.receive(8)
+    read = time.monotonic()
     assert data == b"x"
-    assert sent <= arrival + 1e-4 < sent + 0.5 * STALL_S
+    # Stamped while it was sent, not when read (at least STALL_S later).
+    assert before - CLOCK_TOL_S <= arrival <= after + CLOCK_TOL_S, (before, arrival, after)
+    assert read - arrival >= STALL_S
 
 
 def test_input_read_while_catching_up_is_handled_at_the_step_it_arrived_at() -> None:
@@ -54,10 +60,12 @@ def test_input_read_while_catching_up_is_handled_at_the_step_it_arrived_at() -> 
     def handler(t: float, msg: mavlink.MAVLink_message) -> None:
         handled.append(t)
 
-    sender.send(_heartbeat())
-    arrived = time.monotonic() - t0
+    before = time.monotonic() - t0
+    sender.send(_heartbeat())  # loopback: delivered (and stamped) within the call
+    after = time.monotonic() - t0
     time.sleep(STALL_S)  # the plant is late; it now runs the steps it missed, in order
-    assert link.poll(arrived - 0.01, handler) == 0  # a step before it arrived: not yet
+    step = 0.001  # the physics grid
+    assert link.poll(before - step, handler) == 0  # a step before it arrived: not yet
     assert handled == []
-    assert link.poll(arrived + 0.002, handler) == 1  # the first step after it arrived
-    assert handled == [pytest.approx(arrived + 0.002)]
+    assert link.poll(after + step, handler) == 1  # the first step after it arrived
+    assert handled == [pytest.approx(after + step)]
