@@ -20,6 +20,8 @@ R_NED = euler_zyx_to_matrix(0.7, -0.2, 0.3)
 Q_NED = quat_from_matrix(R_NED)
 P_NED = np.array([0.5, -1.0, -1.2])
 NAN_COV = [math.nan] * 21
+#: Deadline of each wait for datagrams on the loopback to be handled [s] (a failure's cost only).
+WAIT_S = 10.0
 
 
 class FakeClock:
@@ -65,7 +67,7 @@ def cfg(**kw) -> MocapInputConfig:
     return c
 
 
-async def until(cond: Callable[[], bool], timeout: float = 2.0) -> None:
+async def until(cond: Callable[[], bool], timeout: float = WAIT_S) -> None:
     """Wait (bounded) until ``cond()`` holds: datagrams are handled by the event loop."""
     async with asyncio.timeout(timeout):
         while not cond():
@@ -86,7 +88,7 @@ def run_with_source(c: MocapInputConfig, body: Callable[..., Awaitable[None]],
 
 
 async def take(source: MavlinkMocapSource, n: int) -> list[PoseFrame]:
-    async with asyncio.timeout(2.0):
+    async with asyncio.timeout(WAIT_S):
         return [await anext(source) for _ in range(n)]
 
 
@@ -253,7 +255,7 @@ def test_close_ends_iteration_and_bind_errors_are_clear() -> None:
         task = asyncio.create_task(consume())
         await asyncio.sleep(0.01)
         source.close()
-        async with asyncio.timeout(1.0):
+        async with asyncio.timeout(WAIT_S):
             assert await task == []
 
     asyncio.run(main())

@@ -26,6 +26,8 @@ pytestmark = pytest.mark.xdist_group("realtime")
 
 N_FRAMES = 10_000
 BURST = 200  # datagrams between PING barriers: well inside the vehicle's socket buffer
+#: Deadline of each wait for the vehicle's answer (a PING, a 1 Hz HEARTBEAT) [s].
+WAIT_S = 10.0
 
 
 def _pack(msg: mavlink.MAVLink_message, src: int = 255) -> bytes:
@@ -107,10 +109,11 @@ def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_pa
                 gcs.send(mavlink.MAVLink_ping_message(start, pings, 0, 0))
                 pings += 1
                 reply = gcs.wait_for(lambda m, s=start: m.get_type() == "PING" and m.time_usec == s,
-                                     5.0, stream.tick)
+                                     WAIT_S, stream.tick)
                 assert reply is not None, f"the vehicle stopped answering after {start} frames"
             stream.run_for(0.3)
-            heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", 2.0, stream.tick)
+            heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", WAIT_S, stream.tick)
+            assert heartbeat is not None, f"no HEARTBEAT within {WAIT_S} s"
             pos = gcs.latest["LOCAL_POSITION_NED"]
             att = gcs.latest["ATTITUDE"]
         assert plant.proc.returncode == 0, plant.output
