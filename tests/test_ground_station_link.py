@@ -16,7 +16,14 @@ from gcs_hybrid.config import load_config
 from gcs_hybrid.flight import Flight
 from gcs_hybrid.signing import enable_signing
 from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
-from tests.sitl_support import HOVER_THRUST, LOOPBACK, GroundStation
+from tests.sitl_support import (
+    HOVER_THRUST,
+    LOOPBACK,
+    PX4_OFFBOARD,
+    GroundStation,
+    custom_mode,
+    is_armed,
+)
 from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
 
 #: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
@@ -80,19 +87,26 @@ def _sign_outgoing(gcs: GroundStation, key: bytes) -> None:
     gcs.mav.signing.allow_unsigned_callback = lambda *_: True
 
 
+def _flying(gcs: GroundStation) -> bool:
+    """The vehicle's last HEARTBEAT says armed, in OFFBOARD."""
+    hb = gcs.latest.get("HEARTBEAT")
+    return hb is not None and is_armed(hb) and custom_mode(hb) == (PX4_OFFBOARD, 0)
+
+
 def _try_to_fly(gcs: GroundStation, seconds: float) -> float:
-    """Stream climb setpoints, ask for OFFBOARD and arming, keep streaming; the vehicle time [s]
-    of the last ATTITUDE heard (the vehicle's clock when the attempt ended)."""
-    end = time.monotonic() + seconds
-    asked = False
-    while time.monotonic() < end:
+    """Stream climb setpoints, from 1.2 s on ask for OFFBOARD and arming (again every 0.5 s
+    until the vehicle says it is flying: a request the vehicle took for early is not the end),
+    keep streaming; the vehicle time [s] of the last ATTITUDE heard (when the attempt ended)."""
+    start = time.monotonic()
+    end, ask_at = start + seconds, start + 1.2
+    while (now := time.monotonic()) < end:
         gcs.setpoint((0.0, 0.0, 0.0), min(1.0, 1.5 * HOVER_THRUST))
-        if not asked and time.monotonic() > end - seconds + 1.2:
+        if now >= ask_at and not _flying(gcs):
             for cmd, params in ((mavlink.MAV_CMD_DO_SET_MODE, (1.0, 6.0)),
                                 (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))):
                 p = [*params, *([0.0] * (7 - len(params)))]
                 gcs.send(mavlink.MAVLink_command_long_message(1, 1, cmd, 0, *p))
-            asked = True
+            ask_at = now + 0.5
         gcs.pump(0.02)
     return gcs.latest["ATTITUDE"].time_boot_ms * 1e-3
 
