@@ -34,6 +34,8 @@ MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 #: second, on the vehicle's clock [m].
 THRUST = 0.7
 CLIMB_IN_1S_M = 0.3
+#: How long the thrust is flown [s]: the first second of it is checked.
+THRUST_S = 1.5
 #: Deadline of each wait for the relayed vehicle to get somewhere [s] (a failure's cost only).
 WAIT_S = 10.0
 
@@ -83,8 +85,10 @@ def test_a_ground_station_flies_it_through_a_mavproxy_relay(tmp_path: Path) -> N
             stream.run_for(1.2)
             assert _enter_offboard(gcs, stream) == mavlink.MAV_RESULT_ACCEPTED
             command["thrust"] = THRUST
+            thrust_at = time.monotonic()
             climbed = gcs.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED"
                                    and m.z < -CLIMB_IN_1S_M, WAIT_S, stream.tick)
+            stream.run_for(thrust_at + THRUST_S - time.monotonic())
             command["thrust"] = 0.0
             heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", WAIT_S, stream.tick)
             assert relay.poll() is None, "MAVProxy exited early"
@@ -94,10 +98,13 @@ def test_a_ground_station_flies_it_through_a_mavproxy_relay(tmp_path: Path) -> N
         # one second after the thrust command reached it through the relay.
         state = np.genfromtxt(plant.log_dir / "state.csv", delimiter=",", names=True)
         lifting = state["cmd_thrust_N"] > VEHICLE.mass_kg * VEHICLE.gravity_m_s2
+        assert np.any(lifting)
         t_thrust = state["t_s"][np.argmax(lifting)]
+        assert np.all(lifting[(state["t_s"] >= t_thrust) & (state["t_s"] <= t_thrust + 1.0)])
+        assert state["t_s"][-1] >= t_thrust + 1.0, "the log ends within a second of the thrust"
         z_1s = np.interp(t_thrust + 1.0, state["t_s"], state["z_m"])
         print(f"MAVProxy relay: {-z_1s:.3f} m climbed in the first second of thrust {THRUST}")
-        assert np.any(lifting) and z_1s < -CLIMB_IN_1S_M, (
+        assert z_1s < -CLIMB_IN_1S_M, (
             f"thrust {THRUST} > hover for 1 s through the relay, yet z = {z_1s} m")
         assert plant.counts["input"]["messages_accepted"] >= len(stream.sent)
         assert len(stream.sent) > 50

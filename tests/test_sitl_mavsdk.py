@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
+from tests.sitl_support import LOOPBACK, VEHICLE, free_udp_port, plant_process
 
 pytest.importorskip("mavsdk", reason="mavsdk missing (test extras: pip install -e .[test])")
 from mavsdk.asyncio import (  # noqa: E402
@@ -37,6 +37,8 @@ pytestmark = pytest.mark.xdist_group("realtime")
 #: its first second, on the vehicle's clock [m].
 THRUST = 0.7
 CLIMB_IN_1S_M = 0.3
+#: How long the thrust is flown from OFFBOARD on [s]: the first second of it is checked.
+THRUST_S = 1.5
 #: Deadline of each wait for the vehicle or MAVSDK to get somewhere [s] (a failure's cost only).
 WAIT_S = 10.0
 
@@ -79,12 +81,14 @@ async def _fly(port: int) -> dict:
         await _start_offboard(offboard)  # ... asked again while it is denied for want of one
         seen["mode"] = await _until(
             lambda: _mode_is(telemetry, FlightMode.OFFBOARD), WAIT_S, "not in OFFBOARD")
+        offboard_at = time.monotonic()
 
         async def climbed():
             pv = await telemetry.position_velocity_ned()
             return pv.position if pv.position.down_m < -CLIMB_IN_1S_M else None
 
         seen["end"] = await _until(climbed, WAIT_S, f"MAVSDK saw no {CLIMB_IN_1S_M} m climb")
+        await asyncio.sleep(max(0.0, offboard_at + THRUST_S - time.monotonic()))
         await offboard.set_attitude_rate(AttitudeRate(0.0, 0.0, 0.0, 0.0))
         return seen
 
@@ -118,9 +122,12 @@ def test_mavsdk_discovers_reads_and_flies_it_in_offboard(tmp_path) -> None:
     # The climb on the vehicle's own clock (its state log, complete once it has stopped): one
     # second after it entered OFFBOARD under MAVSDK's thrust.
     state = np.genfromtxt(Path(plant.log_dir) / "state.csv", delimiter=",", names=True)
+    assert np.any(state["main_mode"] == 6)
     t_offboard = state["t_s"][np.argmax(state["main_mode"] == 6)]
+    assert state["t_s"][-1] >= t_offboard + 1.0, "the log ends within a second of OFFBOARD"
+    first_s = (state["t_s"] >= t_offboard) & (state["t_s"] <= t_offboard + 1.0)
+    assert np.all(state["cmd_thrust_N"][first_s] > VEHICLE.mass_kg * VEHICLE.gravity_m_s2)
     z_1s = np.interp(t_offboard + 1.0, state["t_s"], state["z_m"])
     print(f"MAVSDK: {-z_1s:.3f} m climbed in the first second of OFFBOARD")
-    assert np.any(state["main_mode"] == 6) and z_1s < -CLIMB_IN_1S_M, (
-        f"thrust {THRUST} > hover for 1 s, yet z = {z_1s} m")
+    assert z_1s < -CLIMB_IN_1S_M, f"thrust {THRUST} > hover for 1 s, yet z = {z_1s} m"
     assert plant.counts["input"]["messages_accepted"] > 20
