@@ -275,8 +275,9 @@ def test_a_silent_vehicle_is_warned_about(tmp_path):
         os.kill(plant_pid, signal.SIGCONT)
     out, _ = gcs.communicate(timeout=40)
     print(f"link_silent (link_timeout_s 0.4 s) warned {frozen:.3f} s after the SIGSTOP")
-    # No sooner than 0.4 s of silence: the last message (ATTITUDE, 50 Hz) was <= 20 ms old.
-    assert warned and 0.4 - 0.02 <= frozen, (frozen, out)
+    # Not before the silence: 0.4 s from the last message heard, which may predate the SIGSTOP
+    # by a 50 Hz period and a late plant step (up to ~60 ms measured under load): >= 0.3 s.
+    assert warned and 0.3 <= frozen, (frozen, out)
     assert len(_silent_warnings(run)) == 1 and _failsafes(run) == [], out
     assert _phases(run)[-1] == "disarmed"
 
