@@ -8,6 +8,7 @@ q' = 1/2 Pi(q) w.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -74,8 +75,26 @@ def quat_from_axis_angle(axis_angle: np.ndarray) -> np.ndarray:
     return np.concatenate([np.cos(half), scale * v], axis=-1)
 
 
+def _rodrigues(x: Any, y: Any, z: Any, a: Any, b: Any) -> tuple[tuple[Any, ...], ...]:
+    """The rows of I + a S(v) + b S(v)^2 for v = (x, y, z) (floats or arrays alike)."""
+    return ((1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y),
+            (b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x),
+            (b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)))
+
+
 def rotation_from_vector(v: np.ndarray) -> np.ndarray:
-    """exp(S(v)): the rotation by |v| [rad] about v/|v| (Rodrigues' formula, exact near 0)."""
+    """exp(S(v)): the rotation by |v| [rad] about v/|v| (Rodrigues' formula, exact near 0).
+
+    Works on stacks ``(..., 3)`` -> ``(..., 3, 3)``; a single vector is done on plain floats."""
+    if v.shape != (3,):
+        x, y, z = np.moveaxis(np.asarray(v, dtype=float), -1, 0)
+        th2 = x * x + y * y + z * z
+        small = th2 < 1e-12
+        safe = np.where(small, 1.0, th2)
+        th = np.sqrt(safe)
+        a = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / th)
+        b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / safe)
+        return np.moveaxis(np.array(_rodrigues(x, y, z, a, b)), (0, 1), (-2, -1))
     x, y, z = v.tolist()
     th2 = x * x + y * y + z * z
     if th2 < 1e-12:  # Taylor terms to the precision of the closed form
@@ -83,11 +102,7 @@ def rotation_from_vector(v: np.ndarray) -> np.ndarray:
     else:
         th = math.sqrt(th2)
         a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
-    return np.array([
-        [1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
-        [b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x],
-        [b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)],
-    ])
+    return np.array(_rodrigues(x, y, z, a, b))
 
 
 def quat_from_matrix(r: np.ndarray) -> np.ndarray:

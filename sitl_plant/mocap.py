@@ -1,31 +1,31 @@
 """Emulated motion capture: periodic frames of the true pose with noise, latency and dropouts.
 
-Frames: position in NED [m], rotation body (FRD) -> NED. Every capture draws the same random
-numbers (one uniform for the random dropout, three normals for position, three for attitude), in
-that order, whether or not the frame is dropped: the noise on a frame depends only on the seed and
-the frame's index, not on which earlier frames were lost.
+Frames: position in NED [m], rotation body (FRD) -> NED. The random numbers come from two
+independent streams spawned from the seed (:func:`noise_streams`): every capture draws one uniform
+from the first (the random dropout) and six normals from the second (three for position, three
+for attitude), whether or not the frame is dropped. So the noise on a frame depends only on the
+seed and the frame's index, not on which earlier frames were lost, and the numbers of K captures
+can be drawn as one block (:class:`MocapBatch`: a generator fills an array as successive draws).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs_hybrid.config import MocapConfig
-from gcs_hybrid.rotations import (
-    check_rotation,
-    quat_from_axis_angle,
-    quat_from_matrix,
-    quat_to_matrix,
-)
+from gcs_hybrid.rotations import check_rotation, quat_from_matrix, rotation_from_vector
 
 #: Capture times closer than this fraction of a period to t0 or t1 count as on them.
 _GRID_TOL = 1e-9
 #: How far from orthonormal (max |R^T R - I|) a true attitude may be.
 _ROTATION_TOL = 1e-6
 _I3 = np.eye(3)
+#: Captures whose random numbers :class:`MocapBatch` draws at once per flight.
+_BLOCK = 256
 
 
 def _det3(m: list[list[float]]) -> float:
@@ -33,19 +33,29 @@ def _det3(m: list[list[float]]) -> float:
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
-def _exp_so3(x: float, y: float, z: float) -> np.ndarray:
-    """exp(S(theta)) for the rotation vector theta = (x, y, z) [rad]; Rodrigues with series
-    coefficients (exact to round-off) below 0.01 rad, where the noise almost always is."""
-    t2 = x * x + y * y + z * z
-    if t2 > 1e-4:
-        return quat_to_matrix(quat_from_axis_angle(np.array((x, y, z))))
-    a = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0))  # sin(t)/t
-    b = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)))  # (1 - cos t)/t^2
-    return np.array((
-        (1.0 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y),
-        (b * x * y + a * z, 1.0 - b * (x * x + z * z), b * y * z - a * x),
-        (b * x * z - a * y, b * y * z + a * x, 1.0 - b * (x * x + y * y)),
-    ))
+def noise_streams(seed: int | np.random.Generator) -> tuple[np.random.Generator, ...]:
+    """(dropout stream, noise stream): two independent generators spawned from ``seed`` (an
+    integer, through ``np.random.SeedSequence(seed).spawn(2)``, or a generator's own seed
+    sequence)."""
+    if isinstance(seed, np.random.Generator):
+        return tuple(seed.spawn(2))
+    return tuple(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+
+
+def capture_count(rate_hz: float, t0: float, t1: float) -> tuple[int, int]:
+    """(k0, k1): the capture grid k / rate_hz [s] inside [t0, t1) is k0 <= k < k1."""
+    k0 = math.ceil(t0 * rate_hz - _GRID_TOL)
+    return k0, max(k0, math.ceil(t1 * rate_hz - _GRID_TOL))
+
+
+def measure(p: np.ndarray, R: np.ndarray, noise: np.ndarray, pos_sigma: float | np.ndarray,
+            att_sigma: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The measured (position [m, NED], rotation body -> NED) of true poses ``p`` (..., 3),
+    ``R`` (..., 3, 3) from their six normals ``noise`` (..., 6): position noise sigma_p n[:3] per
+    NED axis, attitude noise the body rotation vector sigma_a n[3:], R_meas = R exp(S(dtheta))."""
+    pos_sigma = np.asarray(pos_sigma)[..., None]
+    att_sigma = np.asarray(att_sigma)[..., None]
+    return p + pos_sigma * noise[..., :3], R @ rotation_from_vector(att_sigma * noise[..., 3:])
 
 
 @dataclass(frozen=True)
@@ -81,12 +91,12 @@ class MocapStats:
 
 
 class MocapEmulator:
-    """Motion capture per :class:`MocapConfig`, random numbers from ``rng`` (default: a generator
-    seeded with ``cfg.seed``)."""
+    """Motion capture per :class:`MocapConfig`, random numbers from the two streams
+    :func:`noise_streams` spawns from ``rng`` (default: from ``cfg.seed``)."""
 
     def __init__(self, cfg: MocapConfig, rng: np.random.Generator | None = None) -> None:
         self.cfg = cfg
-        self._rng = rng if rng is not None else np.random.default_rng(cfg.seed)
+        self._dropout_rng, self._noise_rng = noise_streams(cfg.seed if rng is None else rng)
         self._pos_sigma = cfg.position_noise_m
         self._att_sigma = cfg.attitude_noise_rad
         self._stats = MocapStats()
@@ -100,10 +110,8 @@ class MocapEmulator:
         """The capture grid k / rate_hz [s] (k integer) inside [t0, t1)."""
         if not (math.isfinite(t0) and math.isfinite(t1)):
             raise ValueError(f"capture_times: expected finite t0, t1 [s], got {t0!r}, {t1!r}")
-        rate = self.cfg.rate_hz
-        k0 = math.ceil(t0 * rate - _GRID_TOL)
-        k1 = math.ceil(t1 * rate - _GRID_TOL)
-        return np.arange(k0, max(k0, k1)) / rate
+        k0, k1 = capture_count(self.cfg.rate_hz, t0, t1)
+        return np.arange(k0, k1) / self.cfg.rate_hz
 
     def is_scheduled_dropout(self, t: float) -> bool:
         """Whether ``t`` [s] lies in a scheduled dropout window [start, end)."""
@@ -125,8 +133,8 @@ class MocapEmulator:
         if r.shape != (3, 3) or not np.all(np.isfinite(r)) or _det3(r.tolist()) <= 0.0 or float(
                 np.abs(r.T @ r - _I3).max()) > _ROTATION_TOL:
             check_rotation(r, "R_true")  # raises, naming the argument and what is wrong
-        u = self._rng.random()
-        noise = self._rng.standard_normal(6)
+        u = self._dropout_rng.random()
+        noise = self._noise_rng.standard_normal(6)
         st = self._stats
         if self.is_scheduled_dropout(t):
             self._stats = MocapStats(st.captured, st.dropped_random, st.dropped_scheduled + 1)
@@ -135,7 +143,55 @@ class MocapEmulator:
             self._stats = MocapStats(st.captured, st.dropped_random + 1, st.dropped_scheduled)
             return None
         self._stats = MocapStats(st.captured + 1, st.dropped_random, st.dropped_scheduled)
-        position = p + self._pos_sigma * noise[:3]
-        rotation = r @ _exp_so3(*(self._att_sigma * noise[3:]).tolist())
+        position, rotation = measure(p, r, noise, self._pos_sigma, self._att_sigma)
         return MocapFrame(t_capture=float(t), t_available=float(t) + self.cfg.latency_s,
                           position=position, rotation=rotation)
+
+
+class MocapBatch:
+    """The emulated mocap of N flights at once, flight i per ``cfgs[i]``: its captures draw
+    exactly the numbers its own :class:`MocapEmulator` would, taken from its two streams in
+    blocks of ``_BLOCK`` captures. Counts per flight [frames]: ``captured``, ``dropped_random``,
+    ``dropped_scheduled`` (N,)."""
+
+    def __init__(self, cfgs: Sequence[MocapConfig]) -> None:
+        n = len(cfgs)
+        self._streams = [noise_streams(c.seed) for c in cfgs]
+        self._pos_sigma = np.array([c.position_noise_m for c in cfgs])
+        self._att_sigma = np.array([c.attitude_noise_rad for c in cfgs])
+        self._p_drop = np.array([c.dropout_probability for c in cfgs])
+        width = max(len(c.dropouts_s) for c in cfgs)
+        self._window_start = np.full((n, width), np.inf)  # padding: never inside
+        self._window_end = np.full((n, width), -np.inf)
+        for i, c in enumerate(cfgs):
+            for j, (start, end) in enumerate(c.dropouts_s):
+                self._window_start[i, j], self._window_end[i, j] = start, end
+        self._uniform = np.empty((n, _BLOCK))
+        self._normal = np.empty((n, _BLOCK, 6))
+        self._drawn = np.zeros(n, dtype=np.int64)
+        self.captured = np.zeros(n, dtype=np.int64)
+        self.dropped_random = np.zeros(n, dtype=np.int64)
+        self.dropped_scheduled = np.zeros(n, dtype=np.int64)
+
+    def capture(self, idx: np.ndarray, t: np.ndarray, p_true: np.ndarray,
+                R_true: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Capture flights ``idx`` (M,) (distinct) at times ``t`` (M,) [s] from their true poses
+        ``p_true`` (M, 3) [m, NED] and ``R_true`` (M, 3, 3) (body -> NED), as
+        :meth:`MocapEmulator.capture` does each: (delivered (M,) bool, measured position (M, 3),
+        rotation (M, 3, 3)); the rows of dropped frames are to be ignored."""
+        slot = self._drawn[idx] % _BLOCK
+        for i in idx[slot == 0].tolist():
+            dropout, noise = self._streams[i]
+            self._uniform[i] = dropout.random(_BLOCK)
+            self._normal[i] = noise.standard_normal((_BLOCK, 6))
+        self._drawn[idx] += 1
+        tc = t[:, None]
+        scheduled = np.any((self._window_start[idx] <= tc) & (tc < self._window_end[idx]), axis=1)
+        random = ~scheduled & (self._uniform[idx, slot] < self._p_drop[idx])
+        delivered = ~(scheduled | random)
+        self.dropped_scheduled[idx] += scheduled
+        self.dropped_random[idx] += random
+        self.captured[idx] += delivered
+        position, rotation = measure(p_true, R_true, self._normal[idx, slot],
+                                     self._pos_sigma[idx], self._att_sigma[idx])
+        return delivered, position, rotation

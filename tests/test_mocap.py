@@ -15,7 +15,7 @@ from gcs_hybrid.rotations import (
     random_rotation,
     vee,
 )
-from sitl_plant.mocap import MocapEmulator
+from sitl_plant.mocap import MocapBatch, MocapEmulator
 
 P_TRUE = np.array([0.5, -1.0, -1.2])
 R_TRUE = euler_zyx_to_matrix(0.7, -0.2, 0.3)
@@ -54,9 +54,9 @@ def test_noise_statistics_match_the_configuration() -> None:
 def test_noise_is_drawn_in_the_documented_order_and_applied_in_the_body_frame() -> None:
     cfg = MocapConfig(position_noise_m=0.01, attitude_noise_deg=10.0, seed=9)
     frame = MocapEmulator(cfg).capture(0.0, P_TRUE, R_TRUE)
-    rng = np.random.default_rng(9)
-    rng.random()  # the dropout draw
-    noise = rng.standard_normal(6)
+    dropout_seed, noise_seed = np.random.SeedSequence(9).spawn(2)
+    assert np.random.default_rng(dropout_seed).random() >= 0.0  # the dropout stream's draw
+    noise = np.random.default_rng(noise_seed).standard_normal(6)
     np.testing.assert_allclose(frame.position, P_TRUE + 0.01 * noise[:3], atol=1e-15)
     body = R_TRUE @ quat_to_matrix(quat_from_axis_angle(cfg.attitude_noise_rad * noise[3:]))
     inertial = quat_to_matrix(quat_from_axis_angle(cfg.attitude_noise_rad * noise[3:])) @ R_TRUE
@@ -153,3 +153,25 @@ def test_bad_inputs_are_rejected_naming_the_argument() -> None:
         mocap.capture(0.0, P_TRUE, 2.0 * R_TRUE)
     with pytest.raises(ValueError, match="t"):
         mocap.capture(math.inf, P_TRUE, R_TRUE)
+
+
+def test_a_batch_captures_exactly_what_each_emulator_captures() -> None:
+    cfgs = [MocapConfig(seed=3), MocapConfig(seed=4, dropout_probability=0.3),
+            MocapConfig(seed=3, position_noise_m=0.01, attitude_noise_deg=20.0,
+                        dropouts_s=((0.5, 1.5),))]
+    times = np.arange(700) / 100.0  # more than two blocks of draws
+    batch = MocapBatch(cfgs)
+    idx = np.arange(len(cfgs))
+    got = [batch.capture(idx, np.full(3, t), np.tile(P_TRUE, (3, 1)), np.tile(R_TRUE, (3, 1, 1)))
+           for t in times]
+    for i, cfg in enumerate(cfgs):
+        single = MocapEmulator(cfg)
+        for (delivered, position, rotation), t in zip(got, times, strict=True):
+            frame = single.capture(float(t), P_TRUE, R_TRUE)
+            assert delivered[i] == (frame is not None)
+            if frame is not None:
+                np.testing.assert_array_equal(position[i], frame.position)
+                np.testing.assert_allclose(rotation[i], frame.rotation, rtol=0, atol=1e-15)
+        stats = single.stats
+        assert (batch.captured[i], batch.dropped_random[i], batch.dropped_scheduled[i]) == (
+            stats.captured, stats.dropped_random, stats.dropped_scheduled)
