@@ -8,7 +8,6 @@ w and the thrust actually produced, at any time, without telemetry.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,32 +18,47 @@ from .config import VehicleConfig
 @dataclass(frozen=True)
 class ActuatorState:
     """Modelled actual thrust [N] and body rate [rad/s FRD] at time t [s], and the (clipped)
-    command in force since then."""
+    command in force since then. The fields may also hold N flights: t, thrust, thrust_cmd (N,),
+    rates, rates_cmd (N, 3)."""
 
-    t: float
-    thrust: float
+    t: float | np.ndarray
+    thrust: float | np.ndarray
     rates: np.ndarray
-    thrust_cmd: float
+    thrust_cmd: float | np.ndarray
     rates_cmd: np.ndarray
+
+
+def clip_to_limits(thrust: float | np.ndarray, rates: np.ndarray, max_thrust: float | np.ndarray,
+                   max_rates: np.ndarray) -> tuple[float | np.ndarray, np.ndarray]:
+    """Thrust [N] in [0, max_thrust], each body rate [rad/s] within +-max_rates (numbers and
+    (3,) vectors, or (N,) and (N, 3) arrays)."""
+    return np.minimum(np.maximum(thrust, 0.0), max_thrust), np.clip(rates, -max_rates, max_rates)
 
 
 def clip_command(vehicle: VehicleConfig, thrust: float,
                  rates: np.ndarray) -> tuple[float, np.ndarray]:
     """The command as the vehicle executes it: thrust in [0, max], rates within the limits."""
-    lim = np.asarray(vehicle.max_rate_rad_s)
-    return min(max(thrust, 0.0), vehicle.max_thrust_N), np.clip(rates, -lim, lim)
+    thrust_c, rates_c = clip_to_limits(thrust, rates, vehicle.max_thrust_N,
+                                       np.asarray(vehicle.max_rate_rad_s))
+    return float(thrust_c), rates_c
 
 
-def actuator_at(s: ActuatorState, t: float, lam: float) -> ActuatorState:
+def actuator_at(s: ActuatorState, t: float | np.ndarray, lam: float | np.ndarray) -> ActuatorState:
     """The model propagated to time ``t`` >= s.t under the command in force."""
-    decay = math.exp(-lam * (t - s.t))
+    decay = np.exp(-lam * (t - s.t))
     return ActuatorState(t, s.thrust_cmd + (s.thrust - s.thrust_cmd) * decay,
-                         s.rates_cmd + (s.rates - s.rates_cmd) * decay, s.thrust_cmd, s.rates_cmd)
+                         s.rates_cmd + (s.rates - s.rates_cmd) * np.asarray(decay)[..., None],
+                         s.thrust_cmd, s.rates_cmd)
+
+
+def switch_command(s: ActuatorState, t: float | np.ndarray, lam: float | np.ndarray,
+                   thrust_c: float | np.ndarray, rates_c: np.ndarray) -> ActuatorState:
+    """Propagate to ``t`` and switch to the (already clipped) command ``thrust_c``, ``rates_c``."""
+    now = actuator_at(s, t, lam)
+    return ActuatorState(t, now.thrust, now.rates, thrust_c, rates_c)
 
 
 def actuator_command(s: ActuatorState, t: float, lam: float, vehicle: VehicleConfig,
                      thrust: float, rates: np.ndarray) -> ActuatorState:
     """Propagate to ``t`` and switch to a new command (clipped as the vehicle does)."""
-    now = actuator_at(s, t, lam)
-    thrust_c, rates_c = clip_command(vehicle, thrust, rates)
-    return ActuatorState(t, now.thrust, now.rates, thrust_c, rates_c)
+    return switch_command(s, t, lam, *clip_command(vehicle, thrust, rates))

@@ -4,65 +4,89 @@ Per axis the state is [p, v, a] (NED, m, m/s, m/s^2) driven by white jerk of spe
 [(m/s^3)^2 / Hz]; the measurement is the position with noise variance r [m^2]. The three axes
 share one covariance (same model and noise), so the state is a 3x3 array (rows p, v, a; columns
 x, y, z) and the covariance 3x3.
+
+Every function also runs N filters at once: times (N,), states (N, 3, 3), covariances
+(N, 3, 3), positions (N, 3), and the parameters either numbers or (N,) arrays
+(:class:`EstimatorParams`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from .config import EstimatorConfig
+#: F = _F_COEF dt^_F_POW and Q = q dt^_Q_POW / _Q_DEN, entry by entry (white-jerk model).
+_F_COEF = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+_F_POW = np.array([[0.0, 1.0, 2.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+_Q_POW = np.array([[5.0, 4.0, 3.0], [4.0, 3.0, 2.0], [3.0, 2.0, 1.0]])
+_Q_DEN = np.array([[20.0, 8.0, 6.0], [8.0, 3.0, 2.0], [6.0, 2.0, 1.0]])
+#: The prior covariance of :func:`kf_init` without its position entry: velocity 4 (m/s)^2,
+#: acceleration 100 (m/s^2)^2.
+_PRIOR = np.diag([0.0, 4.0, 100.0])
+_E00 = np.diag([1.0, 0.0, 0.0])
+
+
+class EstimatorParams(Protocol):
+    """What the filter reads: :class:`gcs_hybrid.config.EstimatorConfig`, or the same two
+    fields as (N,) arrays for N filters."""
+
+    @property
+    def jerk_psd(self) -> float | np.ndarray: ...
+
+    @property
+    def position_noise_m(self) -> float | np.ndarray: ...
 
 
 @dataclass(frozen=True)
 class KalmanState:
     """Estimate at time ``t`` [s]: ``x`` rows (p, v, a) by columns (x, y, z), ``cov`` 3x3."""
 
-    t: float
+    t: float | np.ndarray
     x: np.ndarray
     cov: np.ndarray
 
     @property
     def position(self) -> np.ndarray:
-        return self.x[0]
+        return self.x[..., 0, :]
 
     @property
     def velocity(self) -> np.ndarray:
-        return self.x[1]
+        return self.x[..., 1, :]
 
 
-def kf_init(t: float, position: np.ndarray, cfg: EstimatorConfig) -> KalmanState:
+def kf_init(t: float | np.ndarray, position: np.ndarray, cfg: EstimatorParams) -> KalmanState:
     """Start at a measured position, at rest, with a wide velocity and acceleration prior."""
-    x = np.zeros((3, 3))
-    x[0] = position
-    return KalmanState(t, x, np.diag([cfg.position_noise_m ** 2, 4.0, 100.0]))
+    position = np.asarray(position, dtype=float)
+    x = np.zeros(position.shape[:-1] + (3, 3))
+    x[..., 0, :] = position
+    r = np.asarray(cfg.position_noise_m, dtype=float)[..., None, None]
+    return KalmanState(t, x, _PRIOR + (r * r) * _E00)
 
 
-def transition(dt: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+def transition(dt: float | np.ndarray,
+               q: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """F and Q of the white-jerk model over ``dt`` [s] for jerk density ``q`` (per axis)."""
-    F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    Q = q * np.array([[dt ** 5 / 20, dt ** 4 / 8, dt ** 3 / 6],
-                      [dt ** 4 / 8, dt ** 3 / 3, dt ** 2 / 2],
-                      [dt ** 3 / 6, dt ** 2 / 2, dt]])
-    return F, Q
+    dt = np.asarray(dt, dtype=float)[..., None, None]
+    return _F_COEF * dt**_F_POW, np.asarray(q)[..., None, None] * (dt**_Q_POW / _Q_DEN)
 
 
-def kf_predict(s: KalmanState, t: float, cfg: EstimatorConfig) -> KalmanState:
+def kf_predict(s: KalmanState, t: float | np.ndarray, cfg: EstimatorParams) -> KalmanState:
     """The estimate propagated to time ``t`` >= s.t."""
     dt = t - s.t
-    if dt < 0:
+    if np.any(dt < 0):
         raise ValueError(f"t: expected a time >= {s.t!r} s, got {t!r}")
     F, Q = transition(dt, cfg.jerk_psd)
-    return KalmanState(t, F @ s.x, F @ s.cov @ F.T + Q)
+    return KalmanState(t, F @ s.x, F @ s.cov @ np.swapaxes(F, -1, -2) + Q)
 
 
-def kf_update(s: KalmanState, t: float, position: np.ndarray,
-              cfg: EstimatorConfig) -> KalmanState:
+def kf_update(s: KalmanState, t: float | np.ndarray, position: np.ndarray,
+              cfg: EstimatorParams) -> KalmanState:
     """Predict to the capture time ``t`` and fuse the measured position [m, NED]."""
     s = kf_predict(s, t, cfg)
-    r = cfg.position_noise_m ** 2
-    gain = s.cov[:, 0] / (s.cov[0, 0] + r)
-    x = s.x + np.outer(gain, position - s.x[0])
-    cov = s.cov - np.outer(gain, s.cov[0])
-    return KalmanState(t, x, 0.5 * (cov + cov.T))
+    r = np.asarray(cfg.position_noise_m, dtype=float)[..., None]
+    gain = s.cov[..., :, 0] / (s.cov[..., :1, 0] + r * r)
+    x = s.x + gain[..., :, None] * (position - s.x[..., 0, :])[..., None, :]
+    cov = s.cov - gain[..., :, None] * s.cov[..., None, 0, :]
+    return KalmanState(t, x, 0.5 * (cov + np.swapaxes(cov, -1, -2)))
