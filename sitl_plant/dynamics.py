@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -121,6 +122,89 @@ class _Disturbance:
                 out.append((tau - t_start, self.values[i + 1] - self.values[i]))
         return out
 
+    def add_jumps(self, t: float, t_end: float, offsets: np.ndarray, v_nodes: np.ndarray,
+                  p_nodes: np.ndarray) -> None:
+        """Add, exactly, what the steps inside (t, t_end] change in the velocities and
+        positions at the nodes ``t + offsets`` (b before them is already accounted for)."""
+        for tau, jump in self.jumps_in(t, t_end):
+            after = np.maximum(offsets - tau, 0.0)
+            v_nodes += np.outer(after, jump)
+            p_nodes += np.outer(0.5 * after * after, jump)
+
+
+class _Grid:
+    """The physics grid t0 + k h [s], and the steps of a span on it."""
+
+    def __init__(self, t0: float, h: float) -> None:
+        self.t0 = t0
+        self.h = h
+        self._uniform: dict[int, np.ndarray] = {}
+
+    def steps(self, t: float, t_end: float) -> tuple[object, np.ndarray]:
+        """(cache key, step durations [s]) from ``t`` to ``t_end`` on the grid."""
+        h = self.h
+        x0 = (t - self.t0) / h
+        x1 = (t_end - self.t0) / h
+        k0, k1 = round(x0), round(x1)
+        if abs(x0 - k0) < _GRID_TOL and abs(x1 - k1) < _GRID_TOL:
+            hs = self._uniform.get(k1 - k0)
+            if hs is None:
+                hs = self._uniform[k1 - k0] = np.full(k1 - k0, h)
+                hs.flags.writeable = False
+            return k1 - k0, hs
+        inner = self.t0 + h * np.arange(math.floor(x0 + _GRID_TOL) + 1,
+                                        math.ceil(x1 - _GRID_TOL))
+        hs = np.diff(np.concatenate(([t], inner, [t_end])))
+        return hs.tobytes(), hs
+
+    def pieces(self, t: float, t_end: float) -> Iterator[tuple[object, np.ndarray, float]]:
+        """(cache key, step durations [s], end time [s]) of the pieces from ``t`` to ``t_end``:
+        long spans go in grid-aligned pieces of at most _MAX_CHUNK_STEPS steps (a chunk's
+        coefficients grow with the square of its length)."""
+        while t_end > t:
+            k = math.floor((t - self.t0) / self.h + _GRID_TOL) + _MAX_CHUNK_STEPS
+            t_next = min(t_end, self.t0 + k * self.h)
+            key, hs = self.steps(t, t_next)
+            yield key, hs, t_next
+            t = t_next
+
+
+def _translation(floor: bool, p: np.ndarray, v: np.ndarray, hs: np.ndarray,
+                 v_nodes: np.ndarray, p_nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The end position and velocity of a chunk from ``p``, ``v`` [m, m/s, NED]: the free-flight
+    node values, or, if the floor matters this chunk (the vehicle starts on it or would go
+    through it), the steps walked with the floor."""
+    if floor and p_nodes[:, 2].max() >= 0.0:
+        dv = np.diff(v_nodes, axis=0)
+        dp = np.diff(p_nodes, axis=0) - v_nodes[:-1] * hs[:, None]
+        return _walk_with_floor(p, v, hs, dv, dp)
+    return p_nodes[-1].copy(), v_nodes[-1].copy()
+
+
+def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarray,
+                     dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Step p, v through free-flight increments with the floor at z = 0 (NED, z > 0 is below).
+
+    Step n: v += dv[n], p += v h[n] + dp[n]. A step that would end below the floor ends on it
+    with zero velocity (no bounce, no sliding); one that starts resting on the floor keeps its
+    horizontal position. A vehicle lifts off as soon as a free step takes it upwards, i.e.
+    when the vertical thrust exceeds its weight (minus any disturbance).
+    """
+    px, py, pz = p.tolist()
+    vx, vy, vz = v.tolist()
+    for h, (dvx, dvy, dvz), (dpx, dpy, dpz) in zip(hs.tolist(), dv.tolist(), dp.tolist(),
+                                                   strict=True):
+        resting = pz >= 0.0 and vx == vy == vz == 0.0
+        nx, ny, nz = px + vx * h + dpx, py + vy * h + dpy, pz + vz * h + dpz
+        vx, vy, vz = vx + dvx, vy + dvy, vz + dvz
+        if nz > 0.0:
+            if resting:
+                nx, ny = px, py
+            nz = 0.0
+            vx = vy = vz = 0.0
+        px, py, pz = nx, ny, nz
+    return np.array((px, py, pz)), np.array((vx, vy, vz))
+
 
 def _initial_state(vehicle: VehicleConfig, plant: PlantConfig, t0: float) -> PlantState:
     """The state from ``plant.initial_*``. The actual thrust starts at the hover value
@@ -151,10 +235,8 @@ class _PlantBase:
             raise ValueError(f"t0: expected a finite time [s], got {t0!r}")
         self.vehicle = vehicle
         self.plant = plant
-        self._t0 = float(t0)
-        self._h = 1.0 / plant.physics_rate_hz
+        self._grid = _Grid(float(t0), 1.0 / plant.physics_rate_hz)
         self._disturbance = _Disturbance(plant)
-        self._uniform: dict[int, np.ndarray] = {}
         self._accel_per_N = plant.thrust_efficiency / vehicle.mass_kg
         self._g = vehicle.gravity_m_s2 * E3
         self._state = (state.copy() if state is not None
@@ -184,23 +266,6 @@ class _PlantBase:
         """A copy of the current state."""
         return self._state.copy()
 
-    def _steps(self, t: float, t_end: float) -> tuple[object, np.ndarray]:
-        """(cache key, step durations [s]) from ``t`` to ``t_end`` on the grid t0 + k h."""
-        h = self._h
-        x0 = (t - self._t0) / h
-        x1 = (t_end - self._t0) / h
-        k0, k1 = round(x0), round(x1)
-        if abs(x0 - k0) < _GRID_TOL and abs(x1 - k1) < _GRID_TOL:
-            hs = self._uniform.get(k1 - k0)
-            if hs is None:
-                hs = self._uniform[k1 - k0] = np.full(k1 - k0, h)
-                hs.flags.writeable = False
-            return k1 - k0, hs
-        inner = self._t0 + h * np.arange(math.floor(x0 + _GRID_TOL) + 1,
-                                         math.ceil(x1 - _GRID_TOL))
-        hs = np.diff(np.concatenate(([t], inner, [t_end])))
-        return hs.tobytes(), hs
-
     def advance(self, t_end: float, command: RateCommand | TorqueCommand) -> PlantState:
         """Integrate to ``t_end`` [s] holding ``command``; return (a copy of) the new state.
 
@@ -216,66 +281,15 @@ class _PlantBase:
         thrust = float(command.thrust_N)
         if self.plant.saturate:
             thrust = min(max(thrust, 0.0), self.vehicle.max_thrust_N)
-        while t_end > t:
-            # Long spans go in grid-aligned pieces of at most _MAX_CHUNK_STEPS steps: a chunk's
-            # coefficients grow with the square of its length.
-            k = math.floor((t - self._t0) / self._h + _GRID_TOL) + _MAX_CHUNK_STEPS
-            t_next = min(float(t_end), self._t0 + k * self._h)
-            key, hs = self._steps(t, t_next)
+        for key, hs, t_next in self._grid.pieces(t, float(t_end)):
             if len(hs):
                 self._integrate(key, hs, thrust, vec, t_next)
-            self._state.t = t = t_next
+            self._state.t = t_next
         return self._state.copy()
 
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, vec: list[float],
                    t_end: float) -> None:
         raise NotImplementedError
-
-    def _add_disturbance_jumps(self, t: float, t_end: float, offsets: np.ndarray,
-                               v_nodes: np.ndarray, p_nodes: np.ndarray) -> None:
-        """Add, exactly, what the disturbance steps inside (t, t_end] change in the velocities
-        and positions at the nodes ``t + offsets`` (b before them is already accounted for)."""
-        for tau, jump in self._disturbance.jumps_in(t, t_end):
-            after = np.maximum(offsets - tau, 0.0)
-            v_nodes += np.outer(after, jump)
-            p_nodes += np.outer(0.5 * after * after, jump)
-
-    def _finish_translation(self, hs: np.ndarray, v_nodes: np.ndarray,
-                            p_nodes: np.ndarray) -> None:
-        """Set p, v from the free-flight node values, or, if the floor matters this chunk (the
-        vehicle starts on it or would go through it), walk the steps with the floor."""
-        st = self._state
-        if self.plant.floor and p_nodes[:, 2].max() >= 0.0:
-            dv = np.diff(v_nodes, axis=0)
-            dp = np.diff(p_nodes, axis=0) - v_nodes[:-1] * hs[:, None]
-            st.p, st.v = self._walk_with_floor(st.p, st.v, hs, dv, dp)
-        else:
-            st.p, st.v = p_nodes[-1].copy(), v_nodes[-1].copy()
-
-    @staticmethod
-    def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarray,
-                         dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step p, v through free-flight increments with the floor at z = 0 (NED, z > 0 is below).
-
-        Step n: v += dv[n], p += v h[n] + dp[n]. A step that would end below the floor ends on it
-        with zero velocity (no bounce, no sliding); one that starts resting on the floor keeps its
-        horizontal position. A vehicle lifts off as soon as a free step takes it upwards, i.e.
-        when the vertical thrust exceeds its weight (minus any disturbance).
-        """
-        px, py, pz = p.tolist()
-        vx, vy, vz = v.tolist()
-        for h, (dvx, dvy, dvz), (dpx, dpy, dpz) in zip(hs.tolist(), dv.tolist(), dp.tolist(),
-                                                       strict=True):
-            resting = pz >= 0.0 and vx == vy == vz == 0.0
-            nx, ny, nz = px + vx * h + dpx, py + vy * h + dpy, pz + vz * h + dpz
-            vx, vy, vz = vx + dvx, vy + dvy, vz + dvz
-            if nz > 0.0:
-                if resting:
-                    nx, ny = px, py
-                nz = 0.0
-                vx = vy = vz = 0.0
-            px, py, pz = nx, ny, nz
-        return np.array((px, py, pz)), np.array((vx, vy, vz))
 
 
 @dataclass(frozen=True)
@@ -370,6 +384,51 @@ for _a, _i, _b, _c in (
 _THIRD_COLUMN_FLAT = _THIRD_COLUMN.reshape(4, 12)
 
 
+def _quat_chain(q0: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """The nodes q0, q0 (x) d1, q0 (x) d1 (x) d2, ... (..., n + 1, 4) of the step quaternions
+    ``steps`` (..., n, 4) applied in turn to ``q0`` (..., 4)."""
+    if q0.ndim == 1:  # one flight: plain floats cost a fraction of array operations
+        nodes = [tuple(q0.tolist())]
+        for d in steps.tolist():
+            nodes.append(_quat_times(nodes[-1], d))
+        return np.array(nodes)
+    nodes = [tuple(np.moveaxis(q0, -1, 0))]
+    for d in np.ascontiguousarray(np.moveaxis(steps, (-2, -1), (0, 1))):  # (n, 4, ...)
+        nodes.append(_quat_times(nodes[-1], tuple(d)))
+    return np.moveaxis(np.array(nodes), (0, 1), (-2, -1))
+
+
+def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray, n: int,
+                      q0: np.ndarray, basis: np.ndarray, thrust: Any, dthrust: Any,
+                      accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
+                      g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rate plant's free flight over a chunk of n steps (no floor, no disturbance step):
+    node quaternions (..., n + 1, 4), velocities and positions (..., n + 1, 3).
+
+    The lags' exact solution for the constant command: w(s) = w_cmd + d e^(-lam s) with ``basis``
+    rows (w_cmd, d, w_cmd x d), T(s) = ``thrust`` + ``dthrust`` e^(-lam s) [N]; ``magnus``,
+    ``decay``, ``weights`` as in :class:`_ChunkCoefficients`; ``g`` = g e3 + b [m/s^2]. One flight
+    (q0 (4,), basis (3, 3), numbers) or N at once (leading axis; thrust, dthrust, accel_per_N as
+    (N, 1) columns, magnus and decay per flight or shared).
+    """
+    # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus.
+    omega = magnus @ basis
+    theta = np.sqrt(np.einsum("...ij,...ij->...i", omega, omega))
+    dq = np.empty(omega.shape[:-1] + (4,))
+    dq[..., 0] = np.cos(0.5 * theta)
+    dq[..., 1:] = omega * (np.sin(0.5 * theta) / np.maximum(theta, 1e-300))[..., None]
+    q_nodes = _quat_chain(q0, dq[..., :n, :])
+    left = (q_nodes[..., :n, :] @ _HAMILTON_FLAT).reshape(q_nodes.shape[:-2] + (n, 4, 4))
+    q_pts = np.concatenate((q_nodes, np.matmul(left, dq[..., n:, :, None])[..., 0]), axis=-2)
+    third = (q_pts @ _THIRD_COLUMN_FLAT).reshape(q_pts.shape[:-1] + (3, 4))
+    r_e3 = np.einsum("...ij,...j->...i", third, q_pts)
+    # eq. (4b): thrust along -R e3, lagged, times the efficiency.
+    accel = r_e3 * ((-accel_per_N) * (thrust + dthrust * decay))[..., None]
+    known = np.stack(np.broadcast_arrays(v0, p0, g), axis=-2)
+    nodes_vp = weights @ np.concatenate((accel, known), axis=-2)  # eqs. (4a), (4b)
+    return q_nodes, nodes_vp[..., :n + 1, :], nodes_vp[..., n + 1:, :]
+
+
 class RatePlant(_PlantBase):
     """The identified Blade mQX (NOTES.md): thrust and body-rate commands through first-order lags.
 
@@ -417,28 +476,13 @@ class RatePlant(_PlantBase):
         dthrust = st.thrust_N - thrust
         basis = np.array(((cx, cy, cz), (dx, dy, dz),
                           (cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx)))
-        # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus.
-        omega = coef.magnus @ basis
-        theta = np.sqrt(np.einsum("ij,ij->i", omega, omega))
-        dq = np.empty((2 * n, 4))
-        dq[:, 0] = np.cos(0.5 * theta)
-        dq[:, 1:] = omega * (np.sin(0.5 * theta) / np.maximum(theta, 1e-300))[:, None]
-        nodes = [tuple(st.q.tolist())]
-        for d in dq[:n].tolist():
-            nodes.append(_quat_times(nodes[-1], d))
-        q_nodes = np.array(nodes)
-        left = (q_nodes[:n] @ _HAMILTON_FLAT).reshape(n, 4, 4)
-        q_pts = np.concatenate((q_nodes, np.matmul(left, dq[n:, :, None])[:, :, 0]))
-        r_e3 = np.einsum("nij,nj->ni", (q_pts @ _THIRD_COLUMN_FLAT).reshape(-1, 3, 4), q_pts)
-        # eq. (4b): thrust along -R e3, lagged, times the efficiency.
-        accel = r_e3 * ((-self._accel_per_N) * (thrust + dthrust * coef.decay))[:, None]
-        g = self._gravity_and_disturbance(st.t)
-        nodes_vp = coef.weights @ np.concatenate((accel, (st.v, st.p, g)))  # eqs. (4a), (4b)
-        v_nodes, p_nodes = nodes_vp[:n + 1], nodes_vp[n + 1:]
+        q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
+            coef.magnus, coef.decay, coef.weights, n, st.q, basis, thrust, dthrust,
+            self._accel_per_N, st.v, st.p, self._gravity_and_disturbance(st.t))
         if self._disturbance.times:
-            self._add_disturbance_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
-        self._finish_translation(hs, v_nodes, p_nodes)
-        q_end = nodes[-1]
+            self._disturbance.add_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
+        st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+        q_end = q_nodes[-1].tolist()
         st.q = q_nodes[-1] / math.sqrt(sum(qi * qi for qi in q_end))
         e_end = float(coef.decay[n])
         st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
@@ -480,7 +524,7 @@ class RatePlant(_PlantBase):
         if self.plant.floor and max(p0[2], p1[2]) >= 0.0:
             dv = np.array([v1]) - np.array([v0])
             dp = np.array([p1]) - np.array([p0]) - np.array([v0]) * h
-            st.p, st.v = self._walk_with_floor(st.p, st.v, np.array([h]), dv, dp)
+            st.p, st.v = _walk_with_floor(st.p, st.v, np.array([h]), dv, dp)
         else:
             st.p, st.v = np.array(p1), np.array(v1)
         q_end = points[0]
@@ -509,61 +553,72 @@ class TorquePlant(_PlantBase):
                    t_end: float) -> None:
         st = self._state
         st.thrust_N = thrust
-        jx, jy, jz = self._J
-        mx, my, mz = torque
         k = -self._accel_per_N * thrust
-
-        def deriv(q: list[float], w: list[float]) -> tuple[list[float], list[float], list[float]]:
-            qw, qx, qy, qz = q
-            wx, wy, wz = w
-            dq = [0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
-                  0.5 * (qw * wy + qz * wx - qx * wz), 0.5 * (qw * wz + qx * wy - qy * wx)]
-            # eq. (4d): J w' = M - w x J w
-            dw = [(mx - (wy * jz * wz - wz * jy * wy)) / jx,
-                  (my - (wz * jx * wx - wx * jz * wz)) / jy,
-                  (mz - (wx * jy * wy - wy * jx * wx)) / jz]
-            # eq. (4b) without g e3 + b: -R e3 T / m
-            a = [k * 2.0 * (qx * qz + qw * qy), k * 2.0 * (qy * qz - qw * qx),
-                 k * (qw * qw - qx * qx - qy * qy + qz * qz)]
-            return dq, dw, a
-
-        q, w = st.q.tolist(), st.w.tolist()
+        q, w, v, p = st.q.tolist(), st.w.tolist(), st.v.tolist(), st.p.tolist()
         n = len(hs)
         v_nodes = np.empty((n + 1, 3))
         p_nodes = np.empty((n + 1, 3))
         v_nodes[0], p_nodes[0] = st.v, st.p
-        v, p = st.v.tolist(), st.p.tolist()
         for i, h in enumerate(hs.tolist()):
-            dq1, dw1, a1 = deriv(q, w)
-            q2 = [qi + 0.5 * h * di for qi, di in zip(q, dq1, strict=True)]
-            w2 = [wi + 0.5 * h * di for wi, di in zip(w, dw1, strict=True)]
-            dq2, dw2, a2 = deriv(q2, w2)
-            q3 = [qi + 0.5 * h * di for qi, di in zip(q, dq2, strict=True)]
-            w3 = [wi + 0.5 * h * di for wi, di in zip(w, dw2, strict=True)]
-            dq3, dw3, a3 = deriv(q3, w3)
-            q4 = [qi + h * di for qi, di in zip(q, dq3, strict=True)]
-            w4 = [wi + h * di for wi, di in zip(w, dw3, strict=True)]
-            dq4, dw4, a4 = deriv(q4, w4)
-            q = [qi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                 for qi, b1, b2, b3, b4 in zip(q, dq1, dq2, dq3, dq4, strict=True)]
-            norm = math.sqrt(sum(qi * qi for qi in q))
-            q = [qi / norm for qi in q]
-            w = [wi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                 for wi, b1, b2, b3, b4 in zip(w, dw1, dw2, dw3, dw4, strict=True)]
-            # RK4 for p' = v, v' = a(s): the stage velocities are v + c h a_prev.
-            p = [pi + h * vi + h * h / 6.0 * (b1 + b2 + b3)
-                 for pi, vi, b1, b2, b3 in zip(p, v, a1, a2, a3, strict=True)]
-            v = [vi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-                 for vi, b1, b2, b3, b4 in zip(v, a1, a2, a3, a4, strict=True)]
+            q, w, v, p = _torque_step(q, w, v, p, h, self._J, torque, k, math.sqrt)
             v_nodes[i + 1], p_nodes[i + 1] = v, p
         offsets = np.concatenate(([0.0], np.cumsum(hs)))
         g = self._gravity_and_disturbance(st.t)
         v_nodes += np.outer(offsets, g)
         p_nodes += np.outer(0.5 * offsets**2, g)
-        self._add_disturbance_jumps(st.t, t_end, offsets, v_nodes, p_nodes)
-        self._finish_translation(hs, v_nodes, p_nodes)
+        self._disturbance.add_jumps(st.t, t_end, offsets, v_nodes, p_nodes)
+        st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
         st.q = np.array(q)
         st.w = np.array(w)
+
+
+def _torque_rates(q: Sequence[Any], w: Sequence[Any], inertia: Sequence[Any],
+                  torque: Sequence[Any], k: Any) -> tuple[list[Any], list[Any], list[Any]]:
+    """(q', w', thrust acceleration) of eqs. (4b)-(4d) without g e3 + b, component by component
+    (floats, or arrays of N flights alike); ``k`` = -thrust efficiency T / m [m/s^2]."""
+    qw, qx, qy, qz = q
+    wx, wy, wz = w
+    jx, jy, jz = inertia
+    mx, my, mz = torque
+    dq = [0.5 * (-qx * wx - qy * wy - qz * wz), 0.5 * (qw * wx + qy * wz - qz * wy),
+          0.5 * (qw * wy + qz * wx - qx * wz), 0.5 * (qw * wz + qx * wy - qy * wx)]
+    # eq. (4d): J w' = M - w x J w
+    dw = [(mx - (wy * jz * wz - wz * jy * wy)) / jx,
+          (my - (wz * jx * wx - wx * jz * wz)) / jy,
+          (mz - (wx * jy * wy - wy * jx * wx)) / jz]
+    # eq. (4b) without g e3 + b: -R e3 T / m
+    a = [k * 2.0 * (qx * qz + qw * qy), k * 2.0 * (qy * qz - qw * qx),
+         k * (qw * qw - qx * qx - qy * qy + qz * qz)]
+    return dq, dw, a
+
+
+def _torque_step(q: Sequence[Any], w: Sequence[Any], v: Sequence[Any], p: Sequence[Any],
+                 h: float, inertia: Sequence[Any], torque: Sequence[Any], k: Any,
+                 sqrt: Callable[[Any], Any]) -> tuple[list[Any], ...]:
+    """One classical RK4 step of ``h`` [s] of the torque plant (quaternion normalised after it)
+    on components (floats, or arrays of N flights with ``sqrt`` = np.sqrt): new q, w, v, p."""
+    dq1, dw1, a1 = _torque_rates(q, w, inertia, torque, k)
+    q2 = [qi + 0.5 * h * di for qi, di in zip(q, dq1, strict=True)]
+    w2 = [wi + 0.5 * h * di for wi, di in zip(w, dw1, strict=True)]
+    dq2, dw2, a2 = _torque_rates(q2, w2, inertia, torque, k)
+    q3 = [qi + 0.5 * h * di for qi, di in zip(q, dq2, strict=True)]
+    w3 = [wi + 0.5 * h * di for wi, di in zip(w, dw2, strict=True)]
+    dq3, dw3, a3 = _torque_rates(q3, w3, inertia, torque, k)
+    q4 = [qi + h * di for qi, di in zip(q, dq3, strict=True)]
+    w4 = [wi + h * di for wi, di in zip(w, dw3, strict=True)]
+    dq4, dw4, a4 = _torque_rates(q4, w4, inertia, torque, k)
+    q = [qi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+         for qi, b1, b2, b3, b4 in zip(q, dq1, dq2, dq3, dq4, strict=True)]
+    norm = sqrt(sum(qi * qi for qi in q))
+    q = [qi / norm for qi in q]
+    w = [wi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+         for wi, b1, b2, b3, b4 in zip(w, dw1, dw2, dw3, dw4, strict=True)]
+    # RK4 for p' = v, v' = a(s): the stage velocities are v + c h a_prev.
+    p = [pi + h * vi + h * h / 6.0 * (b1 + b2 + b3)
+         for pi, vi, b1, b2, b3 in zip(p, v, a1, a2, a3, strict=True)]
+    v = [vi + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+         for vi, b1, b2, b3, b4 in zip(v, a1, a2, a3, a4, strict=True)]
+    return q, w, v, p
 
 
 def make_plant(vehicle: VehicleConfig, plant: PlantConfig,
