@@ -31,24 +31,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from .lockstep import COLUMNS, simulate
+    from .lockstep import COLUMNS, sim_summary, simulate
     from .run_dir import new_run_dir, write_config, write_events, write_summary, write_table
-    from .summary import tracking_summary
 
     cfg = _load(args)
     require_feasible(cfg)  # before anything is written
     out = new_run_dir(cfg, args.out)
     write_config(out, cfg)
     res = simulate(cfg)
-    c = res.column
-    summary = tracking_summary(
-        c("t"), res.table[:, 1:4], res.table[:, 11:14], res.table[:, 7:11], c("eta1"),
-        c("thrust_cmd_N"), res.jumps)
-    summary.update({
-        "level": cfg.controller.level, "h0": cfg.controller.h0,
-        "mocap_frames": res.mocap_captured, "mocap_dropped": res.mocap_dropped,
-        "wall_s": res.wall_s, "realtime_factor": cfg.sim.duration_s / res.wall_s,
-    })
+    summary = sim_summary(cfg, COLUMNS, res.table, res.jumps, res.mocap_captured,
+                          res.mocap_dropped, res.wall_s)
     write_table(out, COLUMNS, res.table)
     write_events(out, res.events)
     write_summary(out, summary)

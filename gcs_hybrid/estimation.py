@@ -7,15 +7,18 @@ x, y, z) and the covariance 3x3.
 
 Every function also runs N filters at once: times (N,), states (N, 3, 3), covariances
 (N, 3, 3), positions (N, 3), and the parameters either numbers or (N,) arrays
-(:class:`EstimatorParams`).
+(:class:`EstimatorParams`, :class:`EstimatorArrays`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from .config import EstimatorConfig
 
 #: F = _F_COEF dt^_F_POW and Q = q dt^_Q_POW / _Q_DEN, entry by entry (white-jerk model).
 _F_COEF = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
@@ -90,3 +93,20 @@ def kf_update(s: KalmanState, t: float | np.ndarray, position: np.ndarray,
     x = s.x + gain[..., :, None] * (position - s.x[..., 0, :])[..., None, :]
     cov = s.cov - gain[..., :, None] * s.cov[..., None, 0, :]
     return KalmanState(t, x, 0.5 * (cov + np.swapaxes(cov, -1, -2)))
+
+
+@dataclass(frozen=True)
+class EstimatorArrays:
+    """The :class:`~gcs_hybrid.config.EstimatorConfig` fields of N filters, (N,) arrays."""
+
+    jerk_psd: np.ndarray
+    position_noise_m: np.ndarray
+
+    @classmethod
+    def stack(cls: type[EstimatorArrays], cfgs: Sequence[EstimatorConfig]) -> EstimatorArrays:
+        return cls(np.array([c.jerk_psd for c in cfgs]),
+                   np.array([c.position_noise_m for c in cfgs]))
+
+    def take(self, idx: np.ndarray) -> EstimatorArrays:
+        """The parameters of filters ``idx``."""
+        return EstimatorArrays(self.jerk_psd[idx], self.position_noise_m[idx])
