@@ -196,9 +196,8 @@ class BatchRatePlant(_BatchPlantBase):
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
         d = w0 - rates
         dthrust = thrust0 - thrust
-        basis = np.stack((rates, d, np.cross(rates, d)), axis=1)
         q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
-            magnus, decay, weights, n, st.q[idx], basis, thrust[:, None], dthrust[:, None],
+            magnus, decay, weights, n, st.q[idx], rates, d, thrust[:, None], dthrust[:, None],
             self._accel_per_N[idx, None], st.v[idx], st.p[idx],
             self._gravity_and_disturbance(idx, t))
         self._finish_translation(idx, t, t_end, hs, offsets, v_nodes, p_nodes)

@@ -296,11 +296,12 @@ class _PlantBase:
 class _ChunkCoefficients:
     """Everything of a rate-plant chunk that depends only on its step pattern and lam.
 
-    Points: the N + 1 step nodes, then the N step midpoints. ``magnus`` (2N, 3): coefficients of
-    (w_cmd, w0 - w_cmd, w_cmd x (w0 - w_cmd)) in the rotation vector of each full step, then of
-    each half step. ``decay`` (2N + 1,): e^(-lam s) at the points. ``weights`` (2N + 2, 2N + 4):
-    node velocities, then node positions, as linear maps of (thrust accelerations at the points,
-    v0, p0, g e3 + b): Simpson's rule per step, exact for the constant g e3 + b.
+    Points: the N + 1 step nodes, then the N step midpoints. ``magnus`` (3, 2N): row by row the
+    coefficients of w_cmd, w0 - w_cmd and w_cmd x (w0 - w_cmd) in the rotation vector of each
+    full step, then of each half step. ``decay`` (2N + 1,): e^(-lam s) at the points.
+    ``weights`` (2N + 2, 2N + 4): node velocities, then node positions, as linear maps of (thrust
+    accelerations at the points, v0, p0, g e3 + b): Simpson's rule per step, exact for the
+    constant g e3 + b.
     """
 
     n: int
@@ -333,13 +334,13 @@ def _chunk_coefficients(hs: np.ndarray, lam: float) -> _ChunkCoefficients:
     offsets = np.concatenate(([0.0], np.cumsum(hs)))
     starts = offsets[:-1]
     e_start = np.exp(-lam * starts)
-    magnus = np.empty((2 * n, 3))
+    magnus = np.empty((3, 2 * n))
     for rows, dur in ((slice(0, n), hs), (slice(n, 2 * n), 0.5 * hs)):
         # A step starting at s0 has d e^(-lam s0) in place of d.
         m1, m2 = _lag_magnus(dur, lam)
-        magnus[rows, 0] = dur
-        magnus[rows, 1] = e_start * m1
-        magnus[rows, 2] = e_start * m2
+        magnus[0, rows] = dur
+        magnus[1, rows] = e_start * m1
+        magnus[2, rows] = e_start * m2
     decay = np.exp(-lam * np.concatenate((offsets, starts + 0.5 * hs)))
     pts = 2 * n + 1
     idx = np.arange(n)
@@ -374,6 +375,13 @@ for _j, _k, _i, _sign in (
     _HAMILTON[_j, _i, _k] = _sign
 _HAMILTON_FLAT = _HAMILTON.reshape(4, 16)
 
+
+def _thrust_axis(qw: Any, qx: Any, qy: Any, qz: Any) -> tuple[Any, Any, Any]:
+    """R(q) e3, the body z axis in NED, from the quaternion's components (floats or arrays)."""
+    return (2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx),
+            qw * qw - qx * qx - qy * qy + qz * qz)
+
+
 #: (R(q) e3)_i = q^T _THIRD_COLUMN[:, i, :] q, laid out for one matmul with q.
 _THIRD_COLUMN = np.zeros((4, 3, 4))
 for _a, _i, _b, _c in (
@@ -384,6 +392,22 @@ for _a, _i, _b, _c in (
 _THIRD_COLUMN_FLAT = _THIRD_COLUMN.reshape(4, 12)
 
 
+def _thrust_axes(q: np.ndarray) -> np.ndarray:
+    """R(q) e3 (..., 3) of quaternions q (..., 4): for one flight's few points by the table (two
+    array operations), for many flights by :func:`_thrust_axis` on components (fewer flops)."""
+    if q.ndim == 2:
+        third = (q @ _THIRD_COLUMN_FLAT).reshape(q.shape[:-1] + (3, 4))
+        return np.einsum("...ij,...j->...i", third, q)
+    return np.stack(_thrust_axis(*(q[..., j] for j in range(4))), axis=-1)
+
+
+def _quat_products(q: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """q (x) d row by row, (..., 4) each: L(q) d with L(q) = q . _HAMILTON (a matmul and a
+    contraction, whatever the number of rows)."""
+    left = (q @ _HAMILTON_FLAT).reshape(q.shape + (4,))
+    return np.einsum("...ik,...k->...i", left, d)
+
+
 def _quat_chain(q0: np.ndarray, steps: np.ndarray) -> np.ndarray:
     """The nodes q0, q0 (x) d1, q0 (x) d1 (x) d2, ... (..., n + 1, 4) of the step quaternions
     ``steps`` (..., n, 4) applied in turn to ``q0`` (..., 4)."""
@@ -392,40 +416,49 @@ def _quat_chain(q0: np.ndarray, steps: np.ndarray) -> np.ndarray:
         for d in steps.tolist():
             nodes.append(_quat_times(nodes[-1], d))
         return np.array(nodes)
-    nodes = [tuple(np.moveaxis(q0, -1, 0))]
-    for d in np.ascontiguousarray(np.moveaxis(steps, (-2, -1), (0, 1))):  # (n, 4, ...)
-        nodes.append(_quat_times(nodes[-1], tuple(d)))
-    return np.moveaxis(np.array(nodes), (0, 1), (-2, -1))
+    nodes = [q0]
+    for d in np.moveaxis(steps, -2, 0):
+        nodes.append(_quat_products(nodes[-1], d))
+    return np.stack(nodes, axis=-2)
 
 
 def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray, n: int,
-                      q0: np.ndarray, basis: np.ndarray, thrust: Any, dthrust: Any,
-                      accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
+                      q0: np.ndarray, w_cmd: np.ndarray, d: np.ndarray, thrust: Any,
+                      dthrust: Any, accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
                       g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The rate plant's free flight over a chunk of n steps (no floor, no disturbance step):
     node quaternions (..., n + 1, 4), velocities and positions (..., n + 1, 3).
 
-    The lags' exact solution for the constant command: w(s) = w_cmd + d e^(-lam s) with ``basis``
-    rows (w_cmd, d, w_cmd x d), T(s) = ``thrust`` + ``dthrust`` e^(-lam s) [N]; ``magnus``,
-    ``decay``, ``weights`` as in :class:`_ChunkCoefficients`; ``g`` = g e3 + b [m/s^2]. One flight
-    (q0 (4,), basis (3, 3), numbers) or N at once (leading axis; thrust, dthrust, accel_per_N as
-    (N, 1) columns, magnus and decay per flight or shared).
+    The lags' exact solution for the constant command: w(s) = ``w_cmd`` + ``d`` e^(-lam s)
+    [rad/s], T(s) = ``thrust`` + ``dthrust`` e^(-lam s) [N]; ``magnus``, ``decay``, ``weights``
+    as in :class:`_ChunkCoefficients`; ``g`` = g e3 + b [m/s^2]. One flight (q0 (4,), w_cmd,
+    d (3,), numbers) or N at once (leading axis; thrust, dthrust, accel_per_N as (N, 1) columns,
+    magnus and decay per flight or one shared row).
     """
-    # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus.
-    omega = magnus @ basis
-    theta = np.sqrt(np.einsum("...ij,...ij->...i", omega, omega))
-    dq = np.empty(omega.shape[:-1] + (4,))
-    dq[..., 0] = np.cos(0.5 * theta)
-    dq[..., 1:] = omega * (np.sin(0.5 * theta) / np.maximum(theta, 1e-300))[..., None]
+    # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus: the
+    # columns (w_cmd, d, w_cmd x d) times their coefficients.
+    c0, c1, c2 = (w_cmd[..., i] for i in range(3))
+    d0, d1, d2 = (d[..., i] for i in range(3))
+    basis = np.empty(w_cmd.shape[:-1] + (3, 3))
+    basis[..., 0], basis[..., 1] = w_cmd, d
+    basis[..., 0, 2], basis[..., 1, 2], basis[..., 2, 2] = (c1 * d2 - c2 * d1, c2 * d0 - c0 * d2,
+                                                            c0 * d1 - c1 * d0)
+    omega = basis @ magnus
+    ox, oy, oz = omega[..., 0, :], omega[..., 1, :], omega[..., 2, :]
+    theta = np.sqrt(ox * ox + oy * oy + oz * oz)
+    half = 0.5 * theta
+    k = np.sin(half) / np.maximum(theta, 1e-300)
+    dq = np.empty(theta.shape + (4,))
+    dq[..., 0], dq[..., 1], dq[..., 2], dq[..., 3] = np.cos(half), ox * k, oy * k, oz * k
     q_nodes = _quat_chain(q0, dq[..., :n, :])
-    left = (q_nodes[..., :n, :] @ _HAMILTON_FLAT).reshape(q_nodes.shape[:-2] + (n, 4, 4))
-    q_pts = np.concatenate((q_nodes, np.matmul(left, dq[..., n:, :, None])[..., 0]), axis=-2)
-    third = (q_pts @ _THIRD_COLUMN_FLAT).reshape(q_pts.shape[:-1] + (3, 4))
-    r_e3 = np.einsum("...ij,...j->...i", third, q_pts)
-    # eq. (4b): thrust along -R e3, lagged, times the efficiency.
-    accel = r_e3 * ((-accel_per_N) * (thrust + dthrust * decay))[..., None]
-    known = np.stack(np.broadcast_arrays(v0, p0, g), axis=-2)
-    nodes_vp = weights @ np.concatenate((accel, known), axis=-2)  # eqs. (4a), (4b)
+    q_pts = np.concatenate((q_nodes, _quat_products(q_nodes[..., :n, :], dq[..., n:, :])),
+                           axis=-2)
+    # eq. (4b): thrust along -R e3, lagged, times the efficiency; then the known terms.
+    f = (-accel_per_N) * (thrust + dthrust * decay)
+    terms = np.empty(q_pts.shape[:-2] + (2 * n + 4, 3))
+    terms[..., :2 * n + 1, :] = _thrust_axes(q_pts) * f[..., None]
+    terms[..., 2 * n + 1, :], terms[..., 2 * n + 2, :], terms[..., 2 * n + 3, :] = v0, p0, g
+    nodes_vp = weights @ terms  # eqs. (4a), (4b)
     return q_nodes, nodes_vp[..., :n + 1, :], nodes_vp[..., n + 1:, :]
 
 
@@ -474,11 +507,10 @@ class RatePlant(_PlantBase):
         cx, cy, cz = rates
         dx, dy, dz = (st.w[0] - cx, st.w[1] - cy, st.w[2] - cz)
         dthrust = st.thrust_N - thrust
-        basis = np.array(((cx, cy, cz), (dx, dy, dz),
-                          (cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx)))
         q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
-            coef.magnus, coef.decay, coef.weights, n, st.q, basis, thrust, dthrust,
-            self._accel_per_N, st.v, st.p, self._gravity_and_disturbance(st.t))
+            coef.magnus, coef.decay, coef.weights, n, st.q, np.array(rates),
+            np.array((dx, dy, dz)), thrust, dthrust, self._accel_per_N, st.v, st.p,
+            self._gravity_and_disturbance(st.t))
         if self._disturbance.times:
             self._disturbance.add_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
         st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
@@ -510,10 +542,9 @@ class RatePlant(_PlantBase):
         e_end, e_mid = math.exp(-lam * h), math.exp(-0.5 * lam * h)
         # eq. (4b): thrust along -R e3, lagged, at the start, end and middle of the step.
         acc = []
-        for (qw, qx, qy, qz), decay in zip((q0, *points), (1.0, e_end, e_mid), strict=True):
+        for q, decay in zip((q0, *points), (1.0, e_end, e_mid), strict=True):
             f = -self._accel_per_N * (thrust + dthrust * decay)
-            acc.append((2.0 * (qx * qz + qw * qy) * f, 2.0 * (qy * qz - qw * qx) * f,
-                        (qw * qw - qx * qx - qy * qy + qz * qz) * f))
+            acc.append(tuple(r * f for r in _thrust_axis(*q)))
         (a0, a1, am), g = acc, self._gravity_and_disturbance(st.t).tolist()
         v0, p0 = st.v.tolist(), st.p.tolist()
         # eqs. (4a), (4b): Simpson's rule for the thrust, exact for g e3 + b.
