@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rotations import quat_to_euler_zyx
+from .rotations import quat_to_matrix
 
 #: The paper's real-flight bound on the component-wise error after 10 s (Section 7) [m].
 PAPER_ERROR_BOUND_M = 0.10
@@ -12,7 +12,8 @@ PAPER_ERROR_BOUND_M = 0.10
 
 def unwrapped_yaw(q: np.ndarray) -> np.ndarray:
     """ZYX yaw [rad] of each quaternion row, unwrapped (display and yaw-travel only)."""
-    return np.unwrap(np.array([quat_to_euler_zyx(qi)[0] for qi in q]))
+    r = quat_to_matrix(np.asarray(q, dtype=float).reshape(-1, 4))
+    return np.unwrap(np.arctan2(r[:, 1, 0], r[:, 0, 0]))  # as matrix_to_euler_zyx
 
 
 def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray,
