@@ -143,7 +143,10 @@ def predict_batch(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: np.ndarra
             mid = history.at(idx, t0 + i * dt + 0.5 * dt, lam)
             p1, v1, R1 = _midpoint_step(p, v, R, dt[:, None], mid.rates, mid.thrust[:, None],
                                         mass_c, grav_c)
-            p, v = np.where(go[:, None], p1, p), np.where(go[:, None], v1, v)
-            R = np.where(go[:, None, None], R1, R)
+            if go.all():
+                p, v, R = p1, v1, R1
+            else:
+                p, v = np.where(go[:, None], p1, p), np.where(go[:, None], v1, v)
+                R = np.where(go[:, None, None], R1, R)
     end = history.at(idx, t_to, lam)
     return PredictedState(t_to, p, v, R, end.rates, end.thrust)
