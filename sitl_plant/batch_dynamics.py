@@ -196,12 +196,11 @@ class BatchRatePlant(_BatchPlantBase):
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
         d = w0 - rates
         dthrust = thrust0 - thrust
-        q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
+        q_end, v_nodes, p_nodes = _rate_chunk_nodes(
             magnus, decay, weights, n, st.q[idx], rates, d, thrust[:, None], dthrust[:, None],
             self._accel_per_N[idx, None], st.v[idx], st.p[idx],
             self._gravity_and_disturbance(idx, t))
         self._finish_translation(idx, t, t_end, hs, offsets, v_nodes, p_nodes)
-        q_end = q_nodes[:, -1]
         st.q[idx] = q_end / np.sqrt(np.sum(q_end * q_end, axis=1, keepdims=True))
         e_end = decay[:, n]
         st.w[idx] = rates + d * e_end[:, None]

@@ -392,34 +392,37 @@ for _a, _i, _b, _c in (
 _THIRD_COLUMN_FLAT = _THIRD_COLUMN.reshape(4, 12)
 
 
-def _thrust_axes(q: np.ndarray) -> np.ndarray:
-    """R(q) e3 (..., 3) of quaternions q (..., 4): for one flight's few points by the table (two
-    array operations), for many flights by :func:`_thrust_axis` on components (fewer flops)."""
-    if q.ndim == 2:
-        third = (q @ _THIRD_COLUMN_FLAT).reshape(q.shape[:-1] + (3, 4))
-        return np.einsum("...ij,...j->...i", third, q)
-    return np.stack(_thrust_axis(*(q[..., j] for j in range(4))), axis=-1)
+def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
+                     n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(R e3 at the chunk's points (..., 2n + 1, 3), end quaternion (..., 4)) from the start
+    quaternion ``q0`` (..., 4) and the four components (..., 2n) of the step quaternions: the
+    first n the full steps, chained from q0 to the nodes; the last n the half steps, applied to
+    each node but the last for the midpoints.
 
-
-def _quat_products(q: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """q (x) d row by row, (..., 4) each: L(q) d with L(q) = q . _HAMILTON (a matmul and a
-    contraction, whatever the number of rows)."""
-    left = (q @ _HAMILTON_FLAT).reshape(q.shape + (4,))
-    return np.einsum("...ik,...k->...i", left, d)
-
-
-def _quat_chain(q0: np.ndarray, steps: np.ndarray) -> np.ndarray:
-    """The nodes q0, q0 (x) d1, q0 (x) d1 (x) d2, ... (..., n + 1, 4) of the step quaternions
-    ``steps`` (..., n, 4) applied in turn to ``q0`` (..., 4)."""
-    if q0.ndim == 1:  # one flight: plain floats cost a fraction of array operations
+    The same products and R e3 in the layout that suits the size: for one flight the Hamilton
+    and third-column tables on its few rows (a handful of array operations, the chain on plain
+    floats); for N flights the component formulas on contiguous (N, points) arrays (the least
+    memory traffic).
+    """
+    if q0.ndim == 1:
+        dq = np.empty((2 * n, 4))
+        dq[:, 0], dq[:, 1], dq[:, 2], dq[:, 3] = steps
         nodes = [tuple(q0.tolist())]
-        for d in steps.tolist():
+        for d in dq[:n].tolist():
             nodes.append(_quat_times(nodes[-1], d))
-        return np.array(nodes)
-    nodes = [q0]
-    for d in np.moveaxis(steps, -2, 0):
-        nodes.append(_quat_products(nodes[-1], d))
-    return np.stack(nodes, axis=-2)
+        q_nodes = np.array(nodes)
+        left = (q_nodes[:n] @ _HAMILTON_FLAT).reshape(n, 4, 4)
+        q_pts = np.concatenate((q_nodes, np.einsum("nik,nk->ni", left, dq[n:])))
+        third = (q_pts @ _THIRD_COLUMN_FLAT).reshape(-1, 3, 4)
+        return np.einsum("nij,nj->ni", third, q_pts), q_nodes[-1]
+    per_step = np.ascontiguousarray(np.moveaxis(np.array(steps)[..., :n], -1, 0))  # (n, 4, ...)
+    nodes = [tuple(np.moveaxis(q0, -1, 0))]
+    for d in per_step:
+        nodes.append(_quat_times(nodes[-1], tuple(d)))
+    q_nodes = np.moveaxis(np.array(nodes), 0, -1)  # (4, ..., n + 1)
+    mids = _quat_times(tuple(q_nodes[..., :n]), tuple(x[..., n:] for x in steps))
+    q_pts = [np.concatenate((a, b), axis=-1) for a, b in zip(q_nodes, mids, strict=True)]
+    return np.stack(_thrust_axis(*q_pts), axis=-1), np.moveaxis(q_nodes[..., -1], 0, -1)
 
 
 def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray, n: int,
@@ -427,7 +430,8 @@ def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray
                       dthrust: Any, accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
                       g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The rate plant's free flight over a chunk of n steps (no floor, no disturbance step):
-    node quaternions (..., n + 1, 4), velocities and positions (..., n + 1, 3).
+    the end quaternion (..., 4) (not normalised), node velocities and positions
+    (..., n + 1, 3).
 
     The lags' exact solution for the constant command: w(s) = ``w_cmd`` + ``d`` e^(-lam s)
     [rad/s], T(s) = ``thrust`` + ``dthrust`` e^(-lam s) [N]; ``magnus``, ``decay``, ``weights``
@@ -448,18 +452,13 @@ def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray
     theta = np.sqrt(ox * ox + oy * oy + oz * oz)
     half = 0.5 * theta
     k = np.sin(half) / np.maximum(theta, 1e-300)
-    dq = np.empty(theta.shape + (4,))
-    dq[..., 0], dq[..., 1], dq[..., 2], dq[..., 3] = np.cos(half), ox * k, oy * k, oz * k
-    q_nodes = _quat_chain(q0, dq[..., :n, :])
-    q_pts = np.concatenate((q_nodes, _quat_products(q_nodes[..., :n, :], dq[..., n:, :])),
-                           axis=-2)
+    r_e3, q_end = _rotation_points(q0, (np.cos(half), ox * k, oy * k, oz * k), n)
     # eq. (4b): thrust along -R e3, lagged, times the efficiency; then the known terms.
-    f = (-accel_per_N) * (thrust + dthrust * decay)
-    terms = np.empty(q_pts.shape[:-2] + (2 * n + 4, 3))
-    terms[..., :2 * n + 1, :] = _thrust_axes(q_pts) * f[..., None]
+    terms = np.empty(r_e3.shape[:-2] + (2 * n + 4, 3))
+    terms[..., :2 * n + 1, :] = r_e3 * ((-accel_per_N) * (thrust + dthrust * decay))[..., None]
     terms[..., 2 * n + 1, :], terms[..., 2 * n + 2, :], terms[..., 2 * n + 3, :] = v0, p0, g
     nodes_vp = weights @ terms  # eqs. (4a), (4b)
-    return q_nodes, nodes_vp[..., :n + 1, :], nodes_vp[..., n + 1:, :]
+    return q_end, nodes_vp[..., :n + 1, :], nodes_vp[..., n + 1:, :]
 
 
 class RatePlant(_PlantBase):
@@ -507,15 +506,14 @@ class RatePlant(_PlantBase):
         cx, cy, cz = rates
         dx, dy, dz = (st.w[0] - cx, st.w[1] - cy, st.w[2] - cz)
         dthrust = st.thrust_N - thrust
-        q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
+        q_end, v_nodes, p_nodes = _rate_chunk_nodes(
             coef.magnus, coef.decay, coef.weights, n, st.q, np.array(rates),
             np.array((dx, dy, dz)), thrust, dthrust, self._accel_per_N, st.v, st.p,
             self._gravity_and_disturbance(st.t))
         if self._disturbance.times:
             self._disturbance.add_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
         st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
-        q_end = q_nodes[-1].tolist()
-        st.q = q_nodes[-1] / math.sqrt(sum(qi * qi for qi in q_end))
+        st.q = q_end / math.sqrt(sum(qi * qi for qi in q_end.tolist()))
         e_end = float(coef.decay[n])
         st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
         st.thrust_N = thrust + dthrust * e_end
