@@ -196,8 +196,13 @@ class BatchRatePlant(_BatchPlantBase):
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
         d = w0 - rates
         dthrust = thrust0 - thrust
+        basis = np.empty((len(idx), 3, 3))  # columns w_cmd, d, w_cmd x d
+        basis[:, :, 0], basis[:, :, 1] = rates, d
+        (c0, c1, c2), (d0, d1, d2) = rates.T, d.T
+        basis[:, 0, 2], basis[:, 1, 2], basis[:, 2, 2] = (c1 * d2 - c2 * d1, c2 * d0 - c0 * d2,
+                                                          c0 * d1 - c1 * d0)
         q_end, v_nodes, p_nodes = _rate_chunk_nodes(
-            magnus, decay, weights, n, st.q[idx], rates, d, thrust[:, None], dthrust[:, None],
+            magnus, decay, weights, n, st.q[idx], basis, thrust[:, None], dthrust[:, None],
             self._accel_per_N[idx, None], st.v[idx], st.p[idx],
             self._gravity_and_disturbance(idx, t))
         self._finish_translation(idx, t, t_end, hs, offsets, v_nodes, p_nodes)

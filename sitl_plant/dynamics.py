@@ -426,27 +426,21 @@ def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
 
 
 def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray, n: int,
-                      q0: np.ndarray, w_cmd: np.ndarray, d: np.ndarray, thrust: Any,
-                      dthrust: Any, accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
+                      q0: np.ndarray, basis: np.ndarray, thrust: Any, dthrust: Any,
+                      accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
                       g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The rate plant's free flight over a chunk of n steps (no floor, no disturbance step):
     the end quaternion (..., 4) (not normalised), node velocities and positions
     (..., n + 1, 3).
 
-    The lags' exact solution for the constant command: w(s) = ``w_cmd`` + ``d`` e^(-lam s)
-    [rad/s], T(s) = ``thrust`` + ``dthrust`` e^(-lam s) [N]; ``magnus``, ``decay``, ``weights``
-    as in :class:`_ChunkCoefficients`; ``g`` = g e3 + b [m/s^2]. One flight (q0 (4,), w_cmd,
-    d (3,), numbers) or N at once (leading axis; thrust, dthrust, accel_per_N as (N, 1) columns,
-    magnus and decay per flight or one shared row).
+    The lags' exact solution for the constant command: w(s) = w_cmd + d e^(-lam s) [rad/s] with
+    ``basis`` the columns (w_cmd, d, w_cmd x d) (..., 3, 3), T(s) = ``thrust`` + ``dthrust``
+    e^(-lam s) [N]; ``magnus``, ``decay``, ``weights`` as in :class:`_ChunkCoefficients`;
+    ``g`` = g e3 + b [m/s^2]. One flight (q0 (4,), basis (3, 3), numbers) or N at once (leading
+    axis; thrust, dthrust, accel_per_N as (N, 1) columns, magnus and decay per flight or one
+    shared row).
     """
-    # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus: the
-    # columns (w_cmd, d, w_cmd x d) times their coefficients.
-    c0, c1, c2 = (w_cmd[..., i] for i in range(3))
-    d0, d1, d2 = (d[..., i] for i in range(3))
-    basis = np.empty(w_cmd.shape[:-1] + (3, 3))
-    basis[..., 0], basis[..., 1] = w_cmd, d
-    basis[..., 0, 2], basis[..., 1, 2], basis[..., 2, 2] = (c1 * d2 - c2 * d1, c2 * d0 - c0 * d2,
-                                                            c0 * d1 - c1 * d0)
+    # eq. (4c): per-step rotation vectors (full steps, then half steps), two-term Magnus.
     omega = basis @ magnus
     ox, oy, oz = omega[..., 0, :], omega[..., 1, :], omega[..., 2, :]
     theta = np.sqrt(ox * ox + oy * oy + oz * oz)
@@ -506,10 +500,11 @@ class RatePlant(_PlantBase):
         cx, cy, cz = rates
         dx, dy, dz = (st.w[0] - cx, st.w[1] - cy, st.w[2] - cz)
         dthrust = st.thrust_N - thrust
+        basis = np.array(((cx, dx, cy * dz - cz * dy), (cy, dy, cz * dx - cx * dz),
+                          (cz, dz, cx * dy - cy * dx)))
         q_end, v_nodes, p_nodes = _rate_chunk_nodes(
-            coef.magnus, coef.decay, coef.weights, n, st.q, np.array(rates),
-            np.array((dx, dy, dz)), thrust, dthrust, self._accel_per_N, st.v, st.p,
-            self._gravity_and_disturbance(st.t))
+            coef.magnus, coef.decay, coef.weights, n, st.q, basis, thrust, dthrust,
+            self._accel_per_N, st.v, st.p, self._gravity_and_disturbance(st.t))
         if self._disturbance.times:
             self._disturbance.add_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
         st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
