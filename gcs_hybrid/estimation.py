@@ -20,11 +20,6 @@ import numpy as np
 
 from .config import EstimatorConfig
 
-#: F = _F_COEF dt^_F_POW and Q = q dt^_Q_POW / _Q_DEN, entry by entry (white-jerk model).
-_F_COEF = np.array([[1.0, 1.0, 0.5], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
-_F_POW = np.array([[0.0, 1.0, 2.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
-_Q_POW = np.array([[5.0, 4.0, 3.0], [4.0, 3.0, 2.0], [3.0, 2.0, 1.0]])
-_Q_DEN = np.array([[20.0, 8.0, 6.0], [8.0, 3.0, 2.0], [6.0, 2.0, 1.0]])
 #: The prior covariance of :func:`kf_init` without its position entry: velocity 4 (m/s)^2,
 #: acceleration 100 (m/s^2)^2.
 _PRIOR = np.diag([0.0, 4.0, 100.0])
@@ -71,8 +66,19 @@ def kf_init(t: float | np.ndarray, position: np.ndarray, cfg: EstimatorParams) -
 def transition(dt: float | np.ndarray,
                q: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """F and Q of the white-jerk model over ``dt`` [s] for jerk density ``q`` (per axis)."""
-    dt = np.asarray(dt, dtype=float)[..., None, None]
-    return _F_COEF * dt**_F_POW, np.asarray(q)[..., None, None] * (dt**_Q_POW / _Q_DEN)
+    dt = np.asarray(dt, dtype=float)
+    d2 = dt * dt
+    d3, d4, d5 = d2 * dt, d2 * d2, d2 * d2 * dt
+    F = np.zeros(dt.shape + (3, 3))
+    F[..., 0, 0] = F[..., 1, 1] = F[..., 2, 2] = 1.0
+    F[..., 0, 1] = F[..., 1, 2] = dt
+    F[..., 0, 2] = 0.5 * d2
+    Q = np.empty(dt.shape + (3, 3))
+    Q[..., 0, 0], Q[..., 1, 1], Q[..., 2, 2] = d5 / 20, d3 / 3, dt
+    Q[..., 0, 1] = Q[..., 1, 0] = d4 / 8
+    Q[..., 0, 2] = Q[..., 2, 0] = d3 / 6
+    Q[..., 1, 2] = Q[..., 2, 1] = d2 / 2
+    return F, np.asarray(q)[..., None, None] * Q
 
 
 def kf_predict(s: KalmanState, t: float | np.ndarray, cfg: EstimatorParams) -> KalmanState:
