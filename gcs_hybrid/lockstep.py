@@ -5,6 +5,12 @@ capture and each control tick; frames reach the ground-station side ``latency_s`
 the controller runs at ``controller.rate_hz`` on the newest frame (Kalman-filtered position and
 velocity, optionally predicted forward to the control time) and its command is held until the
 next tick (zero-order hold).
+
+:func:`simulate` flies one scenario; :func:`simulate_batch` flies many as one batch, every step
+above done on numpy arrays over the flights (:mod:`sitl_plant.batch_dynamics`,
+:class:`sitl_plant.mocap.MocapBatch`, the batch forms of :mod:`.estimation` and
+:mod:`.prediction`, :class:`.batch_controller.BatchHybridController`), each flight on its own
+schedule: flight i is ``simulate(cfgs[i])``, to round-off.
 """
 
 from __future__ import annotations
