@@ -187,11 +187,14 @@ class BatchRatePlant(_BatchPlantBase):
                    rates: np.ndarray, t: float, t_end: float) -> None:
         st = self._state
         n = len(hs)
-        limits = self._max_rate[idx]
-        rates = np.where(self._saturate[idx, None], np.clip(rates, -limits, limits), rates)
+        saturate = self._saturate[idx]
+        if saturate.any():
+            limits = self._max_rate[idx]
+            rates = np.where(saturate[:, None], np.clip(rates, -limits, limits), rates)
+        w0, thrust0 = st.w[idx], st.thrust_N[idx]
         instant = ~self._lag[idx]  # without lag the command acts at once
-        w0 = np.where(instant[:, None], rates, st.w[idx])
-        thrust0 = np.where(instant, thrust, st.thrust_N[idx])
+        if instant.any():
+            w0, thrust0 = np.where(instant[:, None], rates, w0), np.where(instant, thrust, thrust0)
         magnus, decay, weights, offsets = self._coefficients(key, hs, idx)
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
         d = w0 - rates

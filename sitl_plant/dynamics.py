@@ -421,8 +421,9 @@ def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
         nodes.append(_quat_times(nodes[-1], tuple(d)))
     q_nodes = np.moveaxis(np.array(nodes), 0, -1)  # (4, ..., n + 1)
     mids = _quat_times(tuple(q_nodes[..., :n]), tuple(x[..., n:] for x in steps))
-    q_pts = [np.concatenate((a, b), axis=-1) for a, b in zip(q_nodes, mids, strict=True)]
-    return np.stack(_thrust_axis(*q_pts), axis=-1), np.moveaxis(q_nodes[..., -1], 0, -1)
+    r_e3 = np.empty((3,) + q0.shape[:-1] + (2 * n + 1,))
+    r_e3[..., :n + 1], r_e3[..., n + 1:] = _thrust_axis(*q_nodes), _thrust_axis(*mids)
+    return np.moveaxis(r_e3, 0, -1), np.moveaxis(q_nodes[..., -1], 0, -1)
 
 
 def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray, n: int,
