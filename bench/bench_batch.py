@@ -1,12 +1,13 @@
 """The batched lockstep simulator: the paper's experiment (paper_yaw175_hpos, full level) flown
 as one batch of N flights differing in their mocap seed (0 .. N-1).
 
-``python -m bench.bench_batch [--flights N] [--seconds S] [--level L]`` prints the wall time,
-the flights per second, the simulated seconds per wall second, and the simulator's own share
-(the wall time less the time spent in the batch controller's ``update``, timed around it);
-then the split of a second run under cProfile (plant, mocap, estimator, view and prediction,
-reference, controller, the rest: schedule, command history, table), in seconds and as a share
-of the profiled run (cProfile inflates Python-heavy parts more than numpy-heavy ones).
+``python -m bench.bench_batch [--flights N] [--seconds S] [--level L] [--workers W]`` prints
+the wall time, the flights per second, the simulated seconds per wall second and, with one
+worker, the simulator's own share (the wall time less the time spent in the batch controller's
+``update``, timed around it); then the split of a second run (one worker) under cProfile
+(plant, mocap, estimator, view and prediction, reference, controller, the rest: schedule,
+command history, table), in seconds and as a share of the profiled run (cProfile inflates
+Python-heavy parts more than numpy-heavy ones).
 """
 
 from __future__ import annotations
@@ -56,8 +57,9 @@ def _split(profile: cProfile.Profile) -> tuple[float, dict[str, float]]:
     return total, parts
 
 
-def _timed_run(cfgs: list[Config]) -> tuple[float, float]:
-    """(wall time [s] of simulate_batch, of which in BatchHybridController.update [s])."""
+def _timed_run(cfgs: list[Config], workers: int) -> tuple[float, float]:
+    """(wall time [s] of simulate_batch, of which in BatchHybridController.update [s]; the
+    latter counted in this process only)."""
     cls = batch_controller.BatchHybridController
     update: Callable = cls.update
     spent = [0.0]
@@ -72,26 +74,27 @@ def _timed_run(cfgs: list[Config]) -> tuple[float, float]:
     cls.update = timed  # type: ignore[method-assign]
     try:
         start = time.perf_counter()
-        simulate_batch(cfgs)
+        simulate_batch(cfgs, workers=workers)
         return time.perf_counter() - start, spent[0]
     finally:
         cls.update = update  # type: ignore[method-assign]
 
 
 def run(flights: int = 1000, seconds: float = 60.0, level: str = "full",
-        profile: bool = True) -> list[Row]:
+        profile: bool = True, workers: int = 1) -> list[Row]:
     cfgs = configs(flights, seconds, level)
-    wall, in_controller = _timed_run(cfgs)
+    wall, in_controller = _timed_run(cfgs, workers)
     rows: list[Row] = [
-        (f"{flights} x {seconds:g} s flights ({level}): wall", wall, "s"),
+        (f"{flights} x {seconds:g} s flights ({level}, {workers} worker(s)): wall", wall, "s"),
         ("flights per wall second", flights / wall, "1/s"),
         ("simulated seconds per wall second", flights * seconds / wall, "s/s"),
-        ("  of the wall time, in the controller", in_controller, "s"),
-        ("  of the wall time, the simulator's own", wall - in_controller, "s"),
     ]
+    if workers == 1:
+        rows += [("  of the wall time, in the controller", in_controller, "s"),
+                 ("  of the wall time, the simulator's own", wall - in_controller, "s")]
     if profile:
         prof = cProfile.Profile()
-        prof.runcall(simulate_batch, cfgs)
+        prof.runcall(simulate_batch, cfgs)  # one process: the profile sees all of it
         total, parts = _split(prof)
         rest = total - sum(parts.values())
         rows.append(("profiled run: total", total, "s"))
@@ -108,9 +111,10 @@ def main() -> None:
     ap.add_argument("--flights", type=int, default=1000)
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--level", choices=("full", "kinematic"), default="full")
+    ap.add_argument("--workers", type=int, default=1, help="processes (simulate_batch workers)")
     ap.add_argument("--no-profile", action="store_true", help="skip the profiled second run")
     args = ap.parse_args()
-    print_table(run(args.flights, args.seconds, args.level, not args.no_profile),
+    print_table(run(args.flights, args.seconds, args.level, not args.no_profile, args.workers),
                 "batched lockstep simulator")
 
 

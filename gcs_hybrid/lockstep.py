@@ -15,6 +15,7 @@ schedule: flight i is ``simulate(cfgs[i])``, to round-off.
 
 from __future__ import annotations
 
+import multiprocessing
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -266,7 +267,8 @@ def _reference_groups(cfgs: Sequence[Config],
     return refs, group
 
 
-def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False) -> list[BatchFlight]:
+def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False,
+                   workers: int = 1) -> list[BatchFlight]:
     """Fly the configured scenarios as one batch: flight i is ``simulate(cfgs[i])``, to
     round-off (same schedule, plant, mocap noise, Kalman filter, prediction, controller and
     zero-order hold), the numpy work done on arrays over the flights.
@@ -275,15 +277,32 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False) -> list[Batc
     ``plant.physics_rate_hz`` (a ValueError names the first that differs); every other value
     may differ, durations and rates included. Returns one :class:`BatchFlight` per config, in
     order: the summary (``wall_s`` is the batch's wall-clock time divided by the number of
-    flights) and, with ``tables``, the control table.
+    flights) and, with ``tables``, the control table. ``workers`` > 1 splits the batch into
+    that many consecutive parts flown in as many forked processes (one per core), each a batch.
     """
     wall0 = time.perf_counter()
     if not cfgs:
         raise ValueError("cfgs: expected at least one config")
     for name in ("controller.level", "trajectory.kind", "plant.model", "plant.physics_rate_hz"):
         _common(cfgs, name)
+    if workers < 1:
+        raise ValueError(f"workers: expected a number of processes >= 1, got {workers!r}")
+    parts = [p.tolist() for p in np.array_split(np.arange(len(cfgs)), min(workers, len(cfgs)))]
+    if len(parts) == 1:
+        flights = _fly_batch(list(cfgs), tables)
+    else:
+        with multiprocessing.get_context("fork").Pool(len(parts)) as pool:
+            done = pool.starmap(_fly_batch, [([cfgs[i] for i in p], tables) for p in parts])
+        flights = [f for part in done for f in part]
+    wall = (time.perf_counter() - wall0) / len(cfgs)
+    for cfg, flight in zip(cfgs, flights, strict=True):
+        flight.summary.update({"wall_s": wall, "realtime_factor": cfg.sim.duration_s / wall})
+    return flights
+
+
+def _fly_batch(cfgs: list[Config], tables: bool) -> list[BatchFlight]:
+    """:func:`simulate_batch` of one batch in this process (summaries without the wall time)."""
     n = len(cfgs)
-    every = np.arange(n)
     plant = make_batch_plant([c.vehicle for c in cfgs], [c.plant for c in cfgs])
     st = plant.state
     refs, group = _reference_groups(cfgs, st.p)
@@ -386,11 +405,10 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False) -> list[Batc
              (view_p[active], view_v[active]), (times[:, 0], times[:, 1]))
         table[active, rows[active]] = block[:, keep]
         rows[active] += 1
-    wall = (time.perf_counter() - wall0) / n
     dropped = mocap.dropped_random + mocap.dropped_scheduled
     return [BatchFlight(sim_summary(cfgs[i], kept, table[i, :rows[i]], int(ctrl.jumps[i]),
-                                    int(mocap.captured[i]), int(dropped[i]), wall),
-                        table[i, :rows[i]] if tables else None) for i in every.tolist()]
+                                    int(mocap.captured[i]), int(dropped[i]), np.nan),
+                        table[i, :rows[i]] if tables else None) for i in range(n)]
 
 
 def _receive(pending: _Pending, idx: np.ndarray, t: float, kf: KalmanState,

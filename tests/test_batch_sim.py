@@ -88,6 +88,17 @@ def test_without_tables_the_summaries_are_the_same() -> None:
         _assert_same_summary(b.summary, a.summary, 0.0)
 
 
+def test_a_batch_split_over_processes_gives_the_same_flights() -> None:
+    cfgs = _configs("full", "rate", duration_s=0.6)[:5]
+    one = simulate_batch(cfgs, tables=True)
+    split = simulate_batch(cfgs, tables=True, workers=2)
+    for a, b in zip(one, split, strict=True):
+        assert _max_difference(a.table, b.table) <= TOL
+        _assert_same_summary(b.summary, a.summary, TOL)
+    with pytest.raises(ValueError, match="workers"):
+        simulate_batch(cfgs, workers=0)
+
+
 @pytest.mark.parametrize(("key", "value"), [("controller.level", "kinematic"),
                                             ("trajectory.kind", "figure8"),
                                             ("plant.physics_rate_hz", 500.0)])
