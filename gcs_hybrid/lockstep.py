@@ -41,7 +41,7 @@ from .estimation import EstimatorArrays, KalmanState, kf_init, kf_update
 from .feasibility import require_feasible
 from .prediction import BatchHistory, actuator_state_at, predict, predict_batch
 from .rotations import quat_to_matrix
-from .summary import table_summary
+from .summary import converged_now, table_summary
 from .trajectory import Reference, reference_from_config
 
 #: control.csv columns: true state (p, v, q), reference, controller state, command, then the
@@ -267,8 +267,8 @@ def _reference_groups(cfgs: Sequence[Config],
     return refs, group
 
 
-def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False,
-                   workers: int = 1) -> list[BatchFlight]:
+def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int = 1,
+                   stop_converged_s: float | None = None) -> list[BatchFlight]:
     """Fly the configured scenarios as one batch: flight i is ``simulate(cfgs[i])``, to
     round-off (same schedule, plant, mocap noise, Kalman filter, prediction, controller and
     zero-order hold), the numpy work done on arrays over the flights.
@@ -279,6 +279,9 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False,
     order: the summary (``wall_s`` is the batch's wall-clock time divided by the number of
     flights) and, with ``tables``, the control table. ``workers`` > 1 splits the batch into
     that many consecutive parts flown in as many forked processes (one per core), each a batch.
+    ``stop_converged_s``: a flight ends once it has stayed within the convergence bounds
+    (:func:`gcs_hybrid.summary.converged_now`, true state) for that long, for convergence
+    studies (its summary then covers the flight until then).
     """
     wall0 = time.perf_counter()
     if not cfgs:
@@ -289,10 +292,11 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False,
         raise ValueError(f"workers: expected a number of processes >= 1, got {workers!r}")
     parts = [p.tolist() for p in np.array_split(np.arange(len(cfgs)), min(workers, len(cfgs)))]
     if len(parts) == 1:
-        flights = _fly_batch(list(cfgs), tables)
+        flights = _fly_batch(list(cfgs), tables, stop_converged_s)
     else:
         with multiprocessing.get_context("fork").Pool(len(parts)) as pool:
-            done = pool.starmap(_fly_batch, [([cfgs[i] for i in p], tables) for p in parts])
+            done = pool.starmap(_fly_batch, [([cfgs[i] for i in p], tables, stop_converged_s)
+                                             for p in parts])
         flights = [f for part in done for f in part]
     wall = (time.perf_counter() - wall0) / len(cfgs)
     for cfg, flight in zip(cfgs, flights, strict=True):
@@ -300,7 +304,8 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False,
     return flights
 
 
-def _fly_batch(cfgs: list[Config], tables: bool) -> list[BatchFlight]:
+def _fly_batch(cfgs: list[Config], tables: bool,
+               stop_converged_s: float | None) -> list[BatchFlight]:
     """:func:`simulate_batch` of one batch in this process (summaries without the wall time)."""
     n = len(cfgs)
     plant = make_batch_plant([c.vehicle for c in cfgs], [c.plant for c in cfgs])
@@ -355,6 +360,7 @@ def _fly_batch(cfgs: list[Config], tables: bool) -> list[BatchFlight]:
     keep = [_COL[c] for c in kept]
     table = np.full((n, int(n_ticks.max()), len(kept)), np.nan)
     rows = np.zeros(n, dtype=np.int64)
+    converged_since = np.full(n, np.nan)
 
     while True:
         t = float(min(next_capture.min(), next_tick.min()))
@@ -405,6 +411,13 @@ def _fly_batch(cfgs: list[Config], tables: bool) -> list[BatchFlight]:
              (view_p[active], view_v[active]), (times[:, 0], times[:, 1]))
         table[active, rows[active]] = block[:, keep]
         rows[active] += 1
+        if stop_converged_s is not None:
+            ok = converged_now(np.linalg.norm(st.p[active] - ref.p[active], axis=1),
+                               ctrl.eta1[active])
+            since = np.where(ok, np.fmin(converged_since[active], t), np.nan)
+            converged_since[active] = since
+            done = active[ok & (t - since >= stop_converged_s)]
+            next_tick[done] = next_capture[done] = np.inf
     dropped = mocap.dropped_random + mocap.dropped_scheduled
     return [BatchFlight(sim_summary(cfgs[i], kept, table[i, :rows[i]], int(ctrl.jumps[i]),
                                     int(mocap.captured[i]), int(dropped[i]), np.nan),

@@ -8,6 +8,25 @@ from .rotations import quat_to_matrix
 
 #: The paper's real-flight bound on the component-wise error after 10 s (Section 7) [m].
 PAPER_ERROR_BOUND_M = 0.10
+#: Converged: the position error norm below this [m] and |eta1| above CONVERGED_ETA1, from then
+#: on to the end of the run (``convergence_time_s``).
+CONVERGED_ERROR_M = 0.05
+CONVERGED_ETA1 = 0.99
+
+
+def converged_now(err_norm: np.ndarray, eta1: np.ndarray) -> np.ndarray:
+    """Whether each sample (error norm [m], eta1) is within the convergence bounds."""
+    return (err_norm < CONVERGED_ERROR_M) & (np.abs(eta1) > CONVERGED_ETA1)
+
+
+def convergence_time(t: np.ndarray, err_norm: np.ndarray, eta1: np.ndarray) -> float:
+    """The first time [s] from which every later sample is within the convergence bounds;
+    inf when the last one is not (or there are none)."""
+    ok = converged_now(err_norm, eta1)
+    if not len(ok) or not ok[-1]:
+        return float("inf")
+    bad = np.flatnonzero(~ok)
+    return float(t[bad[-1] + 1] if len(bad) else t[0])
 
 
 def unwrapped_yaw(q: np.ndarray) -> np.ndarray:
@@ -27,7 +46,7 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
     ``yaw_travel_deg``: signed net yaw rotation over the first ``settle_s`` seconds;
     ``converged``: over the last settle_s seconds every component stays within the paper's
     10 cm, and at the end |eta1| > 0.99 (so a run with a late disturbance or a long recovery is
-    judged by where it ends up).
+    judged by where it ends up); ``convergence_time_s``: :func:`convergence_time` (5 cm).
     """
     err = p - pd
     late = t >= settle_s
@@ -47,6 +66,7 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
                      and abs(eta1[-1]) > 0.99)
     return {
         "converged": converged,
+        "convergence_time_s": convergence_time(t, np.linalg.norm(err, axis=1), eta1),
         "max_abs_err_after_10s_m": [float(x) for x in max_abs],
         "rms_err_after_10s_m": rms,
         "rms_err_after_10s_xyz_m": [float(x) for x in rms_xyz],
