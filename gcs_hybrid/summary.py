@@ -8,23 +8,24 @@ from .rotations import quat_to_matrix
 
 #: The paper's real-flight bound on the component-wise error after 10 s (Section 7) [m].
 PAPER_ERROR_BOUND_M = 0.10
-#: Converged: the position error norm below this [m] and |eta1| above CONVERGED_ETA1, from then
-#: on to the end of the run (``convergence_time_s``).
-CONVERGED_ERROR_M = 0.05
+#: Converged also needs |eta1| above this (the attitude error within 16 deg), where eta1 is known.
 CONVERGED_ETA1 = 0.99
 
 
-def converged_now(err_norm: np.ndarray, eta1: np.ndarray) -> np.ndarray:
-    """Whether each sample (error norm [m], eta1) is within the convergence bounds."""
-    return (err_norm < CONVERGED_ERROR_M) & (np.abs(eta1) > CONVERGED_ETA1)
+def converged_now(err_norm: np.ndarray, eta1: np.ndarray | None = None) -> np.ndarray:
+    """Whether each sample is converged: error norm [m] under the paper's 10 cm and, where
+    ``eta1`` is given, |eta1| > CONVERGED_ETA1."""
+    ok = err_norm < PAPER_ERROR_BOUND_M
+    return ok if eta1 is None else ok & (np.abs(eta1) > CONVERGED_ETA1)
 
 
-def convergence_time(t: np.ndarray, err_norm: np.ndarray, eta1: np.ndarray) -> float:
-    """The first time [s] from which every later sample is within the convergence bounds;
-    inf when the last one is not (or there are none)."""
+def convergence_time(t: np.ndarray, err_norm: np.ndarray,
+                     eta1: np.ndarray | None = None) -> float | None:
+    """The first sample time [s] from which every sample to the end is converged
+    (:func:`converged_now`); None when the last one is not (or there are none)."""
     ok = converged_now(err_norm, eta1)
     if not len(ok) or not ok[-1]:
-        return float("inf")
+        return None
     bad = np.flatnonzero(~ok)
     return float(t[bad[-1] + 1] if len(bad) else t[0])
 
@@ -46,7 +47,7 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
     ``yaw_travel_deg``: signed net yaw rotation over the first ``settle_s`` seconds;
     ``converged``: over the last settle_s seconds every component stays within the paper's
     10 cm, and at the end |eta1| > 0.99 (so a run with a late disturbance or a long recovery is
-    judged by where it ends up); ``convergence_time_s``: :func:`convergence_time` (5 cm).
+    judged by where it ends up); ``convergence_time_s``: :func:`convergence_time` (None: never).
     """
     err = p - pd
     late = t >= settle_s

@@ -51,7 +51,7 @@ def _assert_same_summary(got: dict, expected: dict, tol: float) -> None:
     for key, value in expected.items():
         if key in ("wall_s", "realtime_factor"):
             continue
-        if isinstance(value, (str, bool, int)):
+        if value is None or isinstance(value, (str, bool, int)):
             assert got[key] == value, key
         else:
             np.testing.assert_allclose(got[key], value, rtol=0, atol=tol, err_msg=key)

@@ -1,11 +1,12 @@
 """Global convergence on the nominal model (no saturation, no lag, L = I, constant b != 0).
 
 From thousands of random initial states (attitude uniform on SO(3), position within 5 m of the
-reference, speed up to 3 m/s, h0 = +1 and -1 alike) every flight converges: its position error
-falls below 5 cm with |eta1| > 0.99 and stays there (``convergence_time_s``), tracking the
-paper's circle. The controller runs sampled at 50 Hz on the exact state; the kinematic level
-drives the rate plant (no lag), the full level the torque plant (eq. 4d). All the flights of a
-level are one batch of the batched simulator, each ending once it has stayed converged for
+reference, speed up to 3 m/s, h0 = +1 and -1 alike) every flight converges: its position
+error falls below the paper's 10 cm with |eta1| > 0.99 and stays there
+(``convergence_time_s``), tracking the paper's circle. The controller runs sampled at 50 Hz
+on the exact state; the kinematic level drives the rate plant (no lag), the full level the
+torque plant (eq. 4d). All the flights of a level are one batch of the batched simulator, each
+ending once it has stayed converged for
 5 s; the slowest are printed.
 
 Convergence within 20 s from every start does not hold with Section 7's gains, and the theorems
@@ -76,7 +77,8 @@ def _starts(level: str, rng: np.random.Generator) -> tuple[list[Config], np.ndar
 def test_every_random_start_converges(level):
     cfgs, h_eta = _starts(level, np.random.default_rng(2024 if level == "full" else 2025))
     flights = simulate_batch(cfgs, stop_converged_s=STAY_S)
-    times = np.array([f.summary["convergence_time_s"] for f in flights])
+    times = np.array([np.inf if f.summary["convergence_time_s"] is None
+                      else f.summary["convergence_time_s"] for f in flights])
     slow = np.argsort(times)[-5:][::-1]
     print(f"\n{level}: {len(times)} starts, convergence time median {np.median(times):.1f} s, "
           f"p90 {np.percentile(times, 90):.1f} s; slowest: " + ", ".join(

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..summary import PAPER_ERROR_BOUND_M, tracking_summary
+from ..summary import convergence_time, tracking_summary
 from . import signals
 from .run_reader import Run
 from .tlog import Tlog
@@ -95,15 +95,6 @@ def phases(events: list[dict], t_end: float) -> list[Phase]:
         if name != "end":
             out.append(Phase(name, t, marks[i + 1][0] if i + 1 < len(marks) else max(t_end, t)))
     return out
-
-
-def convergence_time(t: np.ndarray, err_norm: np.ndarray,
-                     bound_m: float = PAPER_ERROR_BOUND_M) -> float | None:
-    """First time [s] from which ``err_norm`` [m] stays under ``bound_m`` to the end."""
-    over = np.flatnonzero(err_norm >= bound_m)
-    if len(t) == 0 or (len(over) and over[-1] == len(t) - 1):
-        return None
-    return float(t[over[-1] + 1]) if len(over) else float(t[0])
 
 
 def error_stats(err: np.ndarray) -> ErrorStats | None:

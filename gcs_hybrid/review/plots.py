@@ -15,7 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..summary import PAPER_ERROR_BOUND_M
+from ..summary import PAPER_ERROR_BOUND_M, convergence_time
 from . import metrics, signals
 from .run_reader import Run
 
@@ -116,7 +116,7 @@ def fig_error_norm(runs: Sequence[Run]) -> Figure | None:
             continue
         norm = np.linalg.norm(s.values, axis=1)
         ax.semilogy(s.t, np.maximum(norm, 1e-4), color=_color(i), label=run.label)
-        tconv = metrics.convergence_time(s.t, norm)
+        tconv = convergence_time(s.t, norm)
         if tconv is not None:
             ax.axvline(tconv, color=_color(i), linestyle=":", linewidth=1.0)
     ax.axhline(PAPER_ERROR_BOUND_M, label="10 cm (converged below; dotted: when)",
