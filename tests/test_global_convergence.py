@@ -6,8 +6,7 @@ error falls below the paper's 10 cm with |eta1| > 0.99 and stays there
 (``convergence_time_s``), tracking the paper's circle. The controller runs sampled at 50 Hz
 on the exact state; the kinematic level drives the rate plant (no lag), the full level the
 torque plant (eq. 4d). All the flights of a level are one batch of the batched simulator, each
-ending once it has stayed converged for
-5 s; the slowest are printed.
+ending once it has stayed converged for 5 s; the slowest are printed.
 
 Convergence within 20 s from every start does not hold with Section 7's gains, and the theorems
 do not promise a time: eq. (13) commands T = m|mu| whatever the attitude error, so a vehicle
