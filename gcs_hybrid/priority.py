@@ -7,6 +7,11 @@ Not a real-time policy (SCHED_RR): tried, it starved a MAVProxy relay on the sam
 round trips grew from 20 ms to 1 s and the flight through it diverged), and a lab's laptop runs
 such relays and mocap bridges beside the ground station. The change is for the calling thread
 (the one that runs the loop).
+
+Where Linux groups processes by session for scheduling (``kernel.sched_autogroup_enabled``), a
+nice value only ranks a process within its session's group; a process that leads its own session
+(the SITL vehicle, started in one) can ask :func:`raised_priority` to lower the group's nice
+value too, so that other sessions' busy work does not starve it.
 """
 
 from __future__ import annotations
@@ -14,12 +19,41 @@ from __future__ import annotations
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
+
+_AUTOGROUP = Path("/proc/self/autogroup")
+
+
+def _autogroup_nice() -> int | None:
+    """This session's scheduling-group nice value, or None where there is no such group."""
+    try:
+        return int(_AUTOGROUP.read_text().split()[-1])
+    except (OSError, ValueError, IndexError):
+        return None
 
 
 @contextmanager
-def raised_priority(nice_decrement: int) -> Iterator[str]:
-    """Run the block at the nice value lowered by ``nice_decrement`` if permitted; yields a
-    one-line account of the priority it runs at."""
+def _raised_autogroup(nice_decrement: int) -> Iterator[str]:
+    old = _autogroup_nice() if os.getsid(0) == os.getpid() else None
+    if old is None:
+        yield ""
+        return
+    try:
+        _AUTOGROUP.write_text(str(old - nice_decrement))
+    except OSError:
+        yield ""
+        return
+    try:
+        yield f", its session's group at nice {old - nice_decrement}"
+    finally:
+        _AUTOGROUP.write_text(str(old))
+
+
+@contextmanager
+def raised_priority(nice_decrement: int, session_group: bool = False) -> Iterator[str]:
+    """Run the block at the nice value lowered by ``nice_decrement`` if permitted (with
+    ``session_group``, also the session's scheduling group, when this process leads its
+    session); yields a one-line account of the priority it runs at."""
     old = os.getpriority(os.PRIO_PROCESS, 0)
     try:
         os.setpriority(os.PRIO_PROCESS, 0, old - nice_decrement)
@@ -27,6 +61,10 @@ def raised_priority(nice_decrement: int) -> Iterator[str]:
         yield f"normal scheduling priority (nice {old}: raising it is not permitted)"
         return
     try:
-        yield f"raised scheduling priority (nice {old - nice_decrement})"
+        if not session_group:
+            yield f"raised scheduling priority (nice {old - nice_decrement})"
+            return
+        with _raised_autogroup(nice_decrement) as group:
+            yield f"raised scheduling priority (nice {old - nice_decrement}{group})"
     finally:
         os.setpriority(os.PRIO_PROCESS, 0, old)

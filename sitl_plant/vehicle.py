@@ -212,7 +212,7 @@ class SitlVehicle:
 
         gc.collect()
         gc.freeze()  # what exists now is never collected: shorter collector pauses
-        with raised_priority(PHYSICS_NICE) as self.priority:
+        with raised_priority(PHYSICS_NICE, session_group=True) as self.priority:
             self.loop.start()
             self._unix0 = time.time()
             self.loop.run(self.step, self.on_input, [self.link.sock.sock, self.mocap_sock.sock],
