@@ -307,7 +307,7 @@ def _fly_batch(cfgs: list[Config], tables: bool) -> list[BatchFlight]:
     st = plant.state
     refs, group = _reference_groups(cfgs, st.p)
     feasible: set[tuple] = set()
-    for i, cfg in enumerate(cfgs):  # once per reference and configuration but the mocap's
+    for i, cfg in enumerate(cfgs):  # once per reference and config (mocap, estimator aside)
         key = (int(group[i]), replace(cfg, mocap=cfgs[0].mocap, estimator=cfgs[0].estimator))
         if key not in feasible:
             require_feasible(cfg, refs[group[i]])
