@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 
 from . import (
+    bench_batch,
     bench_controller,
     bench_ground_station,
     bench_lockstep,
@@ -24,6 +25,7 @@ def main() -> None:
     rows: list[Row] = []
     for section, run in (("controller", bench_controller.run),
                          ("lockstep", bench_lockstep.run),
+                         ("batched lockstep", lambda: bench_batch.run(profile=False)),
                          ("plant", bench_plant.run),
                          ("cold start", bench_startup.run),
                          ("SITL vehicle", lambda: bench_sitl.run(seconds)),

@@ -85,7 +85,8 @@ def run(flights: int = 1000, seconds: float = 60.0, level: str = "full",
     cfgs = configs(flights, seconds, level)
     wall, in_controller = _timed_run(cfgs, workers)
     rows: list[Row] = [
-        (f"{flights} x {seconds:g} s flights ({level}, {workers} worker(s)): wall", wall, "s"),
+        (f"{flights} x {seconds:g} s flights ({level}, {workers} worker(s)): wall", wall, "s",
+         "<= 60" if (flights, seconds) == (1000, 60.0) else ""),
         ("flights per wall second", flights / wall, "1/s"),
         ("simulated seconds per wall second", flights * seconds / wall, "s/s"),
     ]
