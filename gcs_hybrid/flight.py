@@ -167,10 +167,12 @@ class Flight:
                 await self.mocap.start()
             except MocapSourceError as exc:
                 raise FlightError(str(exc)) from None
+            # Frames are taken from the source from the start, so that none is dropped unread
+            # while the pre-flight checks run; those that wait are fused before the flight.
+            pump = asyncio.get_running_loop().create_task(self._pump())
             self.set_phase("preflight")
             self.event("preflight", check="priority", text=self._priority)
             await self._preflight()
-            pump = asyncio.get_running_loop().create_task(self._pump())
             await self._wait_mocap()
             await self._arm()
             await self._fly()
@@ -228,7 +230,13 @@ class Flight:
                               f"{wait:g} s") from None
         self._take_frame(frame)
         self._first_frame_t = frame.t_receive
-        self.say(f"mocap: first frame at {np.round(frame.position, 3)} m (NED)")
+        self._take_waiting()
+        self.say(f"mocap: first frame at {np.round(self.frame.position, 3)} m (NED)")
+
+    def _take_waiting(self) -> None:
+        """Fuse every frame waiting in the queue, oldest first (before the flight loop runs)."""
+        while not self._frames.empty():
+            self._take_frame(self._frames.get_nowait())
 
     async def _arm(self) -> None:
         cfg = self.cfg
@@ -241,6 +249,7 @@ class Flight:
         await self.commander.set_mode(mode)  # PX4 takes OFFBOARD only with setpoints streaming
         await self.commander.arm()
         self.say(f"armed, {mode.name}")
+        self._take_waiting()
         start = self.frame.position if self.frame is not None else None
         self.ref = reference_from_config(cfg, start_position=start)
         self._landing_end = cfg.trajectory.land_at_s + cfg.trajectory.landing_s

@@ -195,3 +195,27 @@ def test_the_kernels_w1_derivatives_match_central_differences_along_the_flow(see
     fd = np.column_stack([pt.w1_rate(STEP, j) for j in range(3)])
     w_tilde = y[Y["w_tilde"]]
     assert _rel(y[Y["b2_dot"]], -P.kb2 * fd.T @ w_tilde) < TOL
+
+
+@pytest.mark.parametrize("level", ["kinematic", "full"])
+def test_without_a_c_compiler_casadis_own_evaluation_gives_the_same_numbers(level, monkeypatch):
+    from gcs_hybrid.control import kernel as kmod
+
+    monkeypatch.setattr(kmod, "_compiler", lambda: None)
+    vm = kmod.load_kernel.__wrapped__(level)
+    compiled = load_kernel(level)
+    assert compiled.compiled and not vm.compiled
+    rng = np.random.default_rng(8)
+    x = rng.normal(size=(5, NX))
+    for row in x:
+        row[X["R"]] = random_rotation(rng).ravel()
+        row[X["R_d"]] = random_rotation(rng).ravel()
+        row[X["q1"]] /= np.linalg.norm(row[X["q1"]])
+    g = gain_vector(_params(level, "atan", True))
+    ours, theirs = np.empty((5, NY)), np.empty((5, NY))
+    vm.flow(x, g, ours)
+    compiled.flow(x, g, theirs)
+    assert _rel(ours, theirs) < 1e-12
+    one = np.empty(NY)
+    vm.flow(x[0], g, one)
+    assert _rel(one, theirs[0]) < 1e-12

@@ -164,7 +164,7 @@ def _w1_derivatives(ca: Any, o: Any, g: fm.Gains, s: dict[str, Any], x: fm.Kinem
 
 _WRAPPER = """
 /* Batched entry points: n evaluations, row i of x, g (stride 0: shared) and out. */
-#define BATCH(NAME, SZ_IW, SZ_W, NOUT) \\
+#define BATCH(NAME, SZ_IW, SZ_W) \\
 int NAME##_batch(int n, const casadi_real* x, int sx, const casadi_real* g, int sg, \\
                  casadi_real* out, int so) { \\
   const casadi_real* arg[2]; casadi_real* res[1]; \\
@@ -199,7 +199,9 @@ def cache_dir() -> Path:
 
 
 def _compiler() -> str | None:
-    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    """The C compiler: $CC if it names one, else cc or gcc; None if there is none."""
+    cc = os.environ.get("CC")
+    return (shutil.which(cc) if cc else None) or shutil.which("cc") or shutil.which("gcc")
 
 
 def _generate_c(level: str, saturation: str, path: Path) -> None:
@@ -211,8 +213,8 @@ def _generate_c(level: str, saturation: str, path: Path) -> None:
     gen.add(flow)
     src = gen.dump()
     src += _WRAPPER
-    for f, nout in ((att, NR1), (flow, NY)):
-        src += f"BATCH({f.name()}, {f.sz_iw()}, {f.sz_w()}, {nout})\n"
+    for f in (att, flow):
+        src += f"BATCH({f.name()}, {f.sz_iw()}, {f.sz_w()})\n"
     path.write_text(src)
 
 
