@@ -21,25 +21,10 @@ from .control.kernel import NR1, NX, NY, X, Y, load_kernel
 from .hybrid_logic import full_level_jump, kinematic_jump
 from .params import ControlParams, gain_vector
 from .path_lifting import lift_batch
+from .trajectory import ReferenceSample
 
 _ZB = slice(X["z"].start, X["b2"].stop)  #: (z, b1, b2) in the kernel's input
 _ZB_DOT = slice(Y["z_dot"].start, Y["b2_dot"].stop)  #: (z', b1', b2') in its output
-
-
-@dataclass(frozen=True)
-class BatchReference:
-    """The reference of each flight at its control time: the fields of
-    :class:`~gcs_hybrid.trajectory.ReferenceSample` stacked, p..s (n, 3), R (n, 3, 3), w, wdot
-    (n, 3)."""
-
-    p: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    j: np.ndarray
-    s: np.ndarray
-    R: np.ndarray
-    w: np.ndarray
-    wdot: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -111,9 +96,10 @@ class BatchHybridController:
         return self.zb[:, 6:9]
 
     def update(self, t: np.ndarray, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
-               ref: BatchReference, active: np.ndarray | None = None) -> BatchCommand:
+               ref: ReferenceSample, active: np.ndarray | None = None) -> BatchCommand:
         """The commands at times ``t`` (n,) [s] for the flights in ``active`` (all if None);
-        inputs are for all n flights (rows of inactive flights are not read)."""
+        inputs are for all n flights (rows of inactive flights are not read), ``ref`` each
+        flight's reference sample stacked (p..s (n, 3), R (n, 3, 3), w, wdot (n, 3))."""
         n = len(self.h)
         idx = np.arange(n) if active is None else np.flatnonzero(active)
         if len(idx):
@@ -124,7 +110,7 @@ class BatchHybridController:
                             self.jumped.copy())
 
     def _update_rows(self, idx: np.ndarray, t: np.ndarray, p: np.ndarray, v: np.ndarray,
-                     R: np.ndarray, w: np.ndarray, ref: BatchReference) -> None:
+                     R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> None:
         m = len(idx)
         last = self._t[idx]
         seen = ~np.isnan(last)

@@ -34,7 +34,7 @@ from .actuator_model import (
     clip_to_limits,
     switch_command,
 )
-from .batch_controller import BatchHybridController, BatchReference
+from .batch_controller import BatchHybridController
 from .config import Config
 from .controller import HybridController
 from .estimation import EstimatorArrays, KalmanState, kf_init, kf_update
@@ -42,7 +42,7 @@ from .feasibility import require_feasible
 from .prediction import BatchHistory, actuator_state_at, predict, predict_batch
 from .rotations import quat_to_matrix
 from .summary import converged_now, table_summary
-from .trajectory import Reference, reference_from_config
+from .trajectory import Reference, ReferenceSample, reference_from_config
 
 #: control.csv columns: true state (p, v, q), reference, controller state, command, then the
 #: controller's view (est_*), true body rate and thrust, and the estimates.
@@ -354,8 +354,8 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     # The controller's inputs (rows of the flights it updates) and the references.
     view_p, view_v, view_w = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     view_R = np.tile(np.eye(3), (n, 1, 1))
-    ref = BatchReference(*(np.zeros((n, 3)) for _ in range(5)), np.tile(np.eye(3), (n, 1, 1)),
-                         np.zeros((n, 3)), np.zeros((n, 3)))
+    ref = ReferenceSample(np.zeros(n), *(np.zeros((n, 3)) for _ in range(5)),
+                          np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
     kept = COLUMNS if tables else _SUMMARY_COLUMNS
     keep = [_COL[c] for c in kept]
     table = np.full((n, int(n_ticks.max()), len(kept)), np.nan)
@@ -479,7 +479,7 @@ def _controller_views(idx: np.ndarray, t: float, st: BatchPlantState, kf: Kalman
 
 
 def _references(refs: list[Reference], group: np.ndarray, idx: np.ndarray, t: float,
-                out: BatchReference) -> None:
+                out: ReferenceSample) -> None:
     """Write the reference at ``t`` [s] into the rows ``idx`` of ``out``, one evaluation per
     reference."""
     for g in (np.unique(group[idx]).tolist() if len(refs) > 1 else (0,)):

@@ -6,10 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs_hybrid.batch_controller import BatchHybridController, BatchReference
+from gcs_hybrid.batch_controller import BatchHybridController
 from gcs_hybrid.config import config_from_dict
 from gcs_hybrid.controller import HybridController
 from gcs_hybrid.rotations import random_rotation
+from gcs_hybrid.trajectory import ReferenceSample
 from tests.randomstates import random_reference
 
 N = 6
@@ -37,7 +38,7 @@ def test_each_flight_of_a_batch_is_the_single_controller(level):
         active = rng.uniform(size=N) < 0.7
         t = t + np.where(active, rng.uniform(0.005, 0.03, N), 0.0)
         refs = [random_reference(rng) for _ in range(N)]
-        ref = BatchReference(*(np.array([getattr(r, f) for r in refs])
+        ref = ReferenceSample(t, *(np.array([getattr(r, f) for r in refs])
                                for f in ("p", "v", "a", "j", "s", "R", "w", "wdot")))
         p, v, w = rng.normal(size=(3, N, 3))
         R = np.array([random_rotation(rng) for _ in range(N)])
@@ -62,7 +63,7 @@ def test_a_batch_refuses_mixed_levels_and_times_that_do_not_advance():
     with pytest.raises(ValueError, match="controller.level"):
         BatchHybridController([cfgs[0], _configs("kinematic")[0]])
     batch = BatchHybridController(cfgs[:2])
-    ref = BatchReference(*(np.zeros((2, 3)),) * 5, np.array([np.eye(3)] * 2),
+    ref = ReferenceSample(np.zeros(2), *(np.zeros((2, 3)),) * 5, np.array([np.eye(3)] * 2),
                          np.zeros((2, 3)), np.zeros((2, 3)))
     state = (np.zeros((2, 3)), np.zeros((2, 3)), np.array([np.eye(3)] * 2), np.zeros((2, 3)))
     batch.update(np.array([1.0, 1.0]), *state, ref)
