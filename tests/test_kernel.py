@@ -201,9 +201,9 @@ def test_the_kernels_w1_derivatives_match_central_differences_along_the_flow(see
 def test_without_a_c_compiler_casadis_own_evaluation_gives_the_same_numbers(level, monkeypatch):
     from gcs_hybrid.control import kernel as kmod
 
+    compiled = load_kernel(level)
     monkeypatch.setattr(kmod, "_compiler", lambda: None)
     vm = kmod.load_kernel.__wrapped__(level)
-    compiled = load_kernel(level)
     assert compiled.compiled and not vm.compiled
     rng = np.random.default_rng(8)
     x = rng.normal(size=(5, NX))
