@@ -1,6 +1,7 @@
 """``python -m bench`` (or ``make bench``): every benchmark, in one table.
 
-``--quick`` shortens the real-time flights (20 s instead of 60 s)."""
+``--quick`` shortens the real-time flights (20 s instead of 60 s) and the soak (3 minutes instead
+of 30)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from . import (
     bench_lockstep,
     bench_plant,
     bench_sitl,
+    bench_soak,
     bench_startup,
 )
 from .table import Row, print_table
@@ -20,8 +22,10 @@ from .table import Row, print_table
 
 def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m bench")
-    ap.add_argument("--quick", action="store_true", help="20 s real-time flights")
-    seconds = 20.0 if ap.parse_args().quick else 60.0
+    ap.add_argument("--quick", action="store_true",
+                    help="20 s real-time flights, a 3 minute soak")
+    quick = ap.parse_args().quick
+    seconds, soak_minutes = (20.0, 3.0) if quick else (60.0, 30.0)
     rows: list[Row] = []
     for section, run in (("controller", bench_controller.run),
                          ("lockstep", bench_lockstep.run),
@@ -29,7 +33,8 @@ def main() -> None:
                          ("plant", bench_plant.run),
                          ("cold start", bench_startup.run),
                          ("SITL vehicle", lambda: bench_sitl.run(seconds)),
-                         ("ground station", lambda: bench_ground_station.run(seconds))):
+                         ("ground station", lambda: bench_ground_station.run(seconds)),
+                         ("soak", lambda: bench_soak.run(soak_minutes))):
         rows += [(f"{section}: {row[0]}", *row[1:]) for row in run()]
     print_table(rows)
 
