@@ -10,6 +10,7 @@ import argparse
 from . import (
     bench_batch,
     bench_controller,
+    bench_fuzz,
     bench_ground_station,
     bench_lockstep,
     bench_plant,
@@ -34,6 +35,7 @@ def main() -> None:
                          ("cold start", bench_startup.run),
                          ("SITL vehicle", lambda: bench_sitl.run(seconds)),
                          ("ground station", lambda: bench_ground_station.run(seconds)),
+                         ("fuzz", bench_fuzz.run),
                          ("soak", lambda: bench_soak.run(soak_minutes))):
         rows += [(f"{section}: {row[0]}", *row[1:]) for row in run()]
     print_table(rows)

@@ -14,17 +14,25 @@ addresses, which both ends take for their peer's) and into the mocap port.
 
 from __future__ import annotations
 
+import json
 import math
 import select
 import socket
 import struct
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+import yaml
 from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
 
 LOOPBACK = "127.0.0.1"
 NASTY = (math.nan, math.inf, -math.inf, 1e38, -1e38)
@@ -286,3 +294,63 @@ class FuzzRelay(threading.Thread):
             sock.sendto(data, addr)
         except OSError as exc:
             self.counts.errors.append(f"{addr}: {exc}")
+
+
+@dataclass
+class FuzzedFlight:
+    """The outcome of :func:`fly_fuzzed`: the ground station's exit status and output, its
+    summary.json, the vehicle's counts.json and what the relay did."""
+
+    returncode: int
+    output: str
+    summary: dict
+    vehicle_counts: dict
+    relay: RelayCounts
+    fuzz_done: bool
+
+
+def _events(path: Path) -> list[dict]:
+    text = path.read_text() if path.exists() else ""
+    return [json.loads(line) for line in text[:text.rfind("\n") + 1].splitlines()]
+
+
+def fly_fuzzed(cfg: Config, run: Path, n_frames: int, spread_s: float, seed: int = 7,
+               timeout_s: float = 120.0) -> FuzzedFlight:
+    """Fly ``cfg`` with ``gcs-hybrid fly`` against ``sitl-plant`` through a :class:`FuzzRelay`
+    that sends ``n_frames`` bad datagrams to each port over ``spread_s`` from the takeoff.
+    The ground station's run directory is ``run/gcs``, the vehicle's ``run/plant``."""
+    rng = np.random.default_rng(seed)
+    fuzz = (bad_telemetry(rng, n_frames), bad_datagrams(rng, n_frames), bad_mocap(rng, n_frames))
+    link_port, mocap_port = free_udp_port(), free_udp_port()
+    cfg = cfg.replace({"link.url": f"udpin:{LOOPBACK}:{link_port}",
+                       "mocap_input.url": f"udpin:{LOOPBACK}:{mocap_port}"})
+    run.mkdir(parents=True)
+    config = run / "gcs.yaml"
+    config.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+    relay = FuzzRelay(link_port, mocap_port, *fuzz, spread_s)
+    relay.start()
+    plant = start_plant(cfg, run / "plant", relay.vehicle_port, mocap_port)
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs_hybrid.cli", "fly", str(config),
+                            "--out", str(run / "gcs")], stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    try:
+        end = time.monotonic() + timeout_s
+        events = run / "gcs" / "events.jsonl"
+        while gcs.poll() is None and time.monotonic() < end and not any(
+                e.get("phase") == "takeoff" for e in _events(events)):
+            time.sleep(0.05)
+        relay.start_fuzz()
+        try:
+            out, _ = gcs.communicate(timeout=max(end - time.monotonic(), 1.0))
+        except subprocess.TimeoutExpired:
+            gcs.kill()
+            out, _ = gcs.communicate()
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+        stop_plant(plant)
+        relay.stop()
+    summary_path = run / "gcs" / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    counts = json.loads((run / "plant" / "counts.json").read_text())
+    return FuzzedFlight(gcs.returncode, out, summary, counts, relay.counts, relay.fuzz_done)
