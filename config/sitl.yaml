@@ -60,7 +60,7 @@ plant:
   disturbance_m_s2: [0.0, 0.0, 0.0]
   disturbance_steps: []
   # The real-time MAVLink vehicle (sitl-plant) only; the lockstep simulator ignores these.
-  mavlink_url: udpout:127.0.0.1:14540   # PX4 SITL's offboard link: sends there, takes commands on that socket
+  mavlink_url: udpout:127.0.0.1:14540   # PX4 SITL's offboard link: sends there, takes commands on that socket (or serial:PATH:BAUD)
   mocap_url: udpout:127.0.0.1:14541     # ATT_POS_MOCAP goes here
   system_id: 1
   offboard_loss_timeout_s: 1.0          # PX4's COM_OF_LOSS_T: then AUTO.LAND
@@ -84,6 +84,15 @@ plant:
     gust_m_s: 0.0                       # gust standard deviation per axis (Gauss-Markov)
     gust_time_constant_s: 1.0
     drag_per_mass_1_s: 0.3
+    seed: 0
+  radio:                                # with mavlink_url serial:PATH:BAUD: the emulated SiK radio pair
+    air_speed_kbps: 64.0                # SiK defaults: AIR_SPEED 64, ECC 0 (packets hold whole frames)
+    ecc: false
+    packet_bytes: 248                   # largest air packet's data (252 less the trailer)
+    buffer_bytes: 1850                  # the radio's serial buffer; bytes past it are dropped
+    latency_s: 0.005                    # added to each packet's serial and air times (assumed)
+    jitter_s: 0.01                      # plus up to this, uniform (assumed)
+    loss: 0.0                           # probability an air packet is lost, each way
     seed: 0
 mocap:
   rate_hz: 100.0

@@ -277,6 +277,52 @@ class WindConfig:
 
 
 @dataclass(frozen=True)
+class RadioConfig:
+    """The SiK-class radio pair between ``sitl-plant`` and the ground station when
+    ``plant.mavlink_url`` is ``serial:PATH:BAUD`` (see :mod:`sitl_plant.radio`; the serial
+    rate is the URL's BAUD). Defaults are SiK's (firmware parameters.c): AIR_SPEED 64 kbps,
+    ECC 0, MAVLINK 1 (packets hold whole frames); ``packet_bytes``: the most data of an air
+    packet (252 less the 4-byte trailer, tdm.c); ``buffer_bytes``: the radio's serial receive
+    buffer (1850 on Si1000 boards, serial.c), past which bytes are dropped. ``latency_s`` and
+    ``jitter_s`` [s] stand for what the model does not time one by one (a wait for a transmit
+    window, a frequency hop, the radio's processing): assumed, not measured. ``loss``: the
+    probability an air packet is lost (per direction; ``seed`` draws it and the jitter).
+    """
+
+    air_speed_kbps: float = 64.0
+    ecc: bool = False
+    packet_bytes: int = 248
+    buffer_bytes: int = 1850
+    latency_s: float = 0.005
+    jitter_s: float = 0.01
+    loss: float = 0.0
+    seed: int = 0
+
+    def validate(self, key: str) -> None:
+        _check(2 <= self.air_speed_kbps <= 250, f"{key}.air_speed_kbps",
+               "a SiK air rate in [2, 250] kbps", self.air_speed_kbps)
+        _check(16 <= self.packet_bytes <= 248, f"{key}.packet_bytes", "a size in [16, 248] bytes",
+               self.packet_bytes)
+        _check(self.buffer_bytes >= 280, f"{key}.buffer_bytes",
+               "a buffer of at least one MAVLink frame (280 bytes)", self.buffer_bytes)
+        for name in ("latency_s", "jitter_s"):
+            value = getattr(self, name)
+            _check(0 <= value <= 10, f"{key}.{name}", "a time in [0, 10] s", value)
+        _check(0 <= self.loss < 1, f"{key}.loss", "a probability in [0, 1)", self.loss)
+
+
+def _check_mavlink_url(url: str, key: str) -> None:
+    """The vehicle's MAVLink endpoint: a UDP one (see :func:`_check_url`) or ``serial:PATH:BAUD``
+    (a pseudo-terminal at PATH through the emulated radio)."""
+    if not url.startswith("serial:"):
+        _check_url(url, key)
+        return
+    path, _, baud = url.removeprefix("serial:").rpartition(":")
+    _check(bool(path) and baud.isdigit() and 1200 <= int(baud) <= 230400, key,
+           "'serial:PATH:BAUD' with BAUD in [1200, 230400]", url)
+
+
+@dataclass(frozen=True)
 class PlantConfig:
     """The simulated vehicle (``sitl_plant``): model, initial state, disturbances.
 
@@ -302,7 +348,8 @@ class PlantConfig:
     disturbance_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
     disturbance_steps: tuple[DisturbanceStep, ...] = ()
     # The real-time MAVLink vehicle (``sitl-plant``) only; the lockstep simulator ignores these.
-    #: MAVLink endpoint of the vehicle (PX4 SITL's offboard link by default).
+    #: MAVLink endpoint of the vehicle (PX4 SITL's offboard link by default), or
+    #: ``serial:PATH:BAUD``: a pseudo-terminal at PATH behind an emulated radio (``radio``).
     mavlink_url: str = "udpout:127.0.0.1:14540"
     #: Where the emulated mocap sends ATT_POS_MOCAP.
     mocap_url: str = "udpout:127.0.0.1:14541"
@@ -320,10 +367,11 @@ class PlantConfig:
     telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
     link: LinkFaultConfig = field(default_factory=LinkFaultConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    radio: RadioConfig = field(default_factory=RadioConfig)
 
     def validate(self, key: str) -> None:
         _check(self.model in ("rate", "torque"), f"{key}.model", "'rate' or 'torque'", self.model)
-        _check_url(self.mavlink_url, f"{key}.mavlink_url")
+        _check_mavlink_url(self.mavlink_url, f"{key}.mavlink_url")
         _check_url(self.mocap_url, f"{key}.mocap_url")
         _check(1 <= self.system_id <= 255, f"{key}.system_id", "an id in [1, 255]",
                self.system_id)
@@ -334,6 +382,7 @@ class PlantConfig:
         self.telemetry.validate(f"{key}.telemetry")
         self.link.validate(f"{key}.link")
         self.wind.validate(f"{key}.wind")
+        self.radio.validate(f"{key}.radio")
         _check(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
                self.physics_rate_hz)
         _check(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",

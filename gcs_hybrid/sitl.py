@@ -5,21 +5,30 @@ Ctrl-C at the terminal reaches the ground station only, which then lands the veh
 logs under ``RUN_DIR/plant/``. It is started with ``--exit-when-landed-after-offboard-loss``: if the
 ground station dies, the plant behaves as a real vehicle would (offboard loss -> land -> disarm)
 and then exits by itself. After a normal flight the ground station stops it with SIGTERM.
+
+With a serial ``link.url`` (``serial:DEVICE:BAUD``, a radio) the link is a pseudo-terminal the
+plant opens at ``RUN_DIR/radio.tty`` (DEVICE is not used) behind its emulated SiK-class radio
+pair at BAUD (``plant.radio``); the ground station opens it as its radio once it is there.
 """
 
 from __future__ import annotations
 
+import asyncio
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any, TextIO
 
 from .config import Config
 from .flight import Flight
+from .mavlink_link import LinkError
 from .run_dir import write_config
 
 PLANT_STOP_TIMEOUT_S = 10.0
+#: The longest wait for the plant to open its end of a serial link [s].
+PLANT_OPEN_TIMEOUT_S = 10.0
 
 
 def free_udp_port() -> int:
@@ -29,10 +38,13 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def start_plant(cfg: Config, plant_dir: Path, link_port: int, mocap_port: int) -> subprocess.Popen:
-    """Start the plant sending to our link and mocap ports; its config and logs in plant_dir."""
+def start_plant(cfg: Config, plant_dir: Path, link: int | str,
+                mocap_port: int) -> subprocess.Popen:
+    """Start the plant sending to our mocap port and to our link port (an int: udpout there on
+    loopback) or on the MAVLink URL ``link``; its config and logs in plant_dir."""
     plant_dir.mkdir(parents=True, exist_ok=True)
-    plant_cfg = cfg.replace({"plant.mavlink_url": f"udpout:127.0.0.1:{link_port}",
+    mavlink_url = link if isinstance(link, str) else f"udpout:127.0.0.1:{link}"
+    plant_cfg = cfg.replace({"plant.mavlink_url": mavlink_url,
                              "plant.mocap_url": f"udpout:127.0.0.1:{mocap_port}",
                              "plant.signing_key_file": (cfg.plant.signing_key_file
                                                         or cfg.link.signing_key_file)})
@@ -54,16 +66,39 @@ def stop_plant(proc: subprocess.Popen) -> int:
     return proc.wait()
 
 
+async def wait_for_device(proc: subprocess.Popen, device: Path, plant_dir: Path) -> None:
+    """Wait until the plant has linked its pseudo-terminal at ``device`` (LinkError if it
+    exits or takes longer than PLANT_OPEN_TIMEOUT_S)."""
+    end = time.monotonic() + PLANT_OPEN_TIMEOUT_S
+    while not device.exists():
+        if proc.poll() is not None or time.monotonic() > end:
+            raise LinkError(f"link.url serial:{device}: the plant did not open its radio "
+                            f"(see {plant_dir / 'stdout.log'})")
+        await asyncio.sleep(0.02)
+
+
 async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout) -> dict[str, Any]:
     """Start the plant, fly the flight against it, stop it; the flight's summary."""
-    link_port, mocap_port = free_udp_port(), free_udp_port()
-    gs_cfg = cfg.replace({"link.url": f"udpin:127.0.0.1:{link_port}",
+    mocap_port = free_udp_port()
+    plant_dir = run_dir / "plant"
+    if cfg.link.url.startswith("serial:"):
+        device = run_dir / "radio.tty"
+        link_url = f"serial:{device}:{cfg.link.url.rpartition(':')[2]}"
+        plant_link: int | str = link_url
+        where = f"MAVLink on {link_url} (emulated radio)"
+    else:
+        link_port = free_udp_port()
+        link_url, plant_link = f"udpin:127.0.0.1:{link_port}", link_port
+        where = f"MAVLink on udp 127.0.0.1:{link_port}"
+    gs_cfg = cfg.replace({"link.url": link_url,
                           "mocap_input.url": f"udpin:127.0.0.1:{mocap_port}"})
     flight = Flight(gs_cfg, run_dir, out)
-    proc = start_plant(cfg, run_dir / "plant", link_port, mocap_port)
-    print(f"sitl: plant pid {proc.pid}, MAVLink on udp 127.0.0.1:{link_port}, "
-          f"mocap on udp 127.0.0.1:{mocap_port}, logs in {run_dir / 'plant'}", file=out, flush=True)
+    proc = start_plant(cfg, plant_dir, plant_link, mocap_port)
+    print(f"sitl: plant pid {proc.pid}, {where}, mocap on udp 127.0.0.1:{mocap_port}, "
+          f"logs in {plant_dir}", file=out, flush=True)
     try:
+        if isinstance(plant_link, str):
+            await wait_for_device(proc, device, plant_dir)
         return await flight.run()
     finally:
         stop_plant(proc)

@@ -92,6 +92,8 @@ class UdpSocket:
     sender (nothing is sent before someone has sent to it).
     """
 
+    datagram = True  #: what ``receive`` returns are datagrams (a frame never spans two)
+
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

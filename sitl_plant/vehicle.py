@@ -38,6 +38,7 @@ from .mavlink_io import Endpoint, MavlinkLink, UdpSocket
 from .mocap_stream import MocapStream, att_pos_mocap
 from .px4_state import Motors, Px4State
 from .realtime import RealtimeLoop
+from .serial_port import SerialPort, open_transport
 from .telemetry import Snapshot, Telemetry
 from .wind import Wind
 
@@ -98,9 +99,11 @@ class SitlVehicle:
         self.tlog = TlogWriter(self.log_dir / "link.tlog")
         key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
                else None)
-        self.link = MavlinkLink(UdpSocket(Endpoint.parse(cfg.plant.mavlink_url)),
-                                cfg.plant.system_id, cfg.plant.link, self.tlog, self._unix_time,
-                                signing_key=key, vehicle_time=self._vehicle_time)
+        transport = open_transport(cfg.plant)
+        #: The emulated radio when the link is serial (its downlink is released every step).
+        self.radio = transport if isinstance(transport, SerialPort) else None
+        self.link = MavlinkLink(transport, cfg.plant.system_id, cfg.plant.link, self.tlog,
+                                self._unix_time, signing_key=key, vehicle_time=self._vehicle_time)
         self.mocap_sock = UdpSocket(Endpoint.parse(cfg.plant.mocap_url))
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
@@ -164,6 +167,8 @@ class SitlVehicle:
         for msg in self.telemetry.streams(t, snap):
             self.link.send(t, msg)
         self.link.flush(t)
+        if self.radio is not None:
+            self.radio.service()
         if k % self._csv_every == 0:
             self._write_row()
         if k % self._flush_every == 0:
@@ -232,6 +237,7 @@ class SitlVehicle:
             "realtime": self.loop.stats.as_dict(),
             "offboard_losses_s": [round(t, 3) for t in self.px4.offboard_losses],
             "vehicle_time_s": round(self.state.t, 3),
+            **({"radio": self.radio.counts()} if self.radio is not None else {}),
         }
 
     def close(self) -> dict[str, object]:
