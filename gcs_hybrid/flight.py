@@ -20,7 +20,7 @@ import signal
 import statistics
 import sys
 import time
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
@@ -37,7 +37,7 @@ from .controller import HybridController
 from .estimation import KalmanState, kf_init, kf_update
 from .feasibility import require_feasible
 from .flight_log import FlightLog
-from .link_budget import link_budget
+from .link_budget import downlink_Bps, link_budget
 from .lockstep import COLUMNS
 from .mavlink_link import LinkError, MavlinkLink
 from .mocap_forward import odometry, vision_position_estimate
@@ -207,9 +207,11 @@ class Flight:
             if not guid_options_take_thrust(value):
                 raise FlightError(f"GUID_OPTIONS = {int(value)}: bit 3 (thrust as thrust) is not "
                                   f"set; ArduPilot would read the thrust field as a climb rate")
-        bytes0, t0 = self.link.stats.bytes_in, self.clock()
+        received0, t0 = Counter(self.link.stats.received), self.clock()
         await asyncio.sleep(1.0)  # the TIMESYNC exchange settles; downlink measured meanwhile
-        budget = link_budget(cfg, (self.link.stats.bytes_in - bytes0) / (self.clock() - t0))
+        down = downlink_Bps(self.link.stats.received - received0, self.clock() - t0,
+                            cfg.link.signing_key_file is not None)
+        budget = link_budget(cfg, down)
         self.say(budget.text())
         self.event("preflight", check="link_budget", verdict=budget.verdict, text=budget.text())
         if budget.verdict == "refuse":

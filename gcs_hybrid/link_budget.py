@@ -5,16 +5,25 @@ the message can have (MAVLink 2 trims trailing zeros, so real traffic is at most
 on 8N1 serial carries baud / 10 bytes per second, shared by both directions on the half-duplex
 radios (SiK) used with small vehicles; the check compares uplink + measured downlink against
 ``budget_margin`` of it: over capacity refuses, over the margin warns.
+
+The downlink is measured on the ground, where MAVLink 2 trims the zero body rates and
+velocities off the vehicle's messages (ATTITUDE: 28 bytes on the floor, 40 in flight), so it is
+counted by message at the largest frame each can have (:func:`downlink_Bps`), as the uplink is.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
 
 from .config import Config
 
 _HEADER_CRC = 12
 _SIGNATURE = 13
+#: A MAVLink 2 payload's most bytes (for a message this dialect does not know).
+_MAX_PAYLOAD = 255
 #: Largest payloads [bytes] (MAVLink common.xml, with extensions).
 PAYLOAD = {"SET_ATTITUDE_TARGET": 39, "HEARTBEAT": 9, "TIMESYNC": 18, "ODOMETRY": 232,
            "VISION_POSITION_ESTIMATE": 116}
@@ -54,6 +63,17 @@ class LinkBudget:
 
 def frame_bytes(msg_type: str, signed: bool) -> int:
     return PAYLOAD[msg_type] + _HEADER_CRC + (_SIGNATURE if signed else 0)
+
+
+def downlink_Bps(received: Mapping[str, int], seconds: float, signed: bool) -> float:
+    """Bytes per second of the messages ``received`` (counts by type) over ``seconds``, each at
+    its largest frame (pymavlink's full payload, extensions included)."""
+    total = 0
+    for name, count in received.items():
+        cls = getattr(mavlink, f"MAVLink_{name.lower()}_message", None)
+        payload = cls.unpacker.size if cls is not None else _MAX_PAYLOAD
+        total += count * (payload + _HEADER_CRC + (_SIGNATURE if signed else 0))
+    return total / seconds
 
 
 def radio_baud(cfg: Config) -> int:

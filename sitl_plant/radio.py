@@ -121,7 +121,7 @@ class RadioStats:
     packets: int = 0
     lost_packets: int = 0
     lost_bytes: int = 0
-    delivered_bytes: int = 0
+    delivered_bytes: int = 0  #: out of the receiving radio's serial port
 
     def as_dict(self) -> dict[str, int]:
         return dict(vars(self))
@@ -201,6 +201,7 @@ class Radio:
         out = []
         while self._flight and self._flight[0][0] <= t:
             out.append(self._flight.popleft())
+            self.stats.delivered_bytes += len(out[-1][1])
         return out
 
     # -- inside ------------------------------------------------------------------------------
@@ -279,5 +280,4 @@ class Radio:
         jitter = self.jitter_s * self._rng.random() if self.jitter_s > 0 else 0.0
         arrive = air_end + self.latency_s + jitter
         self._out_free = max(arrive, self._out_free) + len(packet) * self.byte_s
-        self.stats.delivered_bytes += len(packet)
         self._flight.append((self._out_free, packet))
