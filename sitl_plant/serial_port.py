@@ -20,6 +20,8 @@ import collections
 import errno
 import fcntl
 import os
+import struct
+import termios
 import time
 import tty
 from collections.abc import Callable
@@ -136,6 +138,11 @@ class SerialPort:
                 self.send_errors += 1
                 self.unwritten_bytes += len(packet) - written
 
+    def _unread(self) -> int:
+        """Bytes written to the ground station's side that it has not read yet (they are lost
+        when the master closes)."""
+        return struct.unpack("i", fcntl.ioctl(self._slave, termios.FIONREAD, b"\0\0\0\0"))[0]
+
     def counts(self) -> dict[str, object]:
         """Both directions' radio counts, and what could not be written."""
         return {"uplink": self.uplink.stats.as_dict(), "downlink": self.downlink.stats.as_dict(),
@@ -143,11 +150,12 @@ class SerialPort:
 
     def close(self) -> None:
         """Let the downlink radio deliver what it holds (a radio is powered apart from the
-        autopilot: the last COMMAND_ACK still reaches the ground), at most DRAIN_S; then close
+        autopilot: the last COMMAND_ACK still reaches the ground) and the ground station read
+        it, at most DRAIN_S; then close
         both ends and remove the link at PATH if it is still this port's."""
         end = time.monotonic() + DRAIN_S
         self.service()
-        while not self.downlink.empty and time.monotonic() < end:
+        while (not self.downlink.empty or self._unread()) and time.monotonic() < end:
             time.sleep(_DRAIN_POLL_S)
             self.service()
         if self.url.path.is_symlink() and os.readlink(self.url.path) == self.device:
