@@ -64,6 +64,8 @@ plant:
   mocap_url: udpout:127.0.0.1:14541     # ATT_POS_MOCAP goes here
   system_id: 1
   offboard_loss_timeout_s: 1.0          # PX4's COM_OF_LOSS_T: then AUTO.LAND
+  gcs_timeout_s: 10.0                   # PX4's COM_DL_LOSS_T: no GCS HEARTBEAT -> AUTO.LAND; or exit if disarmed
+  position_valid_s: 5.0                 # PX4's EKF2_NOAID_TOUT: a forwarded mocap pose keeps the position
   start_on_floor: true                  # at rest on the floor below initial_position_m
   state_log_hz: 100.0                   # true-state CSV in the log directory
   telemetry:                            # stream rates [Hz], 0 = off (HEARTBEAT is always 1 Hz)

@@ -312,6 +312,14 @@ class PlantConfig:
     signing_key_file: str | None = None
     #: PX4's COM_OF_LOSS_T: no valid setpoint for this long in OFFBOARD -> AUTO.LAND [s].
     offboard_loss_timeout_s: float = 1.0
+    #: PX4's COM_DL_LOSS_T (its default): no ground-station HEARTBEAT for this long -> AUTO.LAND
+    #: if armed; a plant started by a ground station (``--exit-when-gcs-gone``) exits when it is
+    #: disarmed on the floor and none came for this long, counted from its start if none ever
+    #: came (the ground station's first HEARTBEAT comes about 1 s after the plant starts) [s].
+    gcs_timeout_s: float = 10.0
+    #: PX4's EKF2_NOAID_TOUT: a forwarded mocap position (ODOMETRY, VISION_POSITION_ESTIMATE)
+    #: keeps the position estimate valid this long; AUTO.LAND holds position with one [s].
+    position_valid_s: float = 5.0
     #: Start at rest on the floor below ``initial_position_m`` (a real vehicle is switched on on
     #: the ground); false: start where ``initial_*`` say.
     start_on_floor: bool = True
@@ -329,6 +337,10 @@ class PlantConfig:
                self.system_id)
         _check(self.offboard_loss_timeout_s > 0, f"{key}.offboard_loss_timeout_s",
                "a timeout > 0 s", self.offboard_loss_timeout_s)
+        _check(self.gcs_timeout_s > 0, f"{key}.gcs_timeout_s", "a timeout > 0 s",
+               self.gcs_timeout_s)
+        _check(self.position_valid_s > 0, f"{key}.position_valid_s", "a time > 0 s",
+               self.position_valid_s)
         _check(0 < self.state_log_hz <= self.physics_rate_hz, f"{key}.state_log_hz",
                f"a rate in (0, physics_rate_hz={self.physics_rate_hz}] Hz", self.state_log_hz)
         self.telemetry.validate(f"{key}.telemetry")

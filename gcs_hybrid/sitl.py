@@ -40,7 +40,7 @@ def start_plant(cfg: Config, plant_dir: Path, link_port: int, mocap_port: int) -
     out = (plant_dir / "stdout.log").open("w")
     return subprocess.Popen(
         [sys.executable, "-m", "sitl_plant", "--config", str(plant_dir / "config.yaml"),
-         "--log-dir", str(plant_dir), "--exit-when-landed-after-offboard-loss"],
+         "--log-dir", str(plant_dir), "--exit-when-gcs-gone"],
         stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
 
 

@@ -1,10 +1,11 @@
 """``sitl-plant``: the identified mQX as a real-time MAVLink vehicle (PX4 face).
 
     sitl-plant [--config FILE] [--set key=value ...] [--log-dir DIR]
-               [--exit-when-landed-after-offboard-loss]
+               [--exit-when-gcs-gone]
 
-Prints where it talks, runs until SIGINT / SIGTERM (or, with the last option, until an
-offboard-loss failsafe has landed and disarmed it), then prints the counts as one JSON line
+Prints where it talks, runs until SIGINT / SIGTERM (or, with the last option, until its ground
+station is gone and it is disarmed on the floor: landed by an offboard-loss failsafe, or no GCS
+HEARTBEAT for ``plant.gcs_timeout_s``), then prints the counts as one JSON line
 (``sitl-plant: counts {...}``), also written to ``counts.json`` in the log directory.
 """
 
@@ -34,9 +35,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a config key, e.g. --set plant.mavlink_url=udpin:127.0.0.1:0")
     p.add_argument("--log-dir", help="where link.tlog, state.csv, counts.json go "
                                      "(default: <sim.logs_dir>/sitl-plant-<UTC time>)")
-    p.add_argument("--exit-when-landed-after-offboard-loss", action="store_true",
-                   help="exit by itself once an offboard-loss failsafe has landed and disarmed "
-                        "the vehicle (for a plant started by a ground station)")
+    p.add_argument("--exit-when-gcs-gone", "--exit-when-landed-after-offboard-loss",
+                   action="store_true",
+                   help="exit by itself once the ground station is gone and the vehicle is "
+                        "disarmed on the floor: landed by an offboard-loss failsafe, or no GCS "
+                        "HEARTBEAT for plant.gcs_timeout_s (for a plant started by a ground "
+                        "station; the second spelling is the old one)")
     return p
 
 
@@ -64,7 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        vehicle = SitlVehicle(cfg, log_dir, args.exit_when_landed_after_offboard_loss)
+        vehicle = SitlVehicle(cfg, log_dir, args.exit_when_gcs_gone)
     except SigningKeyError as exc:
         print(f"sitl-plant: plant.signing_key_file: {exc}", file=sys.stderr)
         return 2

@@ -13,11 +13,17 @@ Semantics kept from PX4:
 - AUTO.LAND (and, with no RC and no position controller here, any other mode in the air)
   descends; touchdown detected in AUTO.LAND disarms.
 - Disarming in the air is DENIED unless forced (param2 = 21196, PX4's kill magic).
+- Data-link loss (COM_DL_LOSS_T = ``gcs_timeout_s``, with NAV_DLL_ACT = Land): once a ground
+  station's HEARTBEAT (MAV_TYPE_GCS) has been heard, none for ``gcs_timeout_s`` switches an armed
+  vehicle to AUTO.LAND (on the floor, the land detector then disarms it at once).
+- A position estimate (EKF2 fusing forwarded mocap: ODOMETRY / VISION_POSITION_ESTIMATE) lasts
+  ``position_valid_s`` (EKF2_NOAID_TOUT) after the last one: AUTO.LAND holds position with one.
 """
 
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass
 
 #: Setpoint stream needed before OFFBOARD is accepted: longest gap [s] (> 2 Hz) and duration [s].
@@ -150,23 +156,47 @@ class SetpointStream:
         return float("inf") if self.last is None else t - self.last
 
 
+class PositionAiding:
+    """Whether the vehicle has a position estimate: an external position arrived within the
+    last ``valid_s`` [s] (EKF2 dead-reckons that long without aiding, then drops the position)."""
+
+    def __init__(self, valid_s: float) -> None:
+        self.valid_s = valid_s
+        self.last: float | None = None
+
+    def on_position(self, t: float) -> None:
+        self.last = t
+
+    def valid(self, t: float) -> bool:
+        return self.last is not None and t - self.last <= self.valid_s
+
+
 class Px4State:
     """Arming, flight mode, offboard stream and loss, land detector.
 
     ``landed`` is the land-detector state at ``t0`` [s] (True for a vehicle switched on on the
-    floor).
+    floor). ``gcs_timeout_s`` [s]: the data-link loss timeout (infinite: none);
+    ``position_valid_s`` [s]: how long a forwarded position lasts (0: never used).
     STATUSTEXT lines raised by :meth:`update` (failsafes, auto-disarm) collect in
     :meth:`pop_texts`.
     """
 
-    def __init__(self, offboard_loss_timeout_s: float, landed: bool, t0: float = 0.0) -> None:
+    def __init__(self, offboard_loss_timeout_s: float, landed: bool, t0: float = 0.0, *,
+                 gcs_timeout_s: float = math.inf, position_valid_s: float = 0.0) -> None:
         self.offboard_loss_timeout_s = offboard_loss_timeout_s
+        self.gcs_timeout_s = gcs_timeout_s
+        self.position = PositionAiding(position_valid_s)
         self.armed = False
         self.mode = POSCTL
         self.landed = landed
         self.setpoints = SetpointStream()
         #: Vehicle time [s] of each offboard-loss failsafe.
         self.offboard_losses: list[float] = []
+        #: Vehicle time [s] of each data-link loss, and of the last GCS HEARTBEAT (None: none yet).
+        self.gcs_losses: list[float] = []
+        self.gcs_last: float | None = None
+        self._t0 = t0
+        self._gcs_lost = False
         self._touching_since: float | None = t0 - LANDED_HOLD_S if landed else None
         self._texts: list[str] = []
 
@@ -177,6 +207,17 @@ class Px4State:
     def on_setpoint(self, t: float) -> None:
         """A valid SET_ATTITUDE_TARGET arrived at ``t``."""
         self.setpoints.on_setpoint(t)
+
+    def on_gcs_heartbeat(self, t: float) -> None:
+        """A ground station's HEARTBEAT arrived at ``t``."""
+        self.gcs_last = t
+        if self._gcs_lost:
+            self._gcs_lost = False
+            self._texts.append("Data link regained")
+
+    def gcs_silence(self, t: float) -> float:
+        """Seconds without a GCS HEARTBEAT at ``t``: since the last one, or since ``t0``."""
+        return t - (self._t0 if self.gcs_last is None else self.gcs_last)
 
     def request_arm(self, t: float, arm: bool, force: bool) -> Decision:
         """MAV_CMD_COMPONENT_ARM_DISARM."""
@@ -203,7 +244,8 @@ class Px4State:
         return Decision(Result.ACCEPTED)
 
     def update(self, t: float, touching_floor: bool) -> None:
-        """Advance the commander to ``t``: land detector, offboard loss, disarm on touchdown.
+        """Advance the commander to ``t``: land detector, offboard loss, data-link loss, disarm
+        on touchdown.
 
         ``touching_floor``: the vehicle rests on the floor (its land-detector input).
         """
@@ -218,9 +260,30 @@ class Px4State:
             self.mode = AUTO_LAND
             self.offboard_losses.append(t)
             self._texts.append("Failsafe activated: no offboard signal, landing")
+        if (self.gcs_last is not None and not self._gcs_lost
+                and self.gcs_silence(t) > self.gcs_timeout_s):
+            self._gcs_lost = True
+            self.gcs_losses.append(t)
+            self._texts.append("Connection to ground station lost")
+            if self.armed and self.mode != AUTO_LAND:
+                self.mode = AUTO_LAND
+                self._texts.append("Failsafe activated: no GCS connection, landing")
         if self.armed and self.landed and self.mode == AUTO_LAND:
             self.armed = False
             self._texts.append("Landing detected, disarmed")
+
+    def exit_reason(self, t: float) -> str | None:
+        """Why a plant started by a ground station should end now (None: it should not): its
+        ground station is gone and the vehicle is disarmed on the floor, after an offboard-loss
+        failsafe or with no GCS HEARTBEAT for ``gcs_timeout_s`` (since ``t0`` if none came)."""
+        if self.armed or not self.landed:
+            return None
+        if self.offboard_losses:
+            return "landed and disarmed after offboard loss"
+        if self.gcs_silence(t) > self.gcs_timeout_s:
+            return (f"no ground station: no GCS HEARTBEAT for {self.gcs_timeout_s:g} s, "
+                    "disarmed on the ground")
+        return None
 
     def motors(self) -> Motors:
         """What drives the motors now."""

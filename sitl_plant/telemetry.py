@@ -1,5 +1,6 @@
 """The vehicle's MAVLink face, as PX4's: telemetry streams, and answers to what a ground
-station sends (COMMAND_LONG / COMMAND_INT, SET_ATTITUDE_TARGET, TIMESYNC, PING, HEARTBEAT).
+station sends (COMMAND_LONG / COMMAND_INT, SET_ATTITUDE_TARGET, TIMESYNC, PING, HEARTBEAT, and
+forwarded mocap: ODOMETRY / VISION_POSITION_ESTIMATE).
 
 Pure: every method takes the vehicle time ``t`` [s] (since boot: ``time_boot_ms`` is t in ms,
 TIMESYNC.tc1 t in ns) and returns the messages to send; nothing here reads a clock or a socket.
@@ -214,8 +215,26 @@ class Telemetry:
                     msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent())])
             return Response() if self._for_us(msg.target_system) else Response("other_target")
         if kind == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                self.px4.on_gcs_heartbeat(t)
             return Response()
+        if kind in ("ODOMETRY", "VISION_POSITION_ESTIMATE"):
+            return self._position(t, msg)
         return Response("unsupported_message")
+
+    def _position(self, t: float, msg: mavlink.MAVLink_message) -> Response:
+        """Forwarded mocap, as EKF2 fuses it: ODOMETRY in a local NED / FRD frame (position and
+        quaternion) or VISION_POSITION_ESTIMATE (position and Euler angles), all finite."""
+        if msg.get_type() == "ODOMETRY":
+            if msg.frame_id not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_FRD):
+                return Response("unsupported_frame")
+            values = (msg.x, msg.y, msg.z, *msg.q)
+        else:
+            values = (msg.x, msg.y, msg.z, msg.roll, msg.pitch, msg.yaw)
+        if not _finite(*values):
+            return Response("non_finite")
+        self.px4.position.on_position(t)
+        return Response()
 
     def _command(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
         cmd = msg.command

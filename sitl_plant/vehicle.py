@@ -3,9 +3,10 @@ together on the real-time physics grid.
 
 Per physics step k (vehicle time t_k = k / physics_rate_hz): the plant advances to t_k under
 the command held since t_(k-1); the input that arrived by t_k is handled; the wind, the commander
-(land detector, offboard loss, disarm on touchdown), mocap captures, telemetry streams and the
-state CSV (flushed every 100 ms) are updated at t_k; then the command for the next step is
-chosen (OFFBOARD: the last valid setpoint; AUTO.LAND: the autoland law; disarmed: motors off).
+(land detector, offboard and data-link loss, disarm on touchdown), mocap captures, telemetry
+streams and the state CSV (flushed every 100 ms) are updated at t_k; then the command for the next
+step is chosen (OFFBOARD: the last valid setpoint; AUTO.LAND: the autoland law, holding the
+stopping point of when it began while forwarded mocap gives a position; disarmed: motors off).
 A setpoint takes effect at the first step after it arrived. Arrival is the kernel's time stamp (see
 :mod:`sitl_plant.mavlink_io`), so when this process runs late and catches up on the physics
 grid, each setpoint still acts from the step it arrived at rather than from when it was read.
@@ -32,7 +33,7 @@ from gcs_hybrid.priority import raised_priority
 from gcs_hybrid.signing import read_signing_key
 from gcs_hybrid.tlog import TlogWriter
 
-from .commands import MOTORS_OFF, Setpoint, land_command
+from .commands import MOTORS_OFF, Setpoint, land_command, stopping_point
 from .dynamics import PlantState, RateCommand, make_plant
 from .mavlink_io import Endpoint, MavlinkLink, UdpSocket
 from .mocap_stream import MocapStream, att_pos_mocap
@@ -66,17 +67,17 @@ def check_sitl_config(cfg: Config) -> None:
 class SitlVehicle:
     """One vehicle on its sockets, logging into ``log_dir``.
 
-    ``exit_when_landed_after_offboard_loss``: ``stop_reason`` is set (and :meth:`run` returns)
-    once an offboard-loss failsafe has landed and disarmed the vehicle (its ground station is
-    gone), so a plant started by a ground station ends as a real vehicle's flight would.
+    ``exit_when_gcs_gone``: ``stop_reason`` is set (and :meth:`run` returns) once the vehicle is
+    disarmed on the floor and its ground station is gone (:meth:`Px4State.exit_reason`: after an
+    offboard-loss failsafe, or no GCS HEARTBEAT for ``plant.gcs_timeout_s``), so a plant started
+    by a ground station ends as a real vehicle's flight would, and does not outlive it.
     """
 
-    def __init__(self, cfg: Config, log_dir: Path,
-                 exit_when_landed_after_offboard_loss: bool = False) -> None:
+    def __init__(self, cfg: Config, log_dir: Path, exit_when_gcs_gone: bool = False) -> None:
         check_sitl_config(cfg)
         self.cfg = cfg
         self.log_dir = Path(log_dir)
-        self.exit_when_landed = exit_when_landed_after_offboard_loss
+        self.exit_when_gcs_gone = exit_when_gcs_gone
         plant_cfg = cfg.plant
         if plant_cfg.start_on_floor:
             x, y, _ = plant_cfg.initial_position_m
@@ -85,11 +86,15 @@ class SitlVehicle:
                                 initial_rates_deg_s=(0.0, 0.0, 0.0))
         self.plant = make_plant(cfg.vehicle, plant_cfg, 0.0)
         self.state = self.plant.state
-        self.px4 = Px4State(cfg.plant.offboard_loss_timeout_s, landed=self._touching(self.state))
+        self.px4 = Px4State(cfg.plant.offboard_loss_timeout_s, landed=self._touching(self.state),
+                            gcs_timeout_s=cfg.plant.gcs_timeout_s,
+                            position_valid_s=cfg.plant.position_valid_s)
         self.telemetry = Telemetry(cfg, self.px4, 0.0, home=self.state.p)
         self.mocap = MocapStream(cfg.mocap, 0.0)
         self.wind = Wind(cfg.plant.wind) if cfg.plant.wind.enabled else None
         self.setpoint: Setpoint | None = None
+        #: Where AUTO.LAND holds the vehicle [m, NED] (None: not landing with a position).
+        self.land_hold: np.ndarray | None = None
         self.command: RateCommand = MOTORS_OFF
         self.loop = RealtimeLoop(cfg.plant.physics_rate_hz)
         self._unix0 = time.time()
@@ -153,7 +158,7 @@ class SitlVehicle:
         self.px4.update(t, self._touching(self.state))
         for text in self.px4.pop_texts():
             self.link.send(t, self.telemetry.statustext(text, mavlink.MAV_SEVERITY_WARNING))
-        self.command = self._next_command()
+        self.command = self._next_command(t)
         self.mocap.on_step(self.state)
         for frame in self.mocap.due(t):
             msg = att_pos_mocap(frame, self.cfg.mocap.output_frame)
@@ -168,16 +173,21 @@ class SitlVehicle:
             self._write_row()
         if k % self._flush_every == 0:
             self._csv.flush()
-        if self.exit_when_landed and self.px4.offboard_losses and not self.px4.armed \
-                and self.px4.landed:
-            self.stop_reason = "landed and disarmed after offboard loss"
+        if self.exit_when_gcs_gone:
+            self.stop_reason = self.px4.exit_reason(t)
 
-    def _next_command(self) -> RateCommand:
+    def _next_command(self, t: float) -> RateCommand:
         motors = self.px4.motors()
+        if motors != Motors.LAND:
+            self.land_hold = None
         if motors == Motors.OFFBOARD and self.setpoint is not None:
             return self.setpoint.command
         if motors == Motors.LAND:
-            return land_command(self.cfg.vehicle, self.state)
+            if not self.px4.position.valid(t):
+                return land_command(self.cfg.vehicle, self.state, None)
+            if self.land_hold is None:
+                self.land_hold = stopping_point(self.state)
+            return land_command(self.cfg.vehicle, self.state, self.land_hold)
         return MOTORS_OFF
 
     def on_input(self) -> None:
@@ -231,6 +241,7 @@ class SitlVehicle:
                       "dropped_scheduled": mocap.dropped_scheduled},
             "realtime": self.loop.stats.as_dict(),
             "offboard_losses_s": [round(t, 3) for t in self.px4.offboard_losses],
+            "gcs_losses_s": [round(t, 3) for t in self.px4.gcs_losses],
             "vehicle_time_s": round(self.state.t, 3),
         }
 

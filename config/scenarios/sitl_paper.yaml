@@ -3,6 +3,8 @@
 # it takes off along a 5 s C4 blend into the circle of eq. (57) (h0 = -1), flies it for 60 s,
 # lands in 5 s and disarms.
 include: ../sitl.yaml
+link:
+  forward_mocap: odometry   # the vehicle's own AUTO.LAND then holds position (PX4 EKF2 fuses it)
 controller:
   h0: -1
 trajectory:
