@@ -22,16 +22,19 @@ from .dynamics import PlantState, RateCommand
 SUPPORTED_TYPE_MASK = 128
 #: AUTO.LAND: descent speed [m/s] (PX4's MPC_LAND_SPEED default).
 LAND_SPEED_M_S = 0.5
-#: AUTO.LAND gains: body-rate command per rad of tilt [1/s], and vertical acceleration per m/s
-#: of descent-speed error [1/s]; both well inside the 1.5 Hz actuator lag.
+#: AUTO.LAND gains: body-rate command per rad of attitude error [1/s] (with the lag lam = 9.4
+#: rad/s the attitude loop is s^2 + lam s + k lam: 1 Hz, damping 0.77), and vertical acceleration
+#: per m/s of descent-speed error [1/s]; both inside the 1.5 Hz actuator lag.
 LAND_ATTITUDE_GAIN = 4.0
 LAND_SPEED_GAIN = 2.0
-#: AUTO.LAND with a position estimate (PX4's MPC_XY_P, MPC_XY_VEL_P: position error -> speed
-#: set point, speed error -> acceleration) [1/s], the speed back to the hold point [m/s], the
-#: tilt limit [rad] and the deceleration the stopping point assumes [m/s^2] (about half of what
-#: the tilt limit gives: the attitude first has to get there through the 1.5 Hz lag).
-LAND_POSITION_GAIN = 0.8
-LAND_VELOCITY_GAIN = 4.0
+#: AUTO.LAND with a position estimate: gains (PX4's MPC_XY_P, MPC_XY_VEL_P: position error ->
+#: speed set point, speed error -> acceleration) [1/s], each loop about half as fast as the one
+#: inside it; the speed back to the hold point [m/s]; the tilt limit [rad]; the deceleration
+#: the stopping point assumes [m/s^2] (about half of the g tan 25 deg = 4.6 the tilt limit
+#: gives: the tilt first builds through the lag); the horizontal speed from which it brakes
+#: before it descends (the descent speed falls linearly to 0 there) [m/s].
+LAND_POSITION_GAIN = 0.6
+LAND_VELOCITY_GAIN = 2.0
 LAND_RETURN_SPEED_M_S = 1.0
 LAND_MAX_TILT_RAD = math.radians(25.0)
 LAND_BRAKE_M_S2 = 2.5
