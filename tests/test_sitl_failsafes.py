@@ -76,7 +76,10 @@ def test_a_plant_whose_ground_station_went_silent_exits_by_itself(tmp_path: Path
                 gcs.send(gcs_heartbeat())
                 last = time.monotonic()
                 gcs.wait_for(lambda _m: False, 0.2)
-            rc = plant.proc.wait(GCS_TIMEOUT_S + EXIT_LATE_S)
+            try:
+                rc = plant.proc.wait(GCS_TIMEOUT_S + EXIT_LATE_S)
+            except subprocess.TimeoutExpired:
+                pytest.fail("the plant still runs with its ground station silent")
             gone = time.monotonic() - last
     finally:
         gcs.close()
