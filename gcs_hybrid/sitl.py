@@ -2,9 +2,9 @@
 
 The plant (``python -m sitl_plant``) runs as a child process on loopback, in its own session (a
 Ctrl-C at the terminal reaches the ground station only, which then lands the vehicle), with its
-logs under ``RUN_DIR/plant/``. It is started with ``--exit-when-landed-after-offboard-loss``: if the
-ground station dies, the plant behaves as a real vehicle would (offboard loss -> land -> disarm)
-and then exits by itself. After a normal flight the ground station stops it with SIGTERM.
+logs under ``RUN_DIR/plant/``. It is started with ``--exit-when-gcs-gone``: if the ground station
+dies, the plant behaves as a real vehicle would (offboard loss or data-link loss -> land ->
+disarm) and then exits by itself. After a normal flight the ground station stops it with SIGTERM.
 
 With a serial ``link.url`` (``serial:DEVICE:BAUD``, a radio) the link is a pseudo-terminal the
 plant opens at ``RUN_DIR/radio.tty`` (DEVICE is not used) behind its emulated SiK-class radio

@@ -256,7 +256,9 @@ class Px4State:
         else:
             self._touching_since = None
             self.landed = False
-        if self.mode == OFFBOARD and self.setpoints.age(t) > self.offboard_loss_timeout_s:
+        # Failsafes act on an armed vehicle only: after a disarm the setpoints may stop.
+        if (self.armed and self.mode == OFFBOARD
+                and self.setpoints.age(t) > self.offboard_loss_timeout_s):
             self.mode = AUTO_LAND
             self.offboard_losses.append(t)
             self._texts.append("Failsafe activated: no offboard signal, landing")
