@@ -1,9 +1,12 @@
-"""The vehicle's MAVLink 2 link: a UDP endpoint, frame decoding per datagram, counters of what
-was rejected, injected link faults (loss, latency), and the tlog of every message in and out.
+"""The vehicle's MAVLink 2 link: a UDP endpoint, one frame reader for the life of the link (its
+signing replay state included), counters of what was rejected, injected link faults (loss,
+latency), and the tlog of every message in and out.
 
-Each datagram is decoded on its own (a frame never spans datagrams, as on PX4's UDP links), so
+Each datagram is read on its own (a frame never spans datagrams, as on PX4's UDP links), so
 every datagram is accounted for: either some message in it was acted on, or it is counted as
-rejected under the first reason found (bad bytes, failed CRC, unknown message, ...).
+rejected under the first reason found (bad bytes, failed CRC, unknown message, ...). The reader
+rejects bad data on the frame header where it can, so a flood of it costs the physics steps
+little.
 
 Times: ``t`` is the vehicle clock [s]; the tlog gets wall time [s since the epoch], passed in.
 A datagram's arrival time is the kernel's receive time stamp where the OS gives one (Linux
@@ -27,7 +30,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
-from gcs_hybrid.mavlink_frames import decode_datagram
+from gcs_hybrid.mavlink_frames import FrameReader, encode_frame
 from gcs_hybrid.signing import enable_signing
 from gcs_hybrid.tlog import TlogWriter
 
@@ -183,9 +186,11 @@ class InputCounts:
     """What came in: datagrams, messages acted on, and rejections by reason.
 
     ``datagrams_rejected`` counts datagrams in which nothing was acted on; ``rejected`` counts
-    each reason once per datagram, the first reason found in it (``bad_crc``, ``bad_bytes``,
-    ``bad_length``, ``truncated``, ``unknown_message``, ``unsupported_message``, ``other_target``,
-    ``unsupported_type_mask``, ``non_finite``, ``unsupported_command``).
+    each reason once per datagram, the first reason found in it (the frame reader's:
+    ``bad_bytes``, ``bad_flags``, ``bad_length``, ``bad_crc``, ``undecodable``, ``truncated``,
+    ``unknown_message``, ``bad_signature``, ``replayed``, ``stale_timestamp``; the vehicle's:
+    ``unsupported_message``, ``other_target``, ``unsupported_type_mask``, ``non_finite``,
+    ``unsupported_command``).
     """
 
     datagrams: int = 0
@@ -225,9 +230,11 @@ class MavlinkLink:
         self._vehicle_time = vehicle_time
         self.mav = mavlink.MAVLink(None, srcSystem=system_id,
                                    srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
-        self.signing_key = signing_key
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
+        #: Reads every datagram for the life of the link: from any ground station, signed ones
+        #: only (and none replayed) with a key.
+        self.reader = FrameReader(None, signing_key)
         rng = np.random.default_rng(faults.seed)
         self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng)
         self.downlink = DelayLine(faults.downlink_loss, faults.downlink_latency_s, rng)
@@ -245,7 +252,7 @@ class MavlinkLink:
             self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
         due = self.uplink.due(t)
         for data in due:
-            datagram = decode_datagram(data, self.signing_key)
+            datagram = self.reader.feed(data, datagram=True, wall_s=self._unix_time(t))
             accepted = 0
             first = datagram.bad_reason
             for msg in datagram.messages:
@@ -261,8 +268,7 @@ class MavlinkLink:
 
     def send(self, t: float, msg: mavlink.MAVLink_message) -> None:
         """Encode ``msg`` as MAVLink 2 from this vehicle, log it, and queue it on the downlink."""
-        frame = bytes(msg.pack(self.mav))
-        self.mav.seq = (self.mav.seq + 1) % 256
+        frame = encode_frame(self.mav, msg, self._unix_time(t))
         self.messages_sent += 1
         if self._tlog is not None:
             self._tlog.write(self._unix_time(t), frame)
