@@ -1,10 +1,18 @@
-"""The ground station's MAVLink 2 link (pymavlink): serial radios, UDP and TCP, on the asyncio
-event loop (the connection's file descriptor is watched with ``add_reader``, so nothing blocks).
+"""The ground station's MAVLink 2 link (pymavlink opens it and encodes): serial radios, UDP and
+TCP, on the asyncio event loop (the connection's file descriptor is watched with ``add_reader``,
+so nothing blocks).
 
 It sends the ground station's HEARTBEAT at ``link.heartbeat_hz``, accepts traffic only from the
-configured target system (the rest is counted), optionally signs everything it sends and rejects
-unsigned or wrongly signed input (MAVLink 2 signing, key file), and writes every message in and
-out to ``link.tlog``. Plugins (telemetry, commands, time sync, offboard) subscribe by message type.
+configured target system (read by one :class:`~gcs_hybrid.mavlink_frames.FrameReader` for the
+link's life: the rest is counted by reason, without decoding), optionally signs everything it
+sends and rejects unsigned, wrongly signed and replayed input (MAVLink 2 signing, key file), and
+writes every message accepted and sent to ``link.tlog``. Plugins (telemetry, commands, time
+sync, offboard) subscribe by message type.
+
+Under a flood, each readable callback reads a bounded amount (the rest waits in the kernel's
+buffer), so the loop's other tasks (control, mocap) keep their rate. On ``udpin`` it answers one
+peer: the address of the first frame accepted; frames from another address are rejected
+(``other_address``) until the peer has been silent for ``link.link_timeout_s``.
 """
 
 from __future__ import annotations
@@ -23,10 +31,18 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from .config import LinkConfig  # noqa: E402
+from .mavlink_frames import FrameReader, encode_frame  # noqa: E402
 from .signing import SigningKeyError, enable_signing, read_signing_key  # noqa: E402
 from .tlog import TlogWriter  # noqa: E402
 
 Handler = Callable[[Any], None]
+
+#: Datagrams read per readable callback at most (UDP).
+MAX_DATAGRAMS_PER_CALLBACK = 64
+#: Bytes read per readable callback at most (serial, TCP).
+MAX_STREAM_BYTES_PER_CALLBACK = 16384
+#: Longest UDP payload read [bytes].
+_MAX_DATAGRAM = 65535
 
 
 class LinkError(RuntimeError):
@@ -55,10 +71,21 @@ class LinkStats:
 
     received: collections.Counter = field(default_factory=collections.Counter)
     sent: collections.Counter = field(default_factory=collections.Counter)
-    foreign: int = 0  #: messages from another system than the target
-    bad: int = 0  #: frames that failed to decode, CRC or signature
-    bytes_in: int = 0
+    #: Frames rejected, by reason (the frame reader's, and ``other_address``).
+    rejected: collections.Counter = field(default_factory=collections.Counter)
+    bytes_in: int = 0  #: bytes read from the link
     bytes_out: int = 0
+    send_errors: int = 0  #: frames the OS refused to send
+
+    @property
+    def foreign(self) -> int:
+        """Frames from another system than the target."""
+        return self.rejected["foreign"]
+
+    @property
+    def bad(self) -> int:
+        """Frames rejected for any other reason (framing, CRC, unknown id, signature, ...)."""
+        return sum(self.rejected.values()) - self.foreign
 
 
 class MavlinkLink:
@@ -68,21 +95,29 @@ class MavlinkLink:
                  clock: Callable[[], float] = time.monotonic,
                  wall_clock: Callable[[], float] = time.time) -> None:
         self.cfg = cfg
+        key = None
+        if cfg.signing_key_file:
+            try:
+                key = read_signing_key(cfg.signing_key_file)
+            except SigningKeyError as exc:
+                raise LinkError(f"link.signing_key_file: {exc}") from None
         self.conn = open_connection(cfg)
         self.mav: mavlink.MAVLink = self.conn.mav
+        if key is not None:
+            enable_signing(self.mav, key)
+        self.reader = FrameReader({cfg.target_system}, key)
         self.tlog = tlog
         self.clock, self.wall_clock = clock, wall_clock
-        self.stats = LinkStats()
+        self.stats = LinkStats(rejected=self.reader.rejected)
         self.last_heard: float | None = None  #: clock time of the last message from the target
+        #: udpin: the one peer answered, and the clock time it was last accepted from.
+        self.peer: tuple[str, int] | None = None
+        self._peer_heard = 0.0
+        self._udp = isinstance(self.conn, mavutil.mavudp)
+        self._udpin = self._udp and self.conn.udp_server
         self._handlers: dict[str, list[Handler]] = collections.defaultdict(list)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._heartbeat: asyncio.Task | None = None
-        if cfg.signing_key_file:
-            try:
-                enable_signing(self.mav, read_signing_key(cfg.signing_key_file))
-            except SigningKeyError as exc:
-                self.conn.close()
-                raise LinkError(f"link.signing_key_file: {exc}") from None
 
     # -- lifetime ---------------------------------------------------------------------------
     def start(self) -> None:
@@ -125,42 +160,69 @@ class MavlinkLink:
             self.unsubscribe(msg_type, handler)
 
     def _on_readable(self) -> None:
-        while True:
-            try:
-                msg = self.conn.recv_msg()
-            except (OSError, mavlink.MAVError):
-                self.stats.bad += 1
-                return
-            if msg is None:
-                return
-            self._dispatch(msg)
+        """Read what is waiting, up to a bound (the rest waits for the next callback)."""
+        if self._udp:
+            for _ in range(MAX_DATAGRAMS_PER_CALLBACK):
+                try:
+                    data, addr = self.conn.port.recvfrom(_MAX_DATAGRAM)
+                except (BlockingIOError, InterruptedError):
+                    return
+                except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
+                    continue
+                self._on_datagram(data, addr)
+            return
+        try:
+            data = self.conn.recv(MAX_STREAM_BYTES_PER_CALLBACK)
+        except OSError:
+            self.stats.rejected["read_error"] += 1
+            return
+        self.stats.bytes_in += len(data)
+        self._deliver(self.reader.feed(data, datagram=False, wall_s=self.wall_clock()).messages)
 
-    def _dispatch(self, msg: Any) -> None:
-        msg_type = msg.get_type()
-        if msg_type == "BAD_DATA":
-            self.stats.bad += 1
+    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.stats.bytes_in += len(data)
+        now = self.clock()
+        other = (self._udpin and self.peer is not None and addr != self.peer
+                 and now - self._peer_heard <= self.cfg.link_timeout_s)
+        messages = self.reader.feed(data, datagram=True, wall_s=self.wall_clock()).messages
+        if other:
+            self.stats.rejected["other_address"] += len(messages)
             return
-        buf = msg.get_msgbuf()
-        self.stats.bytes_in += len(buf)
-        if self.tlog is not None:
-            self.tlog.write(self.wall_clock(), bytes(buf))
-        if msg.get_srcSystem() != self.cfg.target_system:
-            self.stats.foreign += 1
-            return
-        self.stats.received[msg_type] += 1
-        self.last_heard = self.clock()
-        for handler in list(self._handlers.get(msg_type, ())):
-            handler(msg)
+        if messages and self._udpin:
+            self.peer, self._peer_heard = addr, now
+        self._deliver(messages)
+
+    def _deliver(self, messages: list[Any]) -> None:
+        """Log and hand the accepted messages (all from the target system) to the handlers."""
+        for msg in messages:
+            if self.tlog is not None:
+                self.tlog.write(self.wall_clock(), bytes(msg.get_msgbuf()))
+            msg_type = msg.get_type()
+            self.stats.received[msg_type] += 1
+            self.last_heard = self.clock()
+            for handler in list(self._handlers.get(msg_type, ())):
+                handler(msg)
 
     # -- sending ----------------------------------------------------------------------------
     def send(self, msg: Any) -> None:
-        """Send (signed if signing is on) and log to the tlog."""
-        self.mav.send(msg)
-        buf = msg.get_msgbuf()
+        """Send (signed if signing is on) and log to the tlog; on ``udpin``, to the one peer
+        (nothing before a frame was accepted from it)."""
+        wall = self.wall_clock()
+        frame = encode_frame(self.mav, msg, wall)
+        if self._udpin:
+            if self.peer is None:
+                return
+            try:
+                self.conn.port.sendto(frame, self.peer)
+            except OSError:
+                self.stats.send_errors += 1
+                return
+        else:
+            self.conn.write(frame)
         self.stats.sent[msg.get_type()] += 1
-        self.stats.bytes_out += len(buf)
+        self.stats.bytes_out += len(frame)
         if self.tlog is not None:
-            self.tlog.write(self.wall_clock(), bytes(buf))
+            self.tlog.write(wall, frame)
 
     def send_heartbeat(self) -> None:
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
