@@ -187,58 +187,50 @@ def test_spoofed_source_ports_get_no_answer_until_the_vehicle_falls_silent(tmp_p
     asyncio.run(scenario())
 
 
-def test_a_forged_far_future_stamp_does_not_lock_out_the_vehicle(tmp_path) -> None:  # D4
+def _from_the_vehicle(tmp_path: Path, datagrams: list[bytes], done: Callable[[MavlinkLink], bool],
+                      what: str, signed: bool = False) -> MavlinkLink:
+    """A ground-station link on the loop, sent ``datagrams`` from one socket (the vehicle's),
+    once ``done(link)``."""
     async def scenario() -> MavlinkLink:
-        link, port = _gs_link(tmp_path, signed=True)
+        link, port = _gs_link(tmp_path, signed=signed)
         link.start()
         vehicle = _socket()
-        vehicle.sendto(_frame(HEARTBEAT, key=bytes(32), stamp=2**48 - 2), (LOOPBACK, port))
-        for _ in range(20):
-            vehicle.sendto(_frame(HEARTBEAT, key=KEY), (LOOPBACK, port))
-        await _until(lambda: link.stats.received["HEARTBEAT"] == 20, "the genuine HEARTBEATs")
-        await link.close()
-        vehicle.close()
+        try:
+            for data in datagrams:
+                vehicle.sendto(data, (LOOPBACK, port))
+            await _until(lambda: done(link), what)
+        finally:
+            await link.close()
+            vehicle.close()
         return link
 
-    link = asyncio.run(scenario())
+    return asyncio.run(scenario())
+
+
+def test_a_forged_far_future_stamp_does_not_lock_out_the_vehicle(tmp_path) -> None:  # D4
+    forged = _frame(HEARTBEAT, key=bytes(32), stamp=2**48 - 2)
+    vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    enable_signing(vehicle, KEY)
+    genuine = [encode_frame(vehicle, HEARTBEAT, time.time()) for _ in range(20)]
+    link = _from_the_vehicle(tmp_path, [forged, *genuine],
+                             lambda link: link.stats.received["HEARTBEAT"] == 20,
+                             "the genuine HEARTBEATs", signed=True)
     assert link.stats.rejected == {"bad_signature": 1}
 
 
 def test_datagrams_cut_short_do_not_swallow_the_genuine_ones_behind_them(tmp_path) -> None:  # D6
     attitude = _frame(mavlink.MAVLink_attitude_message(10, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
-
-    async def scenario() -> MavlinkLink:
-        link, port = _gs_link(tmp_path)
-        link.start()
-        vehicle = _socket()
-        for _ in range(100):
-            vehicle.sendto(attitude[:15], (LOOPBACK, port))
-            vehicle.sendto(attitude, (LOOPBACK, port))
-        await _until(lambda: link.stats.received["ATTITUDE"] == 100, "every genuine ATTITUDE")
-        await link.close()
-        vehicle.close()
-        return link
-
-    link = asyncio.run(scenario())
+    link = _from_the_vehicle(tmp_path, [attitude[:15], attitude] * 100,
+                             lambda link: link.stats.received["ATTITUDE"] == 100,
+                             "every genuine ATTITUDE")
     assert link.stats.rejected == {"truncated": 100}
 
 
 def test_unknown_message_ids_are_counted_as_such_and_not_logged(tmp_path) -> None:  # D11
     unknown = bytes((0xFD, 1, 0, 0, 0, 1, 1, 0xEF, 0xBE, 0x7F, 0, 0, 0))
-
-    async def scenario() -> MavlinkLink:
-        link, port = _gs_link(tmp_path)
-        link.start()
-        vehicle = _socket()
-        for _ in range(10):
-            vehicle.sendto(unknown, (LOOPBACK, port))
-        vehicle.sendto(_frame(HEARTBEAT), (LOOPBACK, port))
-        await _until(lambda: link.stats.received["HEARTBEAT"] == 1, "the vehicle's HEARTBEAT")
-        await link.close()
-        vehicle.close()
-        return link
-
-    link = asyncio.run(scenario())
+    link = _from_the_vehicle(tmp_path, [unknown] * 10 + [_frame(HEARTBEAT)],
+                             lambda link: link.stats.received["HEARTBEAT"] == 1,
+                             "the vehicle's HEARTBEAT")
     assert link.stats.foreign == 0
     assert link.stats.rejected == {"unknown_message": 10}
     assert link.tlog.frames == 1 + sum(link.stats.sent.values())
