@@ -10,6 +10,7 @@ from . import (
     bench_batch,
     bench_controller,
     bench_ground_station,
+    bench_link,
     bench_lockstep,
     bench_plant,
     bench_sitl,
@@ -27,6 +28,7 @@ def main() -> None:
                          ("lockstep", bench_lockstep.run),
                          ("batched lockstep", lambda: bench_batch.run(profile=False)),
                          ("plant", bench_plant.run),
+                         ("frame reader", bench_link.run),
                          ("cold start", bench_startup.run),
                          ("SITL vehicle", lambda: bench_sitl.run(seconds)),
                          ("ground station", lambda: bench_ground_station.run(seconds))):
