@@ -254,7 +254,8 @@ class MavlinkLink:
             self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
         due = self.uplink.due(t)
         for data in due:
-            datagram = self.reader.feed(data, datagram=True, wall_s=self._unix_time(t))
+            datagram = self.reader.feed(data, datagram=self.sock.datagram,
+                                        wall_s=self._unix_time(t))
             accepted = 0
             first = datagram.bad_reason
             for msg in datagram.messages:

@@ -6,6 +6,7 @@
 include: sitl_paper.yaml
 link:
   url: serial:radio:57600
+  forward_mocap: none  # ODOMETRY at 50 Hz alone would need 2.6 times this radio
 plant:
   telemetry:
     sys_status_hz: 1.0
