@@ -97,6 +97,8 @@ mocap:
 estimator:
   jerk_psd: 30.0         # (m/s^3)^2/Hz; tuned on the scenarios for 0.5 mm noise (EstimatorConfig)
   position_noise_m: 0.0005
+  gate_m: 0.03           # flight: a mocap frame farther than gate_m + gate_sigmas *
+  gate_sigmas: 3.0       #   sigma_p from the prediction is rejected (EstimatorConfig)
 sim:
   duration_s: 60.0
   logs_dir: logs
@@ -131,6 +133,10 @@ mocap_input:           # where the ground station reads the pose (see MocapInput
   max_speed_m_s: 10.0               # pose gate: faster moves from the last good frame are rejected
   timeout_s: 0.5                   # longest wait for a frame (counted); gate re-anchors after this gap
   connect_timeout_s: 5.0           # motioncapture: longest wait for the backend to connect
+  max_latency_s: 0.25              # pose gate: a capture older than this at its receive is stale
+  stamp_tolerance_s: 0.02          # pose gate: slack of the clock mapping (stamp_future beyond it)
+  source_hosts: [127.0.0.1]        # mavlink: IP addresses the mocap datagrams may come from
+  system_id: null                  # mavlink: system id of the pose messages (null: link.target_system)
 flight:
   duration_s: 60.0
   geofence_min_m: [-4.0, -4.0, -3.0]

@@ -9,6 +9,7 @@ the only degrees and are converted by the properties below.
 from __future__ import annotations
 
 import dataclasses
+import ipaddress
 import math
 import types
 import typing
@@ -386,16 +387,27 @@ class EstimatorConfig:
     so a wide filter turns noise into rate-command chatter. Lockstep, paper experiment, RMS error
     after 10 s: 5.2 mm at 400, 2.4 mm at 30, 2.0 mm at 10; on the faster figure-eight 5.2, 3.5
     and 4.1 mm (a narrow filter lags its jerk). 30 is the better of the two across the scenarios.
+
+    A flight rejects a mocap frame farther than ``gate_m + gate_sigmas * sigma_p`` from the
+    filter's prediction to its capture time (``prediction_mismatch``), sigma_p the predicted
+    position deviation over the time the frames went missing (0.6 mm at 100 Hz, 87 mm after a
+    0.31 s dropout). Measured in the paper's SITL flight (0.5 mm mocap noise): at most 3.5 mm
+    every 10 ms, 45 mm after the 0.3 s dropout; the defaults allow 32 mm and 29 cm there, so a
+    10 cm step is caught.
     """
 
     jerk_psd: float = 30.0
     position_noise_m: float = 0.0005
+    gate_m: float = 0.03
+    gate_sigmas: float = 3.0
 
     def validate(self, key: str) -> None:
         _check(self.jerk_psd > 0, f"{key}.jerk_psd", "a spectral density > 0 (m/s^3)^2/Hz",
                self.jerk_psd)
         _check(self.position_noise_m > 0, f"{key}.position_noise_m", "a noise > 0 m",
                self.position_noise_m)
+        _check(self.gate_m > 0, f"{key}.gate_m", "a distance > 0 m", self.gate_m)
+        _check(self.gate_sigmas >= 0, f"{key}.gate_sigmas", "a number >= 0", self.gate_sigmas)
 
 
 _MOCAP_FRAMES = ("ned", "zup", "yup")
@@ -473,6 +485,14 @@ class MocapInputConfig:
     ``max_speed_m_s`` from the last good one are rejected. ``timeout_s``: the longest wait for a
     frame before it is counted as a timeout, and the gap after which the pose gate re-anchors;
     ``connect_timeout_s``: the longest wait for the ``motioncapture`` backend to connect.
+
+    The pose gate also checks the stamp against the receive time: a capture more than
+    ``stamp_tolerance_s`` after its receive time, or more than ``max_latency_s`` before it, is
+    rejected (``stamp_future``, ``stamp_stale``). Only the configured sender is heard
+    (``mavlink``): ``source_hosts``, the IP addresses the datagrams may come from (the SITL plant
+    sends from 127.0.0.1), and ``system_id``, the MAVLink system id of the pose messages (null:
+    ``link.target_system``, the vehicle, which is what the SITL plant and PX4's mocap bridges
+    use). A ``motioncapture`` source takes only the rigid body ``rigid_body``.
     """
 
     source: str = "mavlink"
@@ -486,6 +506,10 @@ class MocapInputConfig:
     max_speed_m_s: float = 10.0
     timeout_s: float = 0.5
     connect_timeout_s: float = 5.0
+    max_latency_s: float = 0.25
+    stamp_tolerance_s: float = 0.02
+    source_hosts: tuple[str, ...] = ("127.0.0.1",)
+    system_id: int | None = None
 
     def validate(self, key: str) -> None:
         _check(self.source in ("mavlink", "motioncapture"), f"{key}.source",
@@ -502,6 +526,23 @@ class MocapInputConfig:
         _check(self.source != "motioncapture" or self.time_base == "receive", f"{key}.time_base",
                "'receive' with source motioncapture (it gives no capture time stamp)",
                self.time_base)
+        _check(self.max_latency_s >= self.latency_s and self.max_latency_s > 0,
+               f"{key}.max_latency_s", f"a latency > 0 s and >= latency_s={self.latency_s:g}",
+               self.max_latency_s)
+        _check(self.stamp_tolerance_s >= 0, f"{key}.stamp_tolerance_s", "a tolerance >= 0 s",
+               self.stamp_tolerance_s)
+        _check(len(self.source_hosts) > 0 and all(map(self._is_ip, self.source_hosts)),
+               f"{key}.source_hosts", "a list of IP addresses", list(self.source_hosts))
+        _check(self.system_id is None or 1 <= self.system_id <= 255, f"{key}.system_id",
+               "null (the link's target system) or a system id in 1..255", self.system_id)
+
+    @staticmethod
+    def _is_ip(text: str) -> bool:
+        try:
+            ipaddress.ip_address(text)
+        except ValueError:
+            return False
+        return True
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ Every function also runs N filters at once: times (N,), states (N, 3, 3), covari
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -88,6 +89,21 @@ def kf_predict(s: KalmanState, t: float | np.ndarray, cfg: EstimatorParams) -> K
         raise ValueError(f"t: expected a time >= {s.t!r} s, got {t!r}")
     F, Q = transition(dt, cfg.jerk_psd)
     return KalmanState(t, F @ s.x, F @ s.cov @ np.swapaxes(F, -1, -2) + Q)
+
+
+def prediction_gate(s: KalmanState, t: float, position: np.ndarray, unseen_s: float,
+                    cfg: EstimatorConfig) -> tuple[float, float]:
+    """``(error, bound)`` [m] of a position measured at time ``t`` >= s.t (one filter): the
+    error |position - p_predicted(t)| and the largest one accepted,
+    ``cfg.gate_m + cfg.gate_sigmas * sigma_p``. sigma_p is the position's standard deviation
+    (per axis) predicted over min(t - s.t, ``unseen_s``), ``unseen_s`` [s] the time since the
+    previous measurement arrived, fused or not: the bound widens after frames went missing,
+    not while frames keep arriving and are rejected."""
+    predicted = kf_predict(s, t, cfg).position
+    error = float(np.linalg.norm(np.asarray(position, dtype=float) - predicted))
+    horizon = min(t - s.t, max(unseen_s, 0.0))
+    sigma_p = math.sqrt(kf_predict(s, s.t + horizon, cfg).cov[0, 0])
+    return error, cfg.gate_m + cfg.gate_sigmas * sigma_p
 
 
 def kf_update(s: KalmanState, t: float | np.ndarray, position: np.ndarray,

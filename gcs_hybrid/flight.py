@@ -5,7 +5,9 @@ The loop is driven by mocap frames: each is Kalman-filtered; at the control rate
 predicted to the send time (the mocap latency measured with TIMESYNC and the commands already
 sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, each logged:
 - no valid frame for longer than a control period: fly on prediction, for at most
-  ``flight.mocap_timeout_s``; then the vehicle's own LAND mode;
+  ``flight.mocap_timeout_s``; then the vehicle's own LAND mode (``mocap_timeout``, or
+  ``mocap_disagreement`` if frames kept arriving but were rejected: by the source's pose gate,
+  or too far from the filter's prediction: ``estimator.gate_m``);
 - outside the ``flight.geofence_*`` box: a controlled landing where it is;
 - the vehicle silent for ``link.link_timeout_s``: a warning (its offboard-loss failsafe acts);
 - first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
@@ -34,7 +36,7 @@ from .commands import Commander
 from .config import Config
 from .console import Status, status_line
 from .controller import HybridController
-from .estimation import KalmanState, kf_init, kf_update
+from .estimation import KalmanState, kf_init, kf_update, prediction_gate
 from .feasibility import require_feasible
 from .flight_log import FlightLog
 from .link_budget import link_budget
@@ -43,6 +45,7 @@ from .mavlink_link import LinkError, MavlinkLink
 from .mocap_forward import odometry, vision_position_estimate
 from .mocap_source import MavlinkMocapSource, MocapSourceError, PoseFrame
 from .motioncapture_source import MotionCaptureSource
+from .pose_filter import HISTORY_REASONS
 from .prediction import predict
 from .priority import raised_priority
 from .rotations import quat_from_rotation
@@ -63,6 +66,9 @@ _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
 _VEHICLE_GONE_S = 5.0  #: silent this long during its LAND: the link is lost, stop waiting
+#: Rejections of frames that arrived but disagreed (with their receive time, the source's
+#: history, or the prediction); all frames rejected so for mocap_timeout_s: mocap_disagreement.
+_DISAGREEMENT = frozenset((*HISTORY_REASONS, "capture_time_backwards", "prediction_mismatch"))
 
 
 class FlightError(RuntimeError):
@@ -73,7 +79,8 @@ def make_mocap_source(cfg: Config, vehicle_to_local: Callable[[float], float | N
                       ) -> MavlinkMocapSource | MotionCaptureSource:
     """The configured mocap source (``mocap_input.source``)."""
     if cfg.mocap_input.source == "mavlink":
-        return MavlinkMocapSource(cfg.mocap_input, vehicle_to_local)
+        return MavlinkMocapSource(cfg.mocap_input, vehicle_to_local,
+                                  link_target=cfg.link.target_system)
     return MotionCaptureSource(cfg.mocap_input)
 
 
@@ -110,6 +117,9 @@ class Flight:
         self.failsafes: list[str] = []
         self._link_silent = False
         self._rejected_logged: dict[str, int] = {}
+        self._mismatches = 0  #: frames rejected by the prediction gate (prediction_mismatch)
+        self._arrived_at = -math.inf  #: capture time [s] of the last frame taken, fused or not
+        self._disagreed_at = -math.inf  #: clock time [s] a disagreeing frame was last seen
         self._frames: asyncio.Queue[PoseFrame] = asyncio.Queue()
         self._landing_end = math.inf
         self._done = asyncio.Event()
@@ -281,7 +291,8 @@ class Flight:
                     while not self._frames.empty():
                         self._take_frame(frame)
                         frame = self._frames.get_nowait()
-                self._take_frame(frame)
+                if not self._take_frame(frame):
+                    frame = None
             now = self.clock()
             t = self.t(now)
             await self._checks(now)
@@ -295,11 +306,24 @@ class Flight:
                 self._status(t)
             await self._advance_phase(self.t_ref(t))
 
-    def _take_frame(self, frame: PoseFrame) -> None:
+    def _take_frame(self, frame: PoseFrame) -> bool:
+        """Fuse ``frame`` (True), or reject it as ``prediction_mismatch`` (False) if it lies
+        outside the filter's prediction gate at its capture time
+        (:func:`gcs_hybrid.estimation.prediction_gate`). The first frame, and the first of a new
+        anchoring of the source's gate, have no prediction to meet: they start the filter
+        afresh."""
         est = self.cfg.estimator
-        self.kf = (kf_init(frame.t_capture, frame.position, est) if self.kf is None
-                   else kf_update(self.kf, frame.t_capture, frame.position, est))
+        unseen, self._arrived_at = frame.t_capture - self._arrived_at, frame.t_capture
+        if self.kf is None or self.frame is None or frame.anchor != self.frame.anchor:
+            self.kf = kf_init(frame.t_capture, frame.position, est)
+        else:
+            error, bound = prediction_gate(self.kf, frame.t_capture, frame.position, unseen, est)
+            if error > bound:
+                self._mismatches += 1
+                return False
+            self.kf = kf_update(self.kf, frame.t_capture, frame.position, est)
         self.frame = frame
+        return True
 
     def _control(self, t: float, now: float, fresh: PoseFrame | None) -> None:
         cfg, frame, kf = self.cfg, self.frame, self.kf
@@ -377,7 +401,7 @@ class Flight:
 
     async def _checks(self, now: float) -> None:
         cfg = self.cfg
-        self._log_rejections()
+        self._log_rejections(now)
         if self.phase == "vehicle-land":
             heard = self.link.last_heard
             if not self.telemetry.state.armed:
@@ -395,8 +419,12 @@ class Flight:
             return
         age = now - self.frame.t_receive if self.frame is not None else math.inf
         if age > cfg.flight.mocap_timeout_s and self.phase in ("takeoff", "track", "land"):
-            await self._failsafe("mocap_timeout", f"no valid mocap frame for {age:.2f} s",
-                                 vehicle_land=True)
+            if now - self._disagreed_at <= cfg.flight.mocap_timeout_s:
+                await self._failsafe("mocap_disagreement", f"every mocap frame for {age:.2f} s "
+                                     f"rejected as disagreeing", vehicle_land=True)
+            else:
+                await self._failsafe("mocap_timeout", f"no valid mocap frame for {age:.2f} s",
+                                     vehicle_land=True)
             return
         if self.frame is not None and self.phase in ("takeoff", "track"):
             p = self.frame.position
@@ -449,12 +477,21 @@ class Flight:
         self.say("disarmed")
         self._done.set()
 
-    def _log_rejections(self) -> None:
-        for reason, count in self.mocap.stats.rejected.items():
+    def _mocap_rejected(self) -> dict[str, int]:
+        """Mocap frames rejected, by reason: the source's and the prediction gate's."""
+        rejected = dict(self.mocap.stats.rejected)
+        if self._mismatches:
+            rejected["prediction_mismatch"] = self._mismatches
+        return rejected
+
+    def _log_rejections(self, now: float) -> None:
+        for reason, count in self._mocap_rejected().items():
             seen = self._rejected_logged.get(reason, 0)
             if count > seen:
                 self.event("rejected", source="mocap", reason=reason, count=count - seen)
                 self._rejected_logged[reason] = count
+                if reason in _DISAGREEMENT:
+                    self._disagreed_at = now
 
     def _on_vehicle(self, kind: str, data: dict) -> None:
         if kind == "statustext":
@@ -540,7 +577,7 @@ class Flight:
             "mocap_rate_hz": self.mocap.stats.accepted / flown,
             "missed_frames": self.mocap.stats.dropped,
             "late_frames": self.late,
-            "mocap_rejected": dict(self.mocap.stats.rejected),
+            "mocap_rejected": self._mocap_rejected(),
             "failsafes": self.failsafes,
             "link_bad_frames": self.link.stats.bad,
             "link_foreign_messages": self.link.stats.foreign,

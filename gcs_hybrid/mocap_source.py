@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import ipaddress
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from .config import MocapInputConfig
+from .config import LinkConfig, MocapInputConfig
 from .mavlink_frames import decode_datagram
 from .mocap_frames import frame_conversion
 from .pose_filter import Candidate, GateParams, GateState, gate
@@ -51,7 +52,9 @@ class PoseFrame:
 
     ``t_capture``: when the pose was captured, ``t_receive``: when the ground station received
     it, both on the ground station's clock [s]. ``position`` (3,) NED [m]; ``rotation`` (3, 3)
-    body FRD -> NED; ``quaternion`` (4,) [w, x, y, z] of ``rotation`` (unit).
+    body FRD -> NED; ``quaternion`` (4,) [w, x, y, z] of ``rotation`` (unit). ``anchor``: the
+    gate's anchoring it was accepted under (0 from the start, +1 per re-anchoring): frames of
+    different anchors do not continue each other.
     """
 
     t_capture: float
@@ -59,6 +62,7 @@ class PoseFrame:
     position: np.ndarray
     rotation: np.ndarray
     quaternion: np.ndarray
+    anchor: int = 0
 
 
 @dataclass(frozen=True)
@@ -68,10 +72,12 @@ class MocapStats:
     ``received``: input items (each decoded message or undecodable chunk, each library frame);
     ``accepted`` + sum(``rejected``) == ``received``; ``rejected`` by reason: the gate's
     (``pose_filter.GATE_REASONS``), ``capture_time_backwards``, and the source's own (MAVLink:
-    ``bad_crc``, ``bad_length``, ``bad_bytes``, ``unknown_message``, ``truncated``,
-    ``other_message``, ``odometry_frame``, ``odometry_failed``; motioncapture:
-    ``rigid_body_missing``). ``time_fallbacks``: accepted frames whose capture time was
-    taken as receive - latency because the vehicle-clock mapping was not available.
+    ``other_source`` (a datagram from an address not in ``source_hosts``, not decoded),
+    ``other_system`` (a message from another system id), ``bad_crc``, ``bad_length``,
+    ``bad_bytes``, ``unknown_message``, ``truncated``, ``other_message``, ``odometry_frame``,
+    ``odometry_failed``; motioncapture: ``rigid_body_missing``). ``time_fallbacks``: accepted
+    frames whose capture time was taken as receive - latency because the vehicle-clock mapping
+    was not available.
     ``dropped``: accepted frames discarded unread (consumer too slow). ``timeouts``: waits for a
     frame that exceeded ``timeout_s`` (motioncapture). ``reanchors``: gate re-anchorings.
     ``rate_hz``: accepted frames received over the last second.
@@ -92,7 +98,9 @@ class PosePipeline:
 
     def __init__(self, cfg: MocapInputConfig) -> None:
         self.conversion = frame_conversion(cfg.frame)
-        self.params = GateParams(max_speed_m_s=cfg.max_speed_m_s, reanchor_after_s=cfg.timeout_s)
+        self.params = GateParams(max_speed_m_s=cfg.max_speed_m_s, reanchor_after_s=cfg.timeout_s,
+                                 max_latency_s=cfg.max_latency_s,
+                                 stamp_tolerance_s=cfg.stamp_tolerance_s)
         self.state = GateState()
         self.received = 0
         self.accepted = 0
@@ -114,17 +122,22 @@ class PosePipeline:
 
         ``stamp``: capture time on the source's clock [s] (for the gate); ``t_capture``,
         ``t_receive``: on the ground station's clock [s]; ``time_fallback``: ``t_capture`` is
-        receive - latency because the clock mapping was missing (counted if accepted).
-        Yielded capture times increase strictly: a frame whose ``t_capture`` is not after the
-        last accepted one (the clock mapping appeared or stepped back) is
-        ``capture_time_backwards``.
+        receive - latency because the clock mapping was missing (counted if accepted; the gate
+        then checks the stamp against the anchor frame only). Yielded capture times increase
+        strictly within an anchoring: a frame whose ``t_capture`` is not after the last
+        accepted one (the clock mapping appeared or stepped back) is ``capture_time_backwards``;
+        a re-anchoring of the gate forgets the last capture time.
         """
         candidate = Candidate(stamp, t_receive, self.conversion.position(position),
-                              self.conversion.attitude(quaternion))
+                              self.conversion.attitude(quaternion),
+                              None if time_fallback else t_capture)
         if not np.isfinite(t_capture):
             self.reject("non_finite")
             return None
+        reanchors = self.state.reanchors
         self.state, ok, reason = gate(self.params, self.state, candidate)
+        if self.state.reanchors != reanchors:
+            self._last_capture = None
         if ok is None:
             self.reject(str(reason))
             return None
@@ -137,7 +150,7 @@ class PosePipeline:
         self._accepted_at.append(t_receive)
         self._last_capture = t_capture
         return PoseFrame(t_capture, t_receive, ok.position, quat_to_matrix(ok.quaternion),
-                         ok.quaternion)
+                         ok.quaternion, self.state.reanchors)
 
     def stats(self, now: float) -> MocapStats:
         """A snapshot at ground-station time ``now`` [s]."""
@@ -188,11 +201,11 @@ def parse_udpin(url: str) -> tuple[str, int]:
 
 
 class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, on_datagram: Callable[[bytes], None]) -> None:
+    def __init__(self, on_datagram: Callable[[bytes, tuple], None]) -> None:
         self._on_datagram = on_datagram
 
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        self._on_datagram(data)
+    def datagram_received(self, data: bytes, addr: tuple) -> None:
+        self._on_datagram(data, addr)
 
 
 class MavlinkMocapSource:
@@ -207,14 +220,22 @@ class MavlinkMocapSource:
     LOCAL_FRD and ``child_frame_id`` BODY_FRD (else ``odometry_frame``), and quality -1 (failed)
     is ``odometry_failed``. Other messages are ``other_message``.
 
+    Only the configured sender is heard: a datagram from an address not in ``cfg.source_hosts``
+    is ``other_source`` (dropped undecoded), a message from a system id other than
+    ``cfg.system_id`` (None: ``link_target``, the vehicle the link talks to) is ``other_system``.
+
     Use: ``await source.start()`` (binds; ``source.port`` is the bound port), then
     ``async for frame in source``; ``close()`` ends the iteration. Or ``async with``.
     """
 
     def __init__(self, cfg: MocapInputConfig, vehicle_to_local: VehicleToLocal | None = None,
-                 clock: Clock = time.monotonic) -> None:
+                 clock: Clock = time.monotonic, *,
+                 link_target: int = LinkConfig.target_system) -> None:
         self.cfg = cfg
         self.host, self._port = parse_udpin(cfg.url)
+        self._hosts = frozenset(str(ipaddress.ip_address(h)) for h in cfg.source_hosts)
+        #: The MAVLink system id the poses must come from.
+        self.system_id = link_target if cfg.system_id is None else cfg.system_id
         self._vehicle_to_local = vehicle_to_local
         self._clock = clock
         self._pipeline = PosePipeline(cfg)
@@ -266,7 +287,10 @@ class MavlinkMocapSource:
             raise MocapSourceError("MavlinkMocapSource: call start() before iterating")
         return await self._queue.get()
 
-    def _on_datagram(self, data: bytes) -> None:
+    def _on_datagram(self, data: bytes, addr: tuple) -> None:
+        if addr[0] not in self._hosts:
+            self._pipeline.reject("other_source")
+            return
         t_receive = self._clock()
         datagram = decode_datagram(data)
         messages, bad = datagram.messages, datagram.bad_reason
@@ -278,6 +302,9 @@ class MavlinkMocapSource:
                 self._queue.put(frame)
 
     def _handle(self, msg: mavlink.MAVLink_message, t_receive: float) -> PoseFrame | None:
+        if msg.get_srcSystem() != self.system_id:
+            self._pipeline.reject("other_system")
+            return None
         msg_id = msg.get_msgId()
         if msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
             if msg.frame_id not in ODOMETRY_FRAMES or msg.child_frame_id not in (

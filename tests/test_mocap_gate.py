@@ -57,9 +57,9 @@ def test_position_jump_against_speed_and_noise_floor() -> None:
     # 10 m/s * 0.01 s + 0.05 m = 0.15 m allowed
     assert run([cand(1.0, p=(0, 0, 0)), cand(1.01, p=(0.14, 0, 0)), cand(1.02, p=(10.14, 0, 0)),
                 cand(1.03, p=(0.28, 0, 0))]) == [None, None, "position_jump", None]
-    # the jump is measured from the last accepted frame: after 2 s, 10 m is credible
+    # the jump is measured from the last accepted frame: after 1.1 s, 10 m is credible
     assert run([cand(0.0, p=(0, 0, 0), t_receive=0.0), cand(0.1, p=(10, 0, 0), t_receive=0.1),
-                cand(1.1, p=(10, 0, 0), t_receive=0.45)]) == [None, "position_jump", None]
+                cand(1.1, p=(10, 0, 0), t_receive=0.45 + 0.55)]) == [None, "position_jump", None]
     # noise floor at (almost) zero dt
     assert run([cand(1.0), cand(1.000001, p=(0.04, 0, -1.0))]) == [None, None]
 
@@ -67,7 +67,7 @@ def test_position_jump_against_speed_and_noise_floor() -> None:
 def test_reanchors_after_a_gap_so_a_restarted_clock_does_not_lock_the_gate() -> None:
     state, _, _ = gate(PARAMS, GateState(), cand(100.0, t_receive=1.0))
     state, ok, reason = gate(PARAMS, state, cand(0.5, t_receive=1.2))
-    assert reason == "backwards_timestamp"
+    assert reason == "stamp_stale"  # 99.7 s behind the anchor's stamp for the receive time
     state, ok, reason = gate(PARAMS, state, cand(0.6, p=(3, 0, 0), t_receive=1.6))
     assert reason is None and ok is not None and state.reanchors == 1
     assert run([cand(0.0), cand(0.01)]) == [None, None]

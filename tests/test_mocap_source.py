@@ -111,11 +111,12 @@ def test_good_frames_mavlink2_and_1_both_messages() -> None:
         for f in frames:
             assert_pose(f)
             assert f.t_receive == 50.0
-        assert [f.t_capture for f in frames] == pytest.approx([1.0, 1.01, 1.02, 1.03], abs=1e-9)
+        assert [f.t_capture for f in frames] == pytest.approx([49.96, 49.97, 49.98, 49.99],
+                                                              abs=1e-9)
         s = source.stats
         assert (s.received, s.accepted, s.rejected, s.time_fallbacks) == (4, 4, {}, 0)
 
-    run_with_source(cfg(), body, vehicle_to_local=lambda t: t, clock=clock)
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t + 48.96, clock=clock)
 
 
 @pytest.mark.parametrize("frame", ["zup", "yup"])
@@ -128,10 +129,12 @@ def test_frame_conversion_applied(frame: str) -> None:
         for f in await take(source, 2):
             assert_pose(f)
 
-    run_with_source(cfg(frame=frame), body, vehicle_to_local=lambda t: t)
+    run_with_source(cfg(frame=frame), body, vehicle_to_local=lambda t: t + 48.98)
 
 
 def test_bad_frames_counted_by_reason_and_good_ones_still_yielded() -> None:
+    clock = FakeClock(50.0)
+
     async def body(source: MavlinkMocapSource, tx: Sender) -> None:
         tx.mocap(1_000_000)                                       # good
         tx.mocap(1_010_000, p=(math.nan, 0.0, 0.0))               # non_finite
@@ -147,6 +150,8 @@ def test_bad_frames_counted_by_reason_and_good_ones_still_yielded() -> None:
         tx.raw(good[:-3] + bytes([good[-3] ^ 0xFF]) + good[-2:])  # bad_crc
         tx.raw(good[:12])                                         # truncated
         tx.send(tx.mav.heartbeat_encode(18, 8, 0, 0, 0))          # other_message
+        await until(lambda: source.stats.received == 13)
+        clock.t = 50.05
         tx.mocap(1_050_000, p=P_NED + [0.3, 0.0, 0.0])            # good: 0.3 m in 50 ms
         frames = await take(source, 2)
         assert_pose(frames[0])
@@ -160,7 +165,7 @@ def test_bad_frames_counted_by_reason_and_good_ones_still_yielded() -> None:
                               "repeated_timestamp": 1, "truncated": 1}
         assert s.accepted + sum(s.rejected.values()) == s.received
 
-    run_with_source(cfg(), body, vehicle_to_local=lambda t: t)
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t + 48.95, clock=clock)
 
 
 def test_vehicle_time_base_maps_and_falls_back() -> None:
@@ -236,7 +241,7 @@ def test_rate_estimate_and_slow_consumer() -> None:
         frames = await take(source, 256)
         assert frames[0].t_receive == pytest.approx(0.44)
 
-    run_with_source(cfg(), body, vehicle_to_local=lambda t: t, clock=clock)
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t - 1.0, clock=clock)
 
 
 def test_close_ends_iteration_and_bind_errors_are_clear() -> None:
