@@ -20,23 +20,14 @@ from gcs_hybrid.config import ConfigError, MocapInputConfig, config_from_dict, l
 from gcs_hybrid.estimation import kf_init, kf_update, prediction_gate
 from gcs_hybrid.flight import Flight
 from gcs_hybrid.mocap_source import MavlinkMocapSource, MocapStats, PoseFrame
+from tests.test_mocap_source import WAIT_S, FakeClock, take, until
 
 Q = [1.0, 0.0, 0.0, 0.0]
 R = np.eye(3)
 #: The vehicle's clock minus the ground station's [s].
 OFFSET_S = 40.0
-#: Deadline of each wait for datagrams on the loopback to be handled [s] (a failure's cost only).
-WAIT_S = 10.0
 #: Another host, as far as the ground station can tell: Linux routes all of 127/8 to loopback.
 OTHER_HOST = "127.0.0.2"
-
-
-class FakeClock:
-    def __init__(self, t: float = 50.0) -> None:
-        self.t = t
-
-    def __call__(self) -> float:
-        return self.t
 
 
 def to_local(stamp: float) -> float:
@@ -48,17 +39,6 @@ def mocap_bytes(mav: mavlink.MAVLink, stamp: float, p: np.ndarray) -> bytes:
     data = bytes(mav.att_pos_mocap_encode(round(stamp * 1e6), Q, *p).pack(mav))
     mav.seq = (mav.seq + 1) % 256
     return data
-
-
-async def until(cond, timeout: float = WAIT_S) -> None:
-    async with asyncio.timeout(timeout):
-        while not cond():
-            await asyncio.sleep(0.001)
-
-
-async def take(source: MavlinkMocapSource, n: int) -> list[PoseFrame]:
-    async with asyncio.timeout(WAIT_S):
-        return [await anext(source) for _ in range(n)]
 
 
 def mocap_cfg(**kw) -> MocapInputConfig:
@@ -191,7 +171,7 @@ def test_of_genuine_and_forged_frames_exactly_the_genuine_ones_are_accepted(seed
     pose_filter's docstring): none of these does. The datagrams are handed to the source's socket
     callback directly, each with its own receive time and sender address."""
     rng = np.random.default_rng(seed)
-    clock = FakeClock()
+    clock = FakeClock(50.0)
     velocity = rng.uniform(-1.0, 1.0, 3) * math.sqrt(3.0)
     stamps = 100.0 + 0.01 * np.arange(n)
     positions = (rng.uniform(-2, 2, 3) + (stamps - stamps[0])[:, None] * velocity
