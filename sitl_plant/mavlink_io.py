@@ -58,15 +58,31 @@ def _enable_arrival_stamps(sock: socket.socket) -> bool:
     return True
 
 
+#: Bracketed reads of the two clocks per conversion (the tightest is used).
+_CLOCK_READS = 3
+
+
+def _realtime_minus_monotonic() -> float:
+    """time.time() - time.monotonic() [s], from the tightest of a few bracketed reads: a process
+    preempted between two reads (a busy machine) would otherwise skew the offset by as long."""
+    best_gap, offset = float("inf"), 0.0
+    for _ in range(_CLOCK_READS):
+        before = time.monotonic()
+        wall = time.time()
+        after = time.monotonic()
+        if after - before < best_gap:
+            best_gap, offset = after - before, wall - 0.5 * (before + after)
+    return offset
+
+
 def _arrival(ancdata: list[tuple[int, int, bytes]]) -> float | None:
     """The arrival time [s, time.monotonic] from a datagram's ancillary data, if stamped."""
     for level, kind, data in ancdata:
         if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
             sec, nsec = _TIMESPEC.unpack_from(data)
-            # The stamp is on CLOCK_REALTIME; the two clocks are read together to convert it
-            # (never later than now, should the real-time clock have been stepped).
-            now = time.monotonic()
-            return min(now, sec + 1e-9 * nsec - time.time() + now)
+            # The stamp is on CLOCK_REALTIME: converted with the clocks' offset, never later than
+            # now (should the real-time clock have been stepped).
+            return min(time.monotonic(), sec + 1e-9 * nsec - _realtime_minus_monotonic())
     return None
 
 
