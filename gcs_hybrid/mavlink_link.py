@@ -35,7 +35,9 @@ from .mavlink_frames import FrameReader, encode_frame  # noqa: E402
 from .signing import SigningKeyError, enable_signing, read_signing_key  # noqa: E402
 from .tlog import TlogWriter  # noqa: E402
 
-Handler = Callable[[Any], None]
+#: handler(msg) -> None if taken (or of no concern to it), else why it refused the message (a
+#: reason counted in ``LinkStats.rejected``: a well-formed frame whose content is not credible).
+Handler = Callable[[Any], str | None]
 
 #: Datagrams read per readable callback at most (UDP).
 MAX_DATAGRAMS_PER_CALLBACK = 64
@@ -150,6 +152,7 @@ class MavlinkLink:
         def handler(msg: Any) -> None:
             if not fut.done() and predicate(msg):
                 fut.set_result(msg)
+            return None
 
         self.subscribe(msg_type, handler)
         try:
@@ -193,15 +196,23 @@ class MavlinkLink:
         self._deliver(messages)
 
     def _deliver(self, messages: list[Any]) -> None:
-        """Log and hand the accepted messages (all from the target system) to the handlers."""
+        """Log and hand the accepted messages (all from the target system) to the handlers, in
+        the order they subscribed (the plugins first, then waiters); a message a handler refuses
+        goes no further and is counted under its reason instead of as received."""
         for msg in messages:
             if self.tlog is not None:
                 self.tlog.write(self.wall_clock(), bytes(msg.get_msgbuf()))
             msg_type = msg.get_type()
+            refused = None
+            for handler in list(self._handlers.get(msg_type, ())):
+                refused = handler(msg)
+                if refused is not None:
+                    break
+            if refused is not None:
+                self.stats.rejected[refused] += 1
+                continue
             self.stats.received[msg_type] += 1
             self.last_heard = self.clock()
-            for handler in list(self._handlers.get(msg_type, ())):
-                handler(msg)
 
     # -- sending ----------------------------------------------------------------------------
     def send(self, msg: Any) -> None:

@@ -32,6 +32,8 @@ class TimeSync:
         self._min_rtt_s: float | None = None
         self._offset_s: float | None = None
         self._task: asyncio.Task | None = None
+        #: ts1 of the requests sent and not yet answered (the newest ``window``).
+        self._pending: deque[int] = deque(maxlen=window)
         link.subscribe("TIMESYNC", self._on_timesync)
 
     def start(self) -> None:
@@ -44,21 +46,30 @@ class TimeSync:
 
     async def _requests(self) -> None:
         while True:
-            self.link.send(self.link.mav.timesync_encode(0, self.clock_ns()))
+            self.request()
             await asyncio.sleep(self.period_s)
 
-    def _on_timesync(self, msg: Any) -> None:
+    def request(self) -> int:
+        """Send one request now; its ts1 [ns], which only an answer may echo."""
+        ts1 = self.clock_ns()
+        self._pending.append(ts1)
+        self.link.send(self.link.mav.timesync_encode(0, ts1))
+        return ts1
+
+    def _on_timesync(self, msg: Any) -> str | None:
         now = self.clock_ns()
         if msg.tc1 == 0:  # the vehicle asks: answer with our time
             self.link.send(self.link.mav.timesync_encode(now, msg.ts1))
-            return
+            return None
+        if msg.ts1 not in self._pending:
+            return "unmatched"  # not an answer to a request of ours (or one answered already)
+        self._pending.remove(msg.ts1)
         rtt = now - msg.ts1
-        if rtt < 0 or rtt > 5e9:
-            return  # not an answer to one of ours
         offset = msg.tc1 - 0.5 * (msg.ts1 + now)
         self._samples.append((rtt * 1e-9, offset * 1e-9))
         self._rtt_s = statistics.median(r for r, _ in self._samples)
         self._min_rtt_s, self._offset_s = min(self._samples)
+        return None
 
     @property
     def synced(self) -> bool:

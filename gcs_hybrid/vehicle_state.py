@@ -42,9 +42,11 @@ class VehicleTelemetry:
         link.subscribe("EXTENDED_SYS_STATE", self._ext)
         link.subscribe("STATUSTEXT", self._text)
 
-    def _heartbeat(self, msg: Any) -> None:
+    def _heartbeat(self, msg: Any) -> str | None:
         if msg.type == mavlink.MAV_TYPE_GCS:
-            return
+            return None
+        if msg.get_srcComponent() != self.link.cfg.target_component:
+            return "other_component"  # a camera or gimbal of the vehicle: not its autopilot
         st = self.state
         armed = is_armed(msg.base_mode)
         mode = heartbeat_mode(self.autopilot, msg.custom_mode).name
@@ -54,16 +56,22 @@ class VehicleTelemetry:
             self._on_change("mode", {"mode": mode, "previous": st.mode})
         st.heartbeat_t, st.armed, st.mode = self.link.clock(), armed, mode
         st.autopilot_type = msg.autopilot
+        return None
 
-    def _attitude(self, msg: Any) -> None:
-        values = [msg.rollspeed, msg.pitchspeed, msg.yawspeed]
-        if np.all(np.isfinite(values)):
-            self.state.rates = np.array(values)
-            self.state.rates_t = self.link.clock()
-            self.state.attitude_time_s = msg.time_boot_ms * 1e-3
+    def _attitude(self, msg: Any) -> str | None:
+        values = [msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed]
+        if not np.all(np.isfinite(values)):
+            return "non_finite"
+        self.state.rates = np.array(values[3:])
+        self.state.rates_t = self.link.clock()
+        self.state.attitude_time_s = msg.time_boot_ms * 1e-3
+        return None
 
-    def _ext(self, msg: Any) -> None:
+    def _ext(self, msg: Any) -> str | None:
+        if msg.landed_state not in mavlink.enums["MAV_LANDED_STATE"]:
+            return "out_of_range"
         self.state.landed_state = msg.landed_state
+        return None
 
     def _text(self, msg: Any) -> None:
         text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")

@@ -4,6 +4,7 @@ its reading of the plant's HEARTBEAT."""
 from __future__ import annotations
 
 import json
+import math
 import os
 
 import numpy as np
@@ -18,7 +19,7 @@ from gcs_hybrid.autopilot import (  # noqa: E402
     land_mode,
     offboard_mode,
 )
-from gcs_hybrid.config import config_from_dict  # noqa: E402
+from gcs_hybrid.config import LinkConfig, config_from_dict  # noqa: E402
 from gcs_hybrid.flight_log import FlightLog  # noqa: E402
 from gcs_hybrid.link_budget import link_budget  # noqa: E402
 from gcs_hybrid.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
@@ -100,10 +101,12 @@ def test_the_flight_log_flushes_within_its_period(tmp_path):
 
 
 class _Wire:
-    """What VehicleTelemetry uses of the ground station's link: ``subscribe`` and ``clock``."""
+    """What VehicleTelemetry uses of the ground station's link: ``subscribe``, ``clock`` and
+    ``cfg``."""
 
     def __init__(self) -> None:
         self.handlers: dict = {}
+        self.cfg = LinkConfig()
 
     def subscribe(self, msg_type: str, handler) -> None:
         self.handlers[msg_type] = handler
@@ -149,3 +152,40 @@ def test_mavlink_heartbeat_constants_match_what_the_plant_sends():
                        ("armed", {"armed": True}),
                        ("mode", {"mode": "OFFBOARD", "previous": "POSCTL"}),
                        ("mode", {"mode": "AUTO.LAND", "previous": "OFFBOARD"})]
+
+
+def _from_vehicle(msg, component: int = 1):
+    """``msg`` packed by system 1, ``component`` and parsed as on the wire."""
+    tx = mavlink.MAVLink(None, srcSystem=1, srcComponent=component)
+    [parsed] = mavlink.MAVLink(None).parse_buffer(bytes(msg.pack(tx)))
+    return parsed
+
+
+def test_telemetry_refuses_what_is_not_credible_and_keeps_what_it_knew():
+    """Well-formed frames from the vehicle's system that the telemetry must not believe: each is
+    refused with a reason (the link counts it) and the state stays as it was."""
+    wire = _Wire()
+    seen = VehicleTelemetry(wire, "px4")
+    armed_offboard = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+        mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        6 << 16, mavlink.MAV_STATE_ACTIVE, 3)
+    assert wire.handlers["HEARTBEAT"](_from_vehicle(armed_offboard)) is None
+    assert wire.handlers["ATTITUDE"](_from_vehicle(
+        mavlink.MAVLink_attitude_message(5, 0.0, 0.0, 0.0, 0.1, 0.2, 0.3))) is None
+    gimbal = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GIMBAL,
+                                               mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3)
+    refused = [
+        wire.handlers["HEARTBEAT"](_from_vehicle(gimbal, mavlink.MAV_COMP_ID_GIMBAL)),
+        wire.handlers["ATTITUDE"](_from_vehicle(
+            mavlink.MAVLink_attitude_message(6, 0.0, math.nan, 0.0, 9.0, 9.0, 9.0))),
+        wire.handlers["ATTITUDE"](_from_vehicle(
+            mavlink.MAVLink_attitude_message(7, 0.0, 0.0, 0.0, math.inf, 0.0, 0.0))),
+        wire.handlers["EXTENDED_SYS_STATE"](_from_vehicle(
+            mavlink.MAVLink_extended_sys_state_message(0, 77))),
+    ]
+    assert refused == ["other_component", "non_finite", "non_finite", "out_of_range"]
+    st = seen.state
+    assert (st.armed, st.mode) == (True, "OFFBOARD")
+    assert st.rates == pytest.approx([0.1, 0.2, 0.3]) and st.attitude_time_s == 0.005
+    assert st.landed_state == mavlink.MAV_LANDED_STATE_UNDEFINED

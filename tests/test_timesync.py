@@ -39,7 +39,7 @@ class Clock:
 
 def _exchange(sync: TimeSync, link: FakeLink, clock: Clock, up_s: float, down_s: float) -> None:
     """One request answered by a vehicle ``up_s`` away one way and ``down_s`` the other."""
-    ts1 = clock()
+    ts1 = sync.request()
     clock.ns += round(up_s * 1e9)
     tc1 = clock.ns + round(OFFSET_S * 1e9)  # the vehicle's time when it answers
     clock.ns += round(down_s * 1e9)
@@ -80,3 +80,20 @@ def test_the_vehicles_own_requests_are_answered_with_our_time() -> None:
     [reply] = link.sent
     assert (reply.tc1, reply.ts1) == (clock(), 777)
     assert not sync.synced
+
+
+def test_answers_to_requests_never_made_or_answered_already_are_refused() -> None:
+    link, clock = FakeLink(), Clock()
+    sync = TimeSync(link, clock_ns=clock)
+    forged = mavlink.MAVLink_timesync_message(5 * 10**18, clock() - 1_000_000)
+    assert link.handlers["TIMESYNC"](forged) == "unmatched"
+    assert not sync.synced
+    ts1 = sync.request()
+    clock.ns += 2_000_000
+    answer = mavlink.MAVLink_timesync_message(clock.ns + round(OFFSET_S * 1e9), ts1)
+    assert link.handlers["TIMESYNC"](answer) is None
+    offset = sync.offset_s
+    clock.ns += 2_000_000
+    replayed = mavlink.MAVLink_timesync_message(10**18, ts1)
+    assert link.handlers["TIMESYNC"](replayed) == "unmatched"
+    assert sync.offset_s == offset
