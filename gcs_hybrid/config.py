@@ -116,6 +116,13 @@ class GainsConfig:
                self.saturation)
 
 
+#: Highest control rate [Hz] accepted. The loop is driven by mocap frames and runs the controller
+#: between them on prediction; on a 2-core machine flying the SITL vehicle it kept 100 Hz (99.6
+#: steps/s), but only 177 steps/s when asked for 200 Hz and 282 for 500 Hz: a rate above this
+#: would be a promise the loop does not keep (10 kHz was accepted and ran at ~107 Hz).
+MAX_CONTROL_RATE_HZ = 100.0
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """How the controller runs: level, rate, initial logic variable, compensation."""
@@ -137,7 +144,9 @@ class ControllerConfig:
     def validate(self, key: str) -> None:
         _check(self.level in ("kinematic", "full"), f"{key}.level", "'kinematic' or 'full'",
                self.level)
-        _check(self.rate_hz > 0, f"{key}.rate_hz", "a rate > 0 Hz", self.rate_hz)
+        _check(0 < self.rate_hz <= MAX_CONTROL_RATE_HZ, f"{key}.rate_hz",
+               f"a rate in (0, {MAX_CONTROL_RATE_HZ:g}] Hz (what the control loop keeps)",
+               self.rate_hz)
         _check(self.h0 in (-1, 1), f"{key}.h0", "+1 or -1", self.h0)
         _check(self.disturbance_bound_m_s2 >= 0, f"{key}.disturbance_bound_m_s2",
                "a bound >= 0 m/s^2", self.disturbance_bound_m_s2)
@@ -200,15 +209,16 @@ class DisturbanceStep:
         _check(self.t_s >= 0, f"{key}.t_s", "a time >= 0 s", self.t_s)
 
 
-def _check_url(url: str, key: str) -> None:
-    """A UDP endpoint: ``udpout:HOST:PORT`` (send there, take replies on the same socket) or
-    ``udpin:HOST:PORT`` (bind there, reply to the last sender; port 0 picks a free one)."""
+def _check_url(url: str, key: str, kinds: tuple[str, ...] = ("udpout", "udpin")) -> None:
+    """A UDP endpoint of one of ``kinds``: ``udpout:HOST:PORT`` (send there, take replies on the
+    same socket) or ``udpin:HOST:PORT`` (bind there, reply to the last sender; port 0 picks a
+    free one)."""
     kind, _, rest = url.partition(":")
     host, _, port = rest.rpartition(":")
-    ok = kind in ("udpin", "udpout") and bool(host) and port.isdigit()
-    low = 0 if kind == "udpin" else 1
-    _check(ok and low <= int(port) <= 65535, key,
-           f"'udpout:HOST:PORT' or 'udpin:HOST:PORT' with PORT in [{low}, 65535]", url)
+    ok = kind in kinds and bool(host) and port.isdigit()
+    low = 0 if (kind if kind in kinds else kinds[0]) == "udpin" else 1
+    forms = " or ".join(f"'{k}:HOST:PORT'" for k in kinds)
+    _check(ok and low <= int(port) <= 65535, key, f"{forms} with PORT in [{low}, 65535]", url)
 
 
 @dataclass(frozen=True)
@@ -329,13 +339,13 @@ class PlantConfig:
                self.system_id)
         _check(self.offboard_loss_timeout_s > 0, f"{key}.offboard_loss_timeout_s",
                "a timeout > 0 s", self.offboard_loss_timeout_s)
+        _check(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
+               self.physics_rate_hz)
         _check(0 < self.state_log_hz <= self.physics_rate_hz, f"{key}.state_log_hz",
                f"a rate in (0, physics_rate_hz={self.physics_rate_hz}] Hz", self.state_log_hz)
         self.telemetry.validate(f"{key}.telemetry")
         self.link.validate(f"{key}.link")
         self.wind.validate(f"{key}.wind")
-        _check(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
-               self.physics_rate_hz)
         _check(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
                self.thrust_efficiency)
         for i, step in enumerate(self.disturbance_steps):
@@ -572,6 +582,8 @@ class Config:
         _check(self.plant.model == "rate" or self.controller.level == "full", "plant.model",
                "'rate' unless controller.level is 'full' (only the full level gives a torque)",
                self.plant.model)
+        if self.mocap_input.source == "mavlink":  # the url is read by that source only
+            _check_url(self.mocap_input.url, "mocap_input.url", kinds=("udpin",))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists for tuples), loadable again by :func:`config_from_dict`."""
@@ -663,25 +675,39 @@ def config_from_dict(data: Mapping[str, Any] | None,
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Config:
     """Read a YAML config. A top-level ``include: other.yaml`` (relative path) is read first and
     this file's keys override it, section by section."""
-    data = _read_yaml(Path(path))
-    return config_from_dict(data, overrides)
-
-
-def _read_yaml(path: Path) -> dict[str, Any]:
+    data = _read_yaml(Path(path), ())
     try:
-        text = path.read_text()
+        return config_from_dict(data, overrides)
+    except RecursionError:  # a YAML alias that contains itself: `a: &x [*x]`
+        raise ConfigError(f"{path}: expected plain values, got a recursive YAML alias") from None
+
+
+def _read_yaml(path: Path, including: tuple[Path, ...]) -> dict[str, Any]:
+    """The mapping in ``path`` merged over its includes; ``including``: the files that include
+    it (an include cycle is an error, not a recursion)."""
+    if path.resolve() in including:
+        raise ConfigError(f"{path}: included by itself (through {including[-1]})")
+    try:
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: expected UTF-8 text, got byte "
+                          f"0x{exc.object[exc.start]:02x} at offset "
+                          f"{exc.start}") from None
     try:
-        data = yaml.safe_load(text) or {}
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})".splitlines()[0]) from None
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping of sections at the top level")
+        got = "an empty file" if data is None else f"a {type(data).__name__}"
+        raise ConfigError(f"{path}: expected a mapping of sections at the top level, got {got}")
     include = data.pop("include", None)
     if include is None:
         return data
-    base = _read_yaml(path.parent / include)
+    _check(isinstance(include, str) and bool(include), f"{path}: include",
+           "a relative path to a YAML file", include)
+    base = _read_yaml(path.parent / include, (*including, path.resolve()))
     return _merge(base, data)
 
 
