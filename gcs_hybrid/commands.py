@@ -35,19 +35,24 @@ class Commander:
 
     async def command(self, command: int, params: tuple[float, ...], what: str,
                       confirmed: Callable[[], bool]) -> None:
-        """Send ``command`` until ACCEPTED and ``confirmed()`` (by HEARTBEAT) holds.
+        """Send ``command`` until ACCEPTED and ``confirmed()`` (by HEARTBEAT) holds. A command
+        whose ACK does not come is sent again only if its effect does not show yet: a lost ACK
+        of a command that took effect is not a failure.
 
         Raises LinkError naming ``what`` on DENIED / FAILED / UNSUPPORTED (with the vehicle's
         last STATUSTEXT) or when every retry timed out."""
         cfg = self.link.cfg
         p = tuple(params) + (0.0,) * (7 - len(params))
         confirm_s = max(cfg.command_timeout_s, _CONFIRM_S)
+        ack = None
         for attempt in range(cfg.command_retries):
             self.link.send(self.link.mav.command_long_encode(
                 cfg.target_system, cfg.target_component, command, attempt, *p))
             ack = await self.link.wait_for("COMMAND_ACK", lambda m: m.command == command,
                                            cfg.command_timeout_s)
             if ack is None:
+                if confirmed():  # it took effect (HEARTBEAT), only its ACK was lost: no retry
+                    return
                 continue
             if ack.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
                 texts = list(self.telemetry.state.statustext)
@@ -55,6 +60,8 @@ class Commander:
                 raise LinkError(f"{what}: {_result_name(ack.result)}{why}")
             if await self._confirm(confirmed, confirm_s):
                 return
+        if ack is None and await self._confirm(confirmed, confirm_s):
+            return  # the last try took effect; its ACK was lost and the HEARTBEAT came later
         raise LinkError(f"{what}: no confirmation after {cfg.command_retries} tries "
                         f"({cfg.command_timeout_s:g} s for the ACK, {confirm_s:g} s for the "
                         f"HEARTBEAT, each)")

@@ -3,7 +3,9 @@ its reading of the plant's HEARTBEAT."""
 
 from __future__ import annotations
 
+import asyncio
 import json
+import math
 import os
 
 import numpy as np
@@ -18,9 +20,11 @@ from gcs_hybrid.autopilot import (  # noqa: E402
     land_mode,
     offboard_mode,
 )
+from gcs_hybrid.commands import Commander  # noqa: E402
 from gcs_hybrid.config import config_from_dict  # noqa: E402
 from gcs_hybrid.flight_log import FlightLog  # noqa: E402
 from gcs_hybrid.link_budget import link_budget  # noqa: E402
+from gcs_hybrid.mavlink_link import LinkError  # noqa: E402
 from gcs_hybrid.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
 from gcs_hybrid.signing import SigningKeyError, read_signing_key  # noqa: E402
 from gcs_hybrid.vehicle_state import VehicleTelemetry  # noqa: E402
@@ -149,3 +153,59 @@ def test_mavlink_heartbeat_constants_match_what_the_plant_sends():
                        ("armed", {"armed": True}),
                        ("mode", {"mode": "OFFBOARD", "previous": "POSCTL"}),
                        ("mode", {"mode": "AUTO.LAND", "previous": "OFFBOARD"})]
+
+
+
+class _LostAcks:
+    """What the Commander uses of the link (``cfg``, ``mav``, ``send``, ``wait_for``), to an armed
+    vehicle that carries out every command but whose COMMAND_ACKs are all lost. The HEARTBEAT
+    that shows it disarmed arrives during wait number ``heartbeat_wait`` (0: the first)."""
+
+    def __init__(self, telemetry: VehicleTelemetry, heartbeat_wait: float) -> None:
+        self.cfg = config_from_dict({}, {"link.command_timeout_s": 0.01}).link
+        self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.telemetry, self.heartbeat_wait = telemetry, heartbeat_wait
+        self.sent: list = []
+        self.waits = 0
+
+    def send(self, msg) -> None:
+        self.sent.append(msg.get_type())
+
+    async def wait_for(self, msg_type: str, predicate, timeout: float):
+        await asyncio.sleep(0)
+        self.waits += 1
+        if self.waits > self.heartbeat_wait:
+            self.telemetry.state.armed = False  # the HEARTBEAT came (the ACK did not)
+            if msg_type == "HEARTBEAT" and predicate(None):
+                return msg_type
+        return None
+
+
+_RETRIES = config_from_dict({}).link.command_retries
+
+
+def _disarm_with_lost_acks(heartbeat_wait: float) -> _LostAcks:
+    telemetry = VehicleTelemetry(_Wire(), "px4")
+    telemetry.state.armed = True
+    link = _LostAcks(telemetry, heartbeat_wait)
+    asyncio.run(Commander(link, telemetry).disarm())
+    return link
+
+
+def test_a_command_whose_ack_is_lost_is_not_resent_once_its_effect_shows():
+    """D7: the vehicle disarmed but the ACK was lost; the retries went on without looking at
+    the HEARTBEAT's 'disarmed', failed, and the flight ended with no summary."""
+    link = _disarm_with_lost_acks(heartbeat_wait=0)
+    assert not link.telemetry.state.armed
+    assert link.sent == ["COMMAND_LONG"]
+
+
+def test_after_the_last_lost_ack_the_heartbeat_is_awaited_before_failing():
+    link = _disarm_with_lost_acks(heartbeat_wait=_RETRIES)
+    assert not link.telemetry.state.armed
+    assert link.sent == ["COMMAND_LONG"] * _RETRIES
+
+
+def test_a_command_without_ack_and_without_effect_fails_naming_it():
+    with pytest.raises(LinkError, match=f"disarm: no confirmation after {_RETRIES} tries"):
+        _disarm_with_lost_acks(heartbeat_wait=math.inf)
