@@ -5,7 +5,10 @@
     gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]    lockstep simulation
     gcs-hybrid check CONFIG.yaml [--set key=value ...]                feasibility (eqs. 7, 59)
 
-Errors in the input print one line on stderr and exit with status 2.
+Errors in the input print one line on stderr and exit with status 2 (nothing flown). A flight that
+did not go as planned prints one line on stderr naming why and exits with 3 (a failsafe, or the
+vehicle not answering its disarm) or 128 + the signal's number (the operator's SIGINT / SIGTERM:
+130 / 143); see gcs_hybrid.ending.
 """
 
 from __future__ import annotations
@@ -64,10 +67,14 @@ def _cmd_flight(args: argparse.Namespace) -> int:
         summary = asyncio.run(fly_sitl(cfg, out))
     else:
         summary = asyncio.run(Flight(cfg, out).run())
-    _print_summary(summary, out)
+    if "converged" in summary:  # the control table has rows
+        _print_summary(summary, out)
     for key in ("latency_p50_ms", "latency_p99_ms", "mocap_rate_hz", "missed_frames"):
         print(f"{key:<19} {summary[key]:.3g}")
-    return 0
+    ending = summary["ending"]
+    if ending["text"] is not None:
+        print(f"gcs-hybrid: {ending['text']}", file=sys.stderr)
+    return ending["exit_status"]
 
 
 def _print_summary(s: dict, out: object) -> None:

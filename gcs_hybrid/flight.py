@@ -5,10 +5,15 @@ The loop is driven by mocap frames: each is Kalman-filtered; at the control rate
 predicted to the send time (the mocap latency measured with TIMESYNC and the commands already
 sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, each logged:
 - no valid frame for longer than a control period: fly on prediction, for at most
-  ``flight.mocap_timeout_s``; then the vehicle's own LAND mode;
+  ``flight.mocap_timeout_s``; then the vehicle's own LAND mode (the ground station has no pose);
 - outside the ``flight.geofence_*`` box: a controlled landing where it is;
-- the vehicle silent for ``link.link_timeout_s``: a warning (its offboard-loss failsafe acts);
+- the vehicle silent for ``link.link_timeout_s`` (``link_lost``): setpoints stop and the vehicle's
+  own offboard-loss failsafe lands it; the ground station waits for its disarm (it sees it if the
+  link comes back) and stops after ``_VEHICLE_GONE_S`` of silence;
 - first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
+While the link is up, the landings of the ground station's failsafes are its own controlled
+landing; the vehicle's LAND is used only without a pose (mocap timeout) or without a link.
+How the flight ended (exit status, one line) is in the summary's ``ending`` (gcs_hybrid.ending).
 Real vehicle and SITL share this code; only the endpoints differ.
 """
 
@@ -34,6 +39,7 @@ from .commands import Commander
 from .config import Config
 from .console import Status, status_line
 from .controller import HybridController
+from .ending import OPERATOR, Failsafe, flight_ending
 from .estimation import KalmanState, kf_init, kf_update
 from .feasibility import require_feasible
 from .flight_log import FlightLog
@@ -63,6 +69,12 @@ _LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
 _LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 _VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
 _VEHICLE_GONE_S = 5.0  #: silent this long during its LAND: the link is lost, stop waiting
+_FLYING = ("takeoff", "track", "land")  #: the phases in which setpoints fly the vehicle
+#: Failsafe actions: the ground station's own landing (it has pose and link), the vehicle's LAND
+#: mode (no pose: mocap lost), the vehicle's own offboard-loss failsafe (no link: setpoints stop).
+CONTROLLED_LANDING = "controlled landing"
+VEHICLE_LAND_MODE = "vehicle LAND mode"
+VEHICLE_FAILSAFE = "the vehicle's own failsafe"
 
 
 class FlightError(RuntimeError):
@@ -107,8 +119,13 @@ class Flight:
         self._step_delay: deque[float] = deque(maxlen=_STEP_DELAY_WINDOW)
         self.late = 0  #: frames that arrived while the loop was busy with an earlier one
         self.signals = 0
-        self.failsafes: list[str] = []
-        self._link_silent = False
+        self.failsafes: list[Failsafe] = []
+        self._operator_signal: str | None = None
+        self._error: str | None = None  #: what ended the flight when the vehicle did not answer
+        #: Clock time [s] at which the vehicle was found silent for link.link_timeout_s; None
+        #: while it is heard (again: a HEARTBEAT since then).
+        self._link_lost_t: float | None = None
+        self._land_task: asyncio.Task | None = None
         self._rejected_logged: dict[str, int] = {}
         self._frames: asyncio.Queue[PoseFrame] = asyncio.Queue()
         self._landing_end = math.inf
@@ -186,8 +203,9 @@ class Flight:
                               f"before takeoff: nothing flown") from None
         finally:
             self._remove_signals()
-            if self._idle_task is not None:
-                self._idle_task.cancel()
+            for task in (self._idle_task, self._land_task):
+                if task is not None:
+                    task.cancel()
             if pump is not None:
                 pump.cancel()
                 await asyncio.gather(pump, return_exceptions=True)
@@ -378,54 +396,76 @@ class Flight:
     async def _checks(self, now: float) -> None:
         cfg = self.cfg
         self._log_rejections()
+        heard = self.link.last_heard
+        silent_s = math.inf if heard is None else now - heard
         if self.phase == "vehicle-land":
-            heard = self.link.last_heard
-            if not self.telemetry.state.armed:
-                self.say("disarmed by the vehicle after its landing")
-                self._done.set()
-            elif heard is None or now - heard > _VEHICLE_GONE_S:
-                self.event("warning", kind="link_lost",
-                           text=f"no message from the vehicle for {_VEHICLE_GONE_S:g} s during "
-                                f"its LAND: link lost")
-                self.say("warning: the vehicle is silent during its LAND; the flight ends")
-                self._done.set()
-            elif now - self._vehicle_land_t > _VEHICLE_LAND_WAIT_S:
-                self.event("warning", text=f"still armed {_VEHICLE_LAND_WAIT_S:g} s after LAND")
-                self._done.set()
+            self._vehicle_land_checks(now, silent_s)
+            return
+        if silent_s > cfg.link.link_timeout_s and self.phase in _FLYING:
+            self._link_lost_t = now
+            self._failsafe("link_lost", f"no message from the vehicle for {silent_s:.2f} s",
+                           VEHICLE_FAILSAFE)
             return
         age = now - self.frame.t_receive if self.frame is not None else math.inf
-        if age > cfg.flight.mocap_timeout_s and self.phase in ("takeoff", "track", "land"):
-            await self._failsafe("mocap_timeout", f"no valid mocap frame for {age:.2f} s",
-                                 vehicle_land=True)
+        if age > cfg.flight.mocap_timeout_s and self.phase in _FLYING:
+            self._failsafe("mocap_timeout", f"no valid mocap frame for {age:.2f} s",
+                           VEHICLE_LAND_MODE)
             return
         if self.frame is not None and self.phase in ("takeoff", "track"):
             p = self.frame.position
             lo, hi = np.array(cfg.flight.geofence_min_m), np.array(cfg.flight.geofence_max_m)
             if np.any(p < lo) or np.any(p > hi):
-                await self._failsafe("geofence", f"position {np.round(p, 2)} m outside the box")
-        heard = self.link.last_heard
-        silent = heard is None or now - heard > cfg.link.link_timeout_s
-        if silent and not self._link_silent:
-            self.event("warning", kind="link_silent",
-                       text=f"no message from the vehicle for {cfg.link.link_timeout_s:g} s")
-            self.say("warning: the vehicle is silent; its offboard-loss failsafe will act")
-        self._link_silent = silent
+                self._failsafe("geofence", f"position {np.round(p, 2)} m outside the box",
+                               CONTROLLED_LANDING)
 
-    async def _failsafe(self, kind: str, why: str, vehicle_land: bool = False) -> None:
-        action = "vehicle LAND mode" if vehicle_land else "controlled landing"
-        self.failsafes.append(kind)
+    def _vehicle_land_checks(self, now: float, silent_s: float) -> None:
+        """While the vehicle lands itself: its disarm ends the flight; the link's loss is a
+        failsafe (once), its return is logged; a bounded wait."""
+        st = self.telemetry.state
+        if not st.armed:
+            self.say("disarmed by the vehicle after its landing")
+            self._done.set()
+        elif silent_s > _VEHICLE_GONE_S:
+            self.event("warning", kind="vehicle_silent",
+                       text=f"no message from the vehicle for {silent_s:.1f} s during its "
+                            f"landing: the flight ends")
+            self.say("warning: the vehicle is silent during its landing; the flight ends")
+            self._done.set()
+        elif now - self._vehicle_land_t > _VEHICLE_LAND_WAIT_S:
+            self.event("warning", text=f"still armed {_VEHICLE_LAND_WAIT_S:g} s after LAND")
+            self._done.set()
+        elif silent_s > self.cfg.link.link_timeout_s and self._link_lost_t is None:
+            self._link_lost_t = now
+            if all(f.kind != "link_lost" for f in self.failsafes):
+                self._failsafe("link_lost", f"no message from the vehicle for {silent_s:.2f} s",
+                               VEHICLE_FAILSAFE)
+        elif self._link_lost_t is not None and (st.heartbeat_t or -math.inf) > self._link_lost_t:
+            self.event("link", state="back", mode=st.mode, armed=st.armed,
+                       since_noticed_s=round(now - self._link_lost_t, 3))
+            self._link_lost_t = None
+            self.say(f"the vehicle is heard again: {st.mode}, "
+                     f"{'armed' if st.armed else 'disarmed'}; waiting for its disarm")
+
+    def _failsafe(self, kind: str, why: str, action: str) -> None:
+        self.failsafes.append(Failsafe(kind, action, self.t()))
         self.event("failsafe", kind=kind, action=action, text=why)
         self.say(f"FAILSAFE {kind}: {why} -> {action}")
-        if vehicle_land:
+        if action == CONTROLLED_LANDING:
+            self._land_here()
+            return
+        if self.phase != "vehicle-land":  # setpoints stop; the vehicle lands itself
             self.set_phase("vehicle-land")
             self._vehicle_land_t = self.clock()
-            try:
-                await self.commander.set_mode(land_mode(self.cfg.link.autopilot))
-            except LinkError as exc:
-                self.event("warning", text=f"LAND mode not confirmed ({exc}); setpoints stop, "
-                                           f"the vehicle's offboard-loss failsafe lands it")
-            return
-        self._land_here()
+        if action == VEHICLE_LAND_MODE:
+            # Not awaited: the loop goes on watching the link while the vehicle is asked.
+            self._land_task = asyncio.get_running_loop().create_task(self._ask_land_mode())
+
+    async def _ask_land_mode(self) -> None:
+        try:
+            await self.commander.set_mode(land_mode(self.cfg.link.autopilot))
+        except LinkError as exc:
+            self.event("warning", text=f"LAND mode not confirmed ({exc}); setpoints stop, "
+                                       f"the vehicle's offboard-loss failsafe lands it")
 
     def _land_here(self) -> None:
         """Switch the reference to a C4 descent from where the vehicle is now."""
@@ -438,13 +478,26 @@ class Flight:
         self.set_phase("land")
 
     async def _disarm(self, force: bool) -> None:
+        """Motors to idle, disarm (forced if the vehicle refuses); idle setpoints stream meanwhile
+        so that the vehicle's offboard-loss failsafe does not act while the ACK is awaited. If it
+        never confirms, the flight ends with that error (and its summary)."""
         for _ in range(3):  # motors to idle before the disarm
             self._send_setpoint(0.0, np.zeros(3))
+        idle = asyncio.get_running_loop().create_task(self._stream_idle())
         try:
-            await self.commander.disarm(force=force)
+            try:
+                await self.commander.disarm(force=force)
+            except LinkError as exc:
+                self.event("warning", text=f"disarm: {exc}; forcing")
+                await self.commander.disarm(force=True)
         except LinkError as exc:
-            self.event("warning", text=f"disarm: {exc}; forcing")
-            await self.commander.disarm(force=True)
+            self._error = str(exc)
+            self.event("error", text=f"{exc}: the vehicle may still be armed")
+            self.say(f"ERROR: {exc}")
+            self._done.set()
+            return
+        finally:
+            idle.cancel()
         self.set_phase("disarmed")
         self.say("disarmed")
         self._done.set()
@@ -488,13 +541,15 @@ class Flight:
             self._main_task.cancel()
             return
         if self.signals == 1:
-            self.event("failsafe", kind="operator", action="controlled landing", text=name)
+            self.event("failsafe", kind=OPERATOR, action=CONTROLLED_LANDING, text=name)
             self.say(f"{name}: landing (again to disarm now)")
-            self.failsafes.append("operator")
+            self.failsafes.append(Failsafe(OPERATOR, CONTROLLED_LANDING, self.t()))
+            self._operator_signal = name
             if self.phase in ("takeoff", "track"):
                 self._land_here()
         else:
-            self.event("failsafe", kind="operator", action="disarm now", text=name)
+            self.event("failsafe", kind=OPERATOR, action="disarm now", text=name)
+            self.failsafes.append(Failsafe(OPERATOR, "disarm now", self.t()))
             self.say(f"{name}: disarming now")
             asyncio.get_running_loop().create_task(self._disarm(force=True))
 
@@ -519,7 +574,16 @@ class Flight:
         self._link_prev = (now, total)
         return (total - before) / max(now - then, 1e-9)
 
+    def _vehicle_at_end(self) -> str:
+        """The vehicle's last known state, for the ending's line."""
+        heard = self.link.last_heard
+        silent_s = math.inf if heard is None else self.clock() - heard
+        if silent_s > self.cfg.link.link_timeout_s:
+            return f"the vehicle not heard for {silent_s:.1f} s (its own failsafe acts)"
+        return "still armed" if self.telemetry.state.armed else "disarmed"
+
     def _summary(self) -> dict[str, Any]:
+        self._log_rejections()  # those counted since the loop's last check (the disarm's wait)
         tr = self.cfg.trajectory
         table = _read_table(self.run_dir / "control.csv", self.log)
         t_to = self.t_takeoff or 0.0
@@ -541,7 +605,7 @@ class Flight:
             "missed_frames": self.mocap.stats.dropped,
             "late_frames": self.late,
             "mocap_rejected": dict(self.mocap.stats.rejected),
-            "failsafes": self.failsafes,
+            "failsafes": [f.kind for f in self.failsafes],
             "link_bad_frames": self.link.stats.bad,
             "link_foreign_messages": self.link.stats.foreign,
             "timesync_rtt_ms": (1e3 * self.timesync.rtt_s if self.timesync.rtt_s is not None
@@ -549,10 +613,15 @@ class Flight:
             "level": self.cfg.controller.level, "h0": self.cfg.controller.h0,
             "wall_s": self.clock() - self._t_start,
         })
+        ending = flight_ending(self.failsafes, self._vehicle_at_end(), self._operator_signal,
+                               self._error)
+        summary["ending"] = {"exit_status": ending.exit_status, "text": ending.text}
         return summary
 
 
 def _read_table(path: Path, log: FlightLog) -> np.ndarray:
     log.flush()
-    table = np.genfromtxt(path, delimiter=",", skip_header=1)
-    return table.reshape(-1, len(COLUMNS)) if table.size else np.zeros((0, len(COLUMNS)))
+    rows = path.read_text().splitlines()[1:]
+    if not rows:  # no control step was flown
+        return np.zeros((0, len(COLUMNS)))
+    return np.genfromtxt(rows, delimiter=",").reshape(-1, len(COLUMNS))

@@ -66,4 +66,7 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout) -> dict
     try:
         return await flight.run()
     finally:
+        if proc.poll() is not None:
+            print(f"sitl: the plant had exited by itself (status {proc.returncode})", file=out,
+                  flush=True)
         stop_plant(proc)

@@ -228,7 +228,10 @@ def test_a_first_sigint_lands_and_disarms(tmp_path):
     gcs = _gcs_in_flight(run)
     gcs.send_signal(signal.SIGINT)
     out, _ = gcs.communicate(timeout=30)
-    assert gcs.returncode == 0, out
+    # The operator's landing is not the planned flight: the status of a process stopped by
+    # SIGINT (128 + 2), and one line saying so (gcs_hybrid.ending).
+    assert gcs.returncode == 130, out
+    assert "gcs-hybrid: flight ended by the operator (SIGINT: controlled landing), disarmed" in out
     fs = _failsafes(run)
     assert [(f["kind"], f["action"]) for f in fs] == [("operator", "controlled landing")]
     assert _phases(run)[-2:] == ["land", "disarmed"]
@@ -243,43 +246,11 @@ def test_a_second_sigint_disarms_at_once(tmp_path):
     assert _wait_for(lambda: _failsafes(run), 30, poll_s=0.01), "the first SIGINT was not acted on"
     gcs.send_signal(signal.SIGINT)
     out, _ = gcs.communicate(timeout=30)
-    assert gcs.returncode == 0, out
+    assert gcs.returncode == 130, out
     actions = [e["action"] for e in _failsafes(run)]
     assert actions == ["controlled landing", "disarm now"]
     state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
     assert state["armed"][-1] == 0
-
-
-def _silent_warnings(run: Path) -> list[dict]:
-    return [e for e in _events(run) if e["event"] == "warning" and e.get("kind") == "link_silent"]
-
-
-def test_a_silent_vehicle_is_warned_about(tmp_path):
-    """The plant process frozen (SIGSTOP) for longer than link.link_timeout_s (0.4 s), until the
-    warning comes, and then let go: a warning, no failsafe, and the flight goes on. (Setpoints
-    sent meanwhile carry their arrival time, so the vehicle's offboard-loss timeout does not
-    act; the ground station's mocap timeout, 3 s, bounds how long it may stay frozen.)"""
-    run = tmp_path / "run"
-    gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
-                            "--set", "flight.duration_s=5", "--set", "link.link_timeout_s=0.4",
-                            "--set", "flight.mocap_timeout_s=3.0"],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
-    plant_pid = _plant_pid(gcs)
-    os.kill(plant_pid, signal.SIGSTOP)
-    frozen = time.monotonic()
-    try:
-        warned = _wait_for(lambda: _silent_warnings(run), 2.0, poll_s=0.01)
-        frozen = time.monotonic() - frozen
-    finally:
-        os.kill(plant_pid, signal.SIGCONT)
-    out, _ = gcs.communicate(timeout=40)
-    print(f"link_silent (link_timeout_s 0.4 s) warned {frozen:.3f} s after the SIGSTOP")
-    # Not before the silence: 0.4 s from the last message heard, which may predate the SIGSTOP
-    # by a 50 Hz period and a late plant step (up to ~60 ms measured under load): >= 0.3 s.
-    assert warned and 0.3 <= frozen, (frozen, out)
-    assert len(_silent_warnings(run)) == 1 and _failsafes(run) == [], out
-    assert _phases(run)[-1] == "disarmed"
 
 
 def _plant_pid(gcs: subprocess.Popen) -> int:

@@ -4,9 +4,11 @@ its reading of the plant's HEARTBEAT."""
 from __future__ import annotations
 
 import asyncio
+import io
 import json
 import math
 import os
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -21,7 +23,9 @@ from gcs_hybrid.autopilot import (  # noqa: E402
     offboard_mode,
 )
 from gcs_hybrid.commands import Commander  # noqa: E402
-from gcs_hybrid.config import config_from_dict  # noqa: E402
+from gcs_hybrid.config import config_from_dict, load_config  # noqa: E402
+from gcs_hybrid.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
+from gcs_hybrid.flight import Flight  # noqa: E402
 from gcs_hybrid.flight_log import FlightLog  # noqa: E402
 from gcs_hybrid.link_budget import link_budget  # noqa: E402
 from gcs_hybrid.mavlink_link import LinkError  # noqa: E402
@@ -209,3 +213,78 @@ def test_after_the_last_lost_ack_the_heartbeat_is_awaited_before_failing():
 def test_a_command_without_ack_and_without_effect_fails_naming_it():
     with pytest.raises(LinkError, match=f"disarm: no confirmation after {_RETRIES} tries"):
         _disarm_with_lost_acks(heartbeat_wait=math.inf)
+
+
+def test_a_flight_ends_with_an_exit_status_and_a_line_naming_its_failsafes():
+    assert flight_ending([], "disarmed") == Ending(0, None)
+    geofence = Failsafe("geofence", "controlled landing", 12.0)
+    assert flight_ending([geofence], "disarmed") == Ending(
+        EXIT_FAILSAFE, "flight ended by failsafe geofence (controlled landing), disarmed")
+    mocap = Failsafe("mocap_timeout", "vehicle LAND mode", 5.0)
+    lost = Failsafe("link_lost", "the vehicle's own failsafe", 5.5)
+    assert flight_ending([mocap, lost], "the vehicle not heard for 5.0 s").text == (
+        "flight ended by failsafe mocap_timeout (vehicle LAND mode), then link_lost (the "
+        "vehicle's own failsafe), the vehicle not heard for 5.0 s")
+    # The operator's landing: the shell's status of a process stopped by that signal.
+    landing = Failsafe(OPERATOR, "controlled landing", 9.0)
+    assert flight_ending([landing], "disarmed", "SIGINT") == Ending(
+        130, "flight ended by the operator (SIGINT: controlled landing), disarmed")
+    assert flight_ending([landing, Failsafe(OPERATOR, "disarm now", 9.5)], "disarmed",
+                         "SIGTERM").exit_status == 143
+    # A failsafe during the operator's landing is a failsafe.
+    assert flight_ending([landing, geofence], "disarmed", "SIGINT").exit_status == EXIT_FAILSAFE
+    assert flight_ending([], "still armed", error="disarm: no confirmation").text == (
+        "flight ended by an error after takeoff: disarm: no confirmation; still armed")
+
+
+class _Stats(SimpleNamespace):
+    """Counters of a fake mocap source and link, as the flight's summary reads them."""
+
+
+def _flight_with_fakes(tmp_path) -> Flight:
+    """A Flight after its loop (nothing opened): fake mocap, link, time sync and telemetry."""
+    flight = Flight(load_config("config/scenarios/sitl_paper.yaml"), tmp_path, io.StringIO())
+    flight.mocap = SimpleNamespace(stats=_Stats(rejected={}, accepted=100, dropped=0))
+    flight.link = SimpleNamespace(stats=_Stats(bad=0, foreign=0), last_heard=flight.clock(),
+                                  mav=mavlink.MAVLink(None), send=lambda msg: None)
+    flight.timesync = SimpleNamespace(rtt_s=None)
+    flight.telemetry = SimpleNamespace(state=SimpleNamespace(armed=True))
+    return flight
+
+
+def test_rejections_counted_after_the_loops_last_check_reach_the_events(tmp_path):
+    """D11: 196 mocap rejections in events.jsonl, 199 in summary.json: those counted during the
+    final disarm's wait were never logged."""
+    flight = _flight_with_fakes(tmp_path)
+    flight.mocap.stats.rejected["jump"] = 196
+    flight._log_rejections()  # the loop's last check
+    flight.mocap.stats.rejected["jump"] = 199  # while the disarm was awaited
+    summary = flight._summary()
+    flight.log.close(summary)
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
+    logged = sum(e["count"] for e in events if e["event"] == "rejected" and e["reason"] == "jump")
+    assert logged == summary["mocap_rejected"]["jump"] == 199
+
+
+class _RefusingCommander:
+    """A vehicle that never confirms a disarm, forced or not."""
+
+    async def disarm(self, force: bool = False) -> None:
+        raise LinkError("disarm: no confirmation after 3 tries")
+
+
+def test_a_disarm_never_confirmed_ends_the_flight_with_its_summary(tmp_path):
+    """D7: the final disarm's failure raised out of the flight: exit 2 and no summary.json; it
+    ends the flight as an error with the summary of what was flown."""
+    flight = _flight_with_fakes(tmp_path)
+    flight.commander = _RefusingCommander()
+    asyncio.run(flight._disarm(force=False))
+    assert flight._done.is_set()
+    summary = flight._summary()
+    assert summary["ending"] == {"exit_status": EXIT_FAILSAFE, "text": (
+        "flight ended by an error after takeoff: disarm: no confirmation after 3 tries; "
+        "still armed")}
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()
+              if line]
+    assert [e["event"] for e in events if e["event"] in ("warning", "error")] == [
+        "warning", "error"]

@@ -1,0 +1,54 @@
+"""How a flight ended, as the command line reports it: an exit status and one line.
+
+- 0: flown as planned (takeoff, trajectory, landing, disarm).
+- ``EXIT_FAILSAFE`` (3): a failsafe ended it (``geofence``, ``mocap_timeout``, ``link_lost``), or
+  the vehicle stopped answering the disarm; the line names each failsafe in order with its action,
+  and the vehicle's last known state.
+- 128 + the signal's number (130 for SIGINT, 143 for SIGTERM): the operator ended it (a
+  controlled landing; a disarm at once on the second signal). Not a fault of the vehicle, but
+  not the planned flight either: the shell's status of a process stopped by that signal, so that a
+  script tells it from a failsafe, and from 2 (bad input or a failed pre-flight check: nothing
+  flown). A failsafe during an operator's landing makes it 3.
+"""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+EXIT_FAILSAFE = 3
+OPERATOR = "operator"
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    """One failsafe: its kind, the action taken, and when [s, run time]."""
+
+    kind: str
+    action: str
+    t: float
+
+
+@dataclass(frozen=True)
+class Ending:
+    exit_status: int
+    text: str | None  #: one line, None for a flight flown as planned
+
+
+def flight_ending(failsafes: Sequence[Failsafe], vehicle: str, operator_signal: str | None = None,
+                  error: str | None = None) -> Ending:
+    """The ending of a flight with these failsafes (in order), the vehicle's last known state
+    (``vehicle``: "disarmed", "still armed", ...), the operator's first signal (its name, e.g.
+    "SIGINT") and an error that ended it (a command the vehicle did not answer), if any."""
+    faults = [f for f in failsafes if f.kind != OPERATOR]
+    if error is not None:
+        return Ending(EXIT_FAILSAFE, f"flight ended by an error after takeoff: {error}; {vehicle}")
+    if faults:
+        chain = ", then ".join(f"{f.kind} ({f.action})" for f in faults)
+        return Ending(EXIT_FAILSAFE, f"flight ended by failsafe {chain}, {vehicle}")
+    if operator_signal is not None:
+        actions = ", then ".join(f.action for f in failsafes)
+        return Ending(128 + signal.Signals[operator_signal].value,
+                      f"flight ended by the operator ({operator_signal}: {actions}), {vehicle}")
+    return Ending(0, None)
