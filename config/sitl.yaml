@@ -78,6 +78,7 @@ plant:
     downlink_loss: 0.0
     uplink_latency_s: 0.0               # extra latency
     downlink_latency_s: 0.0
+    outages_s: []                       # [[start, end], ...] [s, vehicle time]: all lost
     seed: 0
   wind:                                 # NED; pushes with drag_per_mass_1_s * wind [m/s^2]
     velocity_m_s: [0.0, 0.0, 0.0]       # constant part

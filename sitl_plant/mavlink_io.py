@@ -153,22 +153,36 @@ class UdpSocket:
 
 class DelayLine:
     """One direction of the link: each datagram is lost with probability ``loss``, else delivered
-    ``latency_s`` [s] after it was offered. Pure: times are arguments."""
+    ``latency_s`` [s] after it was offered, unless it is in the air during an outage: a window
+    ``(start, end)`` of ``outages_s`` [s] with start <= delivery time and offer time < end (with
+    no latency: offered in [start, end)). Pure: times are arguments.
 
-    def __init__(self, loss: float, latency_s: float, rng: np.random.Generator) -> None:
+    The random draw is made for every datagram, so an outage leaves the loss pattern outside it
+    as it was. ``lost`` counts every datagram lost, ``lost_in_outages`` those of the outages."""
+
+    def __init__(self, loss: float, latency_s: float, rng: np.random.Generator,
+                 outages_s: tuple[tuple[float, float], ...] = ()) -> None:
         self.loss = loss
         self.latency_s = latency_s
+        self.outages_s = outages_s
         self._rng = rng
         self._queue: collections.deque[tuple[float, bytes]] = collections.deque()
         self.offered = 0
         self.lost = 0
+        self.lost_in_outages = 0
 
     def offer(self, t: float, data: bytes) -> None:
         self.offered += 1
-        if self.loss > 0 and self._rng.random() < self.loss:
+        randomly_lost = self.loss > 0 and self._rng.random() < self.loss
+        deliver = t + self.latency_s
+        if any(start <= deliver and t < end for start, end in self.outages_s):
+            self.lost += 1
+            self.lost_in_outages += 1
+            return
+        if randomly_lost:
             self.lost += 1
             return
-        self._queue.append((t + self.latency_s, data))
+        self._queue.append((deliver, data))
 
     def due(self, t: float) -> list[bytes]:
         """Datagrams whose delivery time is <= ``t``, in order."""
@@ -229,8 +243,9 @@ class MavlinkLink:
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
         rng = np.random.default_rng(faults.seed)
-        self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng)
-        self.downlink = DelayLine(faults.downlink_loss, faults.downlink_latency_s, rng)
+        self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng, faults.outages_s)
+        self.downlink = DelayLine(faults.downlink_loss, faults.downlink_latency_s, rng,
+                                  faults.outages_s)
         self.counts = InputCounts()
         self.messages_sent = 0
         self._tlog = tlog
