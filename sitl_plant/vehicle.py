@@ -171,6 +171,9 @@ class SitlVehicle:
         if self.exit_when_landed and self.px4.offboard_losses and not self.px4.armed \
                 and self.px4.landed:
             self.stop_reason = "landed and disarmed after offboard loss"
+            # A last HEARTBEAT: a ground station that hears the vehicle again sees the disarm.
+            self.link.send(t, self.telemetry.message("HEARTBEAT", t, snap))
+            self.link.flush(t)
 
     def _next_command(self) -> RateCommand:
         motors = self.px4.motors()
