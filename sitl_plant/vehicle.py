@@ -180,6 +180,13 @@ class SitlVehicle:
             self._csv.flush()
         if self.exit_when_gcs_gone:
             self.stop_reason = self.px4.exit_reason(t)
+            if self.stop_reason is not None:
+                # A last HEARTBEAT (a ground station that hears the vehicle again sees the
+                # disarm) and a last state row (the log ends with the state it stopped in).
+                self.link.send(t, self.telemetry.message("HEARTBEAT", t, snap))
+                self.link.flush(t)
+                if k % self._csv_every != 0:
+                    self._write_row()
 
     def _next_command(self, t: float) -> RateCommand:
         motors = self.px4.motors()
