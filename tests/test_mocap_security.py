@@ -310,7 +310,7 @@ def test_a_10_cm_step_is_rejected_and_held_it_is_the_disagreement_failsafe(tmp_p
     assert not any(fused)
     assert np.linalg.norm(flight.frame.position - estimate) < 0.015  # the last fused: unmoved
     # every frame rejected for longer than flight.mocap_timeout_s while frames kept arriving
-    assert flight.failsafes == ["mocap_disagreement"] and flight.commander.modes == ["AUTO.LAND"]
+    assert [f.kind for f in flight.failsafes] == ["mocap_disagreement"] and flight.commander.modes == ["AUTO.LAND"]
     age = clock.t - flight.frame.t_receive
     assert flight.cfg.flight.mocap_timeout_s < age <= flight.cfg.flight.mocap_timeout_s + 0.011
     assert {e["reason"] for e in _rejected_events(tmp_path)} == {"prediction_mismatch"}
@@ -322,7 +322,7 @@ def test_frames_that_stop_are_still_the_timeout_failsafe(tmp_path) -> None:
     assert all(fly_frames(flight, clock, np.arange(0, 100) * 0.01))
     clock.t += 0.51
     asyncio.run(flight._checks(clock.t))
-    assert flight.failsafes == ["mocap_timeout"]
+    assert [f.kind for f in flight.failsafes] == ["mocap_timeout"]
 
 
 def test_a_new_anchoring_of_the_source_starts_the_filter_afresh(tmp_path) -> None:
