@@ -1,4 +1,5 @@
-"""The real-time test modules (xdist group ``realtime``) run their own peers in the test process:
+"""The real-time test modules (xdist groups ``realtime-a`` and ``realtime-b``: two lanes, each
+flying one flight at a time) run their own peers in the test process:
 pymavlink ground stations streaming setpoints, MAVSDK, the flight itself. They get the raised
 scheduling priority the product's loops ask for (gcs_hybrid.priority), for the whole module,
 so that the computing tests on the other worker do not starve them; it is given back after."""
@@ -18,7 +19,8 @@ REALTIME_NICE = 5
 def _realtime(module: object) -> bool:
     marks = getattr(module, "pytestmark", [])
     marks = marks if isinstance(marks, list) else [marks]
-    return any(m.name == "xdist_group" and m.args[:1] == ("realtime",) for m in marks)
+    return any(m.name == "xdist_group" and str(m.args[0]).startswith("realtime")
+               for m in marks)
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -26,8 +26,8 @@ from tests.sitl_support import (
 )
 from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
 
-#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime")
+#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime-b")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 #: Deadline for a running plant's state.csv to reach a vehicle time (flushed every 0.1 s) [s].

@@ -26,8 +26,8 @@ from gcs_hybrid.lockstep import COLUMNS, simulate
 from gcs_hybrid.sitl import fly_sitl
 from gcs_hybrid.summary import table_summary
 
-#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime")
+#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime-a")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]

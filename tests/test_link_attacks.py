@@ -106,7 +106,7 @@ FLOOD_RATE_HZ, FLOOD_S = 100_000, 2.0
 TICK_S, MAX_GAP_S = 0.02, 0.1
 
 
-@pytest.mark.xdist_group("realtime")
+@pytest.mark.xdist_group("realtime-b")
 def test_a_flood_of_foreign_heartbeats_does_not_stall_the_loop(tmp_path) -> None:  # D1
     async def scenario() -> tuple[MavlinkLink, list[float], int, int, int]:
         link, port = _gs_link(tmp_path)
@@ -274,7 +274,7 @@ def test_random_datagrams_cost_the_vehicle_no_message_objects(monkeypatch) -> No
 ATTEMPTS = 20
 
 
-@pytest.mark.xdist_group("realtime")
+@pytest.mark.xdist_group("realtime-b")
 def test_captured_unsigned_and_forged_commands_do_not_move_a_signed_vehicle(tmp_path) -> None:  # D3
     gcs = GroundStation()
     enable_signing(gcs.mav, KEY)

@@ -32,7 +32,7 @@ from gcs_hybrid.sitl import fly_sitl
 from sitl_plant.mavlink_io import DelayLine
 from tests.test_ground_station_sitl import _events, _phases, _plant_pid, _wait_for
 
-pytestmark = pytest.mark.xdist_group("realtime")
+pytestmark = pytest.mark.xdist_group("realtime-b")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
@@ -64,11 +64,11 @@ GS_LANDING_DRIFT_LATENCY_M = {0.05: 0.2, 0.2: 0.6}
 #: vehicle hovers just above the floor and the forced disarm within 5 cm of it (flight.py
 #: _LANDED_Z_M) drops it: a 5 cm free fall is 0.99 m/s (measured 0.57-0.65 m/s).
 TOUCHDOWN_SPEED_M_S = 1.2
-#: The vehicle's own AUTO.LAND after the 3 s outage: it held the last rate command for its 1 s
-#: offboard-loss timeout, then levels but does not brake (issue 9, D12 plant side: until it
-#: holds position with forwarded mocap) and skids: measured 3.6 m. Tighten to
-#: GS_LANDING_DRIFT_M once the vehicle brakes.
-VEHICLE_LAND_DRIFT_UNTIL_IT_BRAKES_M = 6.0
+#: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its 1 s
+#: offboard-loss timeout, then brakes to its stopping point and holds it (it has a position from
+#: the forwarded ODOMETRY for 5 s after the last one) [m]: measured 32 cm (a level descent
+#: without braking skidded 3.6 m).
+VEHICLE_LANDING_DRIFT_M = 0.6
 
 
 def _cfg(**overrides):
@@ -233,7 +233,7 @@ def test_a_long_outage_is_the_vehicles_failsafe_and_the_ground_station_sees_it_e
     print(f"{run.name}: the vehicle's landing drifted {100 * drift:.1f} cm, "
           f"touchdown {speed:.2f} m/s")
     assert speed < TOUCHDOWN_SPEED_M_S
-    assert drift < VEHICLE_LAND_DRIFT_UNTIL_IT_BRAKES_M
+    assert drift < VEHICLE_LANDING_DRIFT_M
 
 
 def test_the_plant_killed_in_flight_is_link_lost_with_one_line_and_a_reviewable_run(tmp_path):

@@ -26,8 +26,8 @@ from pymavlink import mavutil
 from gcs_hybrid.config import load_config
 from gcs_hybrid.sitl import fly_sitl
 
-#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime")
+#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime-b")
 
 SCENARIO = "config/scenarios/sitl_radio.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]

@@ -33,8 +33,8 @@ from tests.sitl_support import (
     plant_process,
 )
 
-#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime")
+#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime-a")
 
 HOVER_Z_M = -0.5
 HOLD_S = 5.0

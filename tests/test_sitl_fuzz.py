@@ -19,8 +19,8 @@ from tests.sitl_support import (
     plant_process,
 )
 
-#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime")
+#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime-b")
 
 N_FRAMES = 10_000
 BURST = 200  # datagrams between PING barriers: well inside the vehicle's socket buffer

@@ -26,8 +26,8 @@ from tests.sitl_support import (
     plant_process,
 )
 
-#: Real-time flights run one at a time, on one worker (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime")
+#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+pytestmark = pytest.mark.xdist_group("realtime-a")
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 #: Collective thrust flown (normalised; above hover) and the climb it must give in its first
