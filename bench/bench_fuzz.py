@@ -35,8 +35,9 @@ def run(frames: int = 100_000, spread_s: float = 40.0) -> list[Row]:
             (f"{tag}: RMS error after 10 s", 1e3 * s.get("rms_err_after_10s_m", float("nan")),
              "mm", "<= 10"),
             (f"{tag}: GS latency p99", s.get("latency_p99_ms", float("nan")), "ms"),
-            (f"{tag}: GS link, rejected", float(s.get("link_bad_frames", 0)
-                                                + s.get("link_foreign_messages", 0)), ""),
+            (f"{tag}: GS link, taken + rejected / arrived", (s.get("link_messages", 0) + sum(
+                s.get("link_rejected", {}).values())) / (f.relay.to_gcs + f.relay.fuzz_to_gcs),
+             "", ">= 1"),
             (f"{tag}: GS mocap, rejected / sent", sum(s.get("mocap_rejected", {}).values())
              / f.relay.fuzz_to_mocap, "", ">= 1"),
             (f"{tag}: vehicle, rejected / sent", counts["input"]["datagrams_rejected"]

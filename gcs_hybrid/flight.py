@@ -646,6 +646,8 @@ class Flight:
             "late_frames": self.late,
             "mocap_rejected": self._mocap_rejected(),
             "failsafes": [f.kind for f in self.failsafes],
+            "link_messages": sum(self.link.stats.received.values()),
+            "link_rejected": dict(sorted(self.link.stats.rejected.items())),
             "link_bad_frames": self.link.stats.bad,
             "link_foreign_messages": self.link.stats.foreign,
             "timesync_rtt_ms": (1e3 * self.timesync.rtt_s if self.timesync.rtt_s is not None

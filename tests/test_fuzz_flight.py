@@ -28,11 +28,16 @@ def test_the_paper_flight_converges_through_10k_bad_datagrams_at_each_port(tmp_p
     assert f.returncode == 0, f.output
     assert f.fuzz_done and not f.relay.errors, f.relay
     s, counts = f.summary, f.vehicle_counts
-    print(f"RMS after 10 s {1e3 * s['rms_err_after_10s_m']:.2f} mm; GS link bad "
-          f"{s['link_bad_frames']}, foreign {s['link_foreign_messages']}; mocap rejected "
-          f"{s['mocap_rejected']}; vehicle rejected {counts['input']['rejected']}")
+    print(f"RMS after 10 s {1e3 * s['rms_err_after_10s_m']:.2f} mm; GS link rejected "
+          f"{s['link_rejected']}; mocap rejected {s['mocap_rejected']}; vehicle rejected "
+          f"{counts['input']['rejected']}")
     assert s["converged"] and s["failsafes"] == []
     assert s["rms_err_after_10s_m"] <= RMS_ERR_AFTER_10S_M
-    # Every bad datagram is counted where it arrived.
+    # Every datagram is counted where it arrived: the vehicle's, one reason each (the ground
+    # station's messages are all taken); the ground station's link, each frame taken or refused
+    # (a datagram of random bytes may hold several runs of bad bytes); its mocap port, each
+    # bad datagram refused.
     assert counts["input"]["datagrams_rejected"] == N_FRAMES, counts["input"]
+    link_counted = s["link_messages"] + sum(s["link_rejected"].values())
+    assert link_counted >= f.relay.to_gcs + N_FRAMES, (link_counted, f.relay)
     assert sum(s["mocap_rejected"].values()) >= N_FRAMES, s["mocap_rejected"]

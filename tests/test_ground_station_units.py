@@ -283,8 +283,9 @@ def _flight_with_fakes(tmp_path) -> Flight:
     """A Flight after its loop (nothing opened): fake mocap, link, time sync and telemetry."""
     flight = Flight(load_config("config/scenarios/sitl_paper.yaml"), tmp_path, io.StringIO())
     flight.mocap = SimpleNamespace(stats=_Stats(rejected={}, accepted=100, dropped=0))
-    flight.link = SimpleNamespace(stats=_Stats(bad=0, foreign=0), last_heard=flight.clock(),
-                                  mav=mavlink.MAVLink(None), send=lambda msg: None)
+    flight.link = SimpleNamespace(
+        stats=_Stats(bad=0, foreign=0, received={}, rejected={}), last_heard=flight.clock(),
+        mav=mavlink.MAVLink(None), send=lambda msg: None)
     flight.timesync = SimpleNamespace(rtt_s=None)
     flight.telemetry = SimpleNamespace(state=SimpleNamespace(armed=True))
     return flight

@@ -310,7 +310,8 @@ def test_a_10_cm_step_is_rejected_and_held_it_is_the_disagreement_failsafe(tmp_p
     assert not any(fused)
     assert np.linalg.norm(flight.frame.position - estimate) < 0.015  # the last fused: unmoved
     # every frame rejected for longer than flight.mocap_timeout_s while frames kept arriving
-    assert [f.kind for f in flight.failsafes] == ["mocap_disagreement"] and flight.commander.modes == ["AUTO.LAND"]
+    assert [f.kind for f in flight.failsafes] == ["mocap_disagreement"]
+    assert flight.commander.modes == ["AUTO.LAND"]
     age = clock.t - flight.frame.t_receive
     assert flight.cfg.flight.mocap_timeout_s < age <= flight.cfg.flight.mocap_timeout_s + 0.011
     assert {e["reason"] for e in _rejected_events(tmp_path)} == {"prediction_mismatch"}
