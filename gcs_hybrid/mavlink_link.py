@@ -11,7 +11,7 @@ sync, offboard) subscribe by message type.
 
 Under a flood, each readable callback reads a bounded amount (the rest waits in the kernel's
 buffer), so the loop's other tasks (control, mocap) keep their rate. On ``udpin`` it answers one
-peer: the address of the first frame accepted; frames from another address are rejected
+peer: the address of the first frame accepted; datagrams from another address are dropped unread
 (``other_address``) until the peer has been silent for ``link.link_timeout_s``.
 """
 
@@ -73,7 +73,8 @@ class LinkStats:
 
     received: collections.Counter = field(default_factory=collections.Counter)
     sent: collections.Counter = field(default_factory=collections.Counter)
-    #: Frames rejected, by reason (the frame reader's, and ``other_address``).
+    #: Frames rejected, by reason (the frame reader's; and ``other_address``: datagrams from
+    #: another address than the locked peer, dropped unread).
     rejected: collections.Counter = field(default_factory=collections.Counter)
     bytes_in: int = 0  #: bytes read from the link
     bytes_out: int = 0
@@ -185,12 +186,11 @@ class MavlinkLink:
     def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
         self.stats.bytes_in += len(data)
         now = self.clock()
-        other = (self._udpin and self.peer is not None and addr != self.peer
-                 and now - self._peer_heard <= self.cfg.link_timeout_s)
-        messages = self.reader.feed(data, datagram=True, wall_s=self.wall_clock()).messages
-        if other:
-            self.stats.rejected["other_address"] += len(messages)
+        if (self._udpin and self.peer is not None and addr != self.peer
+                and now - self._peer_heard <= self.cfg.link_timeout_s):
+            self.stats.rejected["other_address"] += 1  # a datagram, not read further
             return
+        messages = self.reader.feed(data, datagram=True, wall_s=self.wall_clock()).messages
         if messages and self._udpin:
             self.peer, self._peer_heard = addr, now
         self._deliver(messages)
