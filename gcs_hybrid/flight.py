@@ -41,6 +41,7 @@ from .commands import Commander
 from .config import Config
 from .console import Status, status_line
 from .controller import HybridController
+from .delay_stats import DelayStats
 from .ending import OPERATOR, Failsafe, flight_ending
 from .estimation import KalmanState, kf_init, kf_update, prediction_gate
 from .feasibility import require_feasible
@@ -121,7 +122,7 @@ class Flight:
         self.kf: KalmanState | None = None
         self.frame: PoseFrame | None = None
         self.history: deque[ActuatorState] = deque(maxlen=_HISTORY)
-        self.latency: list[float] = []
+        self.latency = DelayStats()  #: mocap frame received -> its setpoint sent [s]
         #: Recent delays [s] from the start of a control step to its setpoint being sent.
         self._step_delay: deque[float] = deque(maxlen=_STEP_DELAY_WINDOW)
         self.late = 0  #: frames that arrived while the loop was busy with an earlier one
@@ -373,7 +374,7 @@ class Flight:
         if cfg.link.forward_mocap != "none":
             self._forward(frame, kf, w)
         if fresh is not None:
-            self.latency.append(sent - fresh.t_receive)
+            self.latency.add(sent - fresh.t_receive)
         if self.ctrl.last.jumped:
             self.event("jump", h=self.ctrl.state.h, eta1=self.ctrl.state.eta1)
         st = self.ctrl.state
@@ -599,7 +600,7 @@ class Flight:
         if self.ref is not None and self.frame is not None:
             t_meas = self.t_ref(self.frame.t_capture - self._t_start)
             err = float(np.linalg.norm(self.frame.position - self.ref(t_meas).p))
-        recent = self.latency[-50:]
+        recent = self.latency.recent
         self.say(status_line(Status(
             phase=self.phase, t=t, error_m=err, h=st.h, mocap_hz=self.mocap.stats.rate_hz,
             link_hz=self._link_rate(), loop_ms=1e3 * float(np.median(recent)) if recent else 0.0,
@@ -635,12 +636,12 @@ class Flight:
             q = table[early][:, [COLUMNS.index(c) for c in ("q_w", "q_x", "q_y", "q_z")]]
             yaw = unwrapped_yaw(q)
             summary["yaw_travel_deg"] = float(np.degrees(yaw[-1] - yaw[0]))
-        lat = np.array(self.latency) * 1e3
+        lat = self.latency
         flown = max(self.clock() - self._first_frame_t, 1e-9)
         summary.update({
-            "latency_p50_ms": float(np.percentile(lat, 50)) if len(lat) else math.nan,
-            "latency_p99_ms": float(np.percentile(lat, 99)) if len(lat) else math.nan,
-            "latency_max_ms": float(lat.max()) if len(lat) else math.nan,
+            "latency_p50_ms": 1e3 * lat.percentile(50),
+            "latency_p99_ms": 1e3 * lat.percentile(99),
+            "latency_max_ms": 1e3 * lat.max_s if lat.count else math.nan,
             "mocap_rate_hz": self.mocap.stats.accepted / flown,
             "missed_frames": self.mocap.stats.dropped,
             "late_frames": self.late,

@@ -1,0 +1,37 @@
+"""Delays in constant memory: the histogram's percentiles are the exact ones (nearest rank) to
+its bin width, its maximum exact, whatever the delays."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gcs_hybrid.delay_stats import BIN_S, RANGE_S, DelayStats
+
+delays = st.lists(st.floats(min_value=0.0, max_value=2 * RANGE_S, allow_nan=False),
+                  min_size=1, max_size=300)
+
+
+@given(delays, st.sampled_from([0.0, 1.0, 50.0, 90.0, 99.0, 100.0]))
+def test_percentiles_are_the_exact_ones_to_the_bin_width(values, q):
+    stats = DelayStats()
+    for v in values:
+        stats.add(v)
+    exact = float(np.percentile(values, q, method="inverted_cdf"))
+    got = stats.percentile(q)
+    if exact >= RANGE_S:  # beyond the binned range: the maximum stands for it
+        assert got == max(values)
+    else:
+        assert abs(got - exact) <= BIN_S
+    assert stats.max_s == max(values) and stats.count == len(values)
+
+
+def test_no_delays_no_percentile_and_the_recent_ones_are_bounded():
+    stats = DelayStats(recent=3)
+    assert math.isnan(stats.percentile(50))
+    for v in (0.001, 0.002, 0.003, 0.004):
+        stats.add(v)
+    assert list(stats.recent) == [0.002, 0.003, 0.004]
