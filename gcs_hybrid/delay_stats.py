@@ -20,13 +20,15 @@ class DelayStats:
     exact maximum, and the ``recent`` last few (for a status line's median)."""
 
     def __init__(self, recent: int = 50) -> None:
-        self._bins = np.zeros(int(round(RANGE_S / BIN_S)) + 1, dtype=np.int64)
+        self._n = int(round(RANGE_S / BIN_S))  #: bins [i, i + 1) BIN_S; bin n: >= RANGE_S
+        self._bins = np.zeros(self._n + 1, dtype=np.int64)
         self.count = 0
         self.max_s = -math.inf
         self.recent: collections.deque[float] = collections.deque(maxlen=recent)
 
     def add(self, delay_s: float) -> None:
-        self._bins[min(max(int(delay_s / BIN_S), 0), len(self._bins) - 1)] += 1
+        i = self._n if delay_s >= RANGE_S else min(max(int(delay_s / BIN_S), 0), self._n - 1)
+        self._bins[i] += 1
         self.count += 1
         self.max_s = max(self.max_s, delay_s)
         self.recent.append(delay_s)
@@ -38,4 +40,4 @@ class DelayStats:
             return math.nan
         rank = max(math.ceil(q / 100.0 * self.count), 1)
         i = int(np.searchsorted(np.cumsum(self._bins), rank))
-        return self.max_s if i == len(self._bins) - 1 else min((i + 0.5) * BIN_S, self.max_s)
+        return self.max_s if i == self._n else min((i + 0.5) * BIN_S, self.max_s)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from gcs_hybrid.delay_stats import BIN_S, RANGE_S, DelayStats
@@ -16,6 +16,7 @@ delays = st.lists(st.floats(min_value=0.0, max_value=2 * RANGE_S, allow_nan=Fals
 
 
 @given(delays, st.sampled_from([0.0, 1.0, 50.0, 90.0, 99.0, 100.0]))
+@example([RANGE_S], 0.0)  # the edge of the binned range (0.5 / 1e-5 rounds below 50,000)
 def test_percentiles_are_the_exact_ones_to_the_bin_width(values, q):
     stats = DelayStats()
     for v in values:

@@ -128,7 +128,7 @@ def test_a_flood_of_foreign_heartbeats_does_not_stall_the_loop(tmp_path) -> None
             vehicle.sendto(genuine, (LOOPBACK, port))
             sent += 1
         flooded = int(flood.communicate(timeout=WAIT_S)[0])
-        await _until(lambda: link.stats.foreign + link.stats.received["HEARTBEAT"]
+        await _until(lambda: sum(link.stats.rejected.values()) + link.stats.received["HEARTBEAT"]
                      + _udp_drops(port) == flooded + sent, "every datagram read")
         drops = _udp_drops(port)
         await link.close()
@@ -139,7 +139,9 @@ def test_a_flood_of_foreign_heartbeats_does_not_stall_the_loop(tmp_path) -> None
     print(f"flood of {flooded} frames: longest gap of the 50 Hz task {1e3 * max(gaps):.1f} ms, "
           f"{drops} dropped by the kernel")
     assert max(gaps) < MAX_GAP_S
-    assert link.stats.foreign >= flooded - drops
+    # From another address than the vehicle's: dropped unread, each counted.
+    assert link.stats.rejected == {"other_address": link.stats.rejected["other_address"]}
+    assert link.stats.rejected["other_address"] >= flooded - drops
     assert link.stats.received == {"HEARTBEAT": link.stats.received["HEARTBEAT"]}
     assert link.stats.received["HEARTBEAT"] >= sent - drops
     # Only what was accepted and sent is in the tlog.
