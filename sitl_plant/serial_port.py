@@ -151,8 +151,8 @@ class SerialPort:
     def close(self) -> None:
         """Let the downlink radio deliver what it holds (a radio is powered apart from the
         autopilot: the last COMMAND_ACK still reaches the ground) and the ground station read
-        it, at most DRAIN_S; then close
-        both ends and remove the link at PATH if it is still this port's."""
+        it, at most DRAIN_S; then close both ends and remove the link at PATH if it is still
+        this port's."""
         end = time.monotonic() + DRAIN_S
         self.service()
         while (not self.downlink.empty or self._unread()) and time.monotonic() < end:
