@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import (
+from bench import (
     bench_batch,
     bench_controller,
     bench_fuzz,
@@ -19,7 +19,7 @@ from . import (
     bench_soak,
     bench_startup,
 )
-from .table import Row, print_table
+from bench.table import Row, print_table
 
 
 def main() -> None:

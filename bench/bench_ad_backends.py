@@ -7,7 +7,7 @@ kernel (:mod:`gcs_hybrid.control.kernel`, generated C called through ctypes), JA
 (both levels, lag compensation off and on, single and batched calls), then measures:
 
 - one evaluation of ``flow``, each call timed on its own (median, p99): CasADi on bound buffers
-  (``bind_flow``, what :class:`~gcs_hybrid.controller.LawEvaluator` calls) and through the
+  (``bind_flow``, what :class:`~gcs_hybrid.control.controller.LawEvaluator` calls) and through the
   checked ``kernel.flow``; JAX's jitted function on one flat numpy array, its result as numpy,
   and, for scale, a jitted function that does next to nothing (JAX's dispatch floor);
 - a batch of 1000 evaluations (CasADi's batch entry point, ``jax.vmap`` under ``jax.jit``);
@@ -37,14 +37,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bench import bench_controller
+from bench.jax_law import JaxLaw, jax_law
+from bench.table import Row, print_table
 from gcs_hybrid.config import config_from_dict
 from gcs_hybrid.control.kernel import LEVELS, NR1, NX, NY, Kernel, X, Y, load_kernel
-from gcs_hybrid.params import ControlParams, gain_vector
+from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_rotation, random_rotation
-
-from . import bench_controller
-from .jax_law import JaxLaw, jax_law
-from .table import Row, print_table
 
 ROOT = Path(__file__).resolve().parents[1]
 TOL = 1e-9

@@ -18,22 +18,21 @@ import pstats
 import time
 from collections.abc import Callable
 
-from gcs_hybrid import batch_controller
+from bench.table import Row, print_table
 from gcs_hybrid.config import Config, load_config
-from gcs_hybrid.lockstep import simulate_batch
-
-from .table import Row, print_table
+from gcs_hybrid.control import batch_controller
+from gcs_hybrid.sim.lockstep import simulate_batch
 
 SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
 #: The parts of the time: (name, module path ending, function) of the function whose cumulative
 #: time is that part's.
 PARTS = (
-    ("plant", "sitl_plant/batch_dynamics.py", "advance"),
-    ("mocap", "sitl_plant/mocap.py", "capture"),
-    ("estimator", "gcs_hybrid/lockstep.py", "_receive"),
-    ("view and prediction", "gcs_hybrid/lockstep.py", "_controller_views"),
-    ("reference", "gcs_hybrid/lockstep.py", "_references"),
-    ("controller", "gcs_hybrid/batch_controller.py", "update"),
+    ("plant", "gcs_hybrid/sim/batch_dynamics.py", "advance"),
+    ("mocap", "gcs_hybrid/sim/mocap.py", "capture"),
+    ("estimator", "gcs_hybrid/sim/lockstep.py", "_receive"),
+    ("view and prediction", "gcs_hybrid/sim/lockstep.py", "_controller_views"),
+    ("reference", "gcs_hybrid/sim/lockstep.py", "_references"),
+    ("controller", "gcs_hybrid/control/batch_controller.py", "update"),
 )
 
 
@@ -49,7 +48,7 @@ def _split(profile: cProfile.Profile) -> tuple[float, dict[str, float]]:
     total = 0.0
     for (path, _, func), (_, _, _, cumtime, _) in stats.items():
         path = path.replace("\\", "/")
-        if path.endswith("gcs_hybrid/lockstep.py") and func == "simulate_batch":
+        if path.endswith("gcs_hybrid/sim/lockstep.py") and func == "simulate_batch":
             total += cumtime
         for name, module, function in PARTS:
             if path.endswith(module) and func == function:

@@ -10,13 +10,12 @@ import time
 
 import numpy as np
 
+from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.controller import HybridController
-from gcs_hybrid.lockstep import simulate
+from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.reference.trajectory import reference_from_config
 from gcs_hybrid.rotations import quat_to_matrix
-from gcs_hybrid.trajectory import reference_from_config
-
-from .table import Row, print_table
+from gcs_hybrid.sim.lockstep import simulate
 
 SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
 

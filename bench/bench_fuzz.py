@@ -15,10 +15,9 @@ import argparse
 import tempfile
 from pathlib import Path
 
+from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
 from tests.fuzz import fly_fuzzed
-
-from .table import Row, print_table
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 

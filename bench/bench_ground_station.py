@@ -11,10 +11,9 @@ import io
 import tempfile
 from pathlib import Path
 
+from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.sitl import fly_sitl
-
-from .table import Row, print_table
+from gcs_hybrid.flight.sitl import fly_sitl
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 

@@ -12,10 +12,9 @@ import time
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.mavlink_frames import FrameReader, encode_frame
-from gcs_hybrid.signing import enable_signing
-
-from .table import Row, print_table
+from bench.table import Row, print_table
+from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
+from gcs_hybrid.mavlink.signing import enable_signing
 
 N = 20_000
 KEY = bytes(range(32))

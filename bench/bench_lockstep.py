@@ -4,11 +4,10 @@ error after 10 s (with and without the latency/lag compensation) and the simulat
 
 from __future__ import annotations
 
+from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.lockstep import simulate
-from gcs_hybrid.summary import tracking_summary
-
-from .table import Row, print_table
+from gcs_hybrid.runlog.summary import tracking_summary
+from gcs_hybrid.sim.lockstep import simulate
 
 SCENARIOS = ("paper_yaw175_hpos", "paper_yaw185_hneg")
 

@@ -13,12 +13,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from bench.table import print_table
 from gcs_hybrid.config import MocapConfig, PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import quat_to_matrix
-from sitl_plant.dynamics import RateCommand, RatePlant, TorqueCommand, TorquePlant
-from sitl_plant.mocap import MocapEmulator
-
-from .table import print_table
+from gcs_hybrid.sim.dynamics import RateCommand, RatePlant, TorqueCommand, TorquePlant
+from gcs_hybrid.sim.mocap import MocapEmulator
 
 CHUNK_S = 0.01
 FLIGHT_S = 60.0

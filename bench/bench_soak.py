@@ -22,11 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.lockstep import COLUMNS
-from gcs_hybrid.sitl import fly_sitl
-
-from .table import Row, print_table
+from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.sim.lockstep import COLUMNS
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 SAMPLE_S = 5.0

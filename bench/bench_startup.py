@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .table import Row, print_table
+from bench.table import Row, print_table
 
 BIN = Path(sys.executable).parent
 SCENARIO = "config/scenarios/sitl_paper.yaml"

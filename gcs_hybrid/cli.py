@@ -8,7 +8,7 @@
 Errors in the input print one line on stderr and exit with status 2 (nothing flown). A flight that
 did not go as planned prints one line on stderr naming why and exits with 3 (a failsafe, or the
 vehicle not answering its disarm) or 128 + the signal's number (the operator's SIGINT / SIGTERM:
-130 / 143); see gcs_hybrid.ending.
+130 / 143); see gcs_hybrid.flight.ending.
 """
 
 from __future__ import annotations
@@ -19,8 +19,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .config import Config, ConfigError, load_config, parse_overrides
-from .feasibility import InfeasibleConfigError, check_feasibility, require_feasible
+from gcs_hybrid.config import Config, ConfigError, load_config, parse_overrides
+from gcs_hybrid.reference.feasibility import (
+    InfeasibleConfigError,
+    check_feasibility,
+    require_feasible,
+)
 
 
 def _load(args: argparse.Namespace) -> Config:
@@ -34,8 +38,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from .lockstep import COLUMNS, sim_summary, simulate
-    from .run_dir import new_run_dir, write_config, write_events, write_summary, write_table
+    from gcs_hybrid.runlog.run_dir import (
+        new_run_dir,
+        write_config,
+        write_events,
+        write_summary,
+        write_table,
+    )
+    from gcs_hybrid.sim.lockstep import COLUMNS, sim_summary, simulate
 
     cfg = _load(args)
     require_feasible(cfg)  # before anything is written
@@ -56,9 +66,9 @@ DEFAULT_SITL_SCENARIO = Path(__file__).resolve().parent.parent / "config" / "sce
 
 
 def _cmd_flight(args: argparse.Namespace) -> int:
-    from .flight import Flight, flight_config
-    from .run_dir import new_run_dir
-    from .sitl import fly_sitl
+    from gcs_hybrid.flight.flight import Flight, flight_config
+    from gcs_hybrid.flight.sitl import fly_sitl
+    from gcs_hybrid.runlog.run_dir import new_run_dir
 
     cfg = _load(args)
     require_feasible(flight_config(cfg))  # before anything is written or armed
@@ -93,7 +103,7 @@ def _print_summary(s: dict, out: object) -> None:
 
 def _add_review(sub: argparse._SubParsersAction) -> None:
     """``review``: the log review (``gcs_hybrid.review.command``)."""
-    from .review.command import configure
+    from gcs_hybrid.review.command import configure
 
     configure(sub.add_parser("review", help="review run directories and tlogs: table, "
                                             "figures, --json, --html"))

@@ -20,9 +20,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from gcs_hybrid.config import ConfigError, config_from_dict, load_config, parse_overrides
-from gcs_hybrid.signing import SigningKeyError
-
-from .vehicle import SitlVehicle, check_sitl_config
+from gcs_hybrid.mavlink.signing import SigningKeyError
+from sitl_plant.vehicle import SitlVehicle, check_sitl_config
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sitl.yaml"
 

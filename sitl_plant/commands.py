@@ -11,11 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_hybrid.config import VehicleConfig
-from gcs_hybrid.desired_attitude import desired_attitude
+from gcs_hybrid.control.desired_attitude import desired_attitude
+from gcs_hybrid.mavlink.setpoints import thrust_newtons
 from gcs_hybrid.rotations import rot_z, vee
-from gcs_hybrid.setpoints import thrust_newtons
-
-from .dynamics import PlantState, RateCommand
+from gcs_hybrid.sim.dynamics import PlantState, RateCommand
 
 #: SET_ATTITUDE_TARGET.type_mask supported: ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE only (body
 #: rates and thrust used).

@@ -30,9 +30,9 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
-from gcs_hybrid.mavlink_frames import FrameReader, encode_frame
-from gcs_hybrid.signing import enable_signing
-from gcs_hybrid.tlog import TlogWriter
+from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
+from gcs_hybrid.mavlink.signing import enable_signing
+from gcs_hybrid.mavlink.tlog import TlogWriter
 
 #: Receive buffer asked of the OS for the vehicle's sockets [bytes] (the OS may cap it).
 _RCVBUF = 1 << 22

@@ -22,9 +22,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import MocapConfig
 from gcs_hybrid.rotations import quat_from_axis_angle, quat_to_matrix
-
-from .dynamics import PlantState
-from .mocap import MocapEmulator, MocapFrame
+from gcs_hybrid.sim.dynamics import PlantState
+from gcs_hybrid.sim.mocap import MocapEmulator, MocapFrame
 
 #: Grid times closer than this fraction of a mocap period to a step count as on it.
 _GRID_TOL = 1e-9

@@ -31,9 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from gcs_hybrid.config import PlantConfig, RadioConfig
-
-from .mavlink_io import Endpoint, UdpSocket
-from .radio import Air, AirTiming, Radio
+from sitl_plant.mavlink_io import Endpoint, UdpSocket
+from sitl_plant.radio import Air, AirTiming, Radio
 
 #: Bytes read from the master at a time.
 _READ_BYTES = 4096

@@ -19,13 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.actuator_model import clip_command
 from gcs_hybrid.config import Config
+from gcs_hybrid.estimation.actuator_model import clip_command
 from gcs_hybrid.rotations import quat_to_euler_zyx
-
-from .commands import RejectedInputError, Setpoint, setpoint_from_attitude_target
-from .dynamics import PlantState, RateCommand
-from .px4_state import FORCE_MAGIC, Decision, FlightMode, Px4State, Result
+from gcs_hybrid.sim.dynamics import PlantState, RateCommand
+from sitl_plant.commands import RejectedInputError, Setpoint, setpoint_from_attitude_target
+from sitl_plant.px4_state import FORCE_MAGIC, Decision, FlightMode, Px4State, Result
 
 #: PX4 v1.15.0 release: major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL.
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255

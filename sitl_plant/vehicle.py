@@ -27,28 +27,27 @@ import numpy as np
 import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.actuator_model import clip_command
 from gcs_hybrid.config import Config, ConfigError
-from gcs_hybrid.priority import raised_priority
-from gcs_hybrid.signing import read_signing_key
-from gcs_hybrid.tlog import TlogWriter
-
-from .commands import MOTORS_OFF, Setpoint, land_command, stopping_point
-from .dynamics import PlantState, RateCommand, make_plant
-from .mavlink_io import Endpoint, MavlinkLink, UdpSocket
-from .mocap_stream import MocapStream, att_pos_mocap
-from .px4_state import Motors, Px4State
-from .realtime import RealtimeLoop
-from .serial_port import SerialPort, open_transport
-from .telemetry import Snapshot, Telemetry
-from .wind import Wind
+from gcs_hybrid.estimation.actuator_model import clip_command
+from gcs_hybrid.flight.priority import raised_priority
+from gcs_hybrid.mavlink.signing import read_signing_key
+from gcs_hybrid.mavlink.tlog import TlogWriter
+from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
+from gcs_hybrid.sim.wind import Wind
+from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
+from sitl_plant.mavlink_io import Endpoint, MavlinkLink, UdpSocket
+from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
+from sitl_plant.px4_state import Motors, Px4State
+from sitl_plant.realtime import RealtimeLoop
+from sitl_plant.serial_port import SerialPort, open_transport
+from sitl_plant.telemetry import Snapshot, Telemetry
 
 #: The land detector's input: resting on the floor means within this height [m] of it ...
 TOUCH_HEIGHT_M = 0.005
 #: ... and slower than this [m/s].
 TOUCH_SPEED_M_S = 0.05
 
-#: The physics loop's nice decrement where permitted (see gcs_hybrid.priority).
+#: The physics loop's nice decrement where permitted (see gcs_hybrid.flight.priority).
 PHYSICS_NICE = 10
 #: The state CSV is flushed this often [s of vehicle time], so that a reader of a running
 #: plant's log (a test, a person) sees all but the last 100 ms of it.

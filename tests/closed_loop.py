@@ -13,9 +13,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gcs_hybrid.controller import ControllerState, Evaluation, control_law
-from gcs_hybrid.params import ControlParams
-from gcs_hybrid.position_loop import v0_lyapunov
+from gcs_hybrid.control.controller import ControllerState, Evaluation, control_law
+from gcs_hybrid.control.params import ControlParams
+from gcs_hybrid.control.position_loop import v0_lyapunov
 from gcs_hybrid.rotations import E3, pi_matrix, quat_to_matrix, skew
 
 

@@ -32,7 +32,7 @@ import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
+from gcs_hybrid.flight.sitl import free_udp_port, start_plant, stop_plant
 
 LOOPBACK = "127.0.0.1"
 NASTY = (math.nan, math.inf, -math.inf, 1e38, -1e38)

@@ -27,8 +27,8 @@ import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.lockstep import COLUMNS
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_rotation
+from gcs_hybrid.sim.lockstep import COLUMNS
 
 DT = 1.0 / 64.0
 N = 1920

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs_hybrid.batch_controller import BatchHybridController
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.controller import HybridController
+from gcs_hybrid.control.batch_controller import BatchHybridController
+from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.reference.trajectory import ReferenceSample
 from gcs_hybrid.rotations import random_rotation
-from gcs_hybrid.trajectory import ReferenceSample
 from tests.randomstates import random_reference
 
 N = 6

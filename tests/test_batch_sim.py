@@ -1,4 +1,5 @@
-"""The batched lockstep simulator (gcs_hybrid.lockstep.simulate_batch, sitl_plant.batch_dynamics):
+"""The batched lockstep simulator (sim.lockstep.simulate_batch,
+sim.batch_dynamics):
 each flight of a batch is its own single-flight simulation."""
 
 from __future__ import annotations
@@ -7,9 +8,9 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import Config, DisturbanceStep, PlantConfig, VehicleConfig, load_config
-from gcs_hybrid.lockstep import COLUMNS, sim_summary, simulate, simulate_batch
-from sitl_plant.batch_dynamics import make_batch_plant
-from sitl_plant.dynamics import RateCommand, TorqueCommand, make_plant
+from gcs_hybrid.sim.batch_dynamics import make_batch_plant
+from gcs_hybrid.sim.dynamics import RateCommand, TorqueCommand, make_plant
+from gcs_hybrid.sim.lockstep import COLUMNS, sim_summary, simulate, simulate_batch
 
 SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
 TOL = 1e-9

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.controller import HybridController
+from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.reference.trajectory import reference_from_config
 from gcs_hybrid.rotations import rot_z
-from gcs_hybrid.trajectory import reference_from_config
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from gcs_hybrid.delay_stats import BIN_S, RANGE_S, DelayStats
+from gcs_hybrid.flight.delay_stats import BIN_S, RANGE_S, DelayStats
 
 delays = st.lists(st.floats(min_value=0.0, max_value=2 * RANGE_S, allow_nan=False),
                   min_size=1, max_size=300)

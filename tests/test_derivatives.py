@@ -21,11 +21,11 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.controller import ControllerState, Evaluation, control_law
-from gcs_hybrid.full_level import FlowInputs, w1_derivatives
-from gcs_hybrid.kinematic_level import attitude_command, kinematic_terms, r0_rate_jacobian
-from gcs_hybrid.params import ControlParams
-from gcs_hybrid.position_loop import grad_p0_vbar0, grad_v0_vbar0, vbar0
+from gcs_hybrid.control.controller import ControllerState, Evaluation, control_law
+from gcs_hybrid.control.full_level import FlowInputs, w1_derivatives
+from gcs_hybrid.control.kinematic_level import attitude_command, kinematic_terms, r0_rate_jacobian
+from gcs_hybrid.control.params import ControlParams
+from gcs_hybrid.control.position_loop import grad_p0_vbar0, grad_v0_vbar0, vbar0
 from gcs_hybrid.rotations import E3, rotation_from_vector, skew, vee
 from tests.randomstates import random_reference, random_state
 

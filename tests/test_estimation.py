@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs_hybrid.config import EstimatorConfig
-from gcs_hybrid.estimation import kf_init, kf_predict, kf_update, transition
+from gcs_hybrid.estimation.kalman import kf_init, kf_predict, kf_update, transition
 
 CFG = EstimatorConfig()
 RATE_HZ = 100.0

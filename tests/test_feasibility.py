@@ -10,8 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.feasibility import InfeasibleConfigError, check_feasibility, require_feasible
-from gcs_hybrid.trajectory import reference_from_config
+from gcs_hybrid.reference.feasibility import (
+    InfeasibleConfigError,
+    check_feasibility,
+    require_feasible,
+)
+from gcs_hybrid.reference.trajectory import reference_from_config
 
 C_L = 2.0 * math.sqrt(3.0)  # sqrt(3) + sqrt(l) |L|_2 with L = I3: l = 3, |L|_2 = 1
 

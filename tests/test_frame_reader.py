@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.mavlink_frames import FrameReader, decode_datagram, encode_frame
-from gcs_hybrid.signing import enable_signing, signing_time
+from gcs_hybrid.mavlink.frames import FrameReader, decode_datagram, encode_frame
+from gcs_hybrid.mavlink.signing import enable_signing, signing_time
 
 SYSTEM = 1  #: the system the reader accepts
 KEY = bytes(range(32))

@@ -26,11 +26,11 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import Config, config_from_dict
-from gcs_hybrid.controller import ControllerState, control_law
-from gcs_hybrid.lockstep import simulate_batch
-from gcs_hybrid.params import ControlParams
+from gcs_hybrid.control.controller import ControllerState, control_law
+from gcs_hybrid.control.params import ControlParams
+from gcs_hybrid.reference.trajectory import reference_from_config
 from gcs_hybrid.rotations import matrix_to_euler_zyx, random_rotation
-from gcs_hybrid.trajectory import reference_from_config
+from gcs_hybrid.sim.lockstep import simulate_batch
 
 N_STARTS = 2000
 HORIZON_S = 120.0

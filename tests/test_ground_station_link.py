@@ -13,9 +13,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.flight import Flight
-from gcs_hybrid.signing import enable_signing
-from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
+from gcs_hybrid.flight.flight import Flight
+from gcs_hybrid.flight.sitl import free_udp_port, start_plant, stop_plant
+from gcs_hybrid.mavlink.signing import enable_signing
 from tests.sitl_support import (
     HOVER_THRUST,
     LOOPBACK,

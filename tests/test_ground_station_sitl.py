@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import Config, load_config
-from gcs_hybrid.flight import flight_config
-from gcs_hybrid.lockstep import COLUMNS, simulate
-from gcs_hybrid.sitl import fly_sitl
-from gcs_hybrid.summary import table_summary
+from gcs_hybrid.flight.flight import flight_config
+from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.runlog.summary import table_summary
+from gcs_hybrid.sim.lockstep import COLUMNS, simulate
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
 pytestmark = pytest.mark.xdist_group("realtime-a")
@@ -152,7 +152,7 @@ def test_bad_or_infeasible_configs_are_one_line_errors(tmp_path, args, message):
 
 
 def test_an_unreachable_vehicle_is_a_one_line_error(tmp_path):
-    from gcs_hybrid.sitl import free_udp_port
+    from gcs_hybrid.flight.sitl import free_udp_port
 
     done = subprocess.run([*GCS, "fly", SCENARIO, "--out", str(tmp_path / "r"),
                            "--set", f"link.url=udpin:127.0.0.1:{free_udp_port()}",
@@ -163,7 +163,7 @@ def test_an_unreachable_vehicle_is_a_one_line_error(tmp_path):
 
 
 def test_no_mocap_is_a_one_line_error_and_nothing_is_armed(tmp_path):
-    from gcs_hybrid.sitl import free_udp_port, start_plant, stop_plant
+    from gcs_hybrid.flight.sitl import free_udp_port, start_plant, stop_plant
 
     cfg = _cfg(**{"flight.wait_mocap_s": 1.0})
     link_port = free_udp_port()
@@ -229,7 +229,7 @@ def test_a_first_sigint_lands_and_disarms(tmp_path):
     gcs.send_signal(signal.SIGINT)
     out, _ = gcs.communicate(timeout=30)
     # The operator's landing is not the planned flight: the status of a process stopped by
-    # SIGINT (128 + 2), and one line saying so (gcs_hybrid.ending).
+    # SIGINT (128 + 2), and one line saying so (gcs_hybrid.flight.ending).
     assert gcs.returncode == 130, out
     assert "gcs-hybrid: flight ended by the operator (SIGINT: controlled landing), disarmed" in out
     fs = _failsafes(run)

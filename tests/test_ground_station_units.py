@@ -16,24 +16,24 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from gcs_hybrid.autopilot import (  # noqa: E402
+from gcs_hybrid.config import LinkConfig, config_from_dict, load_config  # noqa: E402
+from gcs_hybrid.flight.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
+from gcs_hybrid.flight.flight import Flight  # noqa: E402
+from gcs_hybrid.mavlink.autopilot import (  # noqa: E402
     guid_options_take_thrust,
     heartbeat_mode,
     land_mode,
     offboard_mode,
 )
-from gcs_hybrid.commands import Commander  # noqa: E402
-from gcs_hybrid.config import LinkConfig, config_from_dict, load_config  # noqa: E402
-from gcs_hybrid.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
-from gcs_hybrid.flight import Flight  # noqa: E402
-from gcs_hybrid.flight_log import FlightLog  # noqa: E402
-from gcs_hybrid.link_budget import link_budget  # noqa: E402
-from gcs_hybrid.mavlink_link import LinkError  # noqa: E402
-from gcs_hybrid.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
-from gcs_hybrid.signing import SigningKeyError, read_signing_key  # noqa: E402
-from gcs_hybrid.vehicle_state import VehicleTelemetry  # noqa: E402
+from gcs_hybrid.mavlink.budget import link_budget  # noqa: E402
+from gcs_hybrid.mavlink.commands import Commander  # noqa: E402
+from gcs_hybrid.mavlink.link import LinkError  # noqa: E402
+from gcs_hybrid.mavlink.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
+from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key  # noqa: E402
+from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry  # noqa: E402
+from gcs_hybrid.runlog.flight_log import FlightLog  # noqa: E402
+from gcs_hybrid.sim.dynamics import make_plant  # noqa: E402
 from sitl_plant.commands import MOTORS_OFF  # noqa: E402
-from sitl_plant.dynamics import make_plant  # noqa: E402
 from sitl_plant.px4_state import FlightMode, Px4State, Result  # noqa: E402
 from sitl_plant.telemetry import Snapshot, Telemetry  # noqa: E402
 

@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 
 from gcs_hybrid.config import config_from_dict
 from gcs_hybrid.control import oracle
+from gcs_hybrid.control.controller import ControllerState, control_law
 from gcs_hybrid.control.kernel import NG, NX, NY, X, Y, load_kernel
-from gcs_hybrid.controller import ControllerState, control_law
-from gcs_hybrid.params import ControlParams, gain_vector
+from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.rotations import E3, quat_from_rotation, random_rotation, rotation_from_vector
 from tests.randomstates import random_reference, random_state
 

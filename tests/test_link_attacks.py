@@ -19,10 +19,10 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkConfig, LinkFaultConfig
-from gcs_hybrid.mavlink_frames import encode_frame
-from gcs_hybrid.mavlink_link import MavlinkLink
-from gcs_hybrid.signing import enable_signing
-from gcs_hybrid.tlog import TlogWriter
+from gcs_hybrid.mavlink.frames import encode_frame
+from gcs_hybrid.mavlink.link import MavlinkLink
+from gcs_hybrid.mavlink.signing import enable_signing
+from gcs_hybrid.mavlink.tlog import TlogWriter
 from sitl_plant.mavlink_io import Endpoint, UdpSocket
 from sitl_plant.mavlink_io import MavlinkLink as VehicleLink
 from tests.sitl_support import LOOPBACK, GroundStation, free_udp_port, is_armed, plant_process

@@ -25,10 +25,10 @@ import pytest
 
 from gcs_hybrid.cli import main
 from gcs_hybrid.config import load_config
-from gcs_hybrid.ending import EXIT_FAILSAFE
+from gcs_hybrid.flight.ending import EXIT_FAILSAFE
+from gcs_hybrid.flight.sitl import fly_sitl
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
-from gcs_hybrid.sitl import fly_sitl
 from sitl_plant.mavlink_io import DelayLine
 from tests.test_ground_station_sitl import _events, _phases, _plant_pid, _wait_for
 

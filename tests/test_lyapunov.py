@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.params import ControlParams
+from gcs_hybrid.control.params import ControlParams
+from gcs_hybrid.reference.trajectory import Circle
 from gcs_hybrid.rotations import quat_from_axis_angle, quat_from_matrix, random_rotation
-from gcs_hybrid.trajectory import Circle
 from tests.closed_loop import start
 
 REF = Circle(1.0, 1.0 / (2.0 * np.pi), 1.0, yaw=0.2, yaw_rate=0.3)

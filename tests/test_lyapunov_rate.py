@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.params import ControlParams
+from gcs_hybrid.control.params import ControlParams
 from gcs_hybrid.rotations import quat_from_matrix
 from tests.closed_loop import Loop, start
 from tests.randomstates import random_reference, random_state, reference_through

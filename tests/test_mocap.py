@@ -1,4 +1,4 @@
-"""Specification of the emulated motion capture (sitl_plant.mocap)."""
+"""Specification of the emulated motion capture (gcs_hybrid.sim.mocap)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from gcs_hybrid.rotations import (
     random_rotation,
     vee,
 )
-from sitl_plant.mocap import MocapBatch, MocapEmulator
+from gcs_hybrid.sim.mocap import MocapBatch, MocapEmulator
 
 P_TRUE = np.array([0.5, -1.0, -1.2])
 R_TRUE = euler_zyx_to_matrix(0.7, -0.2, 0.3)

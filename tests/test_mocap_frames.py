@@ -1,4 +1,4 @@
-"""Frame conventions (gcs_hybrid.mocap_frames): properties and known poses."""
+"""Frame conventions (gcs_hybrid.mocap.frames): properties and known poses."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gcs_hybrid.mocap_frames import FRAMES, frame_conversion
+from gcs_hybrid.mocap.frames import FRAMES, frame_conversion
 from gcs_hybrid.rotations import quat_from_axis_angle, quat_to_matrix, rot_z
 
 finite = st.floats(-100.0, 100.0, allow_nan=False)

@@ -1,4 +1,4 @@
-"""Pose sanity gate (gcs_hybrid.pose_filter)."""
+"""Pose sanity gate (gcs_hybrid.mocap.gate)."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import MocapInputConfig
-from gcs_hybrid.mocap_source import PoseFrame, PosePipeline
-from gcs_hybrid.pose_filter import Candidate, GateParams, GateState, gate
+from gcs_hybrid.mocap.gate import Candidate, GateParams, GateState, gate
+from gcs_hybrid.mocap.mavlink_source import PoseFrame, PosePipeline
 
 PARAMS = GateParams(max_speed_m_s=10.0, noise_floor_m=0.05, reanchor_after_s=0.5)
 Q = np.array([1.0, 0.0, 0.0, 0.0])

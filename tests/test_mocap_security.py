@@ -17,9 +17,9 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import ConfigError, MocapInputConfig, config_from_dict, load_config
-from gcs_hybrid.estimation import kf_init, kf_update, prediction_gate
-from gcs_hybrid.flight import Flight
-from gcs_hybrid.mocap_source import MavlinkMocapSource, MocapStats, PoseFrame
+from gcs_hybrid.estimation.kalman import kf_init, kf_update, prediction_gate
+from gcs_hybrid.flight.flight import Flight
+from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapStats, PoseFrame
 from tests.test_mocap_source import WAIT_S, FakeClock, take, until
 
 Q = [1.0, 0.0, 0.0, 0.0]
@@ -136,7 +136,7 @@ def test_the_configured_sender_is_heard_wherever_it_is() -> None:
 
 def test_a_motioncapture_source_takes_only_its_rigid_body() -> None:
     pytest.importorskip("motioncapture")
-    from gcs_hybrid.motioncapture_source import MotionCaptureSource
+    from gcs_hybrid.mocap.motioncapture_source import MotionCaptureSource
 
     cfg = MocapInputConfig(source="motioncapture", backend="mock", time_base="receive",
                            rigid_body="mqx")

@@ -12,8 +12,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import MocapInputConfig
-from gcs_hybrid.mocap_frames import frame_conversion
-from gcs_hybrid.mocap_source import MavlinkMocapSource, MocapSourceError, PoseFrame
+from gcs_hybrid.mocap.frames import frame_conversion
+from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapSourceError, PoseFrame
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
 
 R_NED = euler_zyx_to_matrix(0.7, -0.2, 0.3)

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.lockstep import simulate
-from gcs_hybrid.summary import tracking_summary
+from gcs_hybrid.runlog.summary import tracking_summary
+from gcs_hybrid.sim.lockstep import simulate
 
 DURATION_S = 25.0
 

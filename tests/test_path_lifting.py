@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.controller import HybridController
-from gcs_hybrid.path_lifting import lift
+from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.control.path_lifting import lift
+from gcs_hybrid.reference.trajectory import Hover
 from gcs_hybrid.rotations import quat_from_axis_angle, quat_to_matrix, rot_z
-from gcs_hybrid.trajectory import Hover
 
 NOISE_RAD = np.radians(0.2)
 

@@ -1,4 +1,4 @@
-"""Specification of the simulated vehicle physics (sitl_plant.dynamics)."""
+"""Specification of the simulated vehicle physics (gcs_hybrid.sim.dynamics)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from gcs_hybrid.config import DisturbanceStep, PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import quat_conjugate, quat_multiply, quat_to_matrix
-from sitl_plant.dynamics import (
+from gcs_hybrid.sim.dynamics import (
     PlantState,
     RateCommand,
     RatePlant,

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 
-from gcs_hybrid.priority import raised_priority
+from gcs_hybrid.flight.priority import raised_priority
 
 
 def test_the_priority_is_raised_as_the_account_says_then_given_back() -> None:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from gcs_hybrid.saturation import AtanSaturation, TanhSaturation
+from gcs_hybrid.control.saturation import AtanSaturation, TanhSaturation
 
 SATS = [AtanSaturation(1.0), AtanSaturation(2.5), TanhSaturation(1.0), TanhSaturation(0.7)]
 #: Within +-8 even tanh stays below K in floating point, so strictness can be checked exactly.

@@ -24,7 +24,7 @@ import pytest
 from pymavlink import mavutil
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import fly_sitl
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
 pytestmark = pytest.mark.xdist_group("realtime-b")

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.mocap_forward import odometry
+from gcs_hybrid.mocap.forward import odometry
 from gcs_hybrid.rotations import quat_to_matrix
 from tests.sitl_support import (
     LOOPBACK,

@@ -24,11 +24,14 @@ from gcs_hybrid.config import (
     WindConfig,
     config_from_dict,
 )
-from gcs_hybrid.mavlink_frames import decode_datagram
-from gcs_hybrid.mocap_forward import odometry, vision_position_estimate
+from gcs_hybrid.mavlink.frames import decode_datagram
+from gcs_hybrid.mavlink.setpoints import thrust_newtons
+from gcs_hybrid.mavlink.tlog import TlogWriter
+from gcs_hybrid.mocap.forward import odometry, vision_position_estimate
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix
-from gcs_hybrid.setpoints import thrust_newtons
-from gcs_hybrid.tlog import TlogWriter
+from gcs_hybrid.sim.dynamics import PlantState, RateCommand, RatePlant, make_plant
+from gcs_hybrid.sim.mocap import MocapFrame
+from gcs_hybrid.sim.wind import Wind
 from sitl_plant.commands import (
     MOTORS_OFF,
     RejectedInputError,
@@ -36,9 +39,7 @@ from sitl_plant.commands import (
     setpoint_from_attitude_target,
     stopping_point,
 )
-from sitl_plant.dynamics import PlantState, RateCommand, RatePlant, make_plant
 from sitl_plant.mavlink_io import DelayLine, InputCounts
-from sitl_plant.mocap import MocapFrame
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, to_output_frame
 from sitl_plant.px4_state import (
     AUTO_LAND,
@@ -53,7 +54,6 @@ from sitl_plant.px4_state import (
 )
 from sitl_plant.realtime import DeadlineStats
 from sitl_plant.telemetry import Snapshot, Telemetry
-from sitl_plant.wind import Wind
 
 VEHICLE = VehicleConfig()
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.rotations import quat_from_axis_angle
-from gcs_hybrid.summary import tracking_summary
+from gcs_hybrid.runlog.summary import tracking_summary
 
 
 def _run(err_late: np.ndarray, yaw_rate: float = 0.0):

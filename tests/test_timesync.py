@@ -8,7 +8,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.timesync import TimeSync
+from gcs_hybrid.mavlink.timesync import TimeSync
 
 #: The vehicle's clock runs this far ahead of the ground station's [s].
 OFFSET_S = 12.5

@@ -1,4 +1,4 @@
-"""Specification of the reference trajectories (gcs_hybrid.trajectory)."""
+"""Specification of the reference trajectories (gcs_hybrid.reference.trajectory)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs_hybrid.config import config_from_dict
-from gcs_hybrid.rotations import rot_z, skew
-from gcs_hybrid.trajectory import (
+from gcs_hybrid.reference.trajectory import (
     Circle,
     FigureEight,
     Hover,
@@ -21,6 +20,7 @@ from gcs_hybrid.trajectory import (
     reference_from_config,
     smoothstep_jet,
 )
+from gcs_hybrid.rotations import rot_z, skew
 
 PAPER_CIRCLE = Circle(1.0, 1.0 / (2.0 * math.pi), 1.0)  # eq. (57): a = 1 m, nu0 = 1/(2 pi), h0 = 1
 FLOOR = (0.3, -0.2, 0.0)

@@ -5,7 +5,7 @@ C code) and can be traced by other AD libraries for comparison.
 Everything here is a function of symbols: 3-vectors, 3x3 matrices and scalars of the backend
 ``ops`` (see :class:`Ops`). The discrete parts of the law (the jumps of h, the path lifting with
 memory, the sampled-data integration of z, b1, b2) are not here; they stay in plain Python
-(:mod:`gcs_hybrid.controller`). The time derivatives the full level needs (w1dot_{1,2}, D_v0 w1)
+(:mod:`.controller`). The time derivatives the full level needs (w1dot_{1,2}, D_v0 w1)
 are taken by the backend's AD from :func:`kinematic_w1`, not written by hand.
 
 Frames as everywhere: NED inertial, FRD body; R maps body to NED, R' = R S(w).

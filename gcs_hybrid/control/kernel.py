@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from . import flow_map as fm
+from gcs_hybrid.control import flow_map as fm
 
 #: The kernel's input vector x: (name, size). R and R_d are row-major 3x3.
 INPUTS = (("p0", 3), ("v0", 3), ("z", 3), ("b1", 3), ("b2", 3), ("R", 9), ("w", 3),

@@ -1,7 +1,7 @@
 """The law in interpreted Python with the hand-made forward-mode AD (``autodiff.Jet``): the
 independent implementation the compiled kernel is tested against (``tests/test_kernel.py``).
 
-Same signature and result as :func:`gcs_hybrid.controller.control_law`; built from the modules
+Same signature and result as :func:`.controller.control_law`; built from the modules
 that spell each equation out on numpy arrays (``position_loop``, ``desired_attitude``,
 ``kinematic_level``, ``full_level``, ``hybrid_logic``, ``path_lifting``). Too slow to fly with
 (about 0.4 ms per evaluation at the kinematic level, 1.3 ms at the full level on CI's machine).
@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from ..controller import Command, ControllerState, Evaluation
-from ..full_level import FlowInputs, flow_v0_dot, full_level_output, w1_derivatives
-from ..hybrid_logic import full_level_jump, kinematic_jump
-from ..kinematic_level import (
+from gcs_hybrid.control.controller import Command, ControllerState, Evaluation
+from gcs_hybrid.control.full_level import FlowInputs, flow_v0_dot, full_level_output, w1_derivatives
+from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump
+from gcs_hybrid.control.kinematic_level import (
     AttitudeCommand,
     KinematicTerms,
     attitude_command,
@@ -26,9 +26,9 @@ from ..kinematic_level import (
     r0_rate_jacobian,
     thrust_rate,
 )
-from ..params import ControlParams
-from ..path_lifting import lift
-from ..position_loop import integral_rate, vbar0
+from gcs_hybrid.control.params import ControlParams
+from gcs_hybrid.control.path_lifting import lift
+from gcs_hybrid.control.position_loop import integral_rate, vbar0
 
 _ZERO3 = np.zeros(3)
 
@@ -51,7 +51,7 @@ def _full(P: ControlParams, cmd: AttitudeCommand, p0: np.ndarray, v0: np.ndarray
 def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
                 w: np.ndarray, ref: Any, st: ControllerState,
                 allow_jump: bool = True) -> Evaluation:
-    """The hybrid feedback at one instant, as :func:`gcs_hybrid.controller.control_law`."""
+    """The hybrid feedback at one instant, as :func:`gcs_hybrid.control.controller.control_law`."""
     p0, v0 = p - ref.p, v - ref.v  # eq. (11)
     cmd = attitude_command(P, p0, v0, st.z, ref.a, ref.R)
     q1, q_hat = lift(st.q_hat, R @ cmd.R0.T, P.alpha)  # eq. (21), (55)

@@ -14,10 +14,10 @@ import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
-from .metrics import run_metrics
-from .plots import write_plots
-from .report import format_table, to_json, write_html
-from .run_reader import ReviewError, Run, read_run
+from gcs_hybrid.review.metrics import run_metrics
+from gcs_hybrid.review.plots import write_plots
+from gcs_hybrid.review.report import format_table, to_json, write_html
+from gcs_hybrid.review.run_reader import ReviewError, Run, read_run
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -6,7 +6,7 @@ Definitions (t is control.csv's time column, e = p - p_d):
 - convergence time: the first sample time after which |e| stays under 10 cm to the end of the
   log (the paper's bound); None if the last sample is not under it;
 - errors after convergence / after 10 s: max |e_i| and RMS of e_i per axis over the samples at or
-  after that time (after 10 s and the last 10 s: :func:`gcs_hybrid.summary.tracking_summary`,
+  after that time (after 10 s and the last 10 s: :func:`gcs_hybrid.runlog.summary.tracking_summary`,
   the definitions of summary.json);
 - share of time at a limit: each command held until the next row (zero-order hold), the share of
   the logged time a command is at or beyond a limit (within :data:`LIMIT_TOL`);
@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..summary import convergence_time, tracking_summary
-from . import signals
-from .run_reader import Run
-from .tlog import Tlog
+from gcs_hybrid.review import signals
+from gcs_hybrid.review.run_reader import Run
+from gcs_hybrid.review.tlog import Tlog
+from gcs_hybrid.runlog.summary import convergence_time, tracking_summary
 
 #: Tolerance within which a command counts as at its limit [N or rad/s].
 LIMIT_TOL = 1e-6

@@ -15,9 +15,9 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..summary import PAPER_ERROR_BOUND_M, convergence_time
-from . import metrics, signals
-from .run_reader import Run
+from gcs_hybrid.review import metrics, signals
+from gcs_hybrid.review.run_reader import Run
+from gcs_hybrid.runlog.summary import PAPER_ERROR_BOUND_M, convergence_time
 
 _REF_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.0, "label": "reference",
               "zorder": 3}

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..lockstep import COLUMNS
-from .tlog import Tlog, TlogError, read_tlog
+from gcs_hybrid.review.tlog import Tlog, TlogError, read_tlog
+from gcs_hybrid.sim.lockstep import COLUMNS
 
 #: The files of a run directory, in the order they are read.
 RUN_FILES = ("config.yaml", "control.csv", "events.jsonl", "summary.json", "link.tlog")

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotations import quat_to_euler_zyx
-from .run_reader import Run
+from gcs_hybrid.review.run_reader import Run
+from gcs_hybrid.rotations import quat_to_euler_zyx
 
 
 @dataclass

@@ -1,0 +1,167 @@
+"""The hybrid controller for many flights at once: the compiled kernel called on n rows per step,
+the discrete logic (path lifting, jumps of h, the sampled-data integration of z, b1, b2) on
+numpy arrays over the flights.
+
+Flight i of a :class:`BatchHybridController` gives the commands a
+:class:`.controller.HybridController` of the same config would give (to round-off),
+for the same sequence of times and states: the batched simulator's flights are the single
+simulator's flights. Shapes: n flights; vectors (n, 3) NED / FRD, rotations (n, 3, 3) body ->
+NED, SI units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump
+from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
+from gcs_hybrid.control.params import ControlParams, gain_vector
+from gcs_hybrid.control.path_lifting import lift_batch
+from gcs_hybrid.reference.trajectory import ReferenceSample
+
+_ZB = slice(X["z"].start, X["b2"].stop)  #: (z, b1, b2) in the kernel's input
+_ZB_DOT = slice(Y["z_dot"].start, Y["b2_dot"].stop)  #: (z', b1', b2') in its output
+
+
+@dataclass(frozen=True)
+class BatchCommand:
+    """Per flight: collective thrust (n,) [N], body-rate command (n, 3) [rad/s FRD], torque
+    (n, 3) [N m FRD] at the full level (None at the kinematic level), whether h jumped (n,)."""
+
+    thrust: np.ndarray
+    body_rates: np.ndarray
+    torque: np.ndarray | None
+    jumped: np.ndarray
+
+
+def _common(cfgs: Sequence[Config], what: str, get: object) -> object:
+    values = {get(c) for c in cfgs}
+    if len(values) != 1:
+        raise ValueError(f"{what}: the flights of one batch need the same value, got "
+                         f"{sorted(values)}")
+    return values.pop()
+
+
+class BatchHybridController:
+    """n sampled-data hybrid controllers (one per config) advanced together.
+
+    All configs share ``controller.level`` and ``gains.saturation`` (one kernel); every numeric
+    gain and vehicle constant may differ. ``update`` evaluates the flights marked ``active``;
+    the others keep their state and last command."""
+
+    def __init__(self, cfgs: Sequence[Config], h0: Sequence[int] | None = None) -> None:
+        if not cfgs:
+            raise ValueError("cfgs: expected at least one config")
+        level = _common(cfgs, "controller.level", lambda c: c.controller.level)
+        saturation = _common(cfgs, "gains.saturation", lambda c: c.gains.saturation)
+        params = [ControlParams.from_config(c) for c in cfgs]
+        n = len(cfgs)
+        h = np.array([c.controller.h0 for c in cfgs] if h0 is None else list(h0), dtype=int)
+        if h.shape != (n,) or not np.all(np.abs(h) == 1):
+            raise ValueError(f"h0: expected {n} values of +1 or -1, got {h0!r}")
+        self._kernel = load_kernel(level, saturation)
+        self._full = level == "full"
+        self._g = np.array([gain_vector(P) for P in params])
+        self._delta = np.array([P.delta for P in params])
+        self._alpha = np.array([P.alpha for P in params])
+        self._k = np.array([P.k for P in params])
+        self.h = h
+        self.zb = np.zeros((n, 9))
+        self.zb_dot = np.zeros((n, 9))
+        self.q_hat = np.zeros((n, 4))
+        self._has_memory = np.zeros(n, dtype=bool)
+        self.eta1 = np.full(n, np.nan)
+        self.lyapunov = np.full(n, np.nan)
+        self.jumps = np.zeros(n, dtype=int)
+        self._t = np.full(n, np.nan)
+        self.thrust = np.zeros(n)
+        self.body_rates = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3)) if self._full else None
+        self.jumped = np.zeros(n, dtype=bool)
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.zb[:, 0:3]
+
+    @property
+    def b1(self) -> np.ndarray:
+        return self.zb[:, 3:6]
+
+    @property
+    def b2(self) -> np.ndarray:
+        return self.zb[:, 6:9]
+
+    def update(self, t: np.ndarray, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
+               ref: ReferenceSample, active: np.ndarray | None = None) -> BatchCommand:
+        """The commands at times ``t`` (n,) [s] for the flights in ``active`` (all if None);
+        inputs are for all n flights (rows of inactive flights are not read), ``ref`` each
+        flight's reference sample stacked (p..s (n, 3), R (n, 3, 3), w, wdot (n, 3))."""
+        n = len(self.h)
+        idx = np.arange(n) if active is None else np.flatnonzero(active)
+        if len(idx):
+            self._update_rows(idx, np.broadcast_to(np.asarray(t, dtype=float), (n,))[idx],
+                              p[idx], v[idx], R[idx], w[idx], ref)
+        return BatchCommand(self.thrust.copy(), self.body_rates.copy(),
+                            None if self.torque is None else self.torque.copy(),
+                            self.jumped.copy())
+
+    def _update_rows(self, idx: np.ndarray, t: np.ndarray, p: np.ndarray, v: np.ndarray,
+                     R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> None:
+        m = len(idx)
+        last = self._t[idx]
+        seen = ~np.isnan(last)
+        dt = np.where(seen, t - last, 0.0)
+        if np.any(seen & ~(dt > 0)):
+            i = int(idx[np.flatnonzero(seen & ~(dt > 0))[0]])
+            raise ValueError(f"t: flight {i}: expected a time after the previous update "
+                             f"({self._t[i]!r} s), got {t[np.searchsorted(idx, i)]!r}")
+        zb = self.zb[idx] + dt[:, None] * self.zb_dot[idx]  # zero-order hold of z', b1', b2'
+        x = np.empty((m, NX))
+        x[:, X["p0"]] = p - ref.p[idx]  # eq. (11)
+        x[:, X["v0"]] = v - ref.v[idx]
+        x[:, _ZB] = zb
+        x[:, X["R"]] = R.reshape(m, 9)
+        x[:, X["w"]] = w
+        for name, field in (("a_d", ref.a), ("j_d", ref.j), ("s_d", ref.s), ("w_d", ref.w),
+                            ("wdot_d", ref.wdot)):
+            x[:, X[name]] = field[idx]
+        x[:, X["R_d"]] = ref.R[idx].reshape(m, 9)
+        g = self._g[idx]
+        r1 = np.empty((m, NR1))
+        self._kernel.attitude(x, g, r1)
+        q1, q_hat = lift_batch(self.q_hat[idx], self._has_memory[idx], r1.reshape(m, 3, 3),
+                               self._alpha[idx])  # eqs. (21), (55)
+        x[:, X["q1"]] = q1
+        eta1, h, delta = q1[:, 0], self.h[idx], self._delta[idx]
+        y = np.empty((m, NY))
+        if self._full:
+            x[:, -1] = h
+            self._kernel.flow(x, g, y)
+            jump = full_level_jump(h, eta1, self._k[idx], delta, y[:, Y["w_tilde"]],
+                                   y[:, Y["dw1"]])
+            h = np.where(jump, -h, h)
+            if np.any(jump):
+                j = np.flatnonzero(jump)
+                x[j, -1] = h[j]
+                yj = np.empty((len(j), NY))
+                self._kernel.flow(np.ascontiguousarray(x[j]), np.ascontiguousarray(g[j]), yj)
+                y[j] = yj
+        else:
+            jump = kinematic_jump(h, eta1, delta)
+            h = np.where(jump, -h, h)
+            x[:, -1] = h
+            self._kernel.flow(x, g, y)
+        self.h[idx], self.zb[idx], self.zb_dot[idx] = h, zb, y[:, _ZB_DOT]
+        self.q_hat[idx], self._has_memory[idx] = q_hat, True
+        self.eta1[idx], self.lyapunov[idx] = eta1, y[:, Y["lyapunov"]].ravel()
+        self.jumps[idx] += jump
+        self.jumped[idx] = jump
+        self._t[idx] = t
+        self.thrust[idx] = y[:, 0]
+        self.body_rates[idx] = y[:, Y["rates"]]
+        if self.torque is not None:
+            self.torque[idx] = y[:, Y["torque"]]

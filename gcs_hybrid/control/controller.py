@@ -1,0 +1,198 @@
+"""The hybrid controller: :func:`control_law` (pure) and :class:`HybridController` (its
+sampled-data shell, ``update(t, p, v, R, w, ref) -> Command``).
+
+Inputs are NED / FRD and SI: position p [m], velocity v [m/s], attitude R (body -> NED), body
+rate w [rad/s], and a reference sample (p_d and four derivatives, R_d, w_d, wdot_d).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump
+from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
+from gcs_hybrid.control.params import ControlParams, gain_vector
+from gcs_hybrid.control.path_lifting import lift
+from gcs_hybrid.rotations import check_rotation
+
+
+@dataclass(frozen=True)
+class ControllerState:
+    """The controller's own state x_c = (z, h, b1, b2, q_hat) (Section 6) and what it last saw.
+
+    ``lyapunov`` is the part of V1 (eq. 31) or V2 (eq. 46) that does not need the unknown b:
+    kV0 kz Vbar0 + 2k (1 - h eta1) (+ 1/2 |w~|^2 at the full level); None before the first update.
+    """
+
+    h: int
+    z: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    b1: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    b2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    q_hat: np.ndarray | None = None
+    q1: np.ndarray | None = None
+    eta1: float = math.nan
+    lyapunov: float | None = None
+    jumps: int = 0
+
+
+@dataclass(frozen=True)
+class Command:
+    """What to send: collective thrust [N], body-rate command [rad/s FRD], torque [N m FRD]
+    (full level only; None at the kinematic level)."""
+
+    t: float
+    thrust: float
+    body_rates: np.ndarray
+    torque: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One evaluation of the control law: the command, the state after any jump of h, and the
+    flow of the controller's continuous states (z', b1', b2')."""
+
+    command: Command
+    state: ControllerState
+    z_dot: np.ndarray
+    b1_dot: np.ndarray
+    b2_dot: np.ndarray
+    jumped: bool
+    mu: np.ndarray
+    R0: np.ndarray
+    w1: np.ndarray
+
+    @property
+    def zb(self) -> np.ndarray:
+        """(z, b1, b2) at which the law was evaluated, stacked (9,)."""
+        return np.concatenate((self.state.z, self.state.b1, self.state.b2))
+
+    @property
+    def zb_dot(self) -> np.ndarray:
+        """(z', b1', b2') stacked (9,)."""
+        return np.concatenate((self.z_dot, self.b1_dot, self.b2_dot))
+
+
+class LawEvaluator:
+    """The law for one set of parameters, on the compiled kernel with its buffers allocated once.
+
+    The smooth part (eqs. 11-46) is one kernel call (:mod:`gcs_hybrid.control.kernel`); around
+    it, in Python, the path lifting with memory (eq. 55) and the jump logic of h (eq. 26 at the
+    kinematic level, the V2 rule at the full level, :mod:`gcs_hybrid.control.hybrid_logic`)."""
+
+    def __init__(self, P: ControlParams) -> None:
+        self.P = P
+        kernel = load_kernel(P.level, P.pos.sat.name)
+        self._x = np.zeros(NX)
+        self._head = self._x[:X["q1"].start]
+        self._q1 = self._x[X["q1"]]
+        self._r1 = np.zeros(NR1)
+        self._y = np.zeros(NY)
+        self._g = gain_vector(P)
+        self._attitude = kernel.bind_attitude(self._x, self._g, self._r1)
+        self._flow = kernel.bind_flow(self._x, self._g, self._y)
+        self._full = P.level == "full"
+
+    def _flow_at(self, h: int) -> np.ndarray:
+        self._x[-1] = h
+        self._flow()
+        return self._y
+
+    def evaluate(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
+                 ref: Any, st: ControllerState, allow_jump: bool = True) -> Evaluation:
+        """As :func:`control_law`."""
+        return self.evaluate_states(t, p, v, R, w, ref, st.h, np.concatenate((st.z, st.b1, st.b2)),
+                                    st.q_hat, st.jumps, allow_jump)
+
+    def evaluate_states(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
+                        w: np.ndarray, ref: Any, h: int, zb: np.ndarray, q_hat: np.ndarray | None,
+                        jumps: int, allow_jump: bool = True) -> Evaluation:
+        """:meth:`evaluate` with the controller's states given apart: h, (z, b1, b2) stacked in
+        one 9-vector ``zb``, the lifting memory and the count of jumps so far."""
+        P = self.P
+        np.concatenate((p - ref.p, v - ref.v, zb, R.ravel(), w, ref.a, ref.j, ref.s,
+                        ref.R.ravel(), ref.w, ref.wdot), out=self._head)  # eq. (11)
+        self._attitude()
+        q1, q_hat = lift(q_hat, self._r1.reshape(3, 3), P.alpha)  # eq. (21), (55)
+        self._q1[:] = q1
+        eta1 = float(q1[0])
+        if self._full:
+            y = self._flow_at(h)
+            jump = allow_jump and full_level_jump(h, eta1, P.k, P.delta, y[Y["w_tilde"]],
+                                                  y[Y["dw1"]])
+        else:
+            jump = allow_jump and kinematic_jump(h, eta1, P.delta)
+        if jump or not self._full:
+            h = -h if jump else h
+            y = self._flow_at(h)
+        y = y.copy()
+        state = ControllerState(h, zb[0:3], zb[3:6], zb[6:9], q_hat, q1, eta1, float(y[-1]),
+                                jumps + int(jump))
+        torque = y[Y["torque"]] if self._full else None
+        return Evaluation(Command(t, float(y[0]), y[Y["rates"]], torque), state, y[Y["z_dot"]],
+                          y[Y["b1_dot"]], y[Y["b2_dot"]], jump, y[Y["mu"]],
+                          y[Y["R0"]].reshape(3, 3), y[Y["w1"]])
+
+
+def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
+                w: np.ndarray, ref: Any, st: ControllerState,
+                allow_jump: bool = True) -> Evaluation:
+    """The hybrid feedback at one instant (pure: no clock, no integration of z, b1, b2).
+
+    With ``allow_jump=False`` it evaluates the flow map with the current h even in the jump set
+    (for analysis: the value of V just before a jump)."""
+    return LawEvaluator(P).evaluate(t, p, v, R, w, ref, st, allow_jump)
+
+
+def _vector(name: str, x: Any) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (3,) or not all(map(math.isfinite, a.tolist())):
+        raise ValueError(f"{name}: expected 3 finite numbers, got {x!r}")
+    return a
+
+
+class HybridController:
+    """Sampled-data hybrid controller. ``update`` integrates z, b1, b2 from the previous call's
+    flow (zero-order hold over the timestamps it is given) and evaluates the control law."""
+
+    def __init__(self, cfg: Config, h0: int | None = None) -> None:
+        self.params = ControlParams.from_config(cfg)
+        h = cfg.controller.h0 if h0 is None else h0
+        if h not in (-1, 1):
+            raise ValueError(f"h0: expected +1 or -1, got {h!r}")
+        self._state = ControllerState(h=h)
+        self._law = LawEvaluator(self.params)
+        self._last: Evaluation | None = None
+
+    @property
+    def state(self) -> ControllerState:
+        return self._state
+
+    @property
+    def last(self) -> Evaluation | None:
+        """The last evaluation (command, flow of the states, mu, R0, w1), or None."""
+        return self._last
+
+    def update(self, t: float, p: Any, v: Any, R: Any, w: Any, ref: Any) -> Command:
+        """The command for time ``t`` [s] from the state (p, v, R, w) and the reference sample."""
+        if not math.isfinite(t):
+            raise ValueError(f"t: expected a finite time, got {t!r}")
+        p, v, w = _vector("p", p), _vector("v", v), _vector("w", w)
+        R = np.asarray(R, dtype=float)
+        check_rotation(R, "R")
+        st, last = self._state, self._last
+        if last is None:
+            zb = np.concatenate((st.z, st.b1, st.b2))
+        else:
+            dt = t - last.command.t
+            if dt <= 0:
+                raise ValueError(f"t: expected a time after the previous update "
+                                 f"({last.command.t!r} s), got {t!r}")
+            zb = last.zb + dt * last.zb_dot  # zero-order hold of the flow of z, b1, b2
+        ev = self._law.evaluate_states(t, p, v, R, w, ref, st.h, zb, st.q_hat, st.jumps)
+        self._state, self._last = ev.state, ev
+        return ev.command

@@ -1,0 +1,107 @@
+"""``gcs-hybrid sitl``: the ground station flying the simulated vehicle over real UDP MAVLink.
+
+The plant (``python -m sitl_plant``) runs as a child process on loopback, in its own session (a
+Ctrl-C at the terminal reaches the ground station only, which then lands the vehicle), with its
+logs under ``RUN_DIR/plant/``. It is started with ``--exit-when-gcs-gone``: if the ground station
+dies, the plant behaves as a real vehicle would (offboard loss or data-link loss -> land ->
+disarm) and then exits by itself. After a normal flight the ground station stops it with SIGTERM.
+
+With a serial ``link.url`` (``serial:DEVICE:BAUD``, a radio) the link is a pseudo-terminal the
+plant opens at ``RUN_DIR/radio.tty`` (DEVICE is not used) behind its emulated SiK-class radio
+pair at BAUD (``plant.radio``); the ground station opens it as its radio once it is there.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.flight.flight import Flight
+from gcs_hybrid.mavlink.link import LinkError
+from gcs_hybrid.runlog.run_dir import write_config
+
+PLANT_STOP_TIMEOUT_S = 10.0
+#: The longest wait for the plant to open its end of a serial link [s].
+PLANT_OPEN_TIMEOUT_S = 10.0
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nobody uses right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_plant(cfg: Config, plant_dir: Path, link: int | str,
+                mocap_port: int) -> subprocess.Popen:
+    """Start the plant sending to our mocap port and to our link port (an int: udpout there on
+    loopback) or on the MAVLink URL ``link``; its config and logs in plant_dir."""
+    plant_dir.mkdir(parents=True, exist_ok=True)
+    mavlink_url = link if isinstance(link, str) else f"udpout:127.0.0.1:{link}"
+    plant_cfg = cfg.replace({"plant.mavlink_url": mavlink_url,
+                             "plant.mocap_url": f"udpout:127.0.0.1:{mocap_port}",
+                             "plant.signing_key_file": (cfg.plant.signing_key_file
+                                                        or cfg.link.signing_key_file)})
+    write_config(plant_dir, plant_cfg)
+    out = (plant_dir / "stdout.log").open("w")
+    return subprocess.Popen(
+        [sys.executable, "-m", "sitl_plant", "--config", str(plant_dir / "config.yaml"),
+         "--log-dir", str(plant_dir), "--exit-when-gcs-gone"],
+        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+def stop_plant(proc: subprocess.Popen) -> int:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            return proc.wait(PLANT_STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait()
+
+
+async def wait_for_device(proc: subprocess.Popen, device: Path, plant_dir: Path) -> None:
+    """Wait until the plant has linked its pseudo-terminal at ``device`` (LinkError if it
+    exits or takes longer than PLANT_OPEN_TIMEOUT_S)."""
+    end = time.monotonic() + PLANT_OPEN_TIMEOUT_S
+    while not device.exists():
+        if proc.poll() is not None or time.monotonic() > end:
+            raise LinkError(f"link.url serial:{device}: the plant did not open its radio "
+                            f"(see {plant_dir / 'stdout.log'})")
+        await asyncio.sleep(0.02)
+
+
+async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout) -> dict[str, Any]:
+    """Start the plant, fly the flight against it, stop it; the flight's summary."""
+    mocap_port = free_udp_port()
+    plant_dir = run_dir / "plant"
+    if cfg.link.url.startswith("serial:"):
+        device = run_dir / "radio.tty"
+        link_url = f"serial:{device}:{cfg.link.url.rpartition(':')[2]}"
+        plant_link: int | str = link_url
+        where = f"MAVLink on {link_url} (emulated radio)"
+    else:
+        link_port = free_udp_port()
+        link_url, plant_link = f"udpin:127.0.0.1:{link_port}", link_port
+        where = f"MAVLink on udp 127.0.0.1:{link_port}"
+    gs_cfg = cfg.replace({"link.url": link_url,
+                          "mocap_input.url": f"udpin:127.0.0.1:{mocap_port}"})
+    flight = Flight(gs_cfg, run_dir, out)
+    proc = start_plant(cfg, plant_dir, plant_link, mocap_port)
+    print(f"sitl: plant pid {proc.pid}, {where}, mocap on udp 127.0.0.1:{mocap_port}, "
+          f"logs in {plant_dir}", file=out, flush=True)
+    try:
+        if isinstance(plant_link, str):
+            await wait_for_device(proc, device, plant_dir)
+        return await flight.run()
+    finally:
+        if proc.poll() is not None:
+            print(f"sitl: the plant had exited by itself (status {proc.returncode})", file=out,
+                  flush=True)
+        stop_plant(proc)

@@ -1,0 +1,80 @@
+"""Telemetry plugin: what the vehicle says about itself (HEARTBEAT mode and armed flag, body
+rates from ATTITUDE, landed state, STATUSTEXT), kept current from the link."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.mavlink.autopilot import heartbeat_mode, is_armed
+from gcs_hybrid.mavlink.link import MavlinkLink
+
+
+@dataclass
+class VehicleState:
+    """The vehicle's last reported state. Times are the ground station's clock [s]."""
+
+    heartbeat_t: float | None = None
+    armed: bool = False
+    mode: str = "UNKNOWN"
+    autopilot_type: int | None = None
+    rates: np.ndarray | None = None  #: body rates [rad/s FRD] from ATTITUDE
+    rates_t: float | None = None
+    attitude_time_s: float | None = None  #: ATTITUDE.time_boot_ms [s], the vehicle clock
+    landed_state: int = mavlink.MAV_LANDED_STATE_UNDEFINED
+    statustext: deque = field(default_factory=lambda: deque(maxlen=20))
+
+
+class VehicleTelemetry:
+    """Subscribes to the link and keeps a :class:`VehicleState`; calls ``on_change(kind, data)``
+    when the mode or the armed flag changes, and for each STATUSTEXT."""
+
+    def __init__(self, link: MavlinkLink, autopilot: str, on_change=None) -> None:
+        self.link, self.autopilot = link, autopilot
+        self.state = VehicleState()
+        self._on_change = on_change or (lambda kind, data: None)
+        link.subscribe("HEARTBEAT", self._heartbeat)
+        link.subscribe("ATTITUDE", self._attitude)
+        link.subscribe("EXTENDED_SYS_STATE", self._ext)
+        link.subscribe("STATUSTEXT", self._text)
+
+    def _heartbeat(self, msg: Any) -> str | None:
+        if msg.type == mavlink.MAV_TYPE_GCS:
+            return None
+        if msg.get_srcComponent() != self.link.cfg.target_component:
+            return "other_component"  # a camera or gimbal of the vehicle: not its autopilot
+        st = self.state
+        armed = is_armed(msg.base_mode)
+        mode = heartbeat_mode(self.autopilot, msg.custom_mode).name
+        if armed != st.armed:
+            self._on_change("armed", {"armed": armed})
+        if mode != st.mode:
+            self._on_change("mode", {"mode": mode, "previous": st.mode})
+        st.heartbeat_t, st.armed, st.mode = self.link.clock(), armed, mode
+        st.autopilot_type = msg.autopilot
+        return None
+
+    def _attitude(self, msg: Any) -> str | None:
+        values = [msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed]
+        if not np.all(np.isfinite(values)):
+            return "non_finite"
+        self.state.rates = np.array(values[3:])
+        self.state.rates_t = self.link.clock()
+        self.state.attitude_time_s = msg.time_boot_ms * 1e-3
+        return None
+
+    def _ext(self, msg: Any) -> str | None:
+        if msg.landed_state not in mavlink.enums["MAV_LANDED_STATE"]:
+            return "out_of_range"
+        self.state.landed_state = msg.landed_state
+        return None
+
+    def _text(self, msg: Any) -> None:
+        text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+        text = text.rstrip("\x00")
+        self.state.statustext.append(text)
+        self._on_change("statustext", {"text": text, "severity": msg.severity})

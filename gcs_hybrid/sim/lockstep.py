@@ -1,0 +1,488 @@
+"""Lockstep simulation: the controller against the simulated vehicle with emulated mocap.
+
+Event-driven on simulated time (no clock): the plant (``sitl_plant``) is advanced to each mocap
+capture and each control tick; frames reach the ground-station side ``latency_s`` after capture;
+the controller runs at ``controller.rate_hz`` on the newest frame (Kalman-filtered position and
+velocity, optionally predicted forward to the control time) and its command is held until the
+next tick (zero-order hold).
+
+:func:`simulate` flies one scenario; :func:`simulate_batch` flies many as one batch, every step
+above done on numpy arrays over the flights (:mod:`gcs_hybrid.sim.batch_dynamics`,
+:class:`gcs_hybrid.sim.mocap.MocapBatch`, the batch forms of :mod:`.estimation` and
+:mod:`.prediction`, :class:`.batch_controller.BatchHybridController`), each flight on its own
+schedule: flight i is ``simulate(cfgs[i])``, to round-off.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.control.batch_controller import BatchHybridController
+from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.estimation.actuator_model import (
+    ActuatorState,
+    actuator_at,
+    actuator_command,
+    clip_to_limits,
+    switch_command,
+)
+from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
+from gcs_hybrid.estimation.prediction import BatchHistory, actuator_state_at, predict, predict_batch
+from gcs_hybrid.reference.feasibility import require_feasible
+from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
+from gcs_hybrid.rotations import quat_to_matrix
+from gcs_hybrid.runlog.summary import converged_now, table_summary
+from gcs_hybrid.sim.batch_dynamics import BatchPlantState, make_batch_plant
+from gcs_hybrid.sim.dynamics import PlantState, RateCommand, TorqueCommand, make_plant
+from gcs_hybrid.sim.mocap import MocapBatch, MocapEmulator, MocapFrame, capture_count
+
+#: control.csv columns: true state (p, v, q), reference, controller state, command, then the
+#: controller's view (est_*), true body rate and thrust, and the estimates.
+COLUMNS = (
+    "t", "p_x", "p_y", "p_z", "v_x", "v_y", "v_z", "q_w", "q_x", "q_y", "q_z",
+    "pd_x", "pd_y", "pd_z", "h", "eta1", "thrust_cmd_N", "w_cmd_x", "w_cmd_y", "w_cmd_z",
+    "est_p_x", "est_p_y", "est_p_z", "est_v_x", "est_v_y", "est_v_z",
+    "w_x", "w_y", "w_z", "thrust_N", "z_x", "z_y", "z_z", "b1_x", "b1_y", "b1_z",
+    "b2_x", "b2_y", "b2_z", "lyapunov", "t_capture_s", "t_receive_s", "t_send_s",
+)
+_COL = {name: i for i, name in enumerate(COLUMNS)}
+_HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
+
+
+@dataclass
+class SimResult:
+    """One lockstep run: the control-step table (columns :data:`COLUMNS`), the events (phases,
+    jumps of h) as for events.jsonl, the mocap counts, and the wall-clock time it took."""
+
+    config: Config
+    table: np.ndarray
+    events: list[dict]
+    jumps: int
+    mocap_captured: int
+    mocap_dropped: int
+    wall_s: float
+
+    def column(self, name: str) -> np.ndarray:
+        return self.table[:, _COL[name]]
+
+
+def _tick_times(rate_hz: float, duration: float) -> np.ndarray:
+    return np.arange(int(np.floor(duration * rate_hz + 1e-9)) + 1) / rate_hz
+
+
+def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
+    """Run the configured scenario for ``sim.duration_s`` seconds of simulated time."""
+    wall0 = time.perf_counter()
+    plant = make_plant(cfg.vehicle, cfg.plant)
+    x0 = plant.state
+    ref = ref or reference_from_config(cfg, start_position=x0.p)
+    require_feasible(cfg, ref)
+    ctrl = HybridController(cfg)
+    mocap = MocapEmulator(cfg.mocap)
+    lam, mass = cfg.vehicle.lag_rad_s, cfg.vehicle.mass_kg
+    grav = cfg.vehicle.gravity_m_s2
+    truth = cfg.sim.state_source == "truth"
+    torque_plant = cfg.plant.model == "torque"
+
+    hold = ActuatorState(0.0, x0.thrust_N, x0.w.copy(), x0.thrust_N, x0.w.copy())
+    history: deque[ActuatorState] = deque([hold], maxlen=_HISTORY)
+    command: RateCommand | TorqueCommand = (
+        TorqueCommand(x0.thrust_N, np.zeros(3)) if torque_plant
+        else RateCommand(x0.thrust_N, x0.w.copy()))
+    ticks = _tick_times(cfg.controller.rate_hz, cfg.sim.duration_s)
+    captures = mocap.capture_times(0.0, cfg.sim.duration_s + 1e-9)
+    schedule = sorted([(t, 0) for t in captures] + [(t, 1) for t in ticks])
+    pending: deque[MocapFrame] = deque()
+    events: list[dict] = [{"t": 0.0, "event": "phase", "phase": "flight"}]
+    kf: KalmanState | None = None
+    frame: MocapFrame | None = None
+    table = np.full((len(ticks), len(COLUMNS)), np.nan)
+    row = 0
+    for t, kind in schedule:
+        state = plant.advance(t, command) if t > plant.state.t else plant.state
+        if kind == 0:
+            f = mocap.capture(t, state.p, state.R)
+            if f is not None:
+                pending.append(f)
+            continue
+        while pending and pending[0].t_available <= t + 1e-12:
+            frame = pending.popleft()
+            kf = (kf_init(frame.t_capture, frame.position, cfg.estimator) if kf is None
+                  else kf_update(kf, frame.t_capture, frame.position, cfg.estimator))
+        view = _controller_view(cfg, state, frame, kf, history, t, truth, lam, mass, grav)
+        if view is None:
+            continue  # no measurement yet: the vehicle holds its initial command
+        p, v, R, w = view
+        cmd = ctrl.update(t, p, v, R, w, ref(t))
+        history.append(actuator_command(history[-1], t, lam, cfg.vehicle, cmd.thrust,
+                                        cmd.body_rates))
+        command = (TorqueCommand(cmd.thrust, cmd.torque) if torque_plant
+                   else RateCommand(cmd.thrust, cmd.body_rates))
+        st = ctrl.state
+        _log(table[row], t, (state.p, state.v, state.q, state.w, state.thrust_N), ref(t).p,
+             (st.h, st.eta1, st.z, st.b1, st.b2, np.nan if st.lyapunov is None else st.lyapunov),
+             (cmd.thrust, cmd.body_rates), (p, v),
+             (frame.t_capture, frame.t_available) if frame is not None and not truth
+             else (np.nan, np.nan))
+        if ctrl.last.jumped:
+            events.append({"t": t, "event": "jump", "h": ctrl.state.h,
+                           "eta1": ctrl.state.eta1})
+        row += 1
+    stats = mocap.stats
+    events.append({"t": float(ticks[-1]), "event": "phase", "phase": "end"})
+    return SimResult(cfg, table[:row], events, ctrl.state.jumps, stats.captured, stats.dropped,
+                     time.perf_counter() - wall0)
+
+
+def _controller_view(cfg: Config, state: PlantState, frame: MocapFrame | None,
+                     kf: KalmanState | None, history: deque[ActuatorState], t: float,
+                     truth: bool, lam: float, mass: float,
+                     grav: float) -> tuple[np.ndarray, ...] | None:
+    """(p, v, R, w) as the controller sees them at time t, or None before the first frame."""
+    if truth:
+        return state.p, state.v, state.R, state.w
+    if frame is None or kf is None:
+        return None
+    if cfg.controller.rate_source == "telemetry":
+        w_now = state.w
+    else:
+        w_now = actuator_at(history[-1], t, lam).rates
+    if not cfg.controller.compensate_latency:
+        return kf.position, kf.velocity, frame.rotation, w_now
+    pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, t, history, lam,
+                   mass, grav)
+    if cfg.controller.rate_source == "telemetry":
+        return pred.p, pred.v, pred.R, w_now
+    return pred.p, pred.v, pred.R, actuator_state_at(history, t, lam).rates
+
+
+def _log(out: np.ndarray, t: float | np.ndarray, truth: tuple, pd: np.ndarray, ctrl: tuple,
+         cmd: tuple, view: tuple, times: tuple) -> None:
+    """Write control-table rows (columns :data:`COLUMNS`): one (``out`` (43,)) or M at once
+    (``out`` (M, 43), every value with a leading axis of M). ``truth`` = the true (p, v, q, w,
+    thrust); ``ctrl`` = the controller's (h, eta1, z, b1, b2, lyapunov); ``cmd`` = (thrust,
+    body rates); ``view`` = the controller's (p, v); ``times`` = (t_capture, t_receive) of the
+    frame it used (NaN without one)."""
+    out[..., 0] = t
+    out[..., 1:4], out[..., 4:7], out[..., 7:11], out[..., 26:29], out[..., 29] = truth
+    out[..., 11:14] = pd
+    (out[..., 14], out[..., 15], out[..., 30:33], out[..., 33:36], out[..., 36:39],
+     out[..., 39]) = ctrl
+    out[..., 16], out[..., 17:20] = cmd
+    out[..., 20:23], out[..., 23:26] = view
+    out[..., 40], out[..., 41] = times
+    out[..., 42] = t
+
+
+#: What :func:`table_summary` reads: the columns :func:`simulate_batch` keeps without tables.
+_SUMMARY_COLUMNS = ("t", "p_x", "p_y", "p_z", "q_w", "q_x", "q_y", "q_z", "pd_x", "pd_y", "pd_z",
+                    "eta1", "thrust_cmd_N")
+
+
+def sim_summary(cfg: Config, columns: tuple[str, ...], table: np.ndarray, jumps: int,
+                mocap_captured: int, mocap_dropped: int, wall_s: float) -> dict[str, object]:
+    """summary.json of a lockstep run: :func:`table_summary` of its control table (``columns``
+    may be any superset of :data:`_SUMMARY_COLUMNS`), the level and h0, the mocap counts, the
+    wall-clock time [s] and the real-time factor."""
+    summary = table_summary(columns, table, jumps)
+    summary.update({
+        "level": cfg.controller.level, "h0": cfg.controller.h0,
+        "mocap_frames": int(mocap_captured), "mocap_dropped": int(mocap_dropped),
+        "wall_s": wall_s, "realtime_factor": cfg.sim.duration_s / wall_s,
+    })
+    return summary
+
+
+@dataclass
+class BatchFlight:
+    """One flight of :func:`simulate_batch`: its ``summary`` (the keys of ``gcs-hybrid sim``'s
+    summary.json) and, when asked for, its control ``table`` (columns :data:`COLUMNS`)."""
+
+    summary: dict[str, object]
+    table: np.ndarray | None
+
+
+def _common(cfgs: Sequence[Config], name: str) -> None:
+    """Raise a one-line ValueError unless every config has the same value of ``name``."""
+    section, key = name.split(".")
+    values = {getattr(getattr(c, section), key) for c in cfgs}
+    if len(values) != 1:
+        raise ValueError(f"{name}: the flights of one batch need the same value, got "
+                         f"{sorted(values, key=repr)}")
+
+
+class _Pending:
+    """Each flight's frames captured and not yet received (a ring of ``size`` per flight, in
+    capture order): capture and receive times [s], position [m, NED], rotation body -> NED."""
+
+    def __init__(self, n: int, size: int) -> None:
+        self.size = size
+        self.t_capture = np.zeros((n, size))
+        self.t_available = np.zeros((n, size))
+        self.position = np.zeros((n, size, 3))
+        self.rotation = np.zeros((n, size, 3, 3))
+        self.head = np.zeros(n, dtype=np.int64)
+        self.tail = np.zeros(n, dtype=np.int64)
+
+    def push(self, idx: np.ndarray, t: float, t_available: np.ndarray, position: np.ndarray,
+             rotation: np.ndarray) -> None:
+        slot = self.tail[idx] % self.size
+        self.t_capture[idx, slot], self.t_available[idx, slot] = t, t_available
+        self.position[idx, slot], self.rotation[idx, slot] = position, rotation
+        self.tail[idx] += 1
+        if np.any(self.tail[idx] - self.head[idx] > self.size):
+            raise RuntimeError("simulate_batch: more frames in flight than the ring holds")
+
+    def due(self, idx: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(flights of ``idx`` whose oldest pending frame is received by ``t``, its slots)."""
+        waiting = self.head[idx] < self.tail[idx]
+        idx = idx[waiting]
+        slot = self.head[idx] % self.size
+        ready = self.t_available[idx, slot] <= t + 1e-12
+        return idx[ready], slot[ready]
+
+
+def _reference_groups(cfgs: Sequence[Config],
+                      x0: np.ndarray) -> tuple[list[Reference], np.ndarray]:
+    """One reference per distinct trajectory (and start position, when a takeoff blend uses
+    it), and each flight's index into them."""
+    keys: dict[tuple, int] = {}
+    refs: list[Reference] = []
+    group = np.empty(len(cfgs), dtype=np.int64)
+    for i, cfg in enumerate(cfgs):
+        tc = cfg.trajectory
+        key = (tc, tuple(x0[i].tolist()) if tc.takeoff_s > 0 else None)
+        if key not in keys:
+            keys[key] = len(refs)
+            refs.append(reference_from_config(cfg, start_position=x0[i]))
+        group[i] = keys[key]
+    return refs, group
+
+
+def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int = 1,
+                   stop_converged_s: float | None = None) -> list[BatchFlight]:
+    """Fly the configured scenarios as one batch: flight i is ``simulate(cfgs[i])``, to
+    round-off (same schedule, plant, mocap noise, Kalman filter, prediction, controller and
+    zero-order hold), the numpy work done on arrays over the flights.
+
+    The configs share ``controller.level``, ``trajectory.kind``, ``plant.model`` and
+    ``plant.physics_rate_hz`` (a ValueError names the first that differs); every other value
+    may differ, durations and rates included. Returns one :class:`BatchFlight` per config, in
+    order: the summary (``wall_s`` is the batch's wall-clock time divided by the number of
+    flights) and, with ``tables``, the control table. ``workers`` > 1 splits the batch into
+    that many consecutive parts flown in as many forked processes (one per core), each a batch.
+    ``stop_converged_s``: a flight ends once it has stayed within the convergence bounds
+    (:func:`gcs_hybrid.runlog.summary.converged_now`, true state) for that long, for convergence
+    studies (its summary then covers the flight until then).
+    """
+    wall0 = time.perf_counter()
+    if not cfgs:
+        raise ValueError("cfgs: expected at least one config")
+    for name in ("controller.level", "trajectory.kind", "plant.model", "plant.physics_rate_hz"):
+        _common(cfgs, name)
+    if workers < 1:
+        raise ValueError(f"workers: expected a number of processes >= 1, got {workers!r}")
+    parts = [p.tolist() for p in np.array_split(np.arange(len(cfgs)), min(workers, len(cfgs)))]
+    if len(parts) == 1:
+        flights = _fly_batch(list(cfgs), tables, stop_converged_s)
+    else:
+        with multiprocessing.get_context("fork").Pool(len(parts)) as pool:
+            done = pool.starmap(_fly_batch, [([cfgs[i] for i in p], tables, stop_converged_s)
+                                             for p in parts])
+        flights = [f for part in done for f in part]
+    wall = (time.perf_counter() - wall0) / len(cfgs)
+    for cfg, flight in zip(cfgs, flights, strict=True):
+        flight.summary.update({"wall_s": wall, "realtime_factor": cfg.sim.duration_s / wall})
+    return flights
+
+
+def _fly_batch(cfgs: list[Config], tables: bool,
+               stop_converged_s: float | None) -> list[BatchFlight]:
+    """:func:`simulate_batch` of one batch in this process (summaries without the wall time)."""
+    n = len(cfgs)
+    plant = make_batch_plant([c.vehicle for c in cfgs], [c.plant for c in cfgs])
+    st = plant.state
+    refs, group = _reference_groups(cfgs, st.p)
+    feasible: set[tuple] = set()
+    for i, cfg in enumerate(cfgs):  # once per reference and config (mocap, estimator aside)
+        key = (int(group[i]), replace(cfg, mocap=cfgs[0].mocap, estimator=cfgs[0].estimator))
+        if key not in feasible:
+            require_feasible(cfg, refs[group[i]])
+            feasible.add(key)
+    ctrl = BatchHybridController(cfgs)
+    mocap = MocapBatch([c.mocap for c in cfgs])
+    est = EstimatorArrays.stack([c.estimator for c in cfgs])
+    lam = np.array([c.vehicle.lag_rad_s for c in cfgs])
+    mass = np.array([c.vehicle.mass_kg for c in cfgs])
+    grav = np.array([c.vehicle.gravity_m_s2 for c in cfgs])
+    max_thrust = np.array([c.vehicle.max_thrust_N for c in cfgs])
+    max_rate = np.array([c.vehicle.max_rate_rad_s for c in cfgs])
+    latency = np.array([c.mocap.latency_s for c in cfgs])
+    truth = np.array([c.sim.state_source == "truth" for c in cfgs])
+    telemetry = np.array([c.controller.rate_source == "telemetry" for c in cfgs])
+    compensate = np.array([c.controller.compensate_latency for c in cfgs])
+    torque_plant = cfgs[0].plant.model == "torque"
+
+    history = BatchHistory(ActuatorState(st.t.copy(), st.thrust_N.copy(), st.w.copy(),
+                                         st.thrust_N.copy(), st.w.copy()), _HISTORY)
+    command_thrust = st.thrust_N.copy()
+    command_vec = np.zeros((n, 3)) if torque_plant else st.w.copy()
+    # Each flight's schedule: captures k / mocap.rate_hz, k < n_captures, and control ticks
+    # k / controller.rate_hz, k < n_ticks, as simulate computes them.
+    mocap_rate = np.array([c.mocap.rate_hz for c in cfgs])
+    tick_rate = np.array([c.controller.rate_hz for c in cfgs])
+    n_captures = np.array([capture_count(c.mocap.rate_hz, 0.0, c.sim.duration_s + 1e-9)[1]
+                           for c in cfgs])
+    n_ticks = np.array([len(_tick_times(c.controller.rate_hz, c.sim.duration_s)) for c in cfgs])
+    k_capture, k_tick = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    next_capture = np.where(n_captures > 0, 0.0, np.inf)
+    next_tick = np.zeros(n)
+    ring = int(np.max(np.ceil((latency + 2.0 / tick_rate) * mocap_rate))) + 4
+    pending = _Pending(n, ring)
+    kf = KalmanState(np.zeros(n), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)))
+    kf_ready = np.zeros(n, dtype=bool)
+    frame_rotation = np.zeros((n, 3, 3))
+    frame_times = np.full((n, 2), np.nan)  # capture, receive
+    # The controller's inputs (rows of the flights it updates) and the references.
+    view_p, view_v, view_w = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    view_R = np.tile(np.eye(3), (n, 1, 1))
+    ref = ReferenceSample(np.zeros(n), *(np.zeros((n, 3)) for _ in range(5)),
+                          np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
+    kept = COLUMNS if tables else _SUMMARY_COLUMNS
+    keep = [_COL[c] for c in kept]
+    table = np.full((n, int(n_ticks.max()), len(kept)), np.nan)
+    rows = np.zeros(n, dtype=np.int64)
+    converged_since = np.full(n, np.nan)
+
+    while True:
+        t = float(min(next_capture.min(), next_tick.min()))
+        if t == np.inf:
+            break
+        capturing, ticking = next_capture == t, next_tick == t
+        behind = np.flatnonzero((capturing | ticking) & (st.t < t))
+        if len(behind):
+            plant.advance(behind, t, command_thrust[behind], command_vec[behind])
+        idx = np.flatnonzero(capturing)
+        if len(idx):
+            delivered, position, rotation = mocap.capture(idx, np.full(len(idx), t), st.p[idx],
+                                                          quat_to_matrix(st.q[idx]))
+            keep_frame = delivered & ~truth[idx]
+            got = idx[keep_frame]
+            pending.push(got, t, t + latency[got], position[keep_frame], rotation[keep_frame])
+            k_capture[idx] += 1
+            next_capture[idx] = np.where(k_capture[idx] < n_captures[idx],
+                                         k_capture[idx] / mocap_rate[idx], np.inf)
+        idx = np.flatnonzero(ticking)
+        if not len(idx):
+            continue
+        k_tick[idx] += 1
+        next_tick[idx] = np.where(k_tick[idx] < n_ticks[idx], k_tick[idx] / tick_rate[idx],
+                                  np.inf)
+        kf = _receive(pending, idx, t, kf, kf_ready, est, frame_rotation, frame_times)
+        active = idx[truth[idx] | kf_ready[idx]]  # no measurement yet: hold the initial command
+        if not len(active):
+            continue
+        _controller_views(active, t, st, kf, frame_rotation, frame_times, history, truth,
+                          telemetry, compensate, lam, mass, grav, (view_p, view_v, view_R, view_w))
+        _references(refs, group, active, t, ref)
+        mask = np.zeros(n, dtype=bool)
+        mask[active] = True
+        cmd = ctrl.update(np.full(n, t), view_p, view_v, view_R, view_w, ref, mask)
+        thrust, rates = cmd.thrust[active], cmd.body_rates[active]
+        history.append(active, switch_command(
+            history.newest(active), t, lam[active],
+            *clip_to_limits(thrust, rates, max_thrust[active], max_rate[active])))
+        command_thrust[active] = thrust
+        command_vec[active] = cmd.torque[active] if torque_plant else rates
+        block = np.empty((len(active), len(COLUMNS)))
+        times = np.where(truth[active, None], np.nan, frame_times[active])
+        _log(block, t, (st.p[active], st.v[active], st.q[active], st.w[active],
+                        st.thrust_N[active]), ref.p[active],
+             (ctrl.h[active], ctrl.eta1[active], ctrl.z[active], ctrl.b1[active],
+              ctrl.b2[active], ctrl.lyapunov[active]), (thrust, rates),
+             (view_p[active], view_v[active]), (times[:, 0], times[:, 1]))
+        table[active, rows[active]] = block[:, keep]
+        rows[active] += 1
+        if stop_converged_s is not None:
+            ok = converged_now(np.linalg.norm(st.p[active] - ref.p[active], axis=1),
+                               ctrl.eta1[active])
+            since = np.where(ok, np.fmin(converged_since[active], t), np.nan)
+            converged_since[active] = since
+            done = active[ok & (t - since >= stop_converged_s)]
+            next_tick[done] = next_capture[done] = np.inf
+    dropped = mocap.dropped_random + mocap.dropped_scheduled
+    return [BatchFlight(sim_summary(cfgs[i], kept, table[i, :rows[i]], int(ctrl.jumps[i]),
+                                    int(mocap.captured[i]), int(dropped[i]), np.nan),
+                        table[i, :rows[i]] if tables else None) for i in range(n)]
+
+
+def _receive(pending: _Pending, idx: np.ndarray, t: float, kf: KalmanState,
+             kf_ready: np.ndarray, est: EstimatorArrays, frame_rotation: np.ndarray,
+             frame_times: np.ndarray) -> KalmanState:
+    """Fuse, in capture order, every pending frame of flights ``idx`` received by ``t`` [s]
+    (the first one of a flight starts its filter); the newest one's rotation and times become
+    the flight's frame. Returns the filters (updated in place where possible)."""
+    x, cov, kf_t = kf.x, kf.cov, np.asarray(kf.t)
+    while True:
+        due, slot = pending.due(idx, t)
+        if not len(due):
+            return KalmanState(kf_t, x, cov)
+        t_c, position = pending.t_capture[due, slot], pending.position[due, slot]
+        fresh = ~kf_ready[due]
+        for sel, start in ((fresh, True), (~fresh, False)):
+            rows = due[sel]
+            if not len(rows):
+                continue
+            if start:
+                s = kf_init(t_c[sel], position[sel], est.take(rows))
+            else:
+                s = kf_update(KalmanState(kf_t[rows], x[rows], cov[rows]), t_c[sel],
+                              position[sel], est.take(rows))
+            kf_t[rows], x[rows], cov[rows] = s.t, s.x, s.cov
+        kf_ready[due] = True
+        frame_rotation[due] = pending.rotation[due, slot]
+        frame_times[due, 0], frame_times[due, 1] = t_c, pending.t_available[due, slot]
+        pending.head[due] += 1
+
+
+def _controller_views(idx: np.ndarray, t: float, st: BatchPlantState, kf: KalmanState,
+                      frame_rotation: np.ndarray, frame_times: np.ndarray,
+                      history: BatchHistory, truth: np.ndarray, telemetry: np.ndarray,
+                      compensate: np.ndarray, lam: np.ndarray, mass: np.ndarray,
+                      grav: np.ndarray, out: tuple[np.ndarray, ...]) -> None:
+    """:func:`_controller_view` of flights ``idx`` at time ``t`` [s], written into the rows of
+    ``out`` = (p, v, R, w)."""
+    p, v, R, w = out
+    exact = idx[truth[idx]]
+    p[exact], v[exact], R[exact], w[exact] = (st.p[exact], st.v[exact],
+                                              quat_to_matrix(st.q[exact]), st.w[exact])
+    seen = idx[~truth[idx]]
+    if not len(seen):
+        return
+    rates = actuator_at(history.newest(seen), np.full(len(seen), t), lam[seen]).rates
+    w[seen] = np.where(telemetry[seen, None], st.w[seen], rates)
+    p[seen], v[seen], R[seen] = kf.x[seen, 0], kf.x[seen, 1], frame_rotation[seen]
+    ahead = seen[compensate[seen]]
+    if len(ahead):
+        pred = predict_batch(kf.x[ahead, 0], kf.x[ahead, 1], frame_rotation[ahead],
+                             frame_times[ahead, 0], np.full(len(ahead), t), history, ahead,
+                             lam[ahead], mass[ahead], grav[ahead])
+        p[ahead], v[ahead], R[ahead] = pred.p, pred.v, pred.R
+
+
+def _references(refs: list[Reference], group: np.ndarray, idx: np.ndarray, t: float,
+                out: ReferenceSample) -> None:
+    """Write the reference at ``t`` [s] into the rows ``idx`` of ``out``, one evaluation per
+    reference."""
+    for g in (np.unique(group[idx]).tolist() if len(refs) > 1 else (0,)):
+        rows = idx[group[idx] == g] if len(refs) > 1 else idx
+        r = refs[g](t)
+        for name in ("p", "v", "a", "j", "s", "R", "w", "wdot"):
+            getattr(out, name)[rows] = getattr(r, name)
