@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import socket
 import subprocess
 import sys
 import time
@@ -19,6 +18,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from gcs_hybrid.flight.sitl import free_udp_port
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
 
@@ -26,12 +26,6 @@ MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 #: Frames of the reviewed flight, one every PERIOD_S [s] of its own time (a HEARTBEAT every 10th).
 N_FRAMES = 50
 PERIOD_S = 0.02
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _stop(proc: subprocess.Popen) -> str:
@@ -68,7 +62,7 @@ def mavproxy_tlog(tmp_path_factory):
         pytest.skip("pyserial is not installed, and mavproxy.py imports it at start-up")
     work = tmp_path_factory.mktemp("mavproxy")
     tlog = work / "flight.tlog"
-    port = _free_udp_port()
+    port = free_udp_port()
     proc = subprocess.Popen(
         [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}",
          f"--logfile={tlog}", f"--state-basedir={work}", "--daemon", "--non-interactive",

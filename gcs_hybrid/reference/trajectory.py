@@ -160,24 +160,30 @@ class Hover(_Trajectory):
 
 
 @dataclass(frozen=True)
-class Circle(_Trajectory):
-    """Eq. (57): p_d = c + [a sin(2 pi nu0 tau), a cos(2 pi nu0 tau), -h0], tau = t - start_s.
-
-    ``radius`` a [m], ``frequency_hz`` nu0 [Hz], ``altitude`` h0 [m] above the floor z = 0,
-    ``center`` c = (x, y) [m, NED].
-    """
+class _Periodic(_Trajectory):
+    """A planar periodic path at a constant altitude: ``radius`` a [m], ``frequency_hz`` nu0
+    [Hz], ``altitude`` h0 [m] above the floor z = 0, ``center`` c = (x, y) [m, NED]."""
 
     radius: float
     frequency_hz: float
     altitude: float
     center: tuple[float, float] = (0.0, 0.0)
 
-    def jet(self, t: float) -> np.ndarray:
-        tau = t - self.start_s
+    def _harmonics(self, t: float) -> tuple[float, float, tuple[float, float, float, float]]:
+        """tau = t - start_s [s], w = 2 pi nu0 [rad/s], and a w^k for k = 1..4 (the amplitudes
+        of the path's derivatives)."""
         w = _TWO_PI * self.frequency_hz
-        s, c = math.sin(w * tau), math.cos(w * tau)
         a1 = self.radius * w
-        a2, a3, a4 = a1 * w, a1 * w * w, a1 * w * w * w
+        return t - self.start_s, w, (a1, a1 * w, a1 * w * w, a1 * w * w * w)
+
+
+@dataclass(frozen=True)
+class Circle(_Periodic):
+    """Eq. (57): p_d = c + [a sin(2 pi nu0 tau), a cos(2 pi nu0 tau), -h0], tau = t - start_s."""
+
+    def jet(self, t: float) -> np.ndarray:
+        tau, w, (a1, a2, a3, a4) = self._harmonics(t)
+        s, c = math.sin(w * tau), math.cos(w * tau)
         rate = self.yaw_rate
         return np.array([  # eq. (57) and its derivatives
             [self.center[0] + self.radius * s, self.center[1] + self.radius * c, -self.altitude,
@@ -193,24 +199,13 @@ class Circle(_Trajectory):
 
 
 @dataclass(frozen=True)
-class FigureEight(_Trajectory):
-    """p_d = c + [a sin(w tau), (a/2) sin(2 w tau), -h0], w = 2 pi nu0, tau = t - start_s.
-
-    ``radius`` a [m], ``frequency_hz`` nu0 [Hz], ``altitude`` h0 [m], ``center`` c = (x, y) [m].
-    """
-
-    radius: float
-    frequency_hz: float
-    altitude: float
-    center: tuple[float, float] = (0.0, 0.0)
+class FigureEight(_Periodic):
+    """p_d = c + [a sin(w tau), (a/2) sin(2 w tau), -h0], w = 2 pi nu0, tau = t - start_s."""
 
     def jet(self, t: float) -> np.ndarray:
-        tau = t - self.start_s
-        w = _TWO_PI * self.frequency_hz
+        tau, w, (a1, a2, a3, a4) = self._harmonics(t)
         s1, c1 = math.sin(w * tau), math.cos(w * tau)
         s2, c2 = math.sin(2.0 * w * tau), math.cos(2.0 * w * tau)
-        a1 = self.radius * w
-        a2, a3, a4 = a1 * w, a1 * w * w, a1 * w * w * w
         rate = self.yaw_rate
         return np.array([
             [self.center[0] + self.radius * s1, self.center[1] + 0.5 * self.radius * s2,
