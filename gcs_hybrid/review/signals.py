@@ -21,7 +21,7 @@ class Signal:
 
 
 @dataclass
-class Command(Signal):
+class CommandSignal(Signal):
     """A command with its limits ``lower``, ``upper`` (per column; None if unknown) in ``unit``."""
 
     lower: np.ndarray | None
@@ -78,33 +78,34 @@ def position_error(run: Run) -> Signal | None:
     return None
 
 
-def thrust_command(run: Run) -> Command | None:
+def thrust_command(run: Run) -> CommandSignal | None:
     """Collective thrust command: control.csv's thrust_cmd_N [N] with limits 0 and
     vehicle.max_thrust_N; else the tlog's SET_ATTITUDE_TARGET (sent) or ATTITUDE_TARGET
     (reported) ``thrust``, normalised 0..1 with limits 0 and 1."""
     if run.has("thrust_cmd_N"):
         upper = None if run.max_thrust_N is None else np.array([run.max_thrust_N])
-        return Command(run.table["t"], run.table["thrust_cmd_N"][:, None], "control.csv",
-                       np.zeros(1), upper, "N")
+        return CommandSignal(run.table["t"], run.table["thrust_cmd_N"][:, None], "control.csv",
+                             np.zeros(1), upper, "N")
     for message in ("SET_ATTITUDE_TARGET", "ATTITUDE_TARGET"):
         sig = _tlog_fields(run, message, ("thrust",))
         if sig is not None:
-            return Command(sig.t, sig.values, sig.source, np.zeros(1), np.ones(1), "normalised")
+            return CommandSignal(sig.t, sig.values, sig.source, np.zeros(1), np.ones(1),
+                                 "normalised")
     return None
 
 
-def rate_command(run: Run) -> Command | None:
+def rate_command(run: Run) -> CommandSignal | None:
     """Body-rate command [rad/s] FRD: control.csv's w_cmd, else the tlog's SET_ATTITUDE_TARGET
     or ATTITUDE_TARGET body rates; limits +-vehicle.max_rate_deg_s if config.yaml gives them."""
     limit = run.max_rate_rad_s
     lower, upper = (None, None) if limit is None else (-limit, limit)
     if run.has("w_cmd_x", "w_cmd_y", "w_cmd_z"):
-        return Command(run.table["t"], run.xyz("w_cmd"), "control.csv", lower, upper, "rad/s")
+        return CommandSignal(run.table["t"], run.xyz("w_cmd"), "control.csv", lower, upper, "rad/s")
     names = ("body_roll_rate", "body_pitch_rate", "body_yaw_rate")
     for message in ("SET_ATTITUDE_TARGET", "ATTITUDE_TARGET"):
         sig = _tlog_fields(run, message, names)
         if sig is not None:
-            return Command(sig.t, sig.values, sig.source, lower, upper, "rad/s")
+            return CommandSignal(sig.t, sig.values, sig.source, lower, upper, "rad/s")
     return None
 
 

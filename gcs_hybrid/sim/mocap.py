@@ -78,7 +78,7 @@ class MocapFrame:
 
 
 @dataclass(frozen=True)
-class MocapStats:
+class CaptureCounts:
     """Counts of capture attempts: frames delivered, dropped at random, dropped by schedule."""
 
     captured: int = 0
@@ -99,10 +99,10 @@ class MocapEmulator:
         self._dropout_rng, self._noise_rng = noise_streams(cfg.seed if rng is None else rng)
         self._pos_sigma = cfg.position_noise_m
         self._att_sigma = cfg.attitude_noise_rad
-        self._stats = MocapStats()
+        self._stats = CaptureCounts()
 
     @property
-    def stats(self) -> MocapStats:
+    def stats(self) -> CaptureCounts:
         """Counts so far (an immutable snapshot)."""
         return self._stats
 
@@ -137,12 +137,12 @@ class MocapEmulator:
         noise = self._noise_rng.standard_normal(6)
         st = self._stats
         if self.is_scheduled_dropout(t):
-            self._stats = MocapStats(st.captured, st.dropped_random, st.dropped_scheduled + 1)
+            self._stats = CaptureCounts(st.captured, st.dropped_random, st.dropped_scheduled + 1)
             return None
         if u < self.cfg.dropout_probability:
-            self._stats = MocapStats(st.captured, st.dropped_random + 1, st.dropped_scheduled)
+            self._stats = CaptureCounts(st.captured, st.dropped_random + 1, st.dropped_scheduled)
             return None
-        self._stats = MocapStats(st.captured + 1, st.dropped_random, st.dropped_scheduled)
+        self._stats = CaptureCounts(st.captured + 1, st.dropped_random, st.dropped_scheduled)
         position, rotation = measure(p, r, noise, self._pos_sigma, self._att_sigma)
         return MocapFrame(t_capture=float(t), t_available=float(t) + self.cfg.latency_s,
                           position=position, rotation=rotation)
