@@ -1,0 +1,8 @@
+"""The run directory: what a run writes under ``logs/`` and the figures computed from it.
+
+Data path: a flight and ``gcs-hybrid sim`` write here; review reads it. It holds the schema of
+each table log (``schema``: ``CONTROL`` for control.csv, ``STATE`` for the plant's state.csv,
+written and read by column name), the writers of a run directory (config.yaml, control.csv,
+events.jsonl, link.tlog, summary.json; flushed on a period while a flight runs) and the tracking
+summary (``summary``: ``tracking_summary``, the keys of summary.json).
+"""
