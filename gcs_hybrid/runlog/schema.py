@@ -45,6 +45,14 @@ class Schema:
                          else (item[0], tuple(f"{item[0]}_{s}" for s in item[1]))
                          for item in items))
 
+    def select(self, *names: str) -> Schema:
+        """The schema of quantities ``names`` alone, in this schema's order (a table that keeps
+        only their columns)."""
+        unknown = set(names) - self._spans.keys()
+        if unknown:
+            raise KeyError(f"select: no quantity {sorted(unknown)}")
+        return Schema(tuple(q for q in self.quantities if q[0] in names))
+
     @property
     def width(self) -> int:
         return len(self.columns)
