@@ -100,6 +100,15 @@ def test_the_flight_log_flushes_within_its_period(tmp_path):
     now[0] = 0.15
     log.row([0.15, 2.0])
     assert (tmp_path / "control.csv").read_text().splitlines()[-1] == "0.15,2"
+    # A row, then silence: the flight loop's poll flushes it on the period.
+    now[0] = 0.2
+    log.row([0.2, 3.0])
+    now[0] = 0.249
+    log.poll()
+    assert (tmp_path / "control.csv").read_text().splitlines()[-1] == "0.15,2"
+    now[0] = 0.25
+    log.poll()
+    assert (tmp_path / "control.csv").read_text().splitlines()[-1] == "0.2,3"
     log.event(0.15, "phase", phase="track")
     assert json.loads((tmp_path / "events.jsonl").read_text()) == {
         "t": 0.15, "event": "phase", "phase": "track"}

@@ -81,7 +81,7 @@ def _gs_link(tmp_path: Path, clock: Callable[[], float] = time.monotonic,
     port = free_udp_port()
     cfg = LinkConfig(url=f"udpin:{LOOPBACK}:{port}", heartbeat_hz=1.0,
                      signing_key_file=str(_key_file(tmp_path)) if signed else None)
-    return MavlinkLink(cfg, TlogWriter(tmp_path / "link.tlog"), clock), port
+    return MavlinkLink(cfg, TlogWriter(tmp_path / "link.tlog", clock), clock), port
 
 
 # -- the ground station -------------------------------------------------------------------------

@@ -436,7 +436,7 @@ def test_every_datagram_is_accounted_for_once() -> None:
 
 def test_the_tlog_is_readable_by_pymavlink(tmp_path) -> None:
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    with TlogWriter(tmp_path / "link.tlog") as log:
+    with TlogWriter(tmp_path / "link.tlog", lambda: 0.0) as log:
         for k in range(3):
             log.write(1.7e9 + k, bytes(mavlink.MAVLink_heartbeat_message(
                 2, 12, 0, k, 3, 3).pack(mav)))

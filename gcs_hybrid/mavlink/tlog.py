@@ -5,30 +5,37 @@ big-endian timestamp [us since the Unix epoch], then the raw MAVLink frame. pyma
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+
+from gcs_hybrid.runlog.writer import FLUSH_S, PeriodicWriter
 
 _STAMP = struct.Struct(">Q")
 
 
 class TlogWriter:
-    """Append frames to a tlog file. The caller passes the wall time [s since the epoch] and
-    calls :meth:`flush` as often as it can afford to lose (the ground station: every 100 ms)."""
+    """Append frames to a tlog file, flushed every ``flush_s`` [s of ``clock``] while written or
+    polled (:class:`gcs_hybrid.runlog.writer.PeriodicWriter`). The caller passes each frame's
+    wall time [s since the epoch]."""
 
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self._file: BinaryIO = self.path.open("wb")
+    def __init__(self, path: str | Path, clock: Callable[[], float],
+                 flush_s: float = FLUSH_S) -> None:
+        self._out = PeriodicWriter(path, clock, flush_s, binary=True)
+        self.path = self._out.path
         self.frames = 0
 
     def write(self, unix_time_s: float, frame: bytes) -> None:
-        self._file.write(_STAMP.pack(int(unix_time_s * 1e6)) + frame)
+        self._out.write(_STAMP.pack(int(unix_time_s * 1e6)) + frame)
         self.frames += 1
 
+    def poll(self) -> None:
+        self._out.poll()
+
     def flush(self) -> None:
-        self._file.flush()
+        self._out.flush()
 
     def close(self) -> None:
-        self._file.close()
+        self._out.close()
 
     def __enter__(self) -> TlogWriter:
         return self

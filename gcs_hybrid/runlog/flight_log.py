@@ -1,65 +1,58 @@
 """The run directory of a flight, written as it happens: ``control.csv`` (a row per control
 step), ``events.jsonl`` (a line per event), ``link.tlog``; ``config.yaml`` first and
-``summary.json`` last. Everything is flushed at least every ``flush_s`` (100 ms), so a SIGKILL
+``summary.json`` last. Each event is on disk at once; the table and the tlog are flushed every
+``flush_s`` (100 ms) while written or polled (:mod:`gcs_hybrid.runlog.writer`), so a SIGKILL
 loses at most that much; a cut last line is what a reader has to expect."""
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.runlog.run_dir import write_config, write_summary
+from gcs_hybrid.runlog.writer import FLUSH_S, CsvWriter, JsonLinesWriter
 
 
 class FlightLog:
-    """Streaming writer of one run directory (``path`` must exist and be empty)."""
+    """Streaming writer of one run directory (``path`` must exist and be empty); ``clock`` [s]
+    times the flushes. The flight's loop calls :meth:`poll` on each pass, so that a row written
+    before a silence (no control step: the vehicle landing on its own) reaches the disk."""
 
     def __init__(self, path: Path, cfg: Config, columns: Sequence[str],
-                 clock: Callable[[], float], flush_s: float = 0.1) -> None:
+                 clock: Callable[[], float], flush_s: float = FLUSH_S) -> None:
         self.path = path
         write_config(path, cfg)
-        self.columns = tuple(columns)
-        self.clock, self.flush_s = clock, flush_s
-        self._csv: TextIO = (path / "control.csv").open("w")
-        self._csv.write(",".join(self.columns) + "\n")
-        self._csv.flush()
-        self._events: TextIO = (path / "events.jsonl").open("w")
-        self.tlog = TlogWriter(path / "link.tlog")
-        self._last_flush = clock()
-        self.rows = 0
+        self._table = CsvWriter(path / "control.csv", columns, clock, flush_s)
+        self._events = JsonLinesWriter(path / "events.jsonl", clock, 0.0)
+        self.tlog = TlogWriter(path / "link.tlog", clock, flush_s)
 
-    def row(self, values: Sequence[float]) -> None:
-        self._csv.write(",".join(_fmt(v) for v in values) + "\n")
-        self.rows += 1
-        self._maybe_flush()
+    @property
+    def rows(self) -> int:
+        return self._table.rows
+
+    def row(self, values: Sequence[float | None]) -> None:
+        """A control.csv row, its values in column order."""
+        self._table.row(values)
 
     def event(self, t: float, event: str, **fields: Any) -> None:
-        self._events.write(json.dumps({"t": round(t, 6), "event": event, **fields}) + "\n")
-        self._events.flush()
+        """An events.jsonl line: run time ``t`` [s], the event's name and its fields."""
+        self._events.line({"t": round(t, 6), "event": event, **fields})
 
-    def _maybe_flush(self) -> None:
-        now = self.clock()
-        if now - self._last_flush >= self.flush_s:
-            self.flush()
+    def poll(self) -> None:
+        """Flush what is due (see :class:`gcs_hybrid.runlog.writer.PeriodicWriter`)."""
+        self._table.poll()
+        self.tlog.poll()
 
     def flush(self) -> None:
-        self._csv.flush()
+        self._table.flush()
         self.tlog.flush()
-        self._last_flush = self.clock()
 
     def close(self, summary: dict[str, Any] | None) -> None:
-        self.flush()
-        self._csv.close()
+        self._table.close()
         self._events.close()
         self.tlog.close()
         if summary is not None:
             write_summary(self.path, summary)
-
-
-def _fmt(v: float) -> str:
-    return "nan" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.9g}"
