@@ -4,7 +4,8 @@ together on the real-time physics grid.
 Per physics step k (vehicle time t_k = k / physics_rate_hz): the plant advances to t_k under
 the command held since t_(k-1); the input that arrived by t_k is handled; the wind, the commander
 (land detector, offboard and data-link loss, disarm on touchdown), mocap captures, telemetry
-streams and the state CSV (flushed every 100 ms) are updated at t_k; then the command for the next
+streams and the state CSV (:data:`gcs_hybrid.runlog.schema.STATE`; it and the tlog flushed every
+100 ms of vehicle time) are updated at t_k; then the command for the next
 step is chosen (OFFBOARD: the last valid setpoint; AUTO.LAND: the autoland law, holding the
 stopping point of when it began while forwarded mocap gives a position; disarmed: motors off).
 A setpoint takes effect at the first step after it arrived. Arrival is the kernel's time stamp (see
@@ -21,7 +22,6 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import TextIO
 
 import numpy as np
 import yaml
@@ -32,6 +32,8 @@ from gcs_hybrid.estimation.actuator_model import clip_command
 from gcs_hybrid.flight.priority import raised_priority
 from gcs_hybrid.mavlink.signing import read_signing_key
 from gcs_hybrid.mavlink.tlog import TlogWriter
+from gcs_hybrid.runlog.schema import STATE
+from gcs_hybrid.runlog.writer import CsvWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
 from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
@@ -49,12 +51,6 @@ TOUCH_SPEED_M_S = 0.05
 
 #: The physics loop's nice decrement where permitted (see gcs_hybrid.flight.priority).
 PHYSICS_NICE = 10
-#: The state CSV is flushed this often [s of vehicle time], so that a reader of a running
-#: plant's log (a test, a person) sees all but the last 100 ms of it.
-STATE_FLUSH_S = 0.1
-STATE_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "qw", "qx", "qy", "qz",
-                 "p_rad_s", "q_rad_s", "r_rad_s", "thrust_N", "cmd_thrust_N", "cmd_p_rad_s",
-                 "cmd_q_rad_s", "cmd_r_rad_s", "armed", "main_mode", "sub_mode", "landed")
 
 
 def check_sitl_config(cfg: Config) -> None:
@@ -100,7 +96,7 @@ class SitlVehicle:
         self._unix0 = time.time()
         self.log_dir.mkdir(parents=True, exist_ok=True)
         (self.log_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-        self.tlog = TlogWriter(self.log_dir / "link.tlog")
+        self.tlog = TlogWriter(self.log_dir / "link.tlog", self._now)
         key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
                else None)
         transport = open_transport(cfg.plant)
@@ -112,11 +108,10 @@ class SitlVehicle:
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0
-        self._csv: TextIO = (self.log_dir / "state.csv").open("w")
-        self._csv.write(",".join(STATE_COLUMNS) + "\n")
-        self._csv.flush()
+        #: state.csv, flushed on vehicle time: a reader of a running plant's log (a test, a
+        #: person) sees all but its last 100 ms.
+        self.state_log = CsvWriter(self.log_dir / "state.csv", STATE.columns, self._now)
         self._csv_every = max(1, round(cfg.plant.physics_rate_hz / cfg.plant.state_log_hz))
-        self._flush_every = max(1, math.floor(STATE_FLUSH_S * cfg.plant.physics_rate_hz))
         self._dt = 1.0 / cfg.plant.physics_rate_hz
         self.stop_reason: str | None = None
         self.priority = "not started"
@@ -125,6 +120,10 @@ class SitlVehicle:
 
     def _unix_time(self, t: float) -> float:
         return self._unix0 + t
+
+    def _now(self) -> float:
+        """Vehicle time [s]: that of the last physics step."""
+        return self.state.t
 
     def _vehicle_time(self, monotonic_s: float) -> float:
         return monotonic_s - self.loop.t0
@@ -175,8 +174,8 @@ class SitlVehicle:
             self.radio.service()
         if k % self._csv_every == 0:
             self._write_row()
-        if k % self._flush_every == 0:
-            self._csv.flush()
+        self.state_log.poll()
+        self.tlog.poll()
         if self.exit_when_gcs_gone:
             self.stop_reason = self.px4.exit_reason(t)
             if self.stop_reason is not None:
@@ -219,10 +218,10 @@ class SitlVehicle:
     def _write_row(self) -> None:
         s, c = self.state, self.command
         thrust_c, rates_c = clip_command(self.cfg.vehicle, c.thrust_N, np.asarray(c.body_rates))
-        values = [s.t, *s.p, *s.v, *s.q, *s.w, s.thrust_N, thrust_c, *rates_c]
-        flags = [int(self.px4.armed), self.px4.mode.main, self.px4.mode.sub, int(self.px4.landed)]
-        self._csv.write(",".join(f"{v:.9g}" for v in values) + ","
-                        + ",".join(str(f) for f in flags) + "\n")
+        self.state_log.row(STATE.row(
+            t=s.t, p=s.p, v=s.v, q=s.q, w=s.w, thrust=s.thrust_N, cmd_thrust=thrust_c,
+            cmd_w=rates_c, armed=self.px4.armed, main_mode=self.px4.mode.main,
+            sub_mode=self.px4.mode.sub, landed=self.px4.landed))
 
     # -- running ----------------------------------------------------------------------------
 
@@ -261,7 +260,7 @@ class SitlVehicle:
         """Close sockets and logs; write and return the counts (``counts.json``)."""
         counts = self.counts()
         (self.log_dir / "counts.json").write_text(json.dumps(counts, indent=2) + "\n")
-        self._csv.close()
+        self.state_log.close()
         self.tlog.close()
         self.link.sock.close()
         self.mocap_sock.close()
