@@ -25,9 +25,8 @@ def _time_level(level: str) -> np.ndarray:
     res = simulate(cfg)
     ref = reference_from_config(cfg)
     ctrl = HybridController(cfg)
-    c = res.column
-    t, p = c("t"), res.table[:, 20:23]
-    v, q, w = res.table[:, 23:26], res.table[:, 7:11], res.table[:, 26:29]
+    t, p, v = res.column("t"), res.quantity("est_p"), res.quantity("est_v")
+    q, w = res.quantity("q"), res.quantity("w")
     out = np.empty(len(t))
     clock = time.perf_counter
     for i in range(len(t)):

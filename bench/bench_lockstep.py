@@ -6,7 +6,8 @@ from __future__ import annotations
 
 from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.runlog.summary import tracking_summary
+from gcs_hybrid.runlog.schema import CONTROL
+from gcs_hybrid.runlog.summary import table_summary
 from gcs_hybrid.sim.lockstep import simulate
 
 SCENARIOS = ("paper_yaw175_hpos", "paper_yaw185_hneg")
@@ -15,9 +16,7 @@ SCENARIOS = ("paper_yaw175_hpos", "paper_yaw185_hneg")
 def _flight(name: str, overrides: dict) -> tuple[dict, float]:
     cfg = load_config(f"config/scenarios/{name}.yaml", overrides)
     res = simulate(cfg)
-    tab = res.table
-    s = tracking_summary(tab[:, 0], tab[:, 1:4], tab[:, 11:14], tab[:, 7:11], res.column("eta1"),
-                         res.column("thrust_cmd_N"), res.jumps)
+    s = table_summary(CONTROL, res.table, res.jumps)
     return s, cfg.sim.duration_s / res.wall_s
 
 

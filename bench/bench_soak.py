@@ -25,7 +25,7 @@ import numpy as np
 from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
 from gcs_hybrid.flight.sitl import fly_sitl
-from gcs_hybrid.sim.lockstep import COLUMNS
+from gcs_hybrid.runlog.schema import CONTROL
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 SAMPLE_S = 5.0
@@ -86,11 +86,9 @@ class RssSampler(threading.Thread):
 
 def minute_figures(table: np.ndarray, t0: float, t1: float) -> list[tuple[float, float]]:
     """Per whole minute in [t0, t1) of run time: (RMS error [m], p99 delay [s])."""
-    col = {name: i for i, name in enumerate(COLUMNS)}
-    t = table[:, col["t"]]
-    err = np.linalg.norm(table[:, [col[c] for c in ("p_x", "p_y", "p_z")]]
-                         - table[:, [col[c] for c in ("pd_x", "pd_y", "pd_z")]], axis=1)
-    delay = table[:, col["t_send_s"]] - table[:, col["t_receive_s"]]
+    t = CONTROL.column(table, "t")
+    err = np.linalg.norm(CONTROL.quantity(table, "p") - CONTROL.quantity(table, "pd"), axis=1)
+    delay = CONTROL.column(table, "t_send_s") - CONTROL.column(table, "t_receive_s")
     out = []
     for start in np.arange(t0, t1 - 60.0 + 1e-9, 60.0):
         m = (t >= start) & (t < start + 60.0)
@@ -117,7 +115,7 @@ def run(minutes: float = 30.0) -> list[Row]:
             sampler.stop()
         table = np.loadtxt(Path(tmp) / "control.csv", delimiter=",", skiprows=1, ndmin=2)
     # The first control row is the takeoff's start; the circle begins one takeoff blend later.
-    t_circle = float(table[0, 0]) + cfg.trajectory.takeoff_s
+    t_circle = float(CONTROL.column(table, "t")[0]) + cfg.trajectory.takeoff_s
     t0, t1 = t_circle + SETTLE_S, t_circle + seconds
     minutes_ = minute_figures(table, t0, t1)
     tag = f"{minutes:g} min flight"

@@ -45,16 +45,17 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         write_summary,
         write_table,
     )
-    from gcs_hybrid.sim.lockstep import COLUMNS, sim_summary, simulate
+    from gcs_hybrid.runlog.schema import CONTROL
+    from gcs_hybrid.sim.lockstep import sim_summary, simulate
 
     cfg = _load(args)
     require_feasible(cfg)  # before anything is written
     out = new_run_dir(cfg, args.out)
     write_config(out, cfg)
     res = simulate(cfg)
-    summary = sim_summary(cfg, COLUMNS, res.table, res.jumps, res.mocap_captured,
+    summary = sim_summary(cfg, CONTROL, res.table, res.jumps, res.mocap_captured,
                           res.mocap_dropped, res.wall_s)
-    write_table(out, COLUMNS, res.table)
+    write_table(out, CONTROL.columns, res.table)
     write_events(out, res.events)
     write_summary(out, summary)
     _print_summary(summary, out)

@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import load_config
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_rotation
-from gcs_hybrid.sim.lockstep import COLUMNS
+from gcs_hybrid.runlog.schema import CONTROL
 
 DT = 1.0 / 64.0
 N = 1920
@@ -66,7 +66,7 @@ def control_table(h0: int = 1) -> dict[str, np.ndarray]:
     """The control.csv columns of the synthetic run."""
     k = np.arange(N)
     t = k * DT
-    c = {name: np.zeros(N) for name in COLUMNS}
+    c = {name: np.zeros(N) for name in CONTROL.columns}
     c["t"] = t
     pd = np.stack([np.round(1024 * np.sin(t)) / 1024, np.round(1024 * np.cos(t)) / 1024,
                    -np.ones(N)], axis=1)
@@ -158,8 +158,8 @@ def write_run(path: Path, h0: int = 1, tlog: bool = True) -> SyntheticRun:
     cfg = load_config("config/sitl.yaml", {"controller.h0": h0})
     (path / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
     table = control_table(h0)
-    np.savetxt(path / "control.csv", np.stack([table[c] for c in COLUMNS], axis=1),
-               delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.17g")
+    np.savetxt(path / "control.csv", np.stack([table[c] for c in CONTROL.columns], axis=1),
+               delimiter=",", header=",".join(CONTROL.columns), comments="", fmt="%.17g")
     events = [dict(e) for e in EVENTS]
     for e in events:
         if e["event"] == "jump":

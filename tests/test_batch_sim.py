@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import Config, DisturbanceStep, PlantConfig, VehicleConfig, load_config
+from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.sim.batch_dynamics import make_batch_plant
 from gcs_hybrid.sim.dynamics import RateCommand, TorqueCommand, make_plant
-from gcs_hybrid.sim.lockstep import COLUMNS, sim_summary, simulate, simulate_batch
+from gcs_hybrid.sim.lockstep import sim_summary, simulate, simulate_batch
 
 SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
 TOL = 1e-9
@@ -66,13 +67,12 @@ def test_each_batched_flight_equals_its_single_flight(level: str, model: str) ->
     worst = 0.0
     for cfg, flight in zip(cfgs, batch, strict=True):
         single = simulate(cfg)
-        for name in COLUMNS:  # column by column, so a failure names it
-            i = COLUMNS.index(name)
-            diff = _max_difference(flight.table[:, i], single.table[:, i])
+        for name in CONTROL.columns:  # column by column, so a failure names it
+            diff = _max_difference(CONTROL.column(flight.table, name), single.column(name))
             assert diff <= TOL, name
             worst = max(worst, diff)
         _assert_same_summary(flight.summary, sim_summary(
-            cfg, COLUMNS, single.table, single.jumps, single.mocap_captured,
+            cfg, CONTROL, single.table, single.jumps, single.mocap_captured,
             single.mocap_dropped, single.wall_s), TOL)
     jumps = [f.summary["jumps"] for f in batch]
     assert max(jumps) >= 1  # h0 = -1 near the reference jumps: the logic is exercised

@@ -23,8 +23,9 @@ import pytest
 from gcs_hybrid.config import Config, load_config
 from gcs_hybrid.flight.flight import flight_config
 from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.runlog.summary import table_summary
-from gcs_hybrid.sim.lockstep import COLUMNS, simulate
+from gcs_hybrid.sim.lockstep import simulate
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
 pytestmark = pytest.mark.xdist_group("realtime-a")
@@ -71,7 +72,7 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     sitl_err = summary["rms_err_after_10s_m"]
     lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
     res = simulate(lock_cfg)
-    lock = table_summary(COLUMNS, res.table, res.jumps, cfg.trajectory.takeoff_s)
+    lock = table_summary(CONTROL, res.table, res.jumps, cfg.trajectory.takeoff_s)
     lock_err = lock["rms_err_after_10s_m"]
     print(f"RMS tracking error after 10 s: SITL {1e3 * sitl_err:.2f} mm, "
           f"lockstep {1e3 * lock_err:.2f} mm; latency p99 {summary['latency_p99_ms']:.2f} ms, "

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.runlog.summary import tracking_summary
+from gcs_hybrid.runlog.schema import CONTROL
+from gcs_hybrid.runlog.summary import table_summary
 from gcs_hybrid.sim.lockstep import simulate
 
 DURATION_S = 25.0
@@ -19,9 +20,7 @@ def _run(yaw: int, h: str, level: str) -> dict:
     cfg = load_config(f"config/scenarios/paper_yaw{yaw}_h{h}.yaml",
                       {"sim.duration_s": DURATION_S, "controller.level": level})
     res = simulate(cfg)
-    tab = res.table
-    return tracking_summary(tab[:, 0], tab[:, 1:4], tab[:, 11:14], tab[:, 7:11],
-                            res.column("eta1"), res.column("thrust_cmd_N"), res.jumps)
+    return table_summary(CONTROL, res.table, res.jumps)
 
 
 @pytest.mark.parametrize("level", ["full", "kinematic"])

@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from gcs_hybrid.review.tlog import Tlog, TlogError, read_tlog
-from gcs_hybrid.sim.lockstep import COLUMNS
+from gcs_hybrid.runlog.schema import CONTROL
 
 #: The files of a run directory, in the order they are read.
 RUN_FILES = ("config.yaml", "control.csv", "events.jsonl", "summary.json", "link.tlog")
@@ -190,7 +190,7 @@ def read_control_csv(path: Path, notes: list[Note]) -> dict[str, np.ndarray]:
         notes.append(Note(path.name, "cut", f"cut mid-row (last line: {n_fields} of "
                           f"{len(names)} fields, no line end); reviewed up to row {len(rows)}"
                           f"{t_last}"))
-    absent = [c for c in COLUMNS if c not in names]
+    absent = [c for c in CONTROL.columns if c not in names]
     if absent:
         notes.append(Note(path.name, "missing", f"no column(s) {', '.join(absent)}: "
                           "what needs them is left out"))

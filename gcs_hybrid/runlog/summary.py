@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs_hybrid.rotations import quat_to_matrix
+from gcs_hybrid.runlog.schema import Schema
 
 #: The paper's real-flight bound on the component-wise error after 10 s (Section 7) [m].
 PAPER_ERROR_BOUND_M = 0.10
@@ -80,18 +81,13 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
     }
 
 
-def table_summary(columns: tuple[str, ...], table: np.ndarray, jumps: int, t_start: float = 0.0,
+def table_summary(schema: Schema, table: np.ndarray, jumps: int, t_start: float = 0.0,
                   t_end: float = np.inf) -> dict[str, object]:
-    """:func:`tracking_summary` of a control table (columns as in control.csv) over the part
-    flown on the trajectory, [t_start, t_end], with time counted from ``t_start``."""
-    col = {name: i for i, name in enumerate(columns)}
-    t = table[:, col["t"]]
-    keep = (t >= t_start) & (t <= t_end)
-    tab = table[keep]
-
-    def cols(*names: str) -> np.ndarray:
-        return tab[:, [col[n] for n in names]]
-
-    return tracking_summary(tab[:, col["t"]] - t_start, cols("p_x", "p_y", "p_z"),
-                            cols("pd_x", "pd_y", "pd_z"), cols("q_w", "q_x", "q_y", "q_z"),
-                            tab[:, col["eta1"]], tab[:, col["thrust_cmd_N"]], jumps)
+    """:func:`tracking_summary` of a control table (``schema``: :data:`.schema.CONTROL`, or a
+    part of it with t, p, pd, q, eta1 and thrust_cmd_N) over the part flown on the trajectory,
+    [t_start, t_end], with time counted from ``t_start``."""
+    t = schema.column(table, "t")
+    tab = table[(t >= t_start) & (t <= t_end)]
+    return tracking_summary(schema.column(tab, "t") - t_start, schema.quantity(tab, "p"),
+                            schema.quantity(tab, "pd"), schema.quantity(tab, "q"),
+                            schema.column(tab, "eta1"), schema.column(tab, "thrust_cmd_N"), jumps)

@@ -38,27 +38,18 @@ from gcs_hybrid.estimation.prediction import BatchHistory, actuator_state_at, pr
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
 from gcs_hybrid.rotations import quat_to_matrix
+from gcs_hybrid.runlog.schema import CONTROL, Schema
 from gcs_hybrid.runlog.summary import converged_now, table_summary
 from gcs_hybrid.sim.batch_dynamics import BatchPlantState, make_batch_plant
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, TorqueCommand, make_plant
 from gcs_hybrid.sim.mocap import MocapBatch, MocapEmulator, MocapFrame, capture_count
 
-#: control.csv columns: true state (p, v, q), reference, controller state, command, then the
-#: controller's view (est_*), true body rate and thrust, and the estimates.
-COLUMNS = (
-    "t", "p_x", "p_y", "p_z", "v_x", "v_y", "v_z", "q_w", "q_x", "q_y", "q_z",
-    "pd_x", "pd_y", "pd_z", "h", "eta1", "thrust_cmd_N", "w_cmd_x", "w_cmd_y", "w_cmd_z",
-    "est_p_x", "est_p_y", "est_p_z", "est_v_x", "est_v_y", "est_v_z",
-    "w_x", "w_y", "w_z", "thrust_N", "z_x", "z_y", "z_z", "b1_x", "b1_y", "b1_z",
-    "b2_x", "b2_y", "b2_z", "lyapunov", "t_capture_s", "t_receive_s", "t_send_s",
-)
-_COL = {name: i for i, name in enumerate(COLUMNS)}
 _HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
 
 
 @dataclass
 class SimResult:
-    """One lockstep run: the control-step table (columns :data:`COLUMNS`), the events (phases,
+    """One lockstep run: the control-step table (schema :data:`.CONTROL`), the events (phases,
     jumps of h) as for events.jsonl, the mocap counts, and the wall-clock time it took."""
 
     config: Config
@@ -70,7 +61,10 @@ class SimResult:
     wall_s: float
 
     def column(self, name: str) -> np.ndarray:
-        return self.table[:, _COL[name]]
+        return CONTROL.column(self.table, name)
+
+    def quantity(self, name: str) -> np.ndarray:
+        return CONTROL.quantity(self.table, name)
 
 
 def _tick_times(rate_hz: float, duration: float) -> np.ndarray:
@@ -103,7 +97,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
     events: list[dict] = [{"t": 0.0, "event": "phase", "phase": "flight"}]
     kf: KalmanState | None = None
     frame: MocapFrame | None = None
-    table = np.full((len(ticks), len(COLUMNS)), np.nan)
+    table = np.full((len(ticks), CONTROL.width), np.nan)
     row = 0
     for t, kind in schedule:
         state = plant.advance(t, command) if t > plant.state.t else plant.state
@@ -165,33 +159,29 @@ def _controller_view(cfg: Config, state: PlantState, frame: MocapFrame | None,
 
 def _log(out: np.ndarray, t: float | np.ndarray, truth: tuple, pd: np.ndarray, ctrl: tuple,
          cmd: tuple, view: tuple, times: tuple) -> None:
-    """Write control-table rows (columns :data:`COLUMNS`): one (``out`` (43,)) or M at once
-    (``out`` (M, 43), every value with a leading axis of M). ``truth`` = the true (p, v, q, w,
+    """Write control-table rows (:data:`.CONTROL`): one (``out`` (width,)) or M at once (``out``
+    (M, width), every value with a leading axis of M). ``truth`` = the true (p, v, q, w,
     thrust); ``ctrl`` = the controller's (h, eta1, z, b1, b2, lyapunov); ``cmd`` = (thrust,
     body rates); ``view`` = the controller's (p, v); ``times`` = (t_capture, t_receive) of the
-    frame it used (NaN without one)."""
-    out[..., 0] = t
-    out[..., 1:4], out[..., 4:7], out[..., 7:11], out[..., 26:29], out[..., 29] = truth
-    out[..., 11:14] = pd
-    (out[..., 14], out[..., 15], out[..., 30:33], out[..., 33:36], out[..., 36:39],
-     out[..., 39]) = ctrl
-    out[..., 16], out[..., 17:20] = cmd
-    out[..., 20:23], out[..., 23:26] = view
-    out[..., 40], out[..., 41] = times
-    out[..., 42] = t
+    frame it used (NaN without one). The command is sent at once: ``t_send_s`` is ``t``."""
+    p, v, q, w, thrust = truth
+    h, eta1, z, b1, b2, lyapunov = ctrl
+    CONTROL.fill(out, t=t, p=p, v=v, q=q, pd=pd, h=h, eta1=eta1, thrust_cmd_N=cmd[0],
+                 w_cmd=cmd[1], est_p=view[0], est_v=view[1], w=w, thrust_N=thrust, z=z, b1=b1,
+                 b2=b2, lyapunov=lyapunov, t_capture_s=times[0], t_receive_s=times[1],
+                 t_send_s=t)
 
 
-#: What :func:`table_summary` reads: the columns :func:`simulate_batch` keeps without tables.
-_SUMMARY_COLUMNS = ("t", "p_x", "p_y", "p_z", "q_w", "q_x", "q_y", "q_z", "pd_x", "pd_y", "pd_z",
-                    "eta1", "thrust_cmd_N")
+#: What :func:`table_summary` reads: the quantities :func:`simulate_batch` keeps without tables.
+_SUMMARY = CONTROL.select("t", "p", "q", "pd", "eta1", "thrust_cmd_N")
 
 
-def sim_summary(cfg: Config, columns: tuple[str, ...], table: np.ndarray, jumps: int,
+def sim_summary(cfg: Config, schema: Schema, table: np.ndarray, jumps: int,
                 mocap_captured: int, mocap_dropped: int, wall_s: float) -> dict[str, object]:
-    """summary.json of a lockstep run: :func:`table_summary` of its control table (``columns``
-    may be any superset of :data:`_SUMMARY_COLUMNS`), the level and h0, the mocap counts, the
-    wall-clock time [s] and the real-time factor."""
-    summary = table_summary(columns, table, jumps)
+    """summary.json of a lockstep run: :func:`table_summary` of its control table (``schema``:
+    :data:`.CONTROL`, or any part of it with the quantities of :data:`_SUMMARY`), the level and
+    h0, the mocap counts, the wall-clock time [s] and the real-time factor."""
+    summary = table_summary(schema, table, jumps)
     summary.update({
         "level": cfg.controller.level, "h0": cfg.controller.h0,
         "mocap_frames": int(mocap_captured), "mocap_dropped": int(mocap_dropped),
@@ -203,7 +193,7 @@ def sim_summary(cfg: Config, columns: tuple[str, ...], table: np.ndarray, jumps:
 @dataclass
 class BatchFlight:
     """One flight of :func:`simulate_batch`: its ``summary`` (the keys of ``gcs-hybrid sim``'s
-    summary.json) and, when asked for, its control ``table`` (columns :data:`COLUMNS`)."""
+    summary.json) and, when asked for, its control ``table`` (schema :data:`.CONTROL`)."""
 
     summary: dict[str, object]
     table: np.ndarray | None
@@ -355,9 +345,9 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     view_R = np.tile(np.eye(3), (n, 1, 1))
     ref = ReferenceSample(np.zeros(n), *(np.zeros((n, 3)) for _ in range(5)),
                           np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
-    kept = COLUMNS if tables else _SUMMARY_COLUMNS
-    keep = [_COL[c] for c in kept]
-    table = np.full((n, int(n_ticks.max()), len(kept)), np.nan)
+    kept = CONTROL if tables else _SUMMARY
+    keep = [CONTROL.index(c) for c in kept.columns]
+    table = np.full((n, int(n_ticks.max()), kept.width), np.nan)
     rows = np.zeros(n, dtype=np.int64)
     converged_since = np.full(n, np.nan)
 
@@ -401,7 +391,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             *clip_to_limits(thrust, rates, max_thrust[active], max_rate[active])))
         command_thrust[active] = thrust
         command_vec[active] = cmd.torque[active] if torque_plant else rates
-        block = np.empty((len(active), len(COLUMNS)))
+        block = np.empty((len(active), CONTROL.width))
         times = np.where(truth[active, None], np.nan, frame_times[active])
         _log(block, t, (st.p[active], st.v[active], st.q[active], st.w[active],
                         st.thrust_N[active]), ref.p[active],
