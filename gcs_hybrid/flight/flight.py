@@ -59,8 +59,8 @@ from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Hover, Landing, Reference, reference_from_config
 from gcs_hybrid.rotations import quat_from_rotation
 from gcs_hybrid.runlog.flight_log import FlightLog
+from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.runlog.summary import table_summary, unwrapped_yaw
-from gcs_hybrid.sim.lockstep import COLUMNS
 
 _HISTORY = 64  #: commands kept for prediction (>= (latency + timeout) x control rate)
 _STEP_DELAY_WINDOW = 50  #: control steps over which the step's own delay is estimated (median)
@@ -113,7 +113,7 @@ class Flight:
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.cfg = flight_config(cfg)
         self.run_dir, self.out, self.clock = run_dir, out, clock
-        self.log = FlightLog(run_dir, self.cfg, COLUMNS, clock)
+        self.log = FlightLog(run_dir, self.cfg, CONTROL.columns, clock)
         #: Run time [s] of the takeoff start: the reference's time 0 (None before it).
         self.t_takeoff: float | None = None
         self.phase = "preflight"
@@ -315,6 +315,7 @@ class Flight:
                 if not self._take_frame(frame):
                     frame = None
             now = self.clock()
+            self.log.poll()
             t = self.t(now)
             await self._checks(now)
             if self._done.is_set() or self.phase == "vehicle-land":
@@ -384,11 +385,13 @@ class Flight:
         # The measured pose is compared with the reference at its capture time (the tracking
         # error; the controller's own view, predicted to when the command acts, is in est_*).
         pd_measured = self.ref(self.t_ref(frame.t_capture - t0)).p
-        self.log.row([t, *frame.position, *kf.velocity, *q, *pd_measured, st.h, st.eta1,
-                      cmd.thrust,
-                      *sp.body_rates, *p, *v, *w, actual.thrust, *st.z, *st.b1, *st.b2,
-                      math.nan if st.lyapunov is None else st.lyapunov,
-                      frame.t_capture - t0, frame.t_receive - t0, sent - t0])
+        self.log.row(CONTROL.row(
+            t=t, p=frame.position, v=kf.velocity, q=q, pd=pd_measured, h=st.h, eta1=st.eta1,
+            thrust_cmd_N=cmd.thrust, w_cmd=sp.body_rates, est_p=p, est_v=v, w=w,
+            thrust_N=actual.thrust, z=st.z, b1=st.b1, b2=st.b2,
+            lyapunov=math.nan if st.lyapunov is None else st.lyapunov,
+            t_capture_s=frame.t_capture - t0, t_receive_s=frame.t_receive - t0,
+            t_send_s=sent - t0))
 
     def _send_setpoint(self, thrust_N: float, rates: np.ndarray) -> RateSetpoint:
         cfg = self.cfg
@@ -628,12 +631,12 @@ class Flight:
         tr = self.cfg.trajectory
         table = _read_table(self.run_dir / "control.csv", self.log)
         t_to = self.t_takeoff or 0.0
-        summary = (table_summary(COLUMNS, table, self.ctrl.state.jumps, t_to + tr.takeoff_s,
+        summary = (table_summary(CONTROL, table, self.ctrl.state.jumps, t_to + tr.takeoff_s,
                                  t_to + tr.land_at_s) if len(table) else {})
         if len(table):
             # The yaw correction starts with the takeoff: count it from there.
-            early = table[:, COLUMNS.index("t")] <= t_to + tr.takeoff_s + 10.0
-            q = table[early][:, [COLUMNS.index(c) for c in ("q_w", "q_x", "q_y", "q_z")]]
+            early = CONTROL.column(table, "t") <= t_to + tr.takeoff_s + 10.0
+            q = CONTROL.quantity(table[early], "q")
             yaw = unwrapped_yaw(q)
             summary["yaw_travel_deg"] = float(np.degrees(yaw[-1] - yaw[0]))
         lat = self.latency
@@ -666,5 +669,5 @@ def _read_table(path: Path, log: FlightLog) -> np.ndarray:
     log.flush()
     rows = path.read_text().splitlines()[1:]
     if not rows:  # no control step was flown
-        return np.zeros((0, len(COLUMNS)))
-    return np.genfromtxt(rows, delimiter=",").reshape(-1, len(COLUMNS))
+        return np.zeros((0, CONTROL.width))
+    return np.genfromtxt(rows, delimiter=",").reshape(-1, CONTROL.width)
