@@ -25,6 +25,8 @@ class Schema:
     columns: tuple[str, ...] = field(init=False)
     _spans: Mapping[str, slice] = field(init=False, repr=False)
     _index: Mapping[str, int] = field(init=False, repr=False)
+    #: (quantity, its column index for a scalar or its slice for a vector), in column order.
+    _slots: tuple[tuple[str, int | slice], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         columns, spans, start = [], {}, 0
@@ -37,6 +39,8 @@ class Schema:
         object.__setattr__(self, "columns", tuple(columns))
         object.__setattr__(self, "_spans", spans)
         object.__setattr__(self, "_index", {c: i for i, c in enumerate(columns)})
+        object.__setattr__(self, "_slots", tuple(
+            (name, sl.start if sl.stop - sl.start == 1 else sl) for name, sl in spans.items()))
 
     @classmethod
     def of(cls, *items: str | tuple[str, tuple[str, ...]]) -> Schema:
@@ -68,16 +72,12 @@ class Schema:
     def fill(self, out: np.ndarray, **values: Any) -> None:
         """Write every quantity into ``out``: one row (``(width,)``) or a block (``(M, width)``,
         each value with a leading axis of M). Every quantity must be given, by name."""
-        missing = self._spans.keys() - values.keys()
-        extra = values.keys() - self._spans.keys()
-        if missing or extra:
+        spans = self._spans
+        if values.keys() != spans.keys():
+            missing, extra = spans.keys() - values.keys(), values.keys() - spans.keys()
             raise KeyError(f"row quantities: missing {sorted(missing)}, unknown {sorted(extra)}")
-        for name, sl in self._spans.items():
-            value = np.asarray(values[name], dtype=float)
-            if sl.stop - sl.start == 1 and value.ndim == out.ndim - 1:
-                out[..., sl.start] = value
-            else:
-                out[..., sl] = value
+        for name, where in self._slots:
+            out[..., where] = values[name]
 
     def row(self, **values: Any) -> np.ndarray:
         """One row, every quantity given by name."""
