@@ -19,12 +19,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from gcs_hybrid.config import Config, ConfigError, load_config, parse_overrides
-from gcs_hybrid.reference.feasibility import (
-    InfeasibleConfigError,
-    check_feasibility,
-    require_feasible,
-)
+from gcs_hybrid.config import Config, load_config, parse_overrides
+from gcs_hybrid.errors import GcsError
+from gcs_hybrid.reference.feasibility import check_feasibility, require_feasible
 
 
 def _load(args: argparse.Namespace) -> Config:
@@ -141,12 +138,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, InfeasibleConfigError, FileExistsError) as exc:
+    except GcsError as exc:  # bad input or a refused operation: one line; a bug shows its traceback
         print(f"gcs-hybrid: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:  # FlightError, LinkError: one line, nothing armed or landed
-        print(f"gcs-hybrid: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_status
 
 
 if __name__ == "__main__":

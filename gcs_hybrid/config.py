@@ -20,9 +20,7 @@ from typing import Any
 
 import yaml
 
-
-class ConfigError(ValueError):
-    """A configuration value is missing, unknown or out of range (message names the key)."""
+from gcs_hybrid.errors import ConfigError
 
 
 def _check(cond: bool, key: str, expected: str, value: Any) -> None:

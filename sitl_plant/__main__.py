@@ -19,8 +19,8 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
-from gcs_hybrid.config import ConfigError, config_from_dict, load_config, parse_overrides
-from gcs_hybrid.mavlink.signing import SigningKeyError
+from gcs_hybrid.config import Config, config_from_dict, load_config, parse_overrides
+from gcs_hybrid.errors import GcsError
 from sitl_plant.vehicle import SitlVehicle, check_sitl_config
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sitl.yaml"
@@ -43,20 +43,21 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        overrides = parse_overrides(args.set)
-        if args.config is not None:
-            cfg = load_config(args.config, overrides)
-        elif DEFAULT_CONFIG.is_file():
-            cfg = load_config(DEFAULT_CONFIG, overrides)
-        else:
-            cfg = config_from_dict({}, overrides)
-        check_sitl_config(cfg)
-    except ConfigError as exc:
-        print(f"sitl-plant: {exc}", file=sys.stderr)
-        return 2
+def _config(args: argparse.Namespace) -> Config:
+    """The config of ``--config`` (else config/sitl.yaml, else the defaults) with ``--set``."""
+    overrides = parse_overrides(args.set)
+    if args.config is not None:
+        cfg = load_config(args.config, overrides)
+    elif DEFAULT_CONFIG.is_file():
+        cfg = load_config(DEFAULT_CONFIG, overrides)
+    else:
+        cfg = config_from_dict({}, overrides)
+    check_sitl_config(cfg)
+    return cfg
+
+
+def _run(args: argparse.Namespace) -> int:
+    cfg = _config(args)
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
     log_dir = Path(args.log_dir or Path(cfg.sim.logs_dir) / f"sitl-plant-{stamp}")
     stop: list[str] = []
@@ -68,10 +69,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     try:
         vehicle = SitlVehicle(cfg, log_dir, args.exit_when_gcs_gone)
-    except SigningKeyError as exc:
-        print(f"sitl-plant: plant.signing_key_file: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
+    except OSError as exc:  # the machine's, not the input's: exit status 1
         print(f"sitl-plant: cannot open its sockets or log dir: {exc}", file=sys.stderr)
         return 1
     for line in vehicle.describe():
@@ -86,6 +84,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"sitl-plant: counts {json.dumps(counts)}", flush=True)
     return 0
 
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return _run(args)
+    except GcsError as exc:  # bad input or a refused operation: one line; a bug shows its traceback
+        print(f"sitl-plant: {exc}", file=sys.stderr)
+        return exc.exit_status
 
 if __name__ == "__main__":
     sys.exit(main())

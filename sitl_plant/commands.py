@@ -12,6 +12,7 @@ import numpy as np
 
 from gcs_hybrid.config import VehicleConfig
 from gcs_hybrid.control.desired_attitude import desired_attitude
+from gcs_hybrid.errors import GcsError
 from gcs_hybrid.mavlink.setpoints import thrust_newtons
 from gcs_hybrid.rotations import rot_z, vee
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand
@@ -42,7 +43,7 @@ LAND_BRAKE_SPEED_M_S = 1.0
 MOTORS_OFF = RateCommand(0.0, np.zeros(3))
 
 
-class RejectedInputError(ValueError):
+class RejectedInputError(GcsError):
     """An input message the vehicle ignores. ``reason`` is a counter key; the message says why."""
 
     def __init__(self, reason: str, message: str) -> None:

@@ -30,7 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.config import Config, ConfigError
 from gcs_hybrid.estimation.actuator_model import clip_command
 from gcs_hybrid.flight.priority import raised_priority
-from gcs_hybrid.mavlink.signing import read_signing_key
+from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
 from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
@@ -101,8 +101,11 @@ class SitlVehicle:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         (self.log_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
         self.tlog = TlogWriter(self.log_dir / "link.tlog")
-        key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
-               else None)
+        try:
+            key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
+                   else None)
+        except SigningKeyError as exc:
+            raise SigningKeyError(f"plant.signing_key_file: {exc}") from None
         transport = open_transport(cfg.plant)
         #: The emulated radio when the link is serial (its downlink is released every step).
         self.radio = transport if isinstance(transport, SerialPort) else None

@@ -12,9 +12,12 @@ from pathlib import Path
 
 import pytest
 import yaml
+from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.cli import main
 from gcs_hybrid.config import load_config
+from gcs_hybrid.errors import CommandError, GcsError, LinkError
+from sitl_plant.__main__ import main as plant_main
 
 REQUIRED_COLUMNS = ("t,p_x,p_y,p_z,v_x,v_y,v_z,q_w,q_x,q_y,q_z,pd_x,pd_y,pd_z,h,eta1,"
                     "thrust_cmd_N,w_cmd_x,w_cmd_y,w_cmd_z").split(",")
@@ -72,6 +75,44 @@ def test_sim_refuses_a_non_empty_out_directory(tmp_path, capsys):
     assert main(["sim", "config/sitl.yaml", "--out", str(tmp_path)]) == 2
     assert (tmp_path / "x").read_text() == "keep me"
     assert "expected an empty or new directory" in capsys.readouterr().err
+
+
+def test_a_refused_flight_is_one_line_and_exit_status_2(tmp_path, capsys):
+    """A FlightError (a GcsError: the flight refused before anything was armed) is one line."""
+    assert main(["fly", "config/sitl.yaml", "--out", str(tmp_path / "run"),
+                 "--set", "trajectory.takeoff_s=0"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("gcs-hybrid: trajectory.takeoff_s: expected a takeoff blend > 0 s for a "
+                   "flight\n")
+
+
+@pytest.mark.parametrize("error", [GcsError("x: expected y"), LinkError("link.url: cannot open"),
+                                   CommandError("arm: MAV_RESULT_DENIED",
+                                                mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                                                mavlink.MAV_RESULT_DENIED)])
+def test_every_project_error_is_one_line_and_its_exit_status(error, monkeypatch, capsys):
+    def refuse(_cfg):
+        raise error
+    monkeypatch.setattr("gcs_hybrid.cli.check_feasibility", refuse)
+    assert main(["check", "config/sitl.yaml"]) == error.exit_status == 2
+    assert capsys.readouterr().err == f"gcs-hybrid: {error}\n"
+
+
+@pytest.mark.parametrize("bug", [RuntimeError("the control kernel failed"), KeyError("p_x")])
+@pytest.mark.parametrize(("target", "run"), [
+    ("gcs_hybrid.cli.check_feasibility", lambda: main(["check", "config/sitl.yaml"])),
+    ("gcs_hybrid.review.command.read_run", lambda: main(["review", "no/such/run"])),
+    ("sitl_plant.__main__.check_sitl_config", lambda: plant_main(["--config",
+                                                                  "config/sitl.yaml"])),
+])
+def test_a_bug_is_not_caught_and_shows_its_traceback(bug, target, run, monkeypatch):
+    """Only GcsError is bad input: any other exception leaves the command line as it is."""
+    def broken(*_args):
+        raise bug
+    monkeypatch.setattr(target, broken)
+    with pytest.raises(type(bug)) as info:
+        run()
+    assert info.value is bug
 
 
 def _console_script(name: str) -> str:

@@ -17,6 +17,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_hybrid.config import LinkConfig, config_from_dict, load_config  # noqa: E402
+from gcs_hybrid.errors import CommandError, LinkError  # noqa: E402
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
 from gcs_hybrid.flight.flight import Flight  # noqa: E402
 from gcs_hybrid.mavlink.autopilot import (  # noqa: E402
@@ -27,7 +28,6 @@ from gcs_hybrid.mavlink.autopilot import (  # noqa: E402
 )
 from gcs_hybrid.mavlink.budget import link_budget  # noqa: E402
 from gcs_hybrid.mavlink.commands import Commander  # noqa: E402
-from gcs_hybrid.mavlink.link import LinkError  # noqa: E402
 from gcs_hybrid.mavlink.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key  # noqa: E402
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry  # noqa: E402
@@ -249,8 +249,32 @@ def test_after_the_last_lost_ack_the_heartbeat_is_awaited_before_failing():
 
 
 def test_a_command_without_ack_and_without_effect_fails_naming_it():
-    with pytest.raises(LinkError, match=f"disarm: no confirmation after {_RETRIES} tries"):
+    no_confirmation = f"disarm: no confirmation after {_RETRIES} tries"
+    with pytest.raises(CommandError, match=no_confirmation) as info:
         _disarm_with_lost_acks(heartbeat_wait=math.inf)
+    assert (info.value.command, info.value.result) == (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, None)
+
+
+class _Refuses(_LostAcks):
+    """A vehicle that answers every command with COMMAND_ACK ``result``."""
+
+    def __init__(self, telemetry: VehicleTelemetry, result: int) -> None:
+        super().__init__(telemetry, math.inf)
+        self.result = result
+
+    async def wait_for(self, msg_type: str, predicate, timeout: float):
+        await asyncio.sleep(0)
+        return mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
+                                                   self.result, 0, 0, 255, 190)
+
+
+def test_a_refused_command_is_a_command_error_carrying_its_mav_result():
+    telemetry = VehicleTelemetry(_Wire(), "px4")
+    with pytest.raises(CommandError, match="^arm: MAV_RESULT_DENIED$") as info:
+        asyncio.run(Commander(_Refuses(telemetry, mavlink.MAV_RESULT_DENIED), telemetry).arm())
+    assert info.value.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert info.value.result == mavlink.MAV_RESULT_DENIED
+    assert isinstance(info.value, LinkError)  # the flight's handlers of link errors catch it
 
 
 def test_a_flight_ends_with_an_exit_status_and_a_line_naming_its_failsafes():

@@ -37,6 +37,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.errors import FlightError
 from gcs_hybrid.estimation.actuator_model import ActuatorState, actuator_at, actuator_command
 from gcs_hybrid.estimation.kalman import KalmanState, kf_init, kf_update, prediction_gate
 from gcs_hybrid.estimation.prediction import predict
@@ -82,10 +83,6 @@ _FLYING = ("takeoff", "track", "land")  #: the phases in which setpoints fly the
 CONTROLLED_LANDING = "controlled landing"
 VEHICLE_LAND_MODE = "vehicle LAND mode"
 VEHICLE_FAILSAFE = "the vehicle's own failsafe"
-
-
-class FlightError(RuntimeError):
-    """A pre-flight check failed: nothing was armed (one-line message)."""
 
 
 def make_mocap_source(cfg: Config, vehicle_to_local: Callable[[float], float | None]

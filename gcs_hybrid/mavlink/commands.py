@@ -8,8 +8,9 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.errors import CommandError, LinkError
 from gcs_hybrid.mavlink.autopilot import Mode
-from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
+from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in flight (PX4 and ArduPilot).
@@ -39,7 +40,7 @@ class Commander:
         whose ACK does not come is sent again only if its effect does not show yet: a lost ACK
         of a command that took effect is not a failure.
 
-        Raises LinkError naming ``what`` on DENIED / FAILED / UNSUPPORTED (with the vehicle's
+        Raises CommandError naming ``what`` on DENIED / FAILED / UNSUPPORTED (with the vehicle's
         last STATUSTEXT) or when every retry timed out."""
         cfg = self.link.cfg
         p = tuple(params) + (0.0,) * (7 - len(params))
@@ -57,14 +58,14 @@ class Commander:
             if ack.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
                 texts = list(self.telemetry.state.statustext)
                 why = f" ({texts[-1]})" if texts else ""
-                raise LinkError(f"{what}: {_result_name(ack.result)}{why}")
+                raise CommandError(f"{what}: {_result_name(ack.result)}{why}", command, ack.result)
             if await self._confirm(confirmed, confirm_s):
                 return
         if ack is None and await self._confirm(confirmed, confirm_s):
             return  # the last try took effect; its ACK was lost and the HEARTBEAT came later
-        raise LinkError(f"{what}: no confirmation after {cfg.command_retries} tries "
-                        f"({cfg.command_timeout_s:g} s for the ACK, {confirm_s:g} s for the "
-                        f"HEARTBEAT, each)")
+        raise CommandError(f"{what}: no confirmation after {cfg.command_retries} tries "
+                           f"({cfg.command_timeout_s:g} s for the ACK, {confirm_s:g} s for the "
+                           f"HEARTBEAT, each)", command, None if ack is None else ack.result)
 
     async def _confirm(self, confirmed: Callable[[], bool], timeout: float) -> bool:
         if confirmed():

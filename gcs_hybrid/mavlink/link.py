@@ -31,6 +31,7 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_hybrid.config import LinkConfig  # noqa: E402
+from gcs_hybrid.errors import LinkError  # noqa: E402
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame  # noqa: E402
 from gcs_hybrid.mavlink.signing import SigningKeyError, enable_signing, read_signing_key  # noqa: E402
 from gcs_hybrid.mavlink.tlog import TlogWriter  # noqa: E402
@@ -45,10 +46,6 @@ MAX_DATAGRAMS_PER_CALLBACK = 64
 MAX_STREAM_BYTES_PER_CALLBACK = 16384
 #: Longest UDP payload read [bytes].
 _MAX_DATAGRAM = 65535
-
-
-class LinkError(RuntimeError):
-    """The link could not be opened, or the vehicle does not answer (one-line message)."""
 
 
 def open_connection(cfg: LinkConfig) -> mavutil.mavfile:

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gcs_hybrid.errors import SigningKeyError
+
 #: 2015-01-01 00:00:00 UTC [s since the Unix epoch].
 _EPOCH_2015 = 1420070400
 #: Signing time stamp units per second (10 us).
@@ -25,10 +27,6 @@ _TICKS_PER_S = 100_000
 NEW_STREAM_WINDOW = 60 * _TICKS_PER_S
 #: Signature block: link id (1), time stamp (6), signature (6).
 SIGNATURE_LEN = 13
-
-
-class SigningKeyError(ValueError):
-    """A key file that is missing or not a 32-byte key (one-line message naming the file)."""
 
 
 def read_signing_key(path: str | Path) -> bytes:

@@ -23,6 +23,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkConfig, MocapInputConfig
+from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mavlink.frames import decode_datagram
 from gcs_hybrid.mocap.frames import frame_conversion
 from gcs_hybrid.mocap.gate import Candidate, GateParams, GateState, gate
@@ -40,10 +41,6 @@ RATE_WINDOW_S = 1.0
 #: ODOMETRY frames accepted: the pose of a body FRD frame in a local NED or FRD frame.
 ODOMETRY_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_FRD)
 ODOMETRY_CHILD_FRAMES = (mavlink.MAV_FRAME_BODY_FRD,)
-
-
-class MocapSourceError(RuntimeError):
-    """A mocap source cannot run (endpoint, backend, connection); the message says why."""
 
 
 @dataclass(frozen=True, eq=False)

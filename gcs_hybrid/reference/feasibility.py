@@ -17,15 +17,12 @@ import math
 from dataclasses import dataclass
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.errors import InfeasibleConfigError
 from gcs_hybrid.reference.trajectory import Reference, acceleration_bound, reference_from_config
 
 #: L(p, v) = I3: l = 3 columns, spectral norm 1.
 L_COLUMNS = 3  # l in eqs. (7) and (59)
 L_NORM = 1.0
-
-
-class InfeasibleConfigError(ValueError):
-    """The configuration fails a feasibility check; the message is one line naming it."""
 
 
 @dataclass(frozen=True)

@@ -44,20 +44,15 @@ def default_out_dir(runs: list[Run]) -> Path:
 
 
 def review(args: argparse.Namespace) -> int:
-    try:
-        runs = [read_run(p) for p in args.runs]
-    except ReviewError as exc:
-        print(f"gcs-hybrid: {exc}", file=sys.stderr)
-        return 2
+    runs = [read_run(p) for p in args.runs]
     out = Path(args.out) if args.out else default_out_dir(runs)
     metrics = [run_metrics(r) for r in runs]
     try:
         plots = write_plots(runs, out)
         page = write_html(out / "review.html", metrics, plots) if args.html else None
     except OSError as exc:
-        print(f"gcs-hybrid: {out}: cannot write ({exc.strerror}); expected a writable "
-              "directory for --out", file=sys.stderr)
-        return 2
+        raise ReviewError(f"{out}: cannot write ({exc.strerror}); expected a writable "
+                          "directory for --out") from None
     written = f"figures: {len(plots)} PNG in {out}" + (f"; report: {page}" if page else "")
     if args.json:
         print(to_json(metrics))

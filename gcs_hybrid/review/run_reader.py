@@ -16,16 +16,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from gcs_hybrid.errors import ReviewError
 from gcs_hybrid.review.tlog import Tlog, TlogError, read_tlog
 from gcs_hybrid.sim.lockstep import COLUMNS
 
 #: The files of a run directory, in the order they are read.
 RUN_FILES = ("config.yaml", "control.csv", "events.jsonl", "summary.json", "link.tlog")
-
-
-class ReviewError(ValueError):
-    """Input that cannot be reviewed at all; the message is one line naming the file and what
-    was expected."""
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 
+from gcs_hybrid.errors import TlogError
+
 
 @dataclass
 class TlogMessages:
@@ -55,10 +57,6 @@ class Tlog:
     @property
     def cut(self) -> bool:
         return self.complete_bytes < self.size_bytes
-
-
-class TlogError(ValueError):
-    """A file that is not a tlog at all."""
 
 
 def read_tlog(path: str | Path) -> Tlog:

@@ -11,6 +11,7 @@ import numpy as np
 import yaml
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.errors import RunDirError
 
 
 def new_run_dir(cfg: Config, out: str | Path | None = None) -> Path:
@@ -21,7 +22,7 @@ def new_run_dir(cfg: Config, out: str | Path | None = None) -> Path:
     path = Path(out)
     path.mkdir(parents=True, exist_ok=True)
     if any(path.iterdir()):
-        raise FileExistsError(f"--out {path}: expected an empty or new directory")
+        raise RunDirError(f"--out {path}: expected an empty or new directory")
     return path
 
 
