@@ -21,6 +21,7 @@ from typing import Any
 import yaml
 
 from gcs_hybrid.errors import ConfigError
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind, parse_endpoint
 
 
 def _check(cond: bool, key: str, expected: str, value: Any) -> None:
@@ -208,18 +209,6 @@ class DisturbanceStep:
         _check(self.t_s >= 0, f"{key}.t_s", "a time >= 0 s", self.t_s)
 
 
-def _check_url(url: str, key: str, kinds: tuple[str, ...] = ("udpout", "udpin")) -> None:
-    """A UDP endpoint of one of ``kinds``: ``udpout:HOST:PORT`` (send there, take replies on the
-    same socket) or ``udpin:HOST:PORT`` (bind there, reply to the last sender; port 0 picks a
-    free one)."""
-    kind, _, rest = url.partition(":")
-    host, _, port = rest.rpartition(":")
-    ok = kind in kinds and bool(host) and port.isdigit()
-    low = 0 if (kind if kind in kinds else kinds[0]) == "udpin" else 1
-    forms = " or ".join(f"'{k}:HOST:PORT'" for k in kinds)
-    _check(ok and low <= int(port) <= 65535, key, f"{forms} with PORT in [{low}, 65535]", url)
-
-
 @dataclass(frozen=True)
 class TelemetryConfig:
     """Rates [Hz] of the vehicle's telemetry streams (0 turns a stream off). HEARTBEAT is always
@@ -326,15 +315,8 @@ class RadioConfig:
         _check(0 <= self.loss < 1, f"{key}.loss", "a probability in [0, 1)", self.loss)
 
 
-def _check_mavlink_url(url: str, key: str) -> None:
-    """The vehicle's MAVLink endpoint: a UDP one (see :func:`_check_url`) or ``serial:PATH:BAUD``
-    (a pseudo-terminal at PATH through the emulated radio)."""
-    if not url.startswith("serial:"):
-        _check_url(url, key)
-        return
-    path, _, baud = url.removeprefix("serial:").rpartition(":")
-    _check(bool(path) and baud.isdigit() and 1200 <= int(baud) <= 230400, key,
-           "'serial:PATH:BAUD' with BAUD in [1200, 230400]", url)
+#: Baud rates [bit/s] of the emulated radio's serial side (``plant.mavlink_url``).
+RADIO_BAUDS = (1200, 230400)
 
 
 @dataclass(frozen=True)
@@ -392,10 +374,20 @@ class PlantConfig:
     wind: WindConfig = field(default_factory=WindConfig)
     radio: RadioConfig = field(default_factory=RadioConfig)
 
+    def mavlink_endpoint(self, key: str = "plant") -> Endpoint:
+        """The parsed ``mavlink_url``: UDP, or serial at a SiK radio's baud rate (ConfigError
+        naming ``{key}.mavlink_url``)."""
+        return parse_endpoint(self.mavlink_url, f"{key}.mavlink_url",
+                              (Kind.UDPOUT, Kind.UDPIN, Kind.SERIAL), RADIO_BAUDS)
+
+    def mocap_endpoint(self, key: str = "plant") -> Endpoint:
+        """The parsed ``mocap_url`` (ConfigError naming ``{key}.mocap_url``)."""
+        return parse_endpoint(self.mocap_url, f"{key}.mocap_url", (Kind.UDPOUT, Kind.UDPIN))
+
     def validate(self, key: str) -> None:
         _check(self.model in ("rate", "torque"), f"{key}.model", "'rate' or 'torque'", self.model)
-        _check_mavlink_url(self.mavlink_url, f"{key}.mavlink_url")
-        _check_url(self.mocap_url, f"{key}.mocap_url")
+        self.mavlink_endpoint(key)
+        self.mocap_endpoint(key)
         _check(1 <= self.system_id <= 255, f"{key}.system_id", "an id in [1, 255]",
                self.system_id)
         _check(self.offboard_loss_timeout_s > 0, f"{key}.offboard_loss_timeout_s",
@@ -517,11 +509,13 @@ class LinkConfig:
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
 
+    def endpoint(self, key: str = "link") -> Endpoint:
+        """The parsed ``url`` (ConfigError naming ``{key}.url``)."""
+        return parse_endpoint(self.url, f"{key}.url", (Kind.UDPIN, Kind.UDPOUT, Kind.TCP,
+                                                       Kind.SERIAL))
+
     def validate(self, key: str) -> None:
-        _check(self.url.split(":", 1)[0] in ("udpin", "udpout", "tcp", "serial")
-               and self.url.count(":") >= 2, f"{key}.url",
-               "'udpin:HOST:PORT', 'udpout:HOST:PORT', 'tcp:HOST:PORT' or 'serial:DEVICE:BAUD'",
-               self.url)
+        self.endpoint(key)
         for name in ("source_system", "target_system"):
             value = getattr(self, name)
             _check(1 <= value <= 255, f"{key}.{name}", "a system id in 1..255", value)
@@ -585,6 +579,10 @@ class MocapInputConfig:
     stamp_tolerance_s: float = 0.02
     source_hosts: tuple[str, ...] = ("127.0.0.1",)
     system_id: int | None = None
+
+    def endpoint(self, key: str = "mocap_input") -> Endpoint:
+        """The parsed ``url``: ``udpin`` only (ConfigError naming ``{key}.url``)."""
+        return parse_endpoint(self.url, f"{key}.url", (Kind.UDPIN,))
 
     def validate(self, key: str) -> None:
         _check(self.source in ("mavlink", "motioncapture"), f"{key}.source",
@@ -689,7 +687,7 @@ class Config:
                "'rate' unless controller.level is 'full' (only the full level gives a torque)",
                self.plant.model)
         if self.mocap_input.source == "mavlink":  # the url is read by that source only
-            _check_url(self.mocap_input.url, "mocap_input.url", kinds=("udpin",))
+            self.mocap_input.endpoint()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (lists for tuples), loadable again by :func:`config_from_dict`."""

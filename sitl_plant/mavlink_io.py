@@ -30,6 +30,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
 from gcs_hybrid.mavlink.signing import enable_signing
 from gcs_hybrid.mavlink.tlog import TlogWriter
@@ -86,23 +87,6 @@ def _arrival(ancdata: list[tuple[int, int, bytes]]) -> float | None:
     return None
 
 
-@dataclass(frozen=True)
-class Endpoint:
-    """A parsed ``udpout:HOST:PORT`` / ``udpin:HOST:PORT`` URL."""
-
-    kind: str
-    host: str
-    port: int
-
-    @classmethod
-    def parse(cls, url: str) -> Endpoint:
-        kind, _, rest = url.partition(":")
-        host, _, port = rest.rpartition(":")
-        if kind not in ("udpin", "udpout") or not host or not port.isdigit():
-            raise ValueError(f"url: expected 'udpout:HOST:PORT' or 'udpin:HOST:PORT', got {url!r}")
-        return cls(kind, host, int(port))
-
-
 class UdpSocket:
     """A non-blocking UDP socket for an :class:`Endpoint`.
 
@@ -121,7 +105,7 @@ class UdpSocket:
         #: Whether datagrams carry the kernel's arrival time (else the time they are read).
         self.arrival_stamps = _enable_arrival_stamps(self.sock)
         self._ancbuf = socket.CMSG_SPACE(_TIMESPEC.size) if self.arrival_stamps else 0
-        if endpoint.kind == "udpin":
+        if endpoint.kind is Kind.UDPIN:
             self.sock.bind((endpoint.host, endpoint.port))
             self.peer: tuple[str, int] | None = None
         else:
@@ -137,9 +121,9 @@ class UdpSocket:
         """One line: the URL and the local address it uses."""
         host, port = self.local_address
         e = self.endpoint
-        if e.kind == "udpin":
-            return f"udpin:{host}:{port} (listening; sends to the last sender)"
-        return f"udpout:{e.host}:{e.port} (from {host}:{port}, which takes replies)"
+        if e.kind is Kind.UDPIN:
+            return f"{Endpoint(Kind.UDPIN, host, port)} (listening; sends to the last sender)"
+        return f"{e} (from {host}:{port}, which takes replies)"
 
     def receive(self, max_datagrams: int) -> list[tuple[bytes, float | None]]:
         """Up to ``max_datagrams`` waiting datagrams (no waiting), each with its arrival time
@@ -152,7 +136,7 @@ class UdpSocket:
                 break
             except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
                 continue
-            if self.endpoint.kind == "udpin":
+            if self.endpoint.kind is Kind.UDPIN:
                 self.peer = addr
             out.append((data, _arrival(ancdata)))
         return out
@@ -249,7 +233,7 @@ class InputCounts:
 Handler = Callable[[float, mavlink.MAVLink_message], str | None]
 
 
-class MavlinkLink:
+class VehicleLink:
     """The vehicle side of a MAVLink link: ``system_id``, component MAV_COMP_ID_AUTOPILOT1."""
 
     def __init__(self, sock: UdpSocket, system_id: int, faults: LinkFaultConfig,

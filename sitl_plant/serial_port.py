@@ -7,7 +7,7 @@ serial:PATH:BAUD``). Bytes the ground station writes are read from the master an
 the uplink radio (:mod:`sitl_plant.radio`) before the vehicle reads them, with their arrival
 time; the vehicle's frames go through the downlink radio into the master, written when they are
 due by :meth:`SerialPort.service` (called every physics step). Both radios run on
-``time.monotonic``, the clock of the arrival stamps :class:`~sitl_plant.mavlink_io.MavlinkLink`
+``time.monotonic``, the clock of the arrival stamps :class:`~sitl_plant.mavlink_io.VehicleLink`
 takes.
 
 It has :class:`~sitl_plant.mavlink_io.UdpSocket`'s interface; ``datagram = False``: what
@@ -25,13 +25,13 @@ import termios
 import time
 import tty
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gcs_hybrid.config import PlantConfig, RadioConfig
-from sitl_plant.mavlink_io import Endpoint, UdpSocket
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
+from sitl_plant.mavlink_io import UdpSocket
 from sitl_plant.radio import Air, AirTiming, Radio
 
 #: Bytes read from the master at a time.
@@ -40,21 +40,6 @@ _READ_BYTES = 4096
 #: buffer takes 0.33 s at 57600 baud).
 DRAIN_S = 1.0
 _DRAIN_POLL_S = 0.005
-
-
-@dataclass(frozen=True)
-class SerialUrl:
-    """A parsed ``serial:PATH:BAUD``."""
-
-    path: Path
-    baud: int
-
-    @classmethod
-    def parse(cls, url: str) -> SerialUrl:
-        path, _, baud = url.removeprefix("serial:").rpartition(":")
-        if not url.startswith("serial:") or not path or not baud.isdigit():
-            raise ValueError(f"url: expected 'serial:PATH:BAUD', got {url!r}")
-        return cls(Path(path), int(baud))
 
 
 def radio_pair(baud: int, cfg: RadioConfig) -> tuple[Radio, Radio]:
@@ -70,18 +55,20 @@ class SerialPort:
 
     datagram = False
 
-    def __init__(self, url: SerialUrl, cfg: RadioConfig,
+    def __init__(self, endpoint: Endpoint, cfg: RadioConfig,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        self.url, self.clock = url, clock
+        self.endpoint, self.clock = endpoint, clock
+        #: Where the pseudo-terminal is linked for the ground station.
+        self.path = Path(endpoint.device)
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)
         flags = fcntl.fcntl(self._master, fcntl.F_GETFL)
         fcntl.fcntl(self._master, fcntl.F_SETFL, flags | os.O_NONBLOCK)
         self.device = os.ttyname(self._slave)
-        if url.path.is_symlink():
-            url.path.unlink()  # a stale link from an earlier run
-        url.path.symlink_to(self.device)
-        self.uplink, self.downlink = radio_pair(url.baud, cfg)
+        if self.path.is_symlink():
+            self.path.unlink()  # a stale link from an earlier run
+        self.path.symlink_to(self.device)
+        self.uplink, self.downlink = radio_pair(endpoint.baud, cfg)
         self._ready: collections.deque[tuple[float, bytes]] = collections.deque()
         self.send_errors = 0
         self.unwritten_bytes = 0  #: downlink bytes the ground station's side had no room for
@@ -96,7 +83,7 @@ class SerialPort:
 
     def describe(self) -> str:
         c = self.uplink
-        return (f"serial:{self.url.path}:{self.url.baud} (pseudo-terminal {self.device}, "
+        return (f"{self.endpoint} (pseudo-terminal {self.device}, "
                 f"through an emulated SiK radio: {c.packet_bytes}-byte packets, "
                 f"{c.buffer_bytes}-byte buffers)")
 
@@ -157,14 +144,15 @@ class SerialPort:
         while (not self.downlink.empty or self._unread()) and time.monotonic() < end:
             time.sleep(_DRAIN_POLL_S)
             self.service()
-        if self.url.path.is_symlink() and os.readlink(self.url.path) == self.device:
-            self.url.path.unlink()
+        if self.path.is_symlink() and os.readlink(self.path) == self.device:
+            self.path.unlink()
         os.close(self._master)
         os.close(self._slave)
 
 
 def open_transport(cfg: PlantConfig) -> UdpSocket | SerialPort:
     """The vehicle's MAVLink transport for ``cfg.mavlink_url``."""
-    if cfg.mavlink_url.startswith("serial:"):
-        return SerialPort(SerialUrl.parse(cfg.mavlink_url), cfg.radio)
-    return UdpSocket(Endpoint.parse(cfg.mavlink_url))
+    endpoint = cfg.mavlink_endpoint()
+    if endpoint.kind is Kind.SERIAL:
+        return SerialPort(endpoint, cfg.radio)
+    return UdpSocket(endpoint)

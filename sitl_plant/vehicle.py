@@ -35,7 +35,7 @@ from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
 from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
-from sitl_plant.mavlink_io import Endpoint, MavlinkLink, UdpSocket
+from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
 from sitl_plant.px4_state import Motors, Px4State
 from sitl_plant.realtime import RealtimeLoop
@@ -109,9 +109,9 @@ class SitlVehicle:
         transport = open_transport(cfg.plant)
         #: The emulated radio when the link is serial (its downlink is released every step).
         self.radio = transport if isinstance(transport, SerialPort) else None
-        self.link = MavlinkLink(transport, cfg.plant.system_id, cfg.plant.link, self.tlog,
+        self.link = VehicleLink(transport, cfg.plant.system_id, cfg.plant.link, self.tlog,
                                 self._unix_time, signing_key=key, vehicle_time=self._vehicle_time)
-        self.mocap_sock = UdpSocket(Endpoint.parse(cfg.plant.mocap_url))
+        self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint())
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0

@@ -19,12 +19,12 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkConfig, LinkFaultConfig
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import encode_frame
 from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.signing import enable_signing
 from gcs_hybrid.mavlink.tlog import TlogWriter
-from sitl_plant.mavlink_io import Endpoint, UdpSocket
-from sitl_plant.mavlink_io import MavlinkLink as VehicleLink
+from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from tests.sitl_support import LOOPBACK, GroundStation, free_udp_port, is_armed, plant_process
 
 KEY = bytes(range(32))
@@ -254,7 +254,7 @@ def test_random_datagrams_cost_the_vehicle_no_message_objects(monkeypatch) -> No
     rng = np.random.default_rng(9)
     datagrams = [bytes(rng.integers(0, 256, int(rng.integers(1, 300)), dtype=np.uint8))
                  for _ in range(N_RANDOM)]
-    link = VehicleLink(UdpSocket(Endpoint.parse(f"udpin:{LOOPBACK}:0")), 1, LinkFaultConfig(),
+    link = VehicleLink(UdpSocket(Endpoint(Kind.UDPIN, LOOPBACK, 0)), 1, LinkFaultConfig(),
                        None, lambda t: 1.7e9 + t)
     sender = _socket()
     handled: list[mavlink.MAVLink_message] = []

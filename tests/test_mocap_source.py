@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.config import MocapInputConfig
+from gcs_hybrid.config import ConfigError, MocapInputConfig
 from gcs_hybrid.mocap.frames import frame_conversion
 from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapSourceError, PoseFrame
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
@@ -267,5 +267,5 @@ def test_close_ends_iteration_and_bind_errors_are_clear() -> None:
 
 
 def test_url_must_be_udpin() -> None:
-    with pytest.raises(ValueError, match="udpin:HOST:PORT"):
+    with pytest.raises(ConfigError, match=r"^mocap_input\.url: expected 'udpin:HOST:PORT'"):
         MavlinkMocapSource(cfg(url="udpout:127.0.0.1:14550"))

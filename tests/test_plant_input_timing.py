@@ -12,7 +12,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
-from sitl_plant.mavlink_io import Endpoint, MavlinkLink, UdpSocket
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
+from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="arrival stamps: Linux only")
 
@@ -22,10 +23,10 @@ STALL_S = 0.05
 CLOCK_TOL_S = 1e-4
 
 
-def _link(t0: float) -> tuple[MavlinkLink, socket.socket]:
-    vehicle = UdpSocket(Endpoint.parse("udpin:127.0.0.1:0"))
+def _link(t0: float) -> tuple[VehicleLink, socket.socket]:
+    vehicle = UdpSocket(Endpoint(Kind.UDPIN, "127.0.0.1", 0))
     assert vehicle.arrival_stamps
-    link = MavlinkLink(vehicle, 1, LinkFaultConfig(), None, lambda t: t,
+    link = VehicleLink(vehicle, 1, LinkFaultConfig(), None, lambda t: t,
                        vehicle_time=lambda mono: mono - t0)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sender.connect(vehicle.local_address)
@@ -38,7 +39,7 @@ def _heartbeat() -> bytes:
 
 
 def test_a_datagram_read_late_carries_the_time_it_arrived() -> None:
-    vehicle = UdpSocket(Endpoint.parse("udpin:127.0.0.1:0"))
+    vehicle = UdpSocket(Endpoint(Kind.UDPIN, "127.0.0.1", 0))
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     before = time.monotonic()
     sender.sendto(b"x", vehicle.local_address)  # loopback: delivered within the call

@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.errors import LinkError
 from gcs_hybrid.flight.flight import Flight
-from gcs_hybrid.mavlink.link import LinkError
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.runlog.run_dir import write_config
 
 PLANT_STOP_TIMEOUT_S = 10.0
@@ -38,14 +39,19 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def _loopback(kind: Kind, port: int) -> Endpoint:
+    """The endpoint ``kind``:127.0.0.1:``port``."""
+    return Endpoint(kind, host="127.0.0.1", port=port)
+
+
 def start_plant(cfg: Config, plant_dir: Path, link: int | str,
                 mocap_port: int) -> subprocess.Popen:
     """Start the plant sending to our mocap port and to our link port (an int: udpout there on
     loopback) or on the MAVLink URL ``link``; its config and logs in plant_dir."""
     plant_dir.mkdir(parents=True, exist_ok=True)
-    mavlink_url = link if isinstance(link, str) else f"udpout:127.0.0.1:{link}"
+    mavlink_url = link if isinstance(link, str) else str(_loopback(Kind.UDPOUT, link))
     plant_cfg = cfg.replace({"plant.mavlink_url": mavlink_url,
-                             "plant.mocap_url": f"udpout:127.0.0.1:{mocap_port}",
+                             "plant.mocap_url": str(_loopback(Kind.UDPOUT, mocap_port)),
                              "plant.signing_key_file": (cfg.plant.signing_key_file
                                                         or cfg.link.signing_key_file)})
     write_config(plant_dir, plant_cfg)
@@ -81,17 +87,18 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout) -> dict
     """Start the plant, fly the flight against it, stop it; the flight's summary."""
     mocap_port = free_udp_port()
     plant_dir = run_dir / "plant"
-    if cfg.link.url.startswith("serial:"):
+    link = cfg.link.endpoint()
+    if link.kind is Kind.SERIAL:
         device = run_dir / "radio.tty"
-        link_url = f"serial:{device}:{cfg.link.url.rpartition(':')[2]}"
+        link_url = str(Endpoint.serial(str(device), link.baud))
         plant_link: int | str = link_url
         where = f"MAVLink on {link_url} (emulated radio)"
     else:
         link_port = free_udp_port()
-        link_url, plant_link = f"udpin:127.0.0.1:{link_port}", link_port
+        link_url, plant_link = str(_loopback(Kind.UDPIN, link_port)), link_port
         where = f"MAVLink on udp 127.0.0.1:{link_port}"
     gs_cfg = cfg.replace({"link.url": link_url,
-                          "mocap_input.url": f"udpin:127.0.0.1:{mocap_port}"})
+                          "mocap_input.url": str(_loopback(Kind.UDPIN, mocap_port))})
     flight = Flight(gs_cfg, run_dir, out)
     proc = start_plant(cfg, plant_dir, plant_link, mocap_port)
     print(f"sitl: plant pid {proc.pid}, {where}, mocap on udp 127.0.0.1:{mocap_port}, "

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.mavlink.endpoint import Kind
 
 _HEADER_CRC = 12
 _SIGNATURE = 13
@@ -80,8 +81,8 @@ def radio_baud(cfg: Config) -> int:
     """The radio's baud rate: ``link.radio_baud``, else a serial URL's, else 0 (no radio)."""
     if cfg.link.radio_baud > 0:
         return cfg.link.radio_baud
-    kind, _, rest = cfg.link.url.partition(":")
-    return int(rest.rpartition(":")[2]) if kind == "serial" else 0
+    endpoint = cfg.link.endpoint()
+    return endpoint.baud if endpoint.kind is Kind.SERIAL else 0
 
 
 def link_budget(cfg: Config, downlink_Bps: float = 0.0) -> LinkBudget:

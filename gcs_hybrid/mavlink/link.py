@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_hybrid.config import LinkConfig  # noqa: E402
 from gcs_hybrid.errors import LinkError  # noqa: E402
+from gcs_hybrid.mavlink.endpoint import Kind  # noqa: E402
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame  # noqa: E402
 from gcs_hybrid.mavlink.signing import SigningKeyError, enable_signing, read_signing_key  # noqa: E402
 from gcs_hybrid.mavlink.tlog import TlogWriter  # noqa: E402
@@ -49,15 +50,14 @@ _MAX_DATAGRAM = 65535
 
 
 def open_connection(cfg: LinkConfig) -> mavutil.mavfile:
-    """A pymavlink connection for ``cfg.url`` (``serial:DEVICE:BAUD`` or a pymavlink URL)."""
-    kind, _, rest = cfg.url.partition(":")
+    """A pymavlink connection for ``cfg.url`` (a serial device, or pymavlink's URL)."""
+    endpoint = cfg.endpoint()
     try:
-        if kind == "serial":
-            device, _, baud = rest.rpartition(":")
-            return mavutil.mavlink_connection(device, baud=int(baud), dialect="common",
-                                              source_system=cfg.source_system,
+        if endpoint.kind is Kind.SERIAL:
+            return mavutil.mavlink_connection(endpoint.device, baud=endpoint.baud,
+                                              dialect="common", source_system=cfg.source_system,
                                               source_component=cfg.source_component)
-        return mavutil.mavlink_connection(cfg.url, dialect="common", retries=0,
+        return mavutil.mavlink_connection(str(endpoint), dialect="common", retries=0,
                                           source_system=cfg.source_system,
                                           source_component=cfg.source_component)
     except (OSError, ValueError) as exc:

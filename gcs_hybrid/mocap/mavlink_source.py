@@ -188,15 +188,6 @@ class _FrameQueue:
         return self._frames.popleft()
 
 
-def parse_udpin(url: str) -> tuple[str, int]:
-    """(host, port) of ``udpin:HOST:PORT`` (port 0: any free port); ValueError otherwise."""
-    kind, _, rest = url.partition(":")
-    host, _, port = rest.rpartition(":")
-    if kind != "udpin" or not host or not port.isdigit() or int(port) > 65535:
-        raise ValueError(f"mocap_input.url: expected 'udpin:HOST:PORT', got {url!r}")
-    return host, int(port)
-
-
 class _Protocol(asyncio.DatagramProtocol):
     def __init__(self, on_datagram: Callable[[bytes, tuple], None]) -> None:
         self._on_datagram = on_datagram
@@ -229,7 +220,8 @@ class MavlinkMocapSource:
                  clock: Clock = time.monotonic, *,
                  link_target: int = LinkConfig.target_system) -> None:
         self.cfg = cfg
-        self.host, self._port = parse_udpin(cfg.url)
+        endpoint = cfg.endpoint()
+        self.host, self._port = endpoint.host, endpoint.port
         self._hosts = frozenset(str(ipaddress.ip_address(h)) for h in cfg.source_hosts)
         #: The MAVLink system id the poses must come from.
         self.system_id = link_target if cfg.system_id is None else cfg.system_id
