@@ -13,13 +13,10 @@ import numpy as np
 from gcs_hybrid.config import VehicleConfig
 from gcs_hybrid.control.desired_attitude import desired_attitude
 from gcs_hybrid.errors import GcsError
-from gcs_hybrid.mavlink.setpoints import thrust_newtons
+from gcs_hybrid.mavlink.setpoints import TYPE_MASK_RATES_THRUST, thrust_newtons
 from gcs_hybrid.rotations import rot_z, vee
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand
 
-#: SET_ATTITUDE_TARGET.type_mask supported: ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE only (body
-#: rates and thrust used).
-SUPPORTED_TYPE_MASK = 128
 #: AUTO.LAND: descent speed [m/s] (PX4's MPC_LAND_SPEED default).
 LAND_SPEED_M_S = 0.5
 #: AUTO.LAND gains: body-rate command per rad of attitude error [1/s] (with the lag lam = 9.4
@@ -78,10 +75,10 @@ def setpoint_from_attitude_target(vehicle: VehicleConfig, system_id: int, target
         raise RejectedInputError("other_target",
                             f"SET_ATTITUDE_TARGET.target_system: {target_system} is not us "
                             f"({system_id})")
-    if type_mask != SUPPORTED_TYPE_MASK:
+    if type_mask != TYPE_MASK_RATES_THRUST:
         raise RejectedInputError("unsupported_type_mask",
                             f"SET_ATTITUDE_TARGET.type_mask: {type_mask} unsupported "
-                            f"(only {SUPPORTED_TYPE_MASK}: attitude ignored)")
+                            f"(only {TYPE_MASK_RATES_THRUST}: attitude ignored)")
     values = (*rates, thrust)
     if not all(math.isfinite(v) for v in values):
         raise RejectedInputError("non_finite",

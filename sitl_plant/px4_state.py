@@ -12,7 +12,8 @@ Semantics kept from PX4:
   AUTO.LAND; the last setpoint is flown until then.
 - AUTO.LAND (and, with no RC and no position controller here, any other mode in the air)
   descends; touchdown detected in AUTO.LAND disarms.
-- Disarming in the air is DENIED unless forced (param2 = 21196, PX4's kill magic).
+- Disarming in the air is DENIED unless forced (param2 = 21196, PX4's kill magic:
+  ``gcs_hybrid.mavlink.commands.FORCE_DISARM``).
 - Data-link loss (COM_DL_LOSS_T = ``gcs_timeout_s``, with NAV_DLL_ACT = Land): once a ground
   station's HEARTBEAT (MAV_TYPE_GCS) has been heard, none for ``gcs_timeout_s`` switches an armed
   vehicle to AUTO.LAND (on the floor, the land detector then disarms it at once).
@@ -26,56 +27,33 @@ import enum
 import math
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.mavlink.autopilot import Px4AutoSubMode, Px4MainMode, enum_name
+
 #: Setpoint stream needed before OFFBOARD is accepted: longest gap [s] (> 2 Hz) and duration [s].
 OFFBOARD_MAX_GAP_S = 0.5
 OFFBOARD_STREAM_S = 1.0
 #: How long the vehicle must rest on the floor before the land detector says landed [s].
 LANDED_HOLD_S = 0.5
-#: COMPONENT_ARM_DISARM param2 that forces arming/disarming (PX4).
-FORCE_MAGIC = 21196
-
-
-class MainMode(enum.IntEnum):
-    """PX4_CUSTOM_MAIN_MODE_*."""
-
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-
-
-class AutoSubMode(enum.IntEnum):
-    """PX4_CUSTOM_SUB_MODE_AUTO_*."""
-
-    READY = 1
-    TAKEOFF = 2
-    LOITER = 3
-    MISSION = 4
-    RTL = 5
-    LAND = 6
-
-
 class Result(enum.IntEnum):
     """MAV_RESULT values used in COMMAND_ACK."""
 
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
+    ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = mavlink.MAV_RESULT_DENIED
+    UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+    FAILED = mavlink.MAV_RESULT_FAILED
 
 
 class LandedState(enum.IntEnum):
     """MAV_LANDED_STATE (EXTENDED_SYS_STATE.landed_state)."""
 
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
+    UNDEFINED = mavlink.MAV_LANDED_STATE_UNDEFINED
+    ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+    IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+    TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
+    LANDING = mavlink.MAV_LANDED_STATE_LANDING
 
 
 class Motors(enum.Enum):
@@ -105,22 +83,18 @@ class FlightMode:
 
     @property
     def name(self) -> str:
-        try:
-            main = MainMode(self.main).name
-        except ValueError:
+        main = enum_name(Px4MainMode, self.main)
+        if main is None:
             return f"mode {self.main}.{self.sub}"
-        if self.main != MainMode.AUTO:
+        if self.main != Px4MainMode.AUTO:
             return main
-        try:
-            return f"AUTO.{AutoSubMode(self.sub).name}"
-        except ValueError:
-            return f"AUTO.{self.sub}"
+        return f"AUTO.{enum_name(Px4AutoSubMode, self.sub) or self.sub}"
 
 
-POSCTL = FlightMode(MainMode.POSCTL)
-OFFBOARD = FlightMode(MainMode.OFFBOARD)
-AUTO_LAND = FlightMode(MainMode.AUTO, AutoSubMode.LAND)
-AUTO_LOITER = FlightMode(MainMode.AUTO, AutoSubMode.LOITER)
+POSCTL = FlightMode(Px4MainMode.POSCTL)
+OFFBOARD = FlightMode(Px4MainMode.OFFBOARD)
+AUTO_LAND = FlightMode(Px4MainMode.AUTO, Px4AutoSubMode.LAND)
+AUTO_LOITER = FlightMode(Px4MainMode.AUTO, Px4AutoSubMode.LOITER)
 #: Modes a ground station may switch to.
 SUPPORTED_MODES = (POSCTL, OFFBOARD, AUTO_LAND, AUTO_LOITER)
 

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 #: Bits on the serial line per byte: 8N1 (start, 8 data, stop).
 BITS_PER_BYTE = 10
@@ -35,10 +36,12 @@ _TICK_S = 16e-6
 #: SiK's largest air packet [bytes] (radio.h MAX_PACKET_LENGTH) and its TDM trailer (tdm.c).
 SIK_MAX_PACKET = 252
 SIK_TRAILER = 4
-#: MAVLink start bytes and header sizes (header + CRC, before the payload; signature of v2).
-_STX_V2, _STX_V1 = 0xFD, 0xFE
-_V2_OVERHEAD, _V1_OVERHEAD, _V2_SIGNATURE = 12, 8, 13
-_V2_SIGNED_FLAG = 0x01
+#: MAVLink start bytes and frame overheads (header + 2-byte CRC around the payload; the
+#: signature of a signed v2 frame).
+_STX_V2, _STX_V1 = mavlink.PROTOCOL_MARKER_V2, mavlink.PROTOCOL_MARKER_V1
+_V2_OVERHEAD, _V1_OVERHEAD = mavlink.HEADER_LEN_V2 + 2, mavlink.HEADER_LEN_V1 + 2
+_V2_SIGNATURE = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+_V2_SIGNED_FLAG = mavlink.MAVLINK_IFLAG_SIGNED
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.estimation.actuator_model import clip_command
+from gcs_hybrid.mavlink.commands import FORCE_DISARM
 from gcs_hybrid.rotations import quat_to_euler_zyx
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand
 from sitl_plant.commands import RejectedInputError, Setpoint, setpoint_from_attitude_target
-from sitl_plant.px4_state import FORCE_MAGIC, Decision, FlightMode, Px4State, Result
+from sitl_plant.px4_state import Decision, FlightMode, Px4State, Result
 
 #: PX4 v1.15.0 release: major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL.
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
@@ -256,7 +257,7 @@ class Telemetry:
             if params[0] not in (0.0, 1.0):
                 return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
             return decided(self.px4.request_arm(t, params[0] == 1.0,
-                                                _optional(params[1]) == FORCE_MAGIC))
+                                                _optional(params[1]) == FORCE_DISARM))
         if cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not _finite(params[0], params[1]):
                 return ack(mavlink.MAV_RESULT_DENIED, "non_finite")

@@ -72,8 +72,8 @@ def test_rate_setpoints_are_clamped_to_the_vehicle_limits():
 def test_link_budget_against_a_57600_baud_radio():
     cfg = config_from_dict({}, {"link.url": "serial:/dev/ttyUSB0:57600"})
     budget = link_budget(cfg, downlink_Bps=1500.0)
-    # 51 B x 50 Hz + 21 B x 1 Hz + 30 B x 5 Hz
-    assert budget.uplink_Bps == pytest.approx(51 * 50 + 21 + 30 * 5)
+    # 51 B x 50 Hz + 21 B x 1 Hz + 28 B x 5 Hz (TIMESYNC: pymavlink's 16-byte payload)
+    assert budget.uplink_Bps == pytest.approx(51 * 50 + 21 + 28 * 5)
     assert budget.capacity_Bps == 5760.0
     assert budget.verdict == "warn"  # 73% of capacity, over the 50% margin
     assert link_budget(cfg.replace({"controller.rate_hz": 100.0}), 1500.0).verdict == "refuse"

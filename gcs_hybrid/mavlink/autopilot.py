@@ -7,14 +7,38 @@ the mode number itself (GUIDED_NOGPS = 20, LAND = 9) in both places.
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6,
-            "STABILIZED": 7}
-PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
-ARDUCOPTER = {"STABILIZE": 0, "GUIDED": 4, "LAND": 9, "GUIDED_NOGPS": 20}
+
+class Px4MainMode(enum.IntEnum):
+    """PX4's main modes (pymavlink's ``PX4_CUSTOM_MAIN_MODE_*``)."""
+
+    MANUAL = mavutil.PX4_CUSTOM_MAIN_MODE_MANUAL
+    ALTCTL = mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL
+    POSCTL = mavutil.PX4_CUSTOM_MAIN_MODE_POSCTL
+    AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
+    ACRO = mavutil.PX4_CUSTOM_MAIN_MODE_ACRO
+    OFFBOARD = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
+    STABILIZED = mavutil.PX4_CUSTOM_MAIN_MODE_STABILIZED
+
+
+class Px4AutoSubMode(enum.IntEnum):
+    """PX4's sub modes of AUTO (pymavlink's ``PX4_CUSTOM_SUB_MODE_AUTO_*``)."""
+
+    READY = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_READY
+    TAKEOFF = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF
+    LOITER = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER
+    MISSION = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION
+    RTL = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL
+    LAND = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND
+
+
+#: ArduCopter's mode numbers by name (pymavlink's ``mode_mapping_acm``).
+ARDUCOPTER = {name: number for number, name in mavutil.mode_mapping_acm.items()}
 
 
 @dataclass(frozen=True)
@@ -29,28 +53,33 @@ class Mode:
 def offboard_mode(autopilot: str) -> Mode:
     """The mode that takes SET_ATTITUDE_TARGET: PX4 OFFBOARD or ArduPilot GUIDED_NOGPS."""
     if autopilot == "px4":
-        return Mode("OFFBOARD", PX4_MAIN["OFFBOARD"])
+        return Mode("OFFBOARD", Px4MainMode.OFFBOARD)
     return Mode("GUIDED_NOGPS", ARDUCOPTER["GUIDED_NOGPS"])
 
 
 def land_mode(autopilot: str) -> Mode:
     """The vehicle's own landing mode: PX4 AUTO.LAND or ArduPilot LAND."""
     if autopilot == "px4":
-        return Mode("AUTO.LAND", PX4_MAIN["AUTO"], PX4_AUTO_SUB["LAND"])
+        return Mode("AUTO.LAND", Px4MainMode.AUTO, Px4AutoSubMode.LAND)
     return Mode("LAND", ARDUCOPTER["LAND"])
+
+
+def enum_name(kind: type[enum.IntEnum], value: int) -> str | None:
+    """The name of ``kind``'s member ``value``, None if it has none."""
+    try:
+        return kind(value).name
+    except ValueError:
+        return None
 
 
 def heartbeat_mode(autopilot: str, custom_mode: int) -> Mode:
     """The mode a HEARTBEAT's custom_mode reports (name 'UNKNOWN(...)' if not known)."""
     if autopilot == "px4":
         main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-        name = next((k for k, v in PX4_MAIN.items() if v == main), f"UNKNOWN({main})")
-        if main == PX4_MAIN["AUTO"]:
-            sub_name = next((k for k, v in PX4_AUTO_SUB.items() if v == sub), str(sub))
-            return Mode(f"AUTO.{sub_name}", main, sub)
-        return Mode(name, main)
-    name = next((k for k, v in ARDUCOPTER.items() if v == custom_mode), f"UNKNOWN({custom_mode})")
-    return Mode(name, custom_mode)
+        if main == Px4MainMode.AUTO:
+            return Mode(f"AUTO.{enum_name(Px4AutoSubMode, sub) or sub}", main, sub)
+        return Mode(enum_name(Px4MainMode, main) or f"UNKNOWN({main})", main)
+    return Mode(mavutil.mode_mapping_acm.get(custom_mode, f"UNKNOWN({custom_mode})"), custom_mode)
 
 
 def is_armed(base_mode: int) -> bool:

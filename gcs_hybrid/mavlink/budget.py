@@ -21,13 +21,10 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.endpoint import Kind
 
-_HEADER_CRC = 12
-_SIGNATURE = 13
+#: A MAVLink 2 frame's bytes around its payload: header and checksum (2 bytes).
+_HEADER_CRC = mavlink.HEADER_LEN_V2 + 2
 #: A MAVLink 2 payload's most bytes (for a message this dialect does not know).
 _MAX_PAYLOAD = 255
-#: Largest payloads [bytes] (MAVLink common.xml, with extensions).
-PAYLOAD = {"SET_ATTITUDE_TARGET": 39, "HEARTBEAT": 9, "TIMESYNC": 18, "ODOMETRY": 232,
-           "VISION_POSITION_ESTIMATE": 116}
 TIMESYNC_HZ = 5.0
 
 
@@ -63,18 +60,17 @@ class LinkBudget:
 
 
 def frame_bytes(msg_type: str, signed: bool) -> int:
-    return PAYLOAD[msg_type] + _HEADER_CRC + (_SIGNATURE if signed else 0)
+    """The largest frame of ``msg_type`` [bytes]: pymavlink's full payload, extensions included
+    (the most a message this dialect does not know can have)."""
+    cls = getattr(mavlink, f"MAVLink_{msg_type.lower()}_message", None)
+    payload = cls.unpacker.size if cls is not None else _MAX_PAYLOAD
+    return payload + _HEADER_CRC + (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if signed else 0)
 
 
 def downlink_Bps(received: Mapping[str, int], seconds: float, signed: bool) -> float:
     """Bytes per second of the messages ``received`` (counts by type) over ``seconds``, each at
     its largest frame (pymavlink's full payload, extensions included)."""
-    total = 0
-    for name, count in received.items():
-        cls = getattr(mavlink, f"MAVLink_{name.lower()}_message", None)
-        payload = cls.unpacker.size if cls is not None else _MAX_PAYLOAD
-        total += count * (payload + _HEADER_CRC + (_SIGNATURE if signed else 0))
-    return total / seconds
+    return sum(count * frame_bytes(name, signed) for name, count in received.items()) / seconds
 
 
 def radio_baud(cfg: Config) -> int:

@@ -14,7 +14,8 @@ from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in flight (PX4 and ArduPilot).
-FORCE_DISARM = 21196.0
+#: pymavlink has no constant for it: the number is only in that parameter's description.
+FORCE_DISARM = 21196
 
 
 def _result_name(result: int) -> str:
@@ -79,7 +80,7 @@ class Commander:
 
     async def disarm(self, force: bool = False) -> None:
         await self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM,
-                           (0.0, FORCE_DISARM if force else 0.0), "disarm",
+                           (0.0, float(FORCE_DISARM) if force else 0.0), "disarm",
                            lambda: not self.telemetry.state.armed)
 
     async def set_mode(self, mode: Mode) -> None:

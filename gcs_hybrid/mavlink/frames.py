@@ -28,14 +28,15 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.mavlink.signing import SIGNATURE_LEN, SignedStreams, signing_time, stamp_outgoing
+from gcs_hybrid.mavlink.signing import SignedStreams, signing_time, stamp_outgoing
 
 #: magic, length, incompat flags, compat flags, seq, system, component, msgid (low 16, high 8).
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
 #: magic, length, seq, system, component, msgid.
 _V1_HEADER = struct.Struct("<BBBBBB")
 _CRC = struct.Struct("<H")
-_START = re.compile(b"[\xfd\xfe]")
+_STX = bytes((mavlink.PROTOCOL_MARKER_V2, mavlink.PROTOCOL_MARKER_V1))
+_START = re.compile(b"[" + re.escape(_STX) + b"]")
 
 
 @dataclass(frozen=True)
@@ -86,7 +87,7 @@ class FrameReader:
         first: str | None = None
         pos, n = 0, len(buf)
         while pos < n:
-            if buf[pos] != 0xFD and buf[pos] != 0xFE:
+            if buf[pos] not in _STX:
                 if not self._skipping:
                     self.rejected["bad_bytes"] += 1
                     first = first or "bad_bytes"
@@ -122,7 +123,7 @@ class FrameReader:
         reason, None) if skipped whole (``_WHOLE``), (0, reason, None) if it failed, (0, "",
         None) if ``buf`` ends before it does."""
         n = len(buf)
-        if buf[pos] == 0xFD:
+        if buf[pos] == mavlink.PROTOCOL_MARKER_V2:
             header_len = _V2_HEADER.size
             if n - pos < header_len:
                 return 0, "", None
@@ -139,7 +140,7 @@ class FrameReader:
             _, length, _, system, component, msg_id = _V1_HEADER.unpack_from(buf, pos)
             signed = False
         crc_at = pos + header_len + length
-        end = crc_at + 2 + (SIGNATURE_LEN if signed else 0)
+        end = crc_at + 2 + (mavlink.MAVLINK_SIGNATURE_BLOCK_LEN if signed else 0)
         if end > n:
             return 0, "", None
         if self.systems is not None and system not in self.systems:

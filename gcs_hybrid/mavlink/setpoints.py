@@ -7,11 +7,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import VehicleConfig
 
 #: SET_ATTITUDE_TARGET.type_mask: ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE (bit 7).
-TYPE_MASK_RATES_THRUST = 128
+TYPE_MASK_RATES_THRUST = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from gcs_hybrid.errors import SigningKeyError
 
 #: 2015-01-01 00:00:00 UTC [s since the Unix epoch].
@@ -25,8 +27,6 @@ _EPOCH_2015 = 1420070400
 _TICKS_PER_S = 100_000
 #: How far behind the local signing time a stream never seen before may start (60 s, spec).
 NEW_STREAM_WINDOW = 60 * _TICKS_PER_S
-#: Signature block: link id (1), time stamp (6), signature (6).
-SIGNATURE_LEN = 13
 
 
 def read_signing_key(path: str | Path) -> bytes:
@@ -90,7 +90,7 @@ class SignedStreams:
         if not hmac.compare_digest(digest.digest()[:6], bytes(frame[-6:])):
             return "bad_signature"
         stamp = int.from_bytes(frame[-12:-6], "little")
-        stream = (frame[-SIGNATURE_LEN], system, component)
+        stream = (frame[-mavlink.MAVLINK_SIGNATURE_BLOCK_LEN], system, component)
         local = max(self.local_time, now)
         last = self.last.get(stream)
         if last is not None and stamp <= last:
