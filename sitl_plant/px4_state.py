@@ -29,31 +29,19 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.mavlink.autopilot import Px4AutoSubMode, Px4MainMode, enum_name
+from gcs_hybrid.mavlink.autopilot import Px4AutoSubMode, Px4MainMode, enum_name, pymavlink_enum
 
 #: Setpoint stream needed before OFFBOARD is accepted: longest gap [s] (> 2 Hz) and duration [s].
 OFFBOARD_MAX_GAP_S = 0.5
 OFFBOARD_STREAM_S = 1.0
 #: How long the vehicle must rest on the floor before the land detector says landed [s].
 LANDED_HOLD_S = 0.5
-class Result(enum.IntEnum):
-    """MAV_RESULT values used in COMMAND_ACK."""
-
-    ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-    TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
-    DENIED = mavlink.MAV_RESULT_DENIED
-    UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
-    FAILED = mavlink.MAV_RESULT_FAILED
-
-
-class LandedState(enum.IntEnum):
-    """MAV_LANDED_STATE (EXTENDED_SYS_STATE.landed_state)."""
-
-    UNDEFINED = mavlink.MAV_LANDED_STATE_UNDEFINED
-    ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
-    IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
-    TAKEOFF = mavlink.MAV_LANDED_STATE_TAKEOFF
-    LANDING = mavlink.MAV_LANDED_STATE_LANDING
+Result = pymavlink_enum("Result", mavlink, "MAV_RESULT_",
+                        "ACCEPTED TEMPORARILY_REJECTED DENIED UNSUPPORTED FAILED",
+                        "MAV_RESULT values used in COMMAND_ACK.")
+LandedState = pymavlink_enum("LandedState", mavlink, "MAV_LANDED_STATE_",
+                             "UNDEFINED ON_GROUND IN_AIR TAKEOFF LANDING",
+                             "MAV_LANDED_STATE (EXTENDED_SYS_STATE.landed_state).")
 
 
 class Motors(enum.Enum):

@@ -9,32 +9,29 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from types import ModuleType
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 
-class Px4MainMode(enum.IntEnum):
-    """PX4's main modes (pymavlink's ``PX4_CUSTOM_MAIN_MODE_*``)."""
-
-    MANUAL = mavutil.PX4_CUSTOM_MAIN_MODE_MANUAL
-    ALTCTL = mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL
-    POSCTL = mavutil.PX4_CUSTOM_MAIN_MODE_POSCTL
-    AUTO = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
-    ACRO = mavutil.PX4_CUSTOM_MAIN_MODE_ACRO
-    OFFBOARD = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
-    STABILIZED = mavutil.PX4_CUSTOM_MAIN_MODE_STABILIZED
+def pymavlink_enum(name: str, module: ModuleType, prefix: str, members: str,
+                   doc: str) -> type[enum.IntEnum]:
+    """An IntEnum ``name`` whose members (names separated by spaces) have the values of
+    ``module``'s constants ``prefix + member``: pymavlink's numbers, not copies of them."""
+    kind = enum.IntEnum(name, {m: getattr(module, prefix + m) for m in members.split()},
+                        module=__name__)
+    kind.__doc__ = doc
+    return kind
 
 
-class Px4AutoSubMode(enum.IntEnum):
-    """PX4's sub modes of AUTO (pymavlink's ``PX4_CUSTOM_SUB_MODE_AUTO_*``)."""
-
-    READY = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_READY
-    TAKEOFF = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF
-    LOITER = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER
-    MISSION = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION
-    RTL = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL
-    LAND = mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND
+Px4MainMode = pymavlink_enum("Px4MainMode", mavutil, "PX4_CUSTOM_MAIN_MODE_",
+                             "MANUAL ALTCTL POSCTL AUTO ACRO OFFBOARD STABILIZED",
+                             "PX4's main modes (pymavlink's ``PX4_CUSTOM_MAIN_MODE_*``).")
+Px4AutoSubMode = pymavlink_enum("Px4AutoSubMode", mavutil, "PX4_CUSTOM_SUB_MODE_AUTO_",
+                                "READY TAKEOFF LOITER MISSION RTL LAND",
+                                "PX4's sub modes of AUTO (pymavlink's "
+                                "``PX4_CUSTOM_SUB_MODE_AUTO_*``).")
 
 
 #: ArduCopter's mode numbers by name (pymavlink's ``mode_mapping_acm``).
