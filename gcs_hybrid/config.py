@@ -485,7 +485,7 @@ class LinkConfig:
     """The ground station's MAVLink link to the vehicle.
 
     ``url``: ``udpin:HOST:PORT`` (listen; PX4 SITL's offboard link is ``udpin:0.0.0.0:14540``),
-    ``udpout:HOST:PORT``, ``tcp:HOST:PORT`` or ``serial:DEVICE:BAUD`` (a radio). ``autopilot``:
+    ``udpout:HOST:PORT``, ``tcp:HOST:PORT`` or ``serial:PATH:BAUD`` (a radio). ``autopilot``:
     ``px4`` (OFFBOARD) or ``ardupilot`` (GUIDED_NOGPS). ``radio_baud`` > 0 turns on the link
     budget check for a radio of that rate (a serial URL's baud is used when this is 0).
     ``forward_mocap``: ``none``, ``odometry`` or ``vision_position_estimate`` (for onboard

@@ -6,8 +6,8 @@ logs under ``RUN_DIR/plant/``. It is started with ``--exit-when-gcs-gone``: if t
 dies, the plant behaves as a real vehicle would (offboard loss or data-link loss -> land ->
 disarm) and then exits by itself. After a normal flight the ground station stops it with SIGTERM.
 
-With a serial ``link.url`` (``serial:DEVICE:BAUD``, a radio) the link is a pseudo-terminal the
-plant opens at ``RUN_DIR/radio.tty`` (DEVICE is not used) behind its emulated SiK-class radio
+With a serial ``link.url`` (``serial:PATH:BAUD``, a radio) the link is a pseudo-terminal the
+plant opens at ``RUN_DIR/radio.tty`` (PATH is not used) behind its emulated SiK-class radio
 pair at BAUD (``plant.radio``); the ground station opens it as its radio once it is there.
 """
 
