@@ -30,14 +30,14 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.config import Config, ConfigError
 from gcs_hybrid.estimation.actuator_model import clip_command
 from gcs_hybrid.flight.priority import raised_priority
-from gcs_hybrid.mavlink.signing import read_signing_key
+from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
 from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.runlog.schema import STATE
 from gcs_hybrid.runlog.writer import CsvWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
 from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
-from sitl_plant.mavlink_io import Endpoint, MavlinkLink, UdpSocket
+from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
 from sitl_plant.px4_state import Motors, Px4State
 from sitl_plant.realtime import RealtimeLoop
@@ -97,14 +97,17 @@ class SitlVehicle:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         (self.log_dir / "config.yaml").write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
         self.tlog = TlogWriter(self.log_dir / "link.tlog", self._now)
-        key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
-               else None)
+        try:
+            key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
+                   else None)
+        except SigningKeyError as exc:
+            raise SigningKeyError(f"plant.signing_key_file: {exc}") from None
         transport = open_transport(cfg.plant)
         #: The emulated radio when the link is serial (its downlink is released every step).
         self.radio = transport if isinstance(transport, SerialPort) else None
-        self.link = MavlinkLink(transport, cfg.plant.system_id, cfg.plant.link, self.tlog,
+        self.link = VehicleLink(transport, cfg.plant.system_id, cfg.plant.link, self.tlog,
                                 self._unix_time, signing_key=key, vehicle_time=self._vehicle_time)
-        self.mocap_sock = UdpSocket(Endpoint.parse(cfg.plant.mocap_url))
+        self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint())
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0
