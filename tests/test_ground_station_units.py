@@ -17,6 +17,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_hybrid.config import LinkConfig, config_from_dict, load_config  # noqa: E402
+from gcs_hybrid.flight.context import Connections  # noqa: E402
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
 from gcs_hybrid.flight.flight import Flight  # noqa: E402
 from gcs_hybrid.mavlink.autopilot import (  # noqa: E402
@@ -279,15 +280,16 @@ class _Stats(SimpleNamespace):
     """Counters of a fake mocap source and link, as the flight's summary reads them."""
 
 
-def _flight_with_fakes(tmp_path) -> Flight:
+def _flight_with_fakes(tmp_path, commander=None) -> Flight:
     """A Flight after its loop (nothing opened): fake mocap, link, time sync and telemetry."""
     flight = Flight(load_config("config/scenarios/sitl_paper.yaml"), tmp_path, io.StringIO())
-    flight.mocap = SimpleNamespace(stats=_Stats(rejected={}, accepted=100, dropped=0))
-    flight.link = SimpleNamespace(
+    link = SimpleNamespace(
         stats=_Stats(bad=0, foreign=0, received={}, rejected={}), last_heard=flight.clock(),
         mav=mavlink.MAVLink(None), send=lambda msg: None)
-    flight.timesync = SimpleNamespace(rtt_s=None)
-    flight.telemetry = SimpleNamespace(state=SimpleNamespace(armed=True))
+    flight.attach(Connections(
+        link, SimpleNamespace(state=SimpleNamespace(armed=True)), commander,
+        SimpleNamespace(rtt_s=None), SimpleNamespace(stats=_Stats(rejected={}, accepted=100,
+                                                                   dropped=0))), task=None)
     return flight
 
 
@@ -295,10 +297,11 @@ def test_rejections_counted_after_the_loops_last_check_reach_the_events(tmp_path
     """D11: 196 mocap rejections in events.jsonl, 199 in summary.json: those counted during the
     final disarm's wait were never logged."""
     flight = _flight_with_fakes(tmp_path)
-    flight.mocap.stats.rejected["jump"] = 196
-    flight._log_rejections(flight.clock())  # the loop's last check
-    flight.mocap.stats.rejected["jump"] = 199  # while the disarm was awaited
-    summary = flight._summary()
+    rejected = flight.conn.mocap.stats.rejected
+    rejected["jump"] = 196
+    flight.intake.log_rejections(flight.clock(), rejected)  # the loop's last check
+    rejected["jump"] = 199  # while the disarm was awaited
+    summary = flight.report.summary()
     flight.log.close(summary)
     events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
     logged = sum(e["count"] for e in events if e["event"] == "rejected" and e["reason"] == "jump")
@@ -315,11 +318,10 @@ class _RefusingCommander:
 def test_a_disarm_never_confirmed_ends_the_flight_with_its_summary(tmp_path):
     """D7: the final disarm's failure raised out of the flight: exit 2 and no summary.json; it
     ends the flight as an error with the summary of what was flown."""
-    flight = _flight_with_fakes(tmp_path)
-    flight.commander = _RefusingCommander()
-    asyncio.run(flight._disarm(force=False))
-    assert flight._done.is_set()
-    summary = flight._summary()
+    flight = _flight_with_fakes(tmp_path, _RefusingCommander())
+    asyncio.run(flight.response.disarm(force=False))
+    assert flight.response.done.is_set()
+    summary = flight.report.summary()
     assert summary["ending"] == {"exit_status": EXIT_FAILSAFE, "text": (
         "flight ended by an error after takeoff: disarm: no confirmation after 3 tries; "
         "still armed")}

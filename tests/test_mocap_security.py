@@ -18,7 +18,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import ConfigError, MocapInputConfig, config_from_dict, load_config
 from gcs_hybrid.estimation.kalman import kf_init, kf_update, prediction_gate
+from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.flight import Flight
+from gcs_hybrid.flight.phases import Phase
 from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapStats, PoseFrame
 from tests.test_mocap_source import WAIT_S, FakeClock, take, until
 
@@ -269,8 +271,9 @@ def flight_in_track(tmp_path) -> tuple[Flight, FakeClock]:
     clock = FakeClock(0.0)
     flight = Flight(load_config("config/scenarios/sitl_paper.yaml"), tmp_path, io.StringIO(),
                     clock)
-    flight.mocap, flight.link, flight.commander = _Mocap(), _Link(clock), _Commander()
-    flight.phase = "track"
+    flight.attach(Connections(_Link(clock), None, _Commander(), None, _Mocap()), task=None)
+    for phase in (Phase.ARMING, Phase.TAKEOFF, Phase.TRACK):
+        flight.phases.enter(phase)
     return flight, clock
 
 
@@ -281,12 +284,12 @@ def fly_frames(flight: Flight, clock: FakeClock, times: np.ndarray, offset=(0.0,
     rng = np.random.default_rng(seed)
     fused = []
     for t in times:
-        if flight.failsafes:
+        if flight.response.failsafes:
             break
         clock.t = t + 0.02
         p = circle(t) + np.asarray(offset) + rng.normal(0, 5e-4, 3)
-        fused.append(flight._take_frame(PoseFrame(t, clock.t, p, R, np.array(Q))))
-        asyncio.run(flight._checks(clock.t))
+        fused.append(flight.intake.take(PoseFrame(t, clock.t, p, R, np.array(Q))))
+        asyncio.run(flight.response.check(clock.t))
     return fused
 
 
@@ -299,37 +302,38 @@ def test_the_flight_fuses_a_noisy_flight_with_a_short_dropout(tmp_path) -> None:
     flight, clock = flight_in_track(tmp_path)
     times = np.concatenate([np.arange(0, 300) * 0.01, 3.3 + np.arange(0, 200) * 0.01])
     assert all(fly_frames(flight, clock, times))
-    assert flight.failsafes == [] and flight._mocap_rejected() == {}
+    assert flight.response.failsafes == [] and flight.intake.rejected(_Mocap.stats.rejected) == {}
 
 
 def test_a_10_cm_step_is_rejected_and_held_it_is_the_disagreement_failsafe(tmp_path) -> None:
     flight, clock = flight_in_track(tmp_path)
     assert all(fly_frames(flight, clock, np.arange(0, 300) * 0.01))
-    estimate = flight.kf.position.copy()
+    estimate = flight.intake.kf.position.copy()
     fused = fly_frames(flight, clock, 3.0 + np.arange(0, 100) * 0.01, offset=(0.1, 0, 0))
     assert not any(fused)
-    assert np.linalg.norm(flight.frame.position - estimate) < 0.015  # the last fused: unmoved
+    # the last fused: unmoved
+    assert np.linalg.norm(flight.intake.frame.position - estimate) < 0.015
     # every frame rejected for longer than flight.mocap_timeout_s while frames kept arriving
-    assert [f.kind for f in flight.failsafes] == ["mocap_disagreement"]
-    assert flight.commander.modes == ["AUTO.LAND"]
-    age = clock.t - flight.frame.t_receive
+    assert [f.kind for f in flight.response.failsafes] == ["mocap_disagreement"]
+    assert flight.conn.commander.modes == ["AUTO.LAND"]
+    age = clock.t - flight.intake.frame.t_receive
     assert flight.cfg.flight.mocap_timeout_s < age <= flight.cfg.flight.mocap_timeout_s + 0.011
     assert {e["reason"] for e in _rejected_events(tmp_path)} == {"prediction_mismatch"}
-    assert flight._mocap_rejected() == {"prediction_mismatch": len(fused)}
+    assert flight.intake.rejected(_Mocap.stats.rejected) == {"prediction_mismatch": len(fused)}
 
 
 def test_frames_that_stop_are_still_the_timeout_failsafe(tmp_path) -> None:
     flight, clock = flight_in_track(tmp_path)
     assert all(fly_frames(flight, clock, np.arange(0, 100) * 0.01))
     clock.t += 0.51
-    asyncio.run(flight._checks(clock.t))
-    assert [f.kind for f in flight.failsafes] == ["mocap_timeout"]
+    asyncio.run(flight.response.check(clock.t))
+    assert [f.kind for f in flight.response.failsafes] == ["mocap_timeout"]
 
 
 def test_a_new_anchoring_of_the_source_starts_the_filter_afresh(tmp_path) -> None:
     flight, clock = flight_in_track(tmp_path)
     assert all(fly_frames(flight, clock, np.arange(0, 100) * 0.01))
     moved = PoseFrame(0.5, 1.1, np.array([3.0, 0.0, -1.0]), R, np.array(Q), anchor=1)
-    assert flight._take_frame(moved)
-    np.testing.assert_allclose(flight.kf.position, moved.position)
-    assert flight.kf.t == 0.5
+    assert flight.intake.take(moved)
+    np.testing.assert_allclose(flight.intake.kf.position, moved.position)
+    assert flight.intake.kf.t == 0.5

@@ -34,7 +34,8 @@ from gcs_hybrid.estimation.actuator_model import (
     switch_command,
 )
 from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
-from gcs_hybrid.estimation.prediction import BatchHistory, actuator_state_at, predict, predict_batch
+from gcs_hybrid.estimation.prediction import BatchHistory, predict_batch
+from gcs_hybrid.estimation.view import controller_view
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
 from gcs_hybrid.rotations import quat_to_matrix
@@ -86,8 +87,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
     require_feasible(cfg, ref)
     ctrl = HybridController(cfg)
     mocap = MocapEmulator(cfg.mocap)
-    lam, mass = cfg.vehicle.lag_rad_s, cfg.vehicle.mass_kg
-    grav = cfg.vehicle.gravity_m_s2
+    lam = cfg.vehicle.lag_rad_s
     truth = cfg.sim.state_source == "truth"
     torque_plant = cfg.plant.model == "torque"
 
@@ -116,7 +116,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
             frame = pending.popleft()
             kf = (kf_init(frame.t_capture, frame.position, cfg.estimator) if kf is None
                   else kf_update(kf, frame.t_capture, frame.position, cfg.estimator))
-        view = _controller_view(cfg, state, frame, kf, history, t, truth, lam, mass, grav)
+        view = _controller_view(cfg, state, frame, kf, history, t, truth)
         if view is None:
             continue  # no measurement yet: the vehicle holds its initial command
         p, v, R, w = view
@@ -143,24 +143,15 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
 
 def _controller_view(cfg: Config, state: PlantState, frame: MocapFrame | None,
                      kf: KalmanState | None, history: deque[ActuatorState], t: float,
-                     truth: bool, lam: float, mass: float,
-                     grav: float) -> tuple[np.ndarray, ...] | None:
-    """(p, v, R, w) as the controller sees them at time t, or None before the first frame."""
+                     truth: bool) -> tuple[np.ndarray, ...] | None:
+    """(p, v, R, w) as the controller sees them at time t (the true state, or
+    :func:`controller_view` of the filter with the true rate as telemetry), or None before the
+    first frame."""
     if truth:
         return state.p, state.v, state.R, state.w
     if frame is None or kf is None:
         return None
-    if cfg.controller.rate_source == "telemetry":
-        w_now = state.w
-    else:
-        w_now = actuator_at(history[-1], t, lam).rates
-    if not cfg.controller.compensate_latency:
-        return kf.position, kf.velocity, frame.rotation, w_now
-    pred = predict(kf.position, kf.velocity, frame.rotation, frame.t_capture, t, history, lam,
-                   mass, grav)
-    if cfg.controller.rate_source == "telemetry":
-        return pred.p, pred.v, pred.R, w_now
-    return pred.p, pred.v, pred.R, actuator_state_at(history, t, lam).rates
+    return tuple(controller_view(cfg, kf, frame.rotation, frame.t_capture, t, history, state.w))
 
 
 def _log(out: np.ndarray, t: float | np.ndarray, truth: tuple, pd: np.ndarray, ctrl: tuple,

@@ -1,0 +1,105 @@
+"""The failsafe monitor (pure): from the time and what the flight knows (phase, link silence,
+frame age, last disagreement, position) and the configured limits, the failsafe to act on, or
+None. The flight carries the action out (:mod:`gcs_hybrid.flight.response`).
+
+- the vehicle silent for ``link.link_timeout_s`` (``link_lost``): the vehicle's own failsafe;
+- no valid frame for ``flight.mocap_timeout_s``: the vehicle's LAND mode (``mocap_timeout``, or
+  ``mocap_disagreement`` if frames kept arriving but were rejected as disagreeing);
+- outside the ``flight.geofence_*`` box in takeoff or track: a controlled landing.
+While the vehicle lands itself (:func:`vehicle_land_check`): its disarm, its silence, a bounded
+wait, the link's loss and return.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum, StrEnum
+
+import numpy as np
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.flight.phases import FLYING, Phase
+
+VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
+VEHICLE_GONE_S = 5.0  #: silent this long during its LAND: the link is lost, stop waiting
+
+
+class Action(StrEnum):
+    """What a failsafe does (as logged): the ground station's own landing (it has pose and link),
+    the vehicle's LAND mode (no pose), the vehicle's own offboard-loss failsafe (no link:
+    setpoints stop); the operator's abort before takeoff and disarm at once."""
+
+    CONTROLLED_LANDING = "controlled landing"
+    VEHICLE_LAND_MODE = "vehicle LAND mode"
+    VEHICLE_FAILSAFE = "the vehicle's own failsafe"
+    ABORT = "abort before takeoff"
+    DISARM_NOW = "disarm now"
+
+
+@dataclass(frozen=True)
+class Trigger:
+    """A failsafe that fires: its kind (as logged), the one-line reason, and the action."""
+
+    kind: str
+    reason: str
+    action: Action
+
+
+def link_lost(silent_s: float) -> Trigger:
+    return Trigger("link_lost", f"no message from the vehicle for {silent_s:.2f} s",
+                   Action.VEHICLE_FAILSAFE)
+
+
+def check(cfg: Config, phase: Phase, now: float, silent_s: float, frame_age_s: float,
+          disagreed_at: float, position: np.ndarray | None) -> Trigger | None:
+    """The failsafe to act on at clock time ``now`` [s] in ``phase`` (not vehicle-land), the
+    vehicle silent for ``silent_s`` [s], the newest valid frame received ``frame_age_s`` [s] ago
+    (inf: none), a disagreeing frame last seen at ``disagreed_at`` [s], at ``position`` [m, NED]
+    (None: no frame); the first that holds, in the order above."""
+    if phase not in FLYING:
+        return None
+    if silent_s > cfg.link.link_timeout_s:
+        return link_lost(silent_s)
+    limit = cfg.flight.mocap_timeout_s
+    if frame_age_s > limit:
+        if now - disagreed_at <= limit:
+            return Trigger("mocap_disagreement", f"every mocap frame for {frame_age_s:.2f} s "
+                           f"rejected as disagreeing", Action.VEHICLE_LAND_MODE)
+        return Trigger("mocap_timeout", f"no valid mocap frame for {frame_age_s:.2f} s",
+                       Action.VEHICLE_LAND_MODE)
+    if position is not None and phase in (Phase.TAKEOFF, Phase.TRACK):
+        lo, hi = np.array(cfg.flight.geofence_min_m), np.array(cfg.flight.geofence_max_m)
+        if np.any(position < lo) or np.any(position > hi):
+            return Trigger("geofence", f"position {np.round(position, 2)} m outside the box",
+                           Action.CONTROLLED_LANDING)
+    return None
+
+
+class VehicleLand(Enum):
+    """What happens while the vehicle lands itself."""
+
+    DISARMED = "disarmed by the vehicle: the flight ends"
+    SILENT = "silent for VEHICLE_GONE_S: the flight ends"
+    TIMED_OUT = "still armed VEHICLE_LAND_WAIT_S after LAND: the flight ends"
+    LINK_LOST = "silent for link.link_timeout_s"
+    LINK_BACK = "heard again after its loss"
+
+
+def vehicle_land_check(cfg: Config, now: float, armed: bool, silent_s: float,
+                       heartbeat_t: float | None, land_t: float,
+                       link_lost_t: float | None) -> VehicleLand | None:
+    """At clock time ``now`` [s], the vehicle landing itself since ``land_t`` [s], silent for
+    ``silent_s`` [s], its last HEARTBEAT at ``heartbeat_t``, found silent at ``link_lost_t``
+    (None: heard since): the first of :class:`VehicleLand` that holds, or None."""
+    if not armed:
+        return VehicleLand.DISARMED
+    if silent_s > VEHICLE_GONE_S:
+        return VehicleLand.SILENT
+    if now - land_t > VEHICLE_LAND_WAIT_S:
+        return VehicleLand.TIMED_OUT
+    if silent_s > cfg.link.link_timeout_s and link_lost_t is None:
+        return VehicleLand.LINK_LOST
+    if link_lost_t is not None and (heartbeat_t or -math.inf) > link_lost_t:
+        return VehicleLand.LINK_BACK
+    return None
