@@ -3,23 +3,48 @@ its reading of the plant's HEARTBEAT."""
 
 from __future__ import annotations
 
+import ast
 import asyncio
 import io
 import json
 import math
 import os
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as hst
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from gcs_hybrid.config import LinkConfig, config_from_dict, load_config  # noqa: E402
+from gcs_hybrid.estimation.kalman import kf_init  # noqa: E402
 from gcs_hybrid.flight.context import Connections  # noqa: E402
+from gcs_hybrid.flight.control_step import ControlStep  # noqa: E402
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
-from gcs_hybrid.flight.flight import Flight  # noqa: E402
+from gcs_hybrid.flight.failsafes import (  # noqa: E402
+    VEHICLE_GONE_S,
+    VEHICLE_LAND_WAIT_S,
+    Action,
+    VehicleLand,
+    check,
+    vehicle_land_check,
+)
+from gcs_hybrid.flight.flight import Flight, flight_config  # noqa: E402
+from gcs_hybrid.flight.mocap_intake import MocapIntake  # noqa: E402
+from gcs_hybrid.flight.phases import (  # noqa: E402
+    LANDED_WAIT_S,
+    LANDED_Z_M,
+    TRANSITIONS,
+    Phase,
+    PhaseError,
+    Phases,
+    advance,
+    landing_over,
+)
 from gcs_hybrid.mavlink.autopilot import (  # noqa: E402
     guid_options_take_thrust,
     heartbeat_mode,
@@ -32,7 +57,10 @@ from gcs_hybrid.mavlink.link import LinkError  # noqa: E402
 from gcs_hybrid.mavlink.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key  # noqa: E402
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry  # noqa: E402
+from gcs_hybrid.mocap.mavlink_source import PoseFrame  # noqa: E402
+from gcs_hybrid.reference.trajectory import Hover  # noqa: E402
 from gcs_hybrid.runlog.flight_log import FlightLog  # noqa: E402
+from gcs_hybrid.runlog.schema import CONTROL  # noqa: E402
 from gcs_hybrid.sim.dynamics import make_plant  # noqa: E402
 from sitl_plant.commands import MOTORS_OFF  # noqa: E402
 from sitl_plant.px4_state import FlightMode, Px4State, Result  # noqa: E402
@@ -329,3 +357,143 @@ def test_a_disarm_never_confirmed_ends_the_flight_with_its_summary(tmp_path):
               if line]
     assert [e["event"] for e in events if e["event"] in ("warning", "error")] == [
         "warning", "error"]
+
+
+# -- the flight's parts ----------------------------------------------------------------------
+_CFG = flight_config(load_config("config/scenarios/sitl_paper.yaml"))
+
+
+def test_phases_are_logged_by_their_names_and_follow_only_the_table():
+    assert [p.value for p in Phase] == ["preflight", "arming", "takeoff", "track", "land",
+                                        "vehicle-land", "disarmed"]
+    entered: list[str] = []
+    phases = Phases(lambda phase: entered.append(json.dumps(phase)))
+    phases.start()
+    for phase in (Phase.ARMING, Phase.TAKEOFF, Phase.TRACK, Phase.LAND, Phase.DISARMED):
+        phases.enter(phase)
+    assert entered == ['"preflight"', '"arming"', '"takeoff"', '"track"', '"land"',
+                       '"disarmed"']
+    for before in Phase:
+        for after in Phase:
+            phases.phase = before
+            if after in TRANSITIONS[before]:
+                phases.enter(after)
+                assert phases.phase is after
+            else:
+                with pytest.raises(PhaseError, match=f"{before} cannot be followed by {after}"):
+                    phases.enter(after)
+                assert phases.phase is before
+
+
+@given(phase=hst.sampled_from(Phase), t_ref=hst.floats(-10.0, 100.0))
+def test_takeoff_gives_way_to_track_and_track_to_land_at_their_times(phase, t_ref):
+    tr = _CFG.trajectory
+    expected = {Phase.TAKEOFF: Phase.TRACK if t_ref >= tr.takeoff_s else None,
+                Phase.TRACK: Phase.LAND if t_ref >= tr.land_at_s else None}.get(phase)
+    assert advance(phase, t_ref, tr) is expected
+
+
+@pytest.mark.parametrize(("t_ref", "on_ground", "z_m", "over"), [
+    (9.9, True, 0.0, False),  # before the landing's end: never
+    (10.0, True, -1.0, True),  # the vehicle's ON_GROUND
+    (10.0, False, 0.0, False),  # on the floor: waits LANDED_WAIT_S for the ON_GROUND
+    (10.0 + LANDED_WAIT_S, False, LANDED_Z_M + 0.01, True),
+    (10.0 + LANDED_WAIT_S, False, LANDED_Z_M - 0.01, False),  # still in the air
+    (10.0 + LANDED_WAIT_S, False, None, False),  # no pose
+])
+def test_a_landing_is_over_on_the_ground(t_ref, on_ground, z_m, over):
+    assert landing_over(t_ref, 10.0, on_ground, z_m) is over
+
+
+_IN_BOX = np.array([0.0, 0.0, -1.0])
+_OUT_OF_BOX = np.array([0.0, 0.0, -3.5])  # above the geofence's ceiling (NED z > -3 m)
+
+
+@settings(max_examples=400)
+@given(phase=hst.sampled_from(Phase), silent_s=hst.floats(0.0, 3.0),
+       age_s=hst.floats(0.0, 2.0) | hst.just(math.inf), since_disagreed_s=hst.floats(0.0, 2.0),
+       position=hst.sampled_from([_IN_BOX, _OUT_OF_BOX, None]))
+def test_each_failsafe_fires_when_and_only_when_its_condition_holds(
+        phase, silent_s, age_s, since_disagreed_s, position):
+    """In the flying phases, in this order: the link's silence, the mocap's (disagreement if a
+    disagreeing frame came within the timeout), the geofence (takeoff and track only)."""
+    now, limits = 100.0, _CFG.flight
+    trigger = check(_CFG, phase, now, silent_s, age_s, now - since_disagreed_s, position)
+    flying = phase in (Phase.TAKEOFF, Phase.TRACK, Phase.LAND)
+    link_lost = flying and silent_s > _CFG.link.link_timeout_s
+    mocap_lost = flying and not link_lost and age_s > limits.mocap_timeout_s
+    outside = (phase in (Phase.TAKEOFF, Phase.TRACK) and not link_lost and not mocap_lost
+               and position is _OUT_OF_BOX)
+    kind = None if trigger is None else trigger.kind
+    assert (kind == "link_lost") is link_lost
+    assert (kind in ("mocap_timeout", "mocap_disagreement")) is mocap_lost
+    assert (kind == "geofence") is outside
+    if mocap_lost:
+        disagreed = since_disagreed_s <= limits.mocap_timeout_s
+        assert kind == ("mocap_disagreement" if disagreed else "mocap_timeout")
+    actions = {"link_lost": Action.VEHICLE_FAILSAFE, "mocap_timeout": Action.VEHICLE_LAND_MODE,
+               "mocap_disagreement": Action.VEHICLE_LAND_MODE,
+               "geofence": Action.CONTROLLED_LANDING}
+    if trigger is not None:
+        assert trigger.action is actions[kind] and "\n" not in trigger.reason
+
+
+@pytest.mark.parametrize(("armed", "silent_s", "since_land_s", "lost_at", "heartbeat_t", "seen"), [
+    (False, 9.0, 99.0, None, None, VehicleLand.DISARMED),  # its disarm ends it, first
+    (True, VEHICLE_GONE_S + 0.1, 0.0, 1.0, None, VehicleLand.SILENT),
+    (True, 0.0, VEHICLE_LAND_WAIT_S + 0.1, None, 50.0, VehicleLand.TIMED_OUT),
+    (True, 1.1, 1.0, None, 48.0, VehicleLand.LINK_LOST),  # over link.link_timeout_s: once
+    (True, 1.1, 1.0, 49.0, 48.0, None),  # already lost
+    (True, 0.1, 1.0, 49.0, 49.9, VehicleLand.LINK_BACK),  # a HEARTBEAT since the loss
+    (True, 0.1, 1.0, None, 49.9, None),
+])
+def test_the_vehicles_own_landing_is_watched(armed, silent_s, since_land_s, lost_at,
+                                             heartbeat_t, seen):
+    now = 50.0
+    assert vehicle_land_check(_CFG, now, armed, silent_s, heartbeat_t, now - since_land_s,
+                              lost_at) is seen
+
+
+def _frame(t: float, x: float) -> PoseFrame:
+    return PoseFrame(t, t + 0.02, np.array([x, 0.0, -1.0]), np.eye(3),
+                     np.array([1.0, 0.0, 0.0, 0.0]))
+
+
+def test_frames_that_wait_are_fused_in_order_and_counted_late():
+    intake = MocapIntake(_CFG.estimator, lambda *a, **k: None)
+    for k in range(3):
+        intake.put(_frame(0.01 * k, 0.001 * k))
+    fresh = asyncio.run(intake.receive(1.0))
+    assert fresh is intake.frame and fresh.t_capture == 0.02
+    assert intake.late == 2 and intake.kf.t == 0.02
+    assert asyncio.run(intake.receive(1e-3)) is None  # none within the period
+
+
+def test_a_control_step_logs_its_row_by_name():
+    sent = []
+
+    def send(thrust, rates):
+        sent.append((thrust, rates))
+        return rate_setpoint(_CFG.vehicle, thrust, rates)
+
+    step = ControlStep(_CFG, send, clock=lambda: 10.004)
+    step.hold(9.0)
+    frame = _frame(9.98, 0.2)
+    kf = kf_init(frame.t_capture, frame.position, _CFG.estimator)
+    hover = Hover((0.2, 0.0, -1.0))
+    result = step.step(5.0, 10.0, frame, kf, frame, None, None, hover)
+    row = dict(zip(CONTROL.columns, result.row, strict=True))
+    assert (row["t"], row["t_send_s"]) == (5.0, pytest.approx(5.004))
+    assert (row["t_capture_s"], row["t_receive_s"]) == (pytest.approx(4.98), pytest.approx(5.0))
+    assert [row[f"p_{a}"] for a in "xyz"] == [0.2, 0.0, -1.0]
+    assert row["thrust_cmd_N"] == sent[0][0] and row["h"] in (-1.0, 1.0)
+    assert step.latency.count == 1 and len(step.history) == 2
+
+
+def test_no_class_of_the_flight_is_over_150_lines():
+    """Issue 10: the flight split into parts that each fit on a page or two."""
+    sizes = {f"{path.name}:{node.name}": node.end_lineno - node.lineno + 1
+             for path in sorted(Path("gcs_hybrid/flight").glob("*.py"))
+             for node in ast.walk(ast.parse(path.read_text()))
+             if isinstance(node, ast.ClassDef)}
+    assert {name: n for name, n in sizes.items() if n > 150} == {}
