@@ -61,8 +61,8 @@ CONVERGED_M = 0.12
 GS_LANDING_DRIFT_M = 0.2
 GS_LANDING_DRIFT_LATENCY_M = {0.05: 0.2, 0.2: 0.6}
 #: Vertical speed at touchdown [m/s]: the C4 landing touches at 0.02-0.17 m/s; with latency the
-#: vehicle hovers just above the floor and the forced disarm within 5 cm of it (flight.py
-#: _LANDED_Z_M) drops it: a 5 cm free fall is 0.99 m/s (measured 0.57-0.65 m/s).
+#: vehicle hovers just above the floor and the forced disarm within 5 cm of it (flight/phases.py
+#: LANDED_Z_M) drops it: a 5 cm free fall is 0.99 m/s (measured 0.57-0.65 m/s).
 TOUCHDOWN_SPEED_M_S = 1.2
 #: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its 1 s
 #: offboard-loss timeout, then brakes to its stopping point and holds it (it has a position from

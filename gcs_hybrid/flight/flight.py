@@ -11,7 +11,7 @@ sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, 
 - outside the ``flight.geofence_*`` box: a controlled landing where it is;
 - the vehicle silent for ``link.link_timeout_s`` (``link_lost``): setpoints stop and the vehicle's
   own offboard-loss failsafe lands it; the ground station waits for its disarm (it sees it if the
-  link comes back) and stops after ``_VEHICLE_GONE_S`` of silence;
+  link comes back) and stops after ``failsafes.VEHICLE_GONE_S`` of silence;
 - first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
 While the link is up, the landings of the ground station's failsafes are its own controlled
 landing; the vehicle's LAND is used only without a pose (mocap timeout) or without a link.
@@ -50,7 +50,7 @@ from gcs_hybrid.flight.response import Response
 from gcs_hybrid.flight.uplink import Uplink
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
-from gcs_hybrid.mocap.mavlink_source import MocapSourceError
+from gcs_hybrid.mocap.mavlink_source import MocapSourceError, PoseFrame
 from gcs_hybrid.runlog.flight_log import FlightLog
 from gcs_hybrid.runlog.schema import CONTROL
 
@@ -203,7 +203,7 @@ class Flight:
             elif self.phases.phase is Phase.LAND:
                 await self.response.end_landing(t_ref)
 
-    def _control(self, now: float, fresh: Any) -> None:
+    def _control(self, now: float, fresh: PoseFrame | None) -> None:
         frame, kf, state = self.intake.frame, self.intake.kf, self.conn.telemetry.state
         step = self.control.step(self.ctx.t_start, now, frame, kf, fresh,
                                  self.conn.timesync.one_way_s, state.rates, self.course.at)

@@ -22,7 +22,7 @@ class OperatorSignals:
     name (``first``); ``task`` is cancelled by one before the takeoff."""
 
     def __init__(self, ctx: Context, phases: Phases, course: Course, response: Response,
-                 task: asyncio.Task) -> None:
+                 task: asyncio.Task | None) -> None:
         self.ctx, self.phases, self.course, self.response = ctx, phases, course, response
         self.task = task
         self.count = 0
