@@ -35,7 +35,7 @@ from gcs_hybrid.estimation.actuator_model import (
 )
 from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
 from gcs_hybrid.estimation.prediction import BatchHistory, predict_batch
-from gcs_hybrid.estimation.view import controller_view
+from gcs_hybrid.estimation.view import View, controller_view
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
 from gcs_hybrid.rotations import quat_to_matrix
@@ -143,15 +143,15 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
 
 def _controller_view(cfg: Config, state: PlantState, frame: MocapFrame | None,
                      kf: KalmanState | None, history: deque[ActuatorState], t: float,
-                     truth: bool) -> tuple[np.ndarray, ...] | None:
+                     truth: bool) -> View | None:
     """(p, v, R, w) as the controller sees them at time t (the true state, or
     :func:`controller_view` of the filter with the true rate as telemetry), or None before the
     first frame."""
     if truth:
-        return state.p, state.v, state.R, state.w
+        return View(state.p, state.v, state.R, state.w)
     if frame is None or kf is None:
         return None
-    return tuple(controller_view(cfg, kf, frame.rotation, frame.t_capture, t, history, state.w))
+    return controller_view(cfg, kf, frame.rotation, frame.t_capture, t, history, state.w)
 
 
 def _log(out: np.ndarray, t: float | np.ndarray, truth: tuple, pd: np.ndarray, ctrl: tuple,
