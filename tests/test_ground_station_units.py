@@ -1,5 +1,6 @@
-"""The ground station's pure pieces: modes, setpoints, link budget, time sync, flight log, and
-its reading of the plant's HEARTBEAT."""
+"""The ground station's pure pieces: modes, setpoints, link budget, time sync, flight log, its
+reading of the plant's HEARTBEAT; and the flight's parts (phases, failsafe monitor, mocap intake,
+control step) with injected times."""
 
 from __future__ import annotations
 
