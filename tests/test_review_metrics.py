@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.review.metrics import (
-    Phase,
+    PhaseSpan,
     convergence_time,
     phases,
     run_metrics,
@@ -142,4 +142,4 @@ def test_sequence_losses_count_gaps_across_the_8_bit_wrap():
 def test_a_phase_named_end_only_closes_the_previous_one():
     events = [{"t": 0.0, "event": "phase", "phase": "flight"},
               {"t": 9.0, "event": "phase", "phase": "end"}]
-    assert phases(events, 9.5) == [Phase("flight", 0.0, 9.0)]
+    assert phases(events, 9.5) == [PhaseSpan("flight", 0.0, 9.0)]

@@ -36,7 +36,7 @@ SETTLE_S = 10.0
 
 
 @dataclass(frozen=True)
-class Phase:
+class PhaseSpan:
     """A phase of the flight from its ``phase`` event to the next (or the end of the log) [s]."""
 
     name: str
@@ -84,7 +84,7 @@ class MessageRate:
     rate_hz: float | None
 
 
-def phases(events: list[dict], t_end: float) -> list[Phase]:
+def phases(events: list[dict], t_end: float) -> list[PhaseSpan]:
     """The ``phase`` events as spans; a phase named ``end`` only closes the one before it; the
     last phase ends at ``t_end`` [s], or where it starts if that is later (a phase entered after
     the last control row, such as ``disarmed``)."""
@@ -93,7 +93,7 @@ def phases(events: list[dict], t_end: float) -> list[Phase]:
     out = []
     for i, (t, name) in enumerate(marks):
         if name != "end":
-            out.append(Phase(name, t, marks[i + 1][0] if i + 1 < len(marks) else max(t_end, t)))
+            out.append(PhaseSpan(name, t, marks[i + 1][0] if i + 1 < len(marks) else max(t_end, t)))
     return out
 
 
