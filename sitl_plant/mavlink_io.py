@@ -33,7 +33,7 @@ from gcs_hybrid.config import LinkFaultConfig
 from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
 from gcs_hybrid.mavlink.signing import enable_signing
-from gcs_hybrid.mavlink.tlog import TlogWriter
+from gcs_hybrid.runlog.tlog import TlogWriter
 
 #: Receive buffer asked of the OS for the vehicle's sockets [bytes] (the OS may cap it).
 _RCVBUF = 1 << 22

@@ -31,8 +31,8 @@ from gcs_hybrid.config import Config, ConfigError
 from gcs_hybrid.estimation.actuator_model import clip_command
 from gcs_hybrid.flight.priority import raised_priority
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
-from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.runlog.schema import STATE
+from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.runlog.writer import CsvWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind

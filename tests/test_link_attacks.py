@@ -23,7 +23,7 @@ from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import encode_frame
 from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.signing import enable_signing
-from gcs_hybrid.mavlink.tlog import TlogWriter
+from gcs_hybrid.runlog.tlog import TlogWriter
 from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from tests.sitl_support import LOOPBACK, GroundStation, free_udp_port, is_armed, plant_process
 

@@ -26,9 +26,9 @@ from gcs_hybrid.config import (
 )
 from gcs_hybrid.mavlink.frames import decode_datagram
 from gcs_hybrid.mavlink.setpoints import thrust_newtons
-from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.mocap.forward import odometry, vision_position_estimate
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix
+from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, RatePlant, make_plant
 from gcs_hybrid.sim.mocap import MocapFrame
 from gcs_hybrid.sim.wind import Wind

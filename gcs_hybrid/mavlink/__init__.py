@@ -3,9 +3,10 @@
 Data path: mocap -> estimation -> control -> **mavlink** (the command goes out as a setpoint;
 telemetry and acknowledgements come back). ``link`` is the connection (serial, UDP, TCP on the
 asyncio loop, GCS HEARTBEAT, :class:`MavlinkLink`), reading through the ``frames`` reader,
-with ``signing`` and the ``tlog`` writer; ``commands`` (COMMAND_LONG with ACK, retries),
+with ``signing``, parsing its URL with ``endpoint``, writing what it carries to a tlog
+(:mod:`gcs_hybrid.runlog.tlog`); ``commands`` (COMMAND_LONG with ACK, retries),
 ``timesync`` (round trip and clock offset), ``vehicle_state`` (mode, armed, rates, landed
 state), ``setpoints`` (SET_ATTITUDE_TARGET from a command), ``autopilot`` (PX4 and ArduPilot
 modes), ``budget`` (bytes per second against a radio). The SITL vehicle shares ``frames``,
-``signing``, ``tlog`` and the thrust map of ``setpoints``.
+``signing``, ``endpoint``, the PX4 modes of ``autopilot`` and the thrust map of ``setpoints``.
 """

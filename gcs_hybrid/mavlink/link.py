@@ -35,7 +35,7 @@ from gcs_hybrid.errors import LinkError  # noqa: E402
 from gcs_hybrid.mavlink.endpoint import Kind  # noqa: E402
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame  # noqa: E402
 from gcs_hybrid.mavlink.signing import SigningKeyError, enable_signing, read_signing_key  # noqa: E402
-from gcs_hybrid.mavlink.tlog import TlogWriter  # noqa: E402
+from gcs_hybrid.runlog.tlog import TlogWriter  # noqa: E402
 
 #: handler(msg) -> None if taken (or of no concern to it), else why it refused the message (a
 #: reason counted in ``LinkStats.rejected``: a well-formed frame whose content is not credible).

@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.mavlink.tlog import TlogWriter
 from gcs_hybrid.runlog.run_dir import write_config, write_summary
+from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.runlog.writer import FLUSH_S, CsvWriter, JsonLinesWriter
 
 
