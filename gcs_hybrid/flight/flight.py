@@ -44,7 +44,7 @@ from gcs_hybrid.flight.course import Course
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.operator import OperatorSignals
 from gcs_hybrid.flight.phases import Phase, Phases, advance
-from gcs_hybrid.flight.preflight import failed_check
+from gcs_hybrid.flight.preflight import preflight_checks
 from gcs_hybrid.flight.priority import raised_priority
 from gcs_hybrid.flight.report import Report
 from gcs_hybrid.flight.response import FailsafeResponse
@@ -122,8 +122,7 @@ class Flight:
             pump = asyncio.get_running_loop().create_task(self._pump())
             self.phases.start()
             self.ctx.event("preflight", check="priority", text=priority)
-            if (failed := await failed_check(self.ctx, self.conn)) is not None:
-                raise FlightError(failed)
+            await preflight_checks(self.ctx, self.conn)
             await self._wait_mocap()
             await self._arm()
             await self._fly()

@@ -6,15 +6,16 @@ from __future__ import annotations
 import asyncio
 from collections import Counter
 
+from gcs_hybrid.errors import FlightError
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.mavlink.autopilot import guid_options_take_thrust
 from gcs_hybrid.mavlink.budget import downlink_Bps, link_budget
 from gcs_hybrid.reference.feasibility import require_feasible
 
 
-async def failed_check(ctx: Context, conn: Connections) -> str | None:
-    """Run the checks; the first that fails, as its one-line message (None: all passed). An
-    infeasible reference raises (:func:`gcs_hybrid.reference.feasibility.require_feasible`)."""
+async def preflight_checks(ctx: Context, conn: Connections) -> None:
+    """Run the checks; the first that fails raises its one-line :class:`FlightError` (an
+    infeasible reference: :func:`gcs_hybrid.reference.feasibility.require_feasible`'s error)."""
     cfg, link = ctx.cfg, conn.link
     require_feasible(cfg)
     hb = await link.wait_vehicle()
@@ -23,8 +24,8 @@ async def failed_check(ctx: Context, conn: Connections) -> str | None:
     if cfg.link.autopilot == "ardupilot":
         value = await conn.commander.read_param("GUID_OPTIONS")
         if not guid_options_take_thrust(value):
-            return (f"GUID_OPTIONS = {int(value)}: bit 3 (thrust as thrust) is not set; "
-                    f"ArduPilot would read the thrust field as a climb rate")
+            raise FlightError(f"GUID_OPTIONS = {int(value)}: bit 3 (thrust as thrust) is not set; "
+                              f"ArduPilot would read the thrust field as a climb rate")
     received0, t0 = Counter(link.stats.received), ctx.clock()
     await asyncio.sleep(1.0)  # the TIMESYNC exchange settles; downlink measured meanwhile
     down = downlink_Bps(link.stats.received - received0, ctx.clock() - t0,
@@ -33,7 +34,6 @@ async def failed_check(ctx: Context, conn: Connections) -> str | None:
     ctx.say(budget.text())
     ctx.event("preflight", check="link_budget", verdict=budget.verdict, text=budget.text())
     if budget.verdict == "refuse":
-        return budget.text()
+        raise FlightError(budget.text())
     if budget.verdict == "warn":
         ctx.event("warning", text=budget.text())
-    return None
