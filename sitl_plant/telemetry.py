@@ -1,9 +1,9 @@
-"""The vehicle's MAVLink face, as PX4's: telemetry streams, and answers to what a ground
-station sends (COMMAND_LONG / COMMAND_INT, SET_ATTITUDE_TARGET, TIMESYNC, PING, HEARTBEAT, and
-forwarded mocap: ODOMETRY / VISION_POSITION_ESTIMATE).
+"""What the vehicle tells, as PX4 does: its telemetry streams and the messages a ground station
+may request (AUTOPILOT_VERSION, HOME_POSITION); :mod:`sitl_plant.input_handler` answers what a
+ground station sends.
 
-Pure: every method takes the vehicle time ``t`` [s] (since boot: ``time_boot_ms`` is t in ms,
-TIMESYNC.tc1 t in ns) and returns the messages to send; nothing here reads a clock or a socket.
+Pure: every method takes the vehicle time ``t`` [s] (since boot: ``time_boot_ms`` is t in ms)
+and returns the messages to send; nothing here reads a clock or a socket.
 
 Streams: HEARTBEAT 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_SAFETY_ARMED when
 armed, PX4 custom mode), SYS_STATUS, EXTENDED_SYS_STATE, ATTITUDE, ATTITUDE_QUATERNION,
@@ -13,19 +13,16 @@ MAV_CMD_SET_MESSAGE_INTERVAL.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.estimation.actuator_model import clip_command
-from gcs_hybrid.mavlink.commands import FORCE_DISARM
 from gcs_hybrid.rotations import quat_to_euler_zyx
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand
-from sitl_plant.commands import RejectedInputError, Setpoint, setpoint_from_attitude_target
-from sitl_plant.px4_state import Decision, FlightMode, Px4State, Result
+from sitl_plant.px4_state import Px4State
 
 #: PX4 v1.15.0 release: major << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE_OFFICIAL.
 FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
@@ -52,6 +49,11 @@ _STREAMS = {
     "ATTITUDE_TARGET": ("attitude_target_hz", mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET),
 }
 _STREAM_BY_ID = {msg_id: name for name, (_, msg_id) in _STREAMS.items()}
+#: What MAV_CMD_REQUEST_MESSAGE may ask for, by message id: the streams and a few more.
+_REQUESTABLE = {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: "AUTOPILOT_VERSION",
+                mavlink.MAVLINK_MSG_ID_HOME_POSITION: "HOME_POSITION",
+                mavlink.MAVLINK_MSG_ID_HEARTBEAT: "HEARTBEAT",
+                **_STREAM_BY_ID}
 
 
 @dataclass(frozen=True)
@@ -64,16 +66,6 @@ class Snapshot:
     load: float = 0.0
     uplink_drop_rate: float = 0.0
     errors_comm: int = 0
-
-
-@dataclass
-class Response:
-    """The outcome of one incoming message: ``reason`` None if acted on (else the counter key of
-    why it was ignored), the replies, and a new valid setpoint if it was one."""
-
-    reason: str | None = None
-    replies: list[mavlink.MAVLink_message] = field(default_factory=list)
-    setpoint: Setpoint | None = None
 
 
 class StreamSchedule:
@@ -100,17 +92,15 @@ class StreamSchedule:
         return out
 
 
-def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+def statustext(text: str, severity: int = mavlink.MAV_SEVERITY_INFO
+               ) -> mavlink.MAVLink_statustext_message:
+    """STATUSTEXT carrying ``text`` (cut to the message's 50 bytes)."""
+    return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
 
 
-def _optional(param: float) -> int:
-    """A COMMAND_LONG parameter a sender may leave unset (NaN, as MAVSDK does): 0 if so."""
-    return round(param) if math.isfinite(param) else 0
-
-
-class Telemetry:
-    """PX4's MAVLink behaviour over :class:`Px4State` for the vehicle ``cfg.vehicle``."""
+class StreamEncoder:
+    """PX4's telemetry over :class:`Px4State` for the vehicle ``cfg.vehicle``: the messages and
+    when each stream is due."""
 
     def __init__(self, cfg: Config, px4: Px4State, t0: float, home: np.ndarray) -> None:
         self.cfg = cfg
@@ -123,15 +113,9 @@ class Telemetry:
         self._map_x = np.asarray(cfg.vehicle.thrust_map_normalized)
         self._map_y = np.asarray(cfg.vehicle.thrust_map_fraction)
 
-    # -- outgoing ---------------------------------------------------------------------------
-
     def streams(self, t: float, snap: Snapshot) -> list[mavlink.MAVLink_message]:
         """The stream messages due at ``t``."""
         return [self.message(name, t, snap) for name in self.schedule.due(t)]
-
-    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO
-                   ) -> mavlink.MAVLink_statustext_message:
-        return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
 
     def message(self, name: str, t: float, snap: Snapshot) -> mavlink.MAVLink_message:
         """One stream message (by MAVLink name) describing ``snap`` at ``t``."""
@@ -183,114 +167,21 @@ class Telemetry:
                 round(t * 1e6))
         raise ValueError(f"message: no telemetry message {name!r}")
 
-    # -- incoming ---------------------------------------------------------------------------
+    @staticmethod
+    def requestable(msg_id: int) -> str | None:
+        """The name of the message MAV_CMD_REQUEST_MESSAGE may ask for by ``msg_id`` (or None)."""
+        return _REQUESTABLE.get(msg_id)
 
-    def _for_us(self, target_system: int) -> bool:
-        return target_system in (0, self.system_id)
-
-    def handle(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
-        """Answer one decoded message received at ``t``."""
-        kind = msg.get_type()
-        if kind == "SET_ATTITUDE_TARGET":
-            try:
-                sp = setpoint_from_attitude_target(
-                    self.cfg.vehicle, self.system_id, msg.target_system, msg.type_mask,
-                    (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate), msg.thrust)
-            except RejectedInputError as exc:
-                return Response(exc.reason)
-            self.px4.on_setpoint(t)
-            return Response(setpoint=sp)
-        if kind in ("COMMAND_LONG", "COMMAND_INT"):
-            if not self._for_us(msg.target_system):
-                return Response("other_target")
-            return self._command(t, msg, snap)
-        if kind == "TIMESYNC":
-            if msg.tc1 == 0:  # a request: answer with our time, echoing theirs
-                return Response(replies=[mavlink.MAVLink_timesync_message(
-                    round(t * 1e9), msg.ts1)])
-            return Response()
-        if kind == "PING":
-            if msg.target_system == 0:  # a request: echo it back to the sender
-                return Response(replies=[mavlink.MAVLink_ping_message(
-                    msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent())])
-            return Response() if self._for_us(msg.target_system) else Response("other_target")
-        if kind == "HEARTBEAT":
-            if msg.type == mavlink.MAV_TYPE_GCS:
-                self.px4.on_gcs_heartbeat(t)
-            return Response()
-        if kind in ("ODOMETRY", "VISION_POSITION_ESTIMATE"):
-            return self._position(t, msg)
-        return Response("unsupported_message")
-
-    def _position(self, t: float, msg: mavlink.MAVLink_message) -> Response:
-        """Forwarded mocap, as EKF2 fuses it: ODOMETRY in a local NED / FRD frame (position and
-        quaternion) or VISION_POSITION_ESTIMATE (position and Euler angles), all finite."""
-        if msg.get_type() == "ODOMETRY":
-            if msg.frame_id not in (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_FRD):
-                return Response("unsupported_frame")
-            values = (msg.x, msg.y, msg.z, *msg.q)
+    def set_interval(self, msg_id: int, interval_us: float, t: float) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL from ``t``: ``interval_us`` > 0 the period [us] (at most
+        500 Hz), 0 the configured rate, < 0 off. False if ``msg_id`` is not a stream."""
+        name = _STREAM_BY_ID.get(msg_id)
+        if name is None:
+            return False
+        if interval_us == 0:
+            key = _STREAMS[name][0]
+            rate = getattr(self.cfg.plant.telemetry, key)
         else:
-            values = (msg.x, msg.y, msg.z, msg.roll, msg.pitch, msg.yaw)
-        if not _finite(*values):
-            return Response("non_finite")
-        self.px4.position.on_position(t)
-        return Response()
-
-    def _command(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
-        cmd = msg.command
-        params = (msg.param1, msg.param2, msg.param3, msg.param4)  # unused ones may be NaN
-
-        def ack(result: int, reason: str | None = None, extra: list | None = None,
-                text: str | None = None) -> Response:
-            replies = [mavlink.MAVLink_command_ack_message(
-                cmd, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent())]
-            if text is not None:
-                severity = (mavlink.MAV_SEVERITY_INFO if result == Result.ACCEPTED
-                            else mavlink.MAV_SEVERITY_CRITICAL)
-                replies.append(self.statustext(text, severity))
-            return Response(reason, replies + (extra or []))
-
-        def decided(d: Decision) -> Response:
-            return ack(int(d.result), text=d.text)
-
-        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if params[0] not in (0.0, 1.0):
-                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
-            return decided(self.px4.request_arm(t, params[0] == 1.0,
-                                                _optional(params[1]) == FORCE_DISARM))
-        if cmd == mavlink.MAV_CMD_DO_SET_MODE:
-            if not _finite(params[0], params[1]):
-                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
-            if not int(params[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command",
-                           text="DO_SET_MODE: only PX4 custom modes are supported")
-            mode = FlightMode(int(params[1]), _optional(params[2]))
-            return decided(self.px4.request_mode(t, mode))
-        if cmd in (mavlink.MAV_CMD_REQUEST_MESSAGE,
-                   mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
-            msg_id = (mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
-                      if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES else params[0])
-            if not _finite(msg_id):
-                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
-            name = {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: "AUTOPILOT_VERSION",
-                    mavlink.MAVLINK_MSG_ID_HOME_POSITION: "HOME_POSITION",
-                    mavlink.MAVLINK_MSG_ID_HEARTBEAT: "HEARTBEAT",
-                    **_STREAM_BY_ID}.get(int(msg_id))
-            if name is None:
-                return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")
-            return ack(mavlink.MAV_RESULT_ACCEPTED, extra=[self.message(name, t, snap)])
-        if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if not _finite(params[0], params[1]):
-                return ack(mavlink.MAV_RESULT_DENIED, "non_finite")
-            name = _STREAM_BY_ID.get(int(params[0]))
-            if name is None:
-                return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")
-            interval_us = params[1]
-            if interval_us == 0:
-                key = _STREAMS[name][0]
-                rate = getattr(self.cfg.plant.telemetry, key)
-            else:
-                rate = 0.0 if interval_us < 0 else min(1e6 / interval_us, 500.0)
-            self.schedule.set_rate(name, rate, t)
-            return ack(mavlink.MAV_RESULT_ACCEPTED)
-        return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")
+            rate = 0.0 if interval_us < 0 else min(1e6 / interval_us, 500.0)
+        self.schedule.set_rate(name, rate, t)
+        return True

@@ -65,7 +65,7 @@ from gcs_hybrid.runlog.schema import CONTROL  # noqa: E402
 from gcs_hybrid.sim.dynamics import make_plant  # noqa: E402
 from sitl_plant.commands import MOTORS_OFF  # noqa: E402
 from sitl_plant.px4_state import FlightMode, Px4State, Result  # noqa: E402
-from sitl_plant.telemetry import Snapshot, Telemetry  # noqa: E402
+from sitl_plant.telemetry import Snapshot, StreamEncoder  # noqa: E402
 
 
 def test_px4_modes_round_trip_through_the_heartbeat_encoding():
@@ -167,7 +167,7 @@ def test_mavlink_heartbeat_constants_match_what_the_plant_sends():
     commander is in, for each mode the ground station asks for (OFFBOARD) or reacts to (LAND)."""
     cfg = config_from_dict({})
     px4 = Px4State(cfg.plant.offboard_loss_timeout_s, landed=True)
-    plant = Telemetry(cfg, px4, 0.0, home=np.zeros(3))
+    plant = StreamEncoder(cfg, px4, 0.0, home=np.zeros(3))
     snap = Snapshot(make_plant(cfg.vehicle, cfg.plant).state, MOTORS_OFF)
     tx = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id, srcComponent=1)
     rx = mavlink.MAVLink(None)

@@ -56,7 +56,7 @@ LAND_MARGIN_M = 0.1
 #: ... and touch down at most this fast, horizontally and vertically [m/s].
 TOUCHDOWN_HORIZONTAL_M_S = 0.5
 TOUCHDOWN_VERTICAL_M_S = 0.6
-#: The land detector's height [m] (sitl_plant.vehicle.TOUCH_HEIGHT_M).
+#: The land detector's height [m] (sitl_plant.vehicle_physics.TOUCH_HEIGHT_M).
 TOUCH_HEIGHT_M = 0.005
 
 

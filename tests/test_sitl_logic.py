@@ -39,6 +39,7 @@ from sitl_plant.commands import (
     setpoint_from_attitude_target,
     stopping_point,
 )
+from sitl_plant.input_handler import InputHandler
 from sitl_plant.mavlink_io import DelayLine, InputCounts
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, to_output_frame
 from sitl_plant.px4_state import (
@@ -53,7 +54,7 @@ from sitl_plant.px4_state import (
     Result,
 )
 from sitl_plant.realtime import DeadlineStats
-from sitl_plant.telemetry import Snapshot, Telemetry
+from sitl_plant.telemetry import Snapshot, StreamEncoder
 
 VEHICLE = VehicleConfig()
 
@@ -200,11 +201,11 @@ def test_a_forwarded_position_is_valid_for_position_valid_s_after_the_last_one()
     assert aiding.valid(1.0) and aiding.valid(6.0) and not aiding.valid(6.01)
 
 
-def _telemetry() -> Telemetry:
+def _telemetry() -> InputHandler:
     cfg = Config()
     px4 = Px4State(1.0, landed=True, gcs_timeout_s=cfg.plant.gcs_timeout_s,
                    position_valid_s=cfg.plant.position_valid_s)
-    return Telemetry(cfg, px4, 0.0, home=np.zeros(3))
+    return InputHandler(cfg, px4, StreamEncoder(cfg, px4, 0.0, home=np.zeros(3)))
 
 
 def test_forwarded_odometry_and_vision_position_give_a_position_non_finite_ones_do_not() -> None:

@@ -1,0 +1,69 @@
+"""What the vehicle talks on: its MAVLink link (UDP, or the emulated serial radio; signed if
+``plant.signing_key_file`` is set) and the mocap system's ATT_POS_MOCAP datagrams."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.config import Config
+from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
+from gcs_hybrid.runlog.tlog import TlogWriter
+from gcs_hybrid.sim.dynamics import PlantState
+from sitl_plant.mavlink_io import UdpSocket, VehicleLink
+from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
+from sitl_plant.serial_port import SerialPort, open_transport
+
+
+class VehiclePorts:
+    """The link (its frames logged to ``tlog``) and the mocap socket, open.
+
+    ``unix_time(t)`` maps vehicle time [s] to Unix time (signing time stamps);
+    ``vehicle_time(monotonic_s)`` maps an arrival's kernel time stamp to vehicle time.
+    """
+
+    def __init__(self, cfg: Config, tlog: TlogWriter, unix_time: Callable[[float], float],
+                 vehicle_time: Callable[[float], float]) -> None:
+        try:
+            key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
+                   else None)
+        except SigningKeyError as exc:
+            raise SigningKeyError(f"plant.signing_key_file: {exc}") from None
+        transport = open_transport(cfg.plant)
+        #: The emulated radio when the link is serial (its downlink is released every step).
+        self.radio = transport if isinstance(transport, SerialPort) else None
+        self.link = VehicleLink(transport, cfg.plant.system_id, cfg.plant.link, tlog,
+                                unix_time, signing_key=key, vehicle_time=vehicle_time)
+        self.mocap = MocapStream(cfg.mocap, 0.0)
+        self._mocap_frame = cfg.mocap.output_frame
+        self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint())
+        self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
+                                         srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
+        self.mocap_sent = 0
+
+    def send_mocap(self, t: float, state: PlantState) -> None:
+        """The mocap captures of ``state`` due by vehicle time ``t`` [s], sent."""
+        self.mocap.on_step(state)
+        for frame in self.mocap.due(t):
+            msg = att_pos_mocap(frame, self._mocap_frame)
+            self.mocap_sock.send(bytes(msg.pack(self.mocap_mav)))
+            self.mocap_mav.seq = (self.mocap_mav.seq + 1) % 256
+            self.mocap_sent += 1
+
+    def counts(self) -> dict[str, object]:
+        """Input and its rejections, link faults, output and mocap, counted."""
+        mocap = self.mocap.emulator.stats
+        return {
+            "input": self.link.counts.as_dict(),
+            "uplink_lost": self.link.uplink.lost,
+            "downlink_lost": self.link.downlink.lost,
+            "messages_sent": self.link.messages_sent,
+            "send_errors": self.link.sock.send_errors + self.mocap_sock.send_errors,
+            "mocap": {"sent": self.mocap_sent, "dropped_random": mocap.dropped_random,
+                      "dropped_scheduled": mocap.dropped_scheduled},
+        }
+
+    def close(self) -> None:
+        self.link.sock.close()
+        self.mocap_sock.close()
