@@ -1,0 +1,148 @@
+"""The link's transport, one port per kind of endpoint (pymavlink opens the connection): a byte
+stream (serial, TCP), UDP out, and UDP in answering one peer.
+
+Under a flood, each readable callback reads a bounded amount (the rest waits in the kernel's
+buffer), so the loop's other tasks (control, mocap) keep their rate. On ``udpin`` a port answers
+one peer: the address of the first frame accepted; datagrams from another address are dropped
+unread (``other_address``) until the peer has been silent for ``link.link_timeout_s``.
+
+A port hands what it read to the link's :class:`~gcs_hybrid.mavlink.inbox.Inbox` in two steps,
+``decode`` then ``deliver``, so that the udpin peer is locked before a handler answers.
+"""
+
+from __future__ import annotations
+
+import os
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
+
+from pymavlink import mavutil  # noqa: E402
+
+from gcs_hybrid.config import LinkConfig  # noqa: E402
+from gcs_hybrid.errors import LinkError  # noqa: E402
+from gcs_hybrid.mavlink.endpoint import Kind  # noqa: E402
+from gcs_hybrid.mavlink.inbox import Inbox  # noqa: E402
+from gcs_hybrid.mavlink.stats import LinkStats  # noqa: E402
+
+#: Datagrams read per readable callback at most (UDP).
+MAX_DATAGRAMS_PER_CALLBACK = 64
+#: Bytes read per readable callback at most (serial, TCP).
+MAX_STREAM_BYTES_PER_CALLBACK = 16384
+#: Longest UDP payload read [bytes].
+_MAX_DATAGRAM = 65535
+
+
+def open_connection(cfg: LinkConfig) -> mavutil.mavfile:
+    """A pymavlink connection for ``cfg.url`` (a serial device, or pymavlink's URL)."""
+    endpoint = cfg.endpoint()
+    try:
+        if endpoint.kind is Kind.SERIAL:
+            return mavutil.mavlink_connection(endpoint.device, baud=endpoint.baud,
+                                              dialect="common", source_system=cfg.source_system,
+                                              source_component=cfg.source_component)
+        return mavutil.mavlink_connection(str(endpoint), dialect="common", retries=0,
+                                          source_system=cfg.source_system,
+                                          source_component=cfg.source_component)
+    except (OSError, ValueError) as exc:
+        raise LinkError(f"link.url {cfg.url}: cannot open ({exc})") from None
+
+
+class Port(ABC):
+    """A pymavlink connection read a bounded amount per readable callback (``on_readable``)."""
+
+    #: The one peer answered (udpin only; None elsewhere, and before the first frame accepted).
+    peer: tuple[str, int] | None = None
+
+    def __init__(self, conn: mavutil.mavfile, inbox: Inbox, stats: LinkStats) -> None:
+        self.conn, self.inbox, self.stats = conn, inbox, stats
+
+    @abstractmethod
+    def on_readable(self) -> None:
+        """Read what is waiting, up to a bound (the rest waits for the next callback)."""
+
+    def write(self, frame: bytes) -> bool:
+        """Send ``frame``; whether it went out."""
+        self.conn.write(frame)
+        return True
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class StreamPort(Port):
+    """Serial and TCP: a byte stream."""
+
+    def on_readable(self) -> None:
+        try:
+            data = self.conn.recv(MAX_STREAM_BYTES_PER_CALLBACK)
+        except OSError:
+            self.stats.rejected["read_error"] += 1
+            return
+        self.stats.bytes_in += len(data)
+        self.inbox.deliver(self.inbox.decode(data, datagram=False))
+
+
+class DatagramPort(Port):
+    """UDP out: datagrams to the configured address, replies taken on the same socket."""
+
+    def on_readable(self) -> None:
+        for _ in range(MAX_DATAGRAMS_PER_CALLBACK):
+            try:
+                data, addr = self.conn.port.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return
+            except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
+                continue
+            self._on_datagram(data, addr)
+
+    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.stats.bytes_in += len(data)
+        self.inbox.deliver(self.inbox.decode(data, datagram=True))
+
+
+class UdpinPort(DatagramPort):
+    """UDP in: answers one peer, the address of the first frame accepted, until it has been
+    silent for ``timeout_s`` [s of ``clock``]."""
+
+    def __init__(self, conn: mavutil.mavfile, inbox: Inbox, stats: LinkStats,
+                 clock: Callable[[], float], timeout_s: float) -> None:
+        super().__init__(conn, inbox, stats)
+        self.clock, self.timeout_s = clock, timeout_s
+        self._peer_heard = 0.0  #: clock time the peer was last accepted from
+
+    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.stats.bytes_in += len(data)
+        now = self.clock()
+        if (self.peer is not None and addr != self.peer
+                and now - self._peer_heard <= self.timeout_s):
+            self.stats.rejected["other_address"] += 1  # a datagram, not read further
+            return
+        messages = self.inbox.decode(data, datagram=True)
+        if messages:
+            self.peer, self._peer_heard = addr, now
+        self.inbox.deliver(messages)
+
+    def write(self, frame: bytes) -> bool:
+        """Send ``frame`` to the peer (nothing before a frame was accepted from it)."""
+        if self.peer is None:
+            return False
+        try:
+            self.conn.port.sendto(frame, self.peer)
+        except OSError:
+            self.stats.send_errors += 1
+            return False
+        return True
+
+
+def open_port(cfg: LinkConfig, inbox: Inbox, stats: LinkStats,
+              clock: Callable[[], float]) -> Port:
+    """The port for ``cfg.url`` handing what it reads to ``inbox``; LinkError if it cannot open."""
+    conn = open_connection(cfg)
+    kind = cfg.endpoint().kind
+    if kind is Kind.UDPIN:
+        return UdpinPort(conn, inbox, stats, clock, cfg.link_timeout_s)
+    if kind is Kind.UDPOUT:
+        return DatagramPort(conn, inbox, stats)
+    return StreamPort(conn, inbox, stats)
