@@ -88,8 +88,8 @@ class Flight:
         self.conn = conn
         self.uplink = Uplink(self.ctx, conn.link)
         self.control = ControlStep(self.cfg, self.uplink.setpoint, self.clock)
-        self.response = FailsafeResponse(self.ctx, conn, self.phases, self.course, self.intake,
-                                 self.uplink)
+        self.response = FailsafeResponse(self.ctx, conn, self.phases, self.course,
+                                         self.intake, self.uplink)
         self.operator = OperatorSignals(self.ctx, self.phases, self.course, self.response, task)
         self.report = Report(self.ctx, conn, self.course, self.intake, self.control,
                              self.response, self.operator)
