@@ -27,6 +27,10 @@ class SigningKeyError(GcsError):
     """A key file that is missing or not a 32-byte key (one-line message naming the file)."""
 
 
+class KernelBuildError(GcsError):
+    """The C compiler found for the control kernel failed on it (the message: its first line)."""
+
+
 class LinkError(GcsError):
     """The link could not be opened, or the vehicle does not answer (one-line message)."""
 

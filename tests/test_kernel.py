@@ -14,6 +14,7 @@ from gcs_hybrid.control import oracle
 from gcs_hybrid.control.controller import ControllerState, control_law
 from gcs_hybrid.control.kernel import NG, NX, NY, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
+from gcs_hybrid.errors import GcsError, KernelBuildError
 from gcs_hybrid.rotations import E3, quat_from_rotation, random_rotation, rotation_from_vector
 from tests.randomstates import random_reference, random_state
 
@@ -219,3 +220,17 @@ def test_without_a_c_compiler_casadis_own_evaluation_gives_the_same_numbers(leve
     one = np.empty(NY)
     vm.flow(x[0], g, one)
     assert _rel(one, theirs[0]) < 1e-12
+
+
+def test_a_c_compiler_that_fails_gives_one_line_naming_it(tmp_path, monkeypatch):
+    from gcs_hybrid.control import kernel as kmod
+
+    broken = tmp_path / "broken-cc"
+    broken.write_text("#!/bin/sh\necho 'cc: fatal error: no input files' >&2\n"
+                      "echo 'compilation terminated.' >&2\nexit 4\n")
+    broken.chmod(0o755)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    with pytest.raises(KernelBuildError, match=r"broken-cc failed \(status 4\): cc: fatal error"
+                                               r": no input files; set CC") as err:
+        kmod._build_library("kinematic", "atan", str(broken))
+    assert isinstance(err.value, GcsError) and "\n" not in str(err.value)

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.control import flow_map as fm
+from gcs_hybrid.errors import KernelBuildError
 
 #: The kernel's input vector x: (name, size). R and R_d are row-major 3x3.
 INPUTS = (("p0", 3), ("v0", 3), ("z", 3), ("b1", 3), ("b2", 3), ("R", 9), ("w", 3),
@@ -232,8 +233,10 @@ def _build_library(level: str, saturation: str, cc: str) -> Path:
         proc = subprocess.run([cc, "-O2", "-fPIC", "-shared", "-o", str(out), str(src), "-lm"],
                               capture_output=True, text=True, check=False)
         if proc.returncode != 0:
-            raise RuntimeError(f"compiling the control kernel with {cc} failed: "
-                               f"{proc.stderr.strip()[:500]}")
+            first = (proc.stderr.strip().splitlines() or ["no message"])[0][:200]
+            raise KernelBuildError(f"compiling the control kernel with {cc} failed "
+                                   f"(status {proc.returncode}): {first}; set CC to a working C "
+                                   f"compiler")
         os.replace(out, lib)
     return lib
 
