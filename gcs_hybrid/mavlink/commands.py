@@ -4,14 +4,16 @@ bounded retries (arm, disarm, set mode)."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.errors import CommandError, LinkError
 from gcs_hybrid.mavlink.autopilot import Mode
-from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry
+
+if TYPE_CHECKING:  # annotations only: the SITL vehicle imports this without the asyncio link
+    from gcs_hybrid.mavlink.link import MavlinkLink
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in flight (PX4 and ArduPilot).
 #: pymavlink has no constant for it: the number is only in that parameter's description.

@@ -5,13 +5,15 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.mavlink.autopilot import heartbeat_mode, is_armed
-from gcs_hybrid.mavlink.link import MavlinkLink
+
+if TYPE_CHECKING:  # annotations only: the SITL vehicle imports this without the asyncio link
+    from gcs_hybrid.mavlink.link import MavlinkLink
 
 
 @dataclass
