@@ -116,6 +116,79 @@ class GainsConfig:
                self.saturation)
 
 
+@dataclass(frozen=True)
+class GeometricGainsConfig:
+    """Gains of the geometric tracking baseline on SE(3) (Lee, Leok, McClamroch 2010), per unit
+    mass, for the rate-input vehicle (``controller.kind: geometric``).
+
+    ``kx`` [1/s^2] and ``kv`` [1/s]: position and velocity gains of the thrust vector (Lee's
+    k_x / m, k_v / m); ``kR`` [1/s]: the rate command per unit attitude error e_R. With the
+    mQX's 1.5 Hz (9.4 rad/s) rate response, kR = 4 keeps the attitude loop below the pole and
+    kx = 4, kv = 4 (critically damped at 2 rad/s) the position loop below the attitude loop.
+    """
+
+    kx: float = 4.0
+    kv: float = 4.0
+    kR: float = 4.0
+
+    def validate(self, key: str) -> None:
+        for name in ("kx", "kv", "kR"):
+            _check(getattr(self, name) > 0, f"{key}.{name}", "a gain > 0", getattr(self, name))
+
+
+@dataclass(frozen=True)
+class CascadeGainsConfig:
+    """Gains of the PX4-style cascade baseline (``controller.kind: cascade``), named after the
+    PX4 parameters they mirror (multicopter position and attitude control; PX4's defaults in
+    brackets).
+
+    - ``xy_p`` / ``z_p`` [1/s]: MPC_XY_P (0.95) / MPC_Z_P (1.0), velocity setpoint per metre.
+    - ``xy_vel_p``, ``xy_vel_i``, ``xy_vel_d`` [1/s, 1/s^2, 1]: MPC_XY_VEL_P_ACC (1.8),
+      MPC_XY_VEL_I_ACC (0.4), MPC_XY_VEL_D_ACC (0.2), acceleration per velocity error.
+    - ``z_vel_p``, ``z_vel_i``, ``z_vel_d``: MPC_Z_VEL_P_ACC (4.0), MPC_Z_VEL_I_ACC (2.0),
+      MPC_Z_VEL_D_ACC (0.0).
+    - ``roll_p``, ``pitch_p``, ``yaw_p`` [1/s]: MC_ROLL_P (6.5), MC_PITCH_P (6.5), MC_YAW_P
+      (2.8), rate per radian of quaternion error. Kept: against the mQX's 1.5 Hz (9.4 rad/s)
+      rate response a 6.5 rad/s attitude loop keeps 55 deg of phase margin.
+    - ``tilt_max_deg``: MPC_TILTMAX_AIR (45 deg), the largest tilt the thrust vector may ask.
+
+    The horizontal gains are PX4's doubled (P, I; D kept): the paper's circle turns at 1 rad/s,
+    where PX4's default horizontal loop (about 1 rad/s) lags it by 96 mm RMS in lockstep;
+    doubled (about 2 rad/s, still a factor 3 below the attitude loop) it tracks at 23 mm.
+    """
+
+    xy_p: float = 1.9
+    z_p: float = 1.0
+    xy_vel_p: float = 3.6
+    xy_vel_i: float = 0.8
+    xy_vel_d: float = 0.2
+    z_vel_p: float = 4.0
+    z_vel_i: float = 2.0
+    z_vel_d: float = 0.0
+    roll_p: float = 6.5
+    pitch_p: float = 6.5
+    yaw_p: float = 2.8
+    tilt_max_deg: float = 45.0
+
+    def validate(self, key: str) -> None:
+        for name in ("xy_p", "z_p", "xy_vel_p", "z_vel_p", "roll_p", "pitch_p", "yaw_p"):
+            _check(getattr(self, name) > 0, f"{key}.{name}", "a gain > 0", getattr(self, name))
+        for name in ("xy_vel_i", "xy_vel_d", "z_vel_i", "z_vel_d"):
+            _check(getattr(self, name) >= 0, f"{key}.{name}", "a gain >= 0", getattr(self, name))
+        _check(0 < self.tilt_max_deg < 90, f"{key}.tilt_max_deg", "an angle in (0, 90) deg",
+               self.tilt_max_deg)
+
+    @property
+    def tilt_max_rad(self) -> float:
+        return math.radians(self.tilt_max_deg)
+
+
+#: The controllers ``controller.kind`` names: the hybrid law and the baselines.
+CONTROLLER_KINDS = ("hybrid", "geometric", "cascade", "discontinuous")
+#: The baselines that command body rates only (no torque for the torque-input plant).
+RATE_ONLY_KINDS = ("geometric", "cascade")
+
+
 #: Highest control rate [Hz] accepted. The loop is driven by mocap frames and runs the controller
 #: between them on prediction; on a 2-core machine flying the SITL vehicle it kept 100 Hz (99.6
 #: steps/s), but only 177 steps/s when asked for 200 Hz and 282 for 500 Hz: a rate above this
@@ -125,8 +198,14 @@ MAX_CONTROL_RATE_HZ = 100.0
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """How the controller runs: level, rate, initial logic variable, compensation."""
+    """How the controller runs: which law, level, rate, initial logic variable, compensation.
 
+    ``kind``: ``hybrid`` (the paper's law), or a baseline: ``geometric`` (Lee, Leok, McClamroch
+    2010), ``cascade`` (PX4-style), ``discontinuous`` (the hybrid law with h = sign(eta1), no
+    hysteresis). ``level``, ``h0`` and the hybrid gains apply to ``hybrid`` and
+    ``discontinuous``."""
+
+    kind: str = "hybrid"
     level: str = "full"
     rate_hz: float = 50.0
     h0: int = 1
@@ -142,6 +221,8 @@ class ControllerConfig:
     rate_source: str = "model"
 
     def validate(self, key: str) -> None:
+        _check(self.kind in CONTROLLER_KINDS, f"{key}.kind",
+               "'hybrid', 'geometric', 'cascade' or 'discontinuous'", self.kind)
         _check(self.level in ("kinematic", "full"), f"{key}.level", "'kinematic' or 'full'",
                self.level)
         _check(0 < self.rate_hz <= MAX_CONTROL_RATE_HZ, f"{key}.rate_hz",
@@ -671,6 +752,8 @@ class Config:
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     gains: GainsConfig = field(default_factory=GainsConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
+    geometric: GeometricGainsConfig = field(default_factory=GeometricGainsConfig)
+    cascade: CascadeGainsConfig = field(default_factory=CascadeGainsConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     mocap: MocapConfig = field(default_factory=MocapConfig)
@@ -686,6 +769,9 @@ class Config:
         _check(self.plant.model == "rate" or self.controller.level == "full", "plant.model",
                "'rate' unless controller.level is 'full' (only the full level gives a torque)",
                self.plant.model)
+        _check(self.plant.model == "rate" or self.controller.kind not in RATE_ONLY_KINDS,
+               "plant.model", f"'rate' for controller.kind {self.controller.kind!r} (it "
+               "commands body rates, no torque)", self.plant.model)
         if self.mocap_input.source == "mavlink":  # the url is read by that source only
             self.mocap_input.endpoint()
 

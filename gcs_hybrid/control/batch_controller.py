@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump
+from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump, sign_jump
 from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.control.path_lifting import lift_batch
@@ -46,10 +46,25 @@ def _common(cfgs: Sequence[Config], what: str, get: object) -> object:
     return values.pop()
 
 
+def elapsed(last_t: np.ndarray, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Time [s] from each flight's last update (``last_t`` (n,), NaN before its first) to its
+    update at ``t`` (for the rows ``idx``), 0 at a first update; a one-line ValueError when a
+    time does not advance."""
+    last = last_t[idx]
+    seen = ~np.isnan(last)
+    dt = np.where(seen, t - last, 0.0)
+    if np.any(seen & ~(dt > 0)):
+        i = int(idx[np.flatnonzero(seen & ~(dt > 0))[0]])
+        raise ValueError(f"t: flight {i}: expected a time after the previous update "
+                         f"({last_t[i]!r} s), got {t[np.searchsorted(idx, i)]!r}")
+    return dt
+
+
 class BatchHybridController:
     """n sampled-data hybrid controllers (one per config) advanced together.
 
-    All configs share ``controller.level`` and ``gains.saturation`` (one kernel); every numeric
+    All configs share ``controller.kind`` (hybrid or discontinuous: the jump rule),
+    ``controller.level`` and ``gains.saturation`` (one kernel); every numeric
     gain and vehicle constant may differ. ``update`` evaluates the flights marked ``active``;
     the others keep their state and last command."""
 
@@ -58,6 +73,8 @@ class BatchHybridController:
             raise ValueError("cfgs: expected at least one config")
         level = _common(cfgs, "controller.level", lambda c: c.controller.level)
         saturation = _common(cfgs, "gains.saturation", lambda c: c.gains.saturation)
+        kind = _common(cfgs, "controller.kind", lambda c: c.controller.kind)
+        self._sign = kind == "discontinuous"
         params = [ControlParams.from_config(c) for c in cfgs]
         n = len(cfgs)
         h = np.array([c.controller.h0 for c in cfgs] if h0 is None else list(h0), dtype=int)
@@ -112,13 +129,7 @@ class BatchHybridController:
     def _update_rows(self, idx: np.ndarray, t: np.ndarray, p: np.ndarray, v: np.ndarray,
                      R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> None:
         m = len(idx)
-        last = self._t[idx]
-        seen = ~np.isnan(last)
-        dt = np.where(seen, t - last, 0.0)
-        if np.any(seen & ~(dt > 0)):
-            i = int(idx[np.flatnonzero(seen & ~(dt > 0))[0]])
-            raise ValueError(f"t: flight {i}: expected a time after the previous update "
-                             f"({self._t[i]!r} s), got {t[np.searchsorted(idx, i)]!r}")
+        dt = elapsed(self._t, idx, t)
         zb = self.zb[idx] + dt[:, None] * self.zb_dot[idx]  # zero-order hold of z', b1', b2'
         x = np.empty((m, NX))
         x[:, X["p0"]] = p - ref.p[idx]  # eq. (11)
@@ -138,7 +149,7 @@ class BatchHybridController:
         x[:, X["q1"]] = q1
         eta1, h, delta = q1[:, 0], self.h[idx], self._delta[idx]
         y = np.empty((m, NY))
-        if self._full:
+        if self._full and not self._sign:
             x[:, -1] = h
             self._kernel.flow(x, g, y)
             jump = full_level_jump(h, eta1, self._k[idx], delta, y[:, Y["w_tilde"]],
@@ -151,7 +162,7 @@ class BatchHybridController:
                 self._kernel.flow(np.ascontiguousarray(x[j]), np.ascontiguousarray(g[j]), yj)
                 y[j] = yj
         else:
-            jump = kinematic_jump(h, eta1, delta)
+            jump = sign_jump(h, eta1) if self._sign else kinematic_jump(h, eta1, delta)
             h = np.where(jump, -h, h)
             x[:, -1] = h
             self._kernel.flow(x, g, y)

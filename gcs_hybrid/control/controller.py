@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump
+from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump, sign_jump
 from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.control.path_lifting import lift
@@ -82,7 +82,8 @@ class LawEvaluator:
 
     The smooth part (eqs. 11-46) is one kernel call (:mod:`gcs_hybrid.control.kernel`); around
     it, in Python, the path lifting with memory (eq. 55) and the jump logic of h (eq. 26 at the
-    kinematic level, the V2 rule at the full level, :mod:`gcs_hybrid.control.hybrid_logic`)."""
+    kinematic level, the V2 rule at the full level, or h = sign(eta1) for the discontinuous
+    baseline: :mod:`gcs_hybrid.control.hybrid_logic`)."""
 
     def __init__(self, P: ControlParams) -> None:
         self.P = P
@@ -120,13 +121,16 @@ class LawEvaluator:
         q1, q_hat = lift(q_hat, self._r1.reshape(3, 3), P.alpha)  # eq. (21), (55)
         self._q1[:] = q1
         eta1 = float(q1[0])
-        if self._full:
+        y = None
+        if P.sign_switch:
+            jump = allow_jump and bool(sign_jump(h, eta1))
+        elif self._full:
             y = self._flow_at(h)
             jump = allow_jump and full_level_jump(h, eta1, P.k, P.delta, y[Y["w_tilde"]],
                                                   y[Y["dw1"]])
         else:
             jump = allow_jump and kinematic_jump(h, eta1, P.delta)
-        if jump or not self._full:
+        if jump or y is None:
             h = -h if jump else h
             y = self._flow_at(h)
         y = y.copy()
@@ -155,6 +159,18 @@ def _vector(name: str, x: Any) -> np.ndarray:
     return a
 
 
+def checked_inputs(t: float, p: Any, v: Any, R: Any,
+                   w: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(p, v, R, w) as arrays, or a one-line ValueError naming the first bad input (a time that
+    is not finite, a vector that is not 3 finite numbers, R not a rotation)."""
+    if not math.isfinite(t):
+        raise ValueError(f"t: expected a finite time, got {t!r}")
+    R = np.asarray(R, dtype=float)
+    p, v, w = _vector("p", p), _vector("v", v), _vector("w", w)
+    check_rotation(R, "R")
+    return p, v, R, w
+
+
 class HybridController:
     """Sampled-data hybrid controller. ``update`` integrates z, b1, b2 from the previous call's
     flow (zero-order hold over the timestamps it is given) and evaluates the control law."""
@@ -179,11 +195,7 @@ class HybridController:
 
     def update(self, t: float, p: Any, v: Any, R: Any, w: Any, ref: Any) -> Command:
         """The command for time ``t`` [s] from the state (p, v, R, w) and the reference sample."""
-        if not math.isfinite(t):
-            raise ValueError(f"t: expected a finite time, got {t!r}")
-        p, v, w = _vector("p", p), _vector("v", v), _vector("w", w)
-        R = np.asarray(R, dtype=float)
-        check_rotation(R, "R")
+        p, v, R, w = checked_inputs(t, p, v, R, w)
         st, last = self._state, self._last
         if last is None:
             zb = np.concatenate((st.z, st.b1, st.b2))

@@ -15,6 +15,11 @@ holds as written; the undesired equilibria q1 = [-h, 0] (where w~ = 0, w1* = 0 a
 dV2 = -4 k, so they are still in the jump set, which keeps attractivity global; and right after a
 jump dV2 >= 4 k delta, so the rule has the same hysteresis as eq. (26). At the kinematic level
 (no w~ in V1) the rule is exactly h eta1 <= -delta.
+
+The discontinuous baseline (``controller.kind: discontinuous``) replaces both rules by
+h = sign(eta1) (:func:`sign_jump`): no hysteresis, at either level. That is not the hybrid law
+with delta = 0: at the full level the V2 rule with delta = 0 jumps on dV2 <= 0, not on the sign
+of eta1.
 """
 
 from __future__ import annotations
@@ -27,6 +32,12 @@ import numpy as np
 def kinematic_jump(h: Any, eta1: Any, delta: Any) -> Any:
     """True in the jump set D1 = {h eta1 <= -delta} (eqs. 26, 28b); elementwise on arrays."""
     return h * eta1 <= -delta  # eq. (26)
+
+
+def sign_jump(h: Any, eta1: Any) -> Any:
+    """True when h eta1 < 0, so that h <- -h makes h = sign(eta1) (h kept at eta1 = 0, where the
+    sign is undefined); elementwise on arrays."""
+    return h * eta1 < 0
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> Any:

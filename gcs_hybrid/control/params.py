@@ -31,6 +31,8 @@ class ControlParams:
     inertia: np.ndarray  #: J, 3x3 [kg m^2]
     level: str
     compensate_lag: bool
+    #: h = sign(eta1) without hysteresis (the discontinuous baseline) in place of the jump rules.
+    sign_switch: bool = False
 
     @classmethod
     def from_config(cls: type[ControlParams], config: Config) -> ControlParams:
@@ -40,7 +42,7 @@ class ControlParams:
         return cls(pos=pos, kV0=g.kV0, k=g.k, kq=g.kq, kb1=g.kb1, kb2=g.kb2, kw=g.kw,
                    delta=g.delta, alpha=g.alpha, mass=v.mass_kg, grav=v.gravity_m_s2,
                    lam=v.lag_rad_s, inertia=np.diag(v.inertia_kg_m2), level=c.level,
-                   compensate_lag=c.compensate_lag)
+                   compensate_lag=c.compensate_lag, sign_switch=c.kind == "discontinuous")
 
 
 def gain_vector(P: ControlParams) -> np.ndarray:

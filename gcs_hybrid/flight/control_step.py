@@ -1,5 +1,6 @@
-"""One control step of a flight: the filtered pose predicted to when the command acts, the hybrid
-controller's update there, the setpoint sent, and the step's control.csv row (by name)."""
+"""One control step of a flight: the filtered pose predicted to when the command acts, the
+controller's update there (the one ``controller.kind`` names), the setpoint sent, and the
+step's control.csv row (by name)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.control.factory import make_controller
 from gcs_hybrid.estimation.actuator_model import ActuatorState, actuator_at, actuator_command
 from gcs_hybrid.estimation.kalman import KalmanState
 from gcs_hybrid.estimation.view import controller_view
@@ -45,7 +46,7 @@ class ControlStep:
     def __init__(self, cfg: Config, send: Callable[[float, np.ndarray], RateSetpoint],
                  clock: Callable[[], float]) -> None:
         self.cfg, self._send, self._clock = cfg, send, clock
-        self.ctrl = HybridController(cfg)
+        self.ctrl = make_controller(cfg)
         self.history: deque[ActuatorState] = deque(maxlen=HISTORY)
         self.latency = DelayStats()  #: mocap frame received -> its setpoint sent [s]
         #: Recent delays [s] from the start of a control step to its setpoint being sent.

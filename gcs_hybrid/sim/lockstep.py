@@ -9,8 +9,8 @@ next tick (zero-order hold).
 :func:`simulate` flies one scenario; :func:`simulate_batch` flies many as one batch, every step
 above done on numpy arrays over the flights (:mod:`gcs_hybrid.sim.batch_dynamics`,
 :class:`gcs_hybrid.sim.mocap.MocapBatch`, the batch forms of :mod:`.estimation` and
-:mod:`.prediction`, :class:`.batch_controller.BatchHybridController`), each flight on its own
-schedule: flight i is ``simulate(cfgs[i])``, to round-off.
+:mod:`.prediction`, :func:`.factory.make_batch_controller`: the hybrid law or a baseline),
+each flight on its own schedule: flight i is ``simulate(cfgs[i])``, to round-off.
 """
 
 from __future__ import annotations
@@ -24,8 +24,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.control.batch_controller import BatchHybridController
-from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.control.factory import make_batch_controller, make_controller
 from gcs_hybrid.estimation.actuator_model import (
     ActuatorState,
     actuator_at,
@@ -79,7 +78,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
     x0 = plant.state
     ref = ref or reference_from_config(cfg, start_position=x0.p)
     require_feasible(cfg, ref)
-    ctrl = HybridController(cfg)
+    ctrl = make_controller(cfg)
     mocap = MocapEmulator(cfg.mocap)
     lam = cfg.vehicle.lag_rad_s
     truth = cfg.sim.state_source == "truth"
@@ -253,12 +252,13 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int
     round-off (same schedule, plant, mocap noise, Kalman filter, prediction, controller and
     zero-order hold), the numpy work done on arrays over the flights.
 
-    The configs share ``controller.level``, ``trajectory.kind``, ``plant.model`` and
-    ``plant.physics_rate_hz`` (a ValueError names the first that differs); every other value
-    may differ, durations and rates included. Returns one :class:`BatchFlight` per config, in
-    order: the summary (``wall_s`` is the batch's wall-clock time divided by the number of
-    flights) and, with ``tables``, the control table. ``workers`` > 1 splits the batch into
-    that many consecutive parts flown in as many forked processes (one per core), each a batch.
+    The configs share ``controller.kind``, ``controller.level``, ``trajectory.kind``,
+    ``plant.model`` and ``plant.physics_rate_hz`` (a ValueError names the first that differs);
+    every other value may differ, durations and rates included. Returns one
+    :class:`BatchFlight` per config, in order: the summary (``wall_s`` is the batch's
+    wall-clock time divided by the number of flights) and, with ``tables``, the control table.
+    ``workers`` > 1 splits the batch into that many consecutive parts flown in as many forked
+    processes (one per core), each a batch.
     ``stop_converged_s``: a flight ends once it has stayed within the convergence bounds
     (:func:`gcs_hybrid.runlog.summary.converged_now`, true state) for that long, for convergence
     studies (its summary then covers the flight until then).
@@ -266,7 +266,8 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int
     wall0 = time.perf_counter()
     if not cfgs:
         raise ValueError("cfgs: expected at least one config")
-    for name in ("controller.level", "trajectory.kind", "plant.model", "plant.physics_rate_hz"):
+    for name in ("controller.kind", "controller.level", "trajectory.kind", "plant.model",
+                 "plant.physics_rate_hz"):
         _common(cfgs, name)
     if workers < 1:
         raise ValueError(f"workers: expected a number of processes >= 1, got {workers!r}")
@@ -297,7 +298,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         if key not in feasible:
             require_feasible(cfg, refs[group[i]])
             feasible.add(key)
-    ctrl = BatchHybridController(cfgs)
+    ctrl = make_batch_controller(cfgs)
     mocap = MocapBatch([c.mocap for c in cfgs])
     est = EstimatorArrays.stack([c.estimator for c in cfgs])
     lam = np.array([c.vehicle.lag_rad_s for c in cfgs])
