@@ -29,6 +29,14 @@ def _check(cond: bool, key: str, expected: str, value: Any) -> None:
         raise ConfigError(f"{key}: expected {expected}, got {value!r}")
 
 
+def _check_gains(section: Any, key: str, names: tuple[str, ...], zero_ok: bool = False) -> None:
+    """Each named gain of ``section`` > 0 (>= 0 with ``zero_ok``), else a ConfigError."""
+    for name in names:
+        value = getattr(section, name)
+        _check(value >= 0 if zero_ok else value > 0, f"{key}.{name}",
+               "a gain >= 0" if zero_ok else "a gain > 0", value)
+
+
 @dataclass(frozen=True)
 class VehicleConfig:
     """The vehicle as the controller and the plant see it (defaults: the identified Blade mQX)."""
@@ -106,9 +114,7 @@ class GainsConfig:
     saturation: str = "atan"
 
     def validate(self, key: str) -> None:
-        for name in ("kV0", "kz", "kp", "kv", "k", "K", "kw", "kb1", "kb2", "kq"):
-            value = getattr(self, name)
-            _check(value > 0, f"{key}.{name}", "a gain > 0", value)
+        _check_gains(self, key, ("kV0", "kz", "kp", "kv", "k", "K", "kw", "kb1", "kb2", "kq"))
         _check(0 < self.beta < self.kv, f"{key}.beta", f"a value in (0, kv={self.kv})", self.beta)
         _check(0 < self.delta < 1, f"{key}.delta", "a value in (0, 1)", self.delta)
         _check(0 < self.alpha < math.sqrt(2), f"{key}.alpha", "a value in (0, sqrt(2))", self.alpha)
@@ -132,8 +138,7 @@ class GeometricGainsConfig:
     kR: float = 4.0
 
     def validate(self, key: str) -> None:
-        for name in ("kx", "kv", "kR"):
-            _check(getattr(self, name) > 0, f"{key}.{name}", "a gain > 0", getattr(self, name))
+        _check_gains(self, key, ("kx", "kv", "kR"))
 
 
 @dataclass(frozen=True)
@@ -171,10 +176,9 @@ class CascadeGainsConfig:
     tilt_max_deg: float = 45.0
 
     def validate(self, key: str) -> None:
-        for name in ("xy_p", "z_p", "xy_vel_p", "z_vel_p", "roll_p", "pitch_p", "yaw_p"):
-            _check(getattr(self, name) > 0, f"{key}.{name}", "a gain > 0", getattr(self, name))
-        for name in ("xy_vel_i", "xy_vel_d", "z_vel_i", "z_vel_d"):
-            _check(getattr(self, name) >= 0, f"{key}.{name}", "a gain >= 0", getattr(self, name))
+        _check_gains(self, key, ("xy_p", "z_p", "xy_vel_p", "z_vel_p", "roll_p", "pitch_p",
+                                 "yaw_p"))
+        _check_gains(self, key, ("xy_vel_i", "xy_vel_d", "z_vel_i", "z_vel_d"), zero_ok=True)
         _check(0 < self.tilt_max_deg < 90, f"{key}.tilt_max_deg", "an angle in (0, 90) deg",
                self.tilt_max_deg)
 
