@@ -5,6 +5,7 @@ the sign of eta1, and the config names them."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,15 +13,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gcs_hybrid.config import load_config
+from gcs_hybrid.control.baselines.geometric import commanded_attitude
 from gcs_hybrid.control.baselines.single import BaselineController
 from gcs_hybrid.control.controller import HybridController
 from gcs_hybrid.control.factory import make_batch_controller, make_controller
 from gcs_hybrid.errors import ConfigError
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.reference.trajectory import ReferenceSample
-from gcs_hybrid.rotations import quat_to_matrix
+from gcs_hybrid.rotations import E3, quat_to_matrix
 from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.sim.lockstep import sim_summary, simulate, simulate_batch
+from tests.randomstates import random_reference, reference_through
 from tests.test_batch_sim import TOL, _assert_same_summary, _max_difference
 
 BASELINES = ("geometric", "cascade", "discontinuous")
@@ -49,6 +52,28 @@ def test_each_baseline_tracks_the_circle_from_a_small_error(kind: str) -> None:
     assert np.all(run.column("eta1")[t >= 6.0] > 0.99)  # attitude error under 16 deg
     if kind != "discontinuous":
         assert np.all(np.isnan(run.column("h"))) and np.all(np.isnan(run.quantity("z")))
+
+
+def test_the_geometric_laws_commanded_attitude_rate_is_its_derivative() -> None:
+    """R_c' (from A' and R_d' = R_d S(w_d)) against a central difference of R_c along
+    A(t) = A + A' t and a moving reference; R_c is a rotation with R_c e3 = -A / |A|."""
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        ref = reference_through(random_reference(rng))
+        A, A_dot = rng.normal(size=3) - 9.81 * E3, rng.normal(scale=3.0, size=3)
+
+        def attitude(t: float, ref=ref, A=A, A_dot=A_dot) -> tuple[np.ndarray, np.ndarray]:
+            r = ref(t)
+            Rc, Rc_dot = commanded_attitude((A + t * A_dot)[None], A_dot[None],
+                                            SimpleNamespace(R=r.R[None], w=r.w[None]))
+            return Rc[0], Rc_dot[0]
+
+        step = 1e-6
+        Rc, Rc_dot = attitude(0.0)
+        np.testing.assert_allclose(Rc.T @ Rc, np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(Rc[:, 2], -A / np.linalg.norm(A), atol=1e-12)
+        difference = (attitude(step)[0] - attitude(-step)[0]) / (2 * step)
+        np.testing.assert_allclose(Rc_dot, difference, atol=1e-6)
 
 
 #: Flight variations for batch == single: seeds, start states, gains, mocap dropouts, the true

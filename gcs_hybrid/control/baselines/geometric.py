@@ -33,6 +33,22 @@ def error_eta(Rc: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.sqrt(np.clip(1.0 + trace, 0.0, None)) / 2.0
 
 
+def commanded_attitude(A: np.ndarray, A_dot: np.ndarray,
+                       ref: ReferenceSample) -> tuple[np.ndarray, np.ndarray]:
+    """(R_c, R_c') (n, 3, 3): Lee's commanded attitude from the thrust vector per unit mass A
+    (n, 3) [m/s^2 NED], its rate A' and the reference rows (heading b1d = R_d e1)."""
+    u, nA = unit(A)
+    b3c, b3c_dot = -u, -unit_rate(u, nA, A_dot)
+    b1d = ref.R @ _E1
+    b1d_dot = np.einsum("nij,nj->ni", ref.R, np.cross(ref.w, _E1))
+    C = np.cross(b3c, b1d)
+    b2c, nC = unit(C)
+    b2c_dot = unit_rate(b2c, nC, np.cross(b3c_dot, b1d) + np.cross(b3c, b1d_dot))
+    b1c = np.cross(b2c, b3c)
+    b1c_dot = np.cross(b2c_dot, b3c) + np.cross(b2c, b3c_dot)
+    return np.stack((b1c, b2c, b3c), axis=-1), np.stack((b1c_dot, b2c_dot, b3c_dot), axis=-1)
+
+
 class BatchGeometricController(BatchBaseline):
     """Lee's geometric tracking for n flights (gains and vehicle per flight, no state)."""
 
@@ -47,27 +63,16 @@ class BatchGeometricController(BatchBaseline):
     def _law(self, idx: np.ndarray, dt: np.ndarray, p: np.ndarray, v: np.ndarray,
              R: np.ndarray, w: np.ndarray,
              ref: ReferenceSample) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        kx, kv, kR, g = self._kx[idx], self._kv[idx], self._kR[idx], self._grav[idx]
+        kx, kv, g = self._kx[idx], self._kv[idx], self._grav[idx]
         ex, ev = p - ref.p, v - ref.v
         A = -kx * ex - kv * ev - g * E3 + ref.a
         b3 = R[:, :, 2]
-        f_m = -np.einsum("ij,ij->i", A, b3)  # thrust per unit mass [m/s^2]
+        f_m = -np.einsum("ij,ij->i", A, b3)  # f / m [m/s^2]
         accel = g * E3 - f_m[:, None] * b3
-        A_dot = -kx * ev - kv * (accel - ref.a) + ref.j
-        u, nA = unit(A)
-        b3c, b3c_dot = -u, -unit_rate(u, nA, A_dot)
-        b1d = ref.R @ _E1
-        b1d_dot = np.einsum("nij,nj->ni", ref.R, np.cross(ref.w, _E1))
-        C = np.cross(b3c, b1d)
-        b2c, nC = unit(C)
-        b2c_dot = unit_rate(b2c, nC, np.cross(b3c_dot, b1d) + np.cross(b3c, b1d_dot))
-        b1c = np.cross(b2c, b3c)
-        b1c_dot = np.cross(b2c_dot, b3c) + np.cross(b2c, b3c_dot)
-        Rc = np.stack((b1c, b2c, b3c), axis=-1)
-        Rc_dot = np.stack((b1c_dot, b2c_dot, b3c_dot), axis=-1)
+        Rc, Rc_dot = commanded_attitude(A, -kx * ev - kv * (accel - ref.a) + ref.j, ref)
         Rct = np.swapaxes(Rc, 1, 2)
         Wc = vee(Rct @ Rc_dot)
         RcT_R = Rct @ R
         eR = 0.5 * vee(RcT_R - np.swapaxes(RcT_R, 1, 2))
-        rates = np.einsum("nji,nj->ni", RcT_R, Wc) - kR * eR
+        rates = np.einsum("nji,nj->ni", RcT_R, Wc) - self._kR[idx] * eR
         return self._mass[idx] * f_m, rates, error_eta(Rc, R)
