@@ -142,43 +142,50 @@ class GeometricGainsConfig:
 
 
 @dataclass(frozen=True)
+class CascadeAxisGains:
+    """One axis group of the cascade's position and velocity loops (PX4's MPC_XY_* or MPC_Z_*):
+    ``p`` [1/s] velocity setpoint per metre of position error (MPC_*_P); ``vel_p`` [1/s],
+    ``vel_i`` [1/s^2], ``vel_d`` [1] acceleration per velocity error (MPC_*_VEL_P/I/D_ACC)."""
+
+    p: float
+    vel_p: float
+    vel_i: float
+    vel_d: float
+
+    def validate(self, key: str) -> None:
+        _check_gains(self, key, ("p", "vel_p"))
+        _check_gains(self, key, ("vel_i", "vel_d"), zero_ok=True)
+
+
+@dataclass(frozen=True)
 class CascadeGainsConfig:
     """Gains of the PX4-style cascade baseline (``controller.kind: cascade``), named after the
     PX4 parameters they mirror (multicopter position and attitude control; PX4's defaults in
     brackets).
 
-    - ``xy_p`` / ``z_p`` [1/s]: MPC_XY_P (0.95) / MPC_Z_P (1.0), velocity setpoint per metre.
-    - ``xy_vel_p``, ``xy_vel_i``, ``xy_vel_d`` [1/s, 1/s^2, 1]: MPC_XY_VEL_P_ACC (1.8),
-      MPC_XY_VEL_I_ACC (0.4), MPC_XY_VEL_D_ACC (0.2), acceleration per velocity error.
-    - ``z_vel_p``, ``z_vel_i``, ``z_vel_d``: MPC_Z_VEL_P_ACC (4.0), MPC_Z_VEL_I_ACC (2.0),
-      MPC_Z_VEL_D_ACC (0.0).
+    - ``xy``: MPC_XY_P (0.95), MPC_XY_VEL_P_ACC (1.8), MPC_XY_VEL_I_ACC (0.4),
+      MPC_XY_VEL_D_ACC (0.2). PX4's P and I doubled (D kept): the paper's circle turns at
+      1 rad/s, where PX4's default horizontal loop (about 1 rad/s) lags it by 96 mm RMS in
+      lockstep; doubled (about 2 rad/s, still a factor 3 below the attitude loop) it tracks at
+      23 mm.
+    - ``z``: MPC_Z_P (1.0), MPC_Z_VEL_P_ACC (4.0), MPC_Z_VEL_I_ACC (2.0), MPC_Z_VEL_D_ACC (0.0).
     - ``roll_p``, ``pitch_p``, ``yaw_p`` [1/s]: MC_ROLL_P (6.5), MC_PITCH_P (6.5), MC_YAW_P
       (2.8), rate per radian of quaternion error. Kept: against the mQX's 1.5 Hz (9.4 rad/s)
       rate response a 6.5 rad/s attitude loop keeps 55 deg of phase margin.
     - ``tilt_max_deg``: MPC_TILTMAX_AIR (45 deg), the largest tilt the thrust vector may ask.
-
-    The horizontal gains are PX4's doubled (P, I; D kept): the paper's circle turns at 1 rad/s,
-    where PX4's default horizontal loop (about 1 rad/s) lags it by 96 mm RMS in lockstep;
-    doubled (about 2 rad/s, still a factor 3 below the attitude loop) it tracks at 23 mm.
     """
 
-    xy_p: float = 1.9
-    z_p: float = 1.0
-    xy_vel_p: float = 3.6
-    xy_vel_i: float = 0.8
-    xy_vel_d: float = 0.2
-    z_vel_p: float = 4.0
-    z_vel_i: float = 2.0
-    z_vel_d: float = 0.0
+    xy: CascadeAxisGains = field(default_factory=lambda: CascadeAxisGains(1.9, 3.6, 0.8, 0.2))
+    z: CascadeAxisGains = field(default_factory=lambda: CascadeAxisGains(1.0, 4.0, 2.0, 0.0))
     roll_p: float = 6.5
     pitch_p: float = 6.5
     yaw_p: float = 2.8
     tilt_max_deg: float = 45.0
 
     def validate(self, key: str) -> None:
-        _check_gains(self, key, ("xy_p", "z_p", "xy_vel_p", "z_vel_p", "roll_p", "pitch_p",
-                                 "yaw_p"))
-        _check_gains(self, key, ("xy_vel_i", "xy_vel_d", "z_vel_i", "z_vel_d"), zero_ok=True)
+        self.xy.validate(f"{key}.xy")
+        self.z.validate(f"{key}.z")
+        _check_gains(self, key, ("roll_p", "pitch_p", "yaw_p"))
         _check(0 < self.tilt_max_deg < 90, f"{key}.tilt_max_deg", "an angle in (0, 90) deg",
                self.tilt_max_deg)
 
@@ -838,8 +845,15 @@ def _build(cls: type, data: Mapping[str, Any], prefix: str) -> Any:
         if name not in names:
             where = f"{prefix}.{name}" if prefix else str(name)
             raise ConfigError(f"{where}: unknown key (expected one of: {', '.join(sorted(names))})")
+    defaults = {f.name: f.default_factory for f in dataclasses.fields(cls)
+                if f.default_factory is not dataclasses.MISSING}
     kwargs = {}
     for name, value in data.items():
+        if name in defaults and dataclasses.is_dataclass(hints[name]) and isinstance(value,
+                                                                                     Mapping):
+            # A section given in part keeps its field's own defaults for the rest (the cascade's
+            # xy and z loops default differently).
+            value = {**dataclasses.asdict(defaults[name]()), **value}
         kwargs[name] = _convert(value, hints[name], f"{prefix}.{name}" if prefix else name)
     return cls(**kwargs)
 

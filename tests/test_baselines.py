@@ -81,11 +81,11 @@ def test_the_geometric_laws_commanded_attitude_rate_is_its_derivative() -> None:
 #: a start 175 deg off in yaw with h0 = -1 (h eta1 = -0.04: only the discontinuous rule jumps).
 VARIANTS = (
     {},
-    {"mocap.seed": 7, "plant.initial_yaw_deg": 30.0, "geometric.kx": 3.0, "cascade.xy_p": 1.5},
+    {"mocap.seed": 7, "plant.initial_yaw_deg": 30.0, "geometric.kx": 3.0, "cascade.xy.p": 1.5},
     {"mocap.seed": 3, "mocap.dropouts_s": [[0.3, 0.6]], "mocap.dropout_probability": 0.2},
     {"sim.state_source": "truth", "plant.initial_position_m": [0.2, 0.9, -1.1]},
     {"controller.rate_hz": 40.0, "mocap.rate_hz": 120.0, "mocap.latency_s": 0.033,
-     "sim.duration_s": 1.2, "cascade.xy_vel_d": 0.0},
+     "sim.duration_s": 1.2, "cascade.xy.vel_d": 0.0},
     {"controller.h0": -1, "vehicle.mass_kg": 0.085, "plant.initial_yaw_deg": 20.0},
     {"plant.initial_yaw_deg": 175.0, "controller.h0": -1, "mocap.seed": 5},
 )

@@ -131,3 +131,10 @@ def test_command_line_overrides_parse_as_yaml():
 def test_a_config_round_trips_through_its_plain_dict():
     cfg = load_config("config/scenarios/paper_yaw175_hpos.yaml")
     assert config_from_dict(cfg.to_dict()) == cfg
+
+
+def test_a_section_given_in_part_keeps_its_own_defaults_for_the_rest():
+    """The cascade's xy and z loops default differently: setting one gain of z keeps z's."""
+    cfg = config_from_dict({"cascade": {"z": {"vel_p": 5.0}}})
+    assert (cfg.cascade.z.p, cfg.cascade.z.vel_p, cfg.cascade.z.vel_i) == (1.0, 5.0, 2.0)
+    assert cfg.cascade.xy == config_from_dict({}).cascade.xy

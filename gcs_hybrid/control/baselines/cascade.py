@@ -54,10 +54,10 @@ class BatchCascadeController(BatchBaseline):
     def __init__(self, cfgs: Sequence[Config]) -> None:
         super().__init__(len(cfgs))
         gains = [c.cascade for c in cfgs]
-        self._pos_p = np.array([(c.xy_p, c.xy_p, c.z_p) for c in gains])
-        self._vel_p = np.array([(c.xy_vel_p, c.xy_vel_p, c.z_vel_p) for c in gains])
-        self._vel_i = np.array([(c.xy_vel_i, c.xy_vel_i, c.z_vel_i) for c in gains])
-        self._vel_d = np.array([(c.xy_vel_d, c.xy_vel_d, c.z_vel_d) for c in gains])
+        self._pos_p = np.array([(c.xy.p, c.xy.p, c.z.p) for c in gains])
+        self._vel_p = np.array([(c.xy.vel_p, c.xy.vel_p, c.z.vel_p) for c in gains])
+        self._vel_i = np.array([(c.xy.vel_i, c.xy.vel_i, c.z.vel_i) for c in gains])
+        self._vel_d = np.array([(c.xy.vel_d, c.xy.vel_d, c.z.vel_d) for c in gains])
         self._att_p = np.array([(c.roll_p, c.pitch_p, c.yaw_p) for c in gains])
         self._tilt_max = np.array([c.tilt_max_rad for c in gains])
         self._mass = np.array([c.vehicle.mass_kg for c in cfgs])
