@@ -4,6 +4,7 @@
     gcs-hybrid fly CONFIG.yaml [--out DIR] [--set key=value ...]       fly a real vehicle
     gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]    lockstep simulation
     gcs-hybrid check CONFIG.yaml [--set key=value ...]                feasibility (eqs. 7, 59)
+    gcs-hybrid sweep SPEC.yaml [--out DIR] [--workers N] [--limit N]  Monte-Carlo sweep
 
 Errors in the input print one line on stderr and exit with status 2 (nothing flown). A flight that
 did not go as planned prints one line on stderr naming why and exits with 3 (a failsafe, or the
@@ -107,6 +108,14 @@ def _add_review(sub: argparse._SubParsersAction) -> None:
                                             "figures, --json, --html"))
 
 
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    """``sweep``: a Monte-Carlo sweep of lockstep flights (``gcs_hybrid.study.command``)."""
+    from gcs_hybrid.study.command import configure
+
+    configure(sub.add_parser("sweep", help="fly a sweep spec's flights in chunks (resumable), "
+                                           "in this process or on Dask"))
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="gcs-hybrid", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -132,6 +141,7 @@ def _parser() -> argparse.ArgumentParser:
     chk.add_argument("--set", action="append", metavar="KEY=VALUE")
     chk.set_defaults(func=_cmd_check)
     _add_review(sub)
+    _add_sweep(sub)
     return ap
 
 

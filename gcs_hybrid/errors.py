@@ -55,6 +55,10 @@ class FlightError(GcsError):
     """A pre-flight check failed: nothing was armed (one-line message)."""
 
 
+class ClusterError(GcsError):
+    """The Dask cluster given with ``--scheduler`` cannot be reached (one-line message)."""
+
+
 class RunDirError(GcsError):
     """The run directory given with ``--out`` cannot be used."""
 
