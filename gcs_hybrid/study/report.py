@@ -55,8 +55,9 @@ def progress_line(p: Progress, width: int = 24) -> str:
     per_s = p.flown / p.elapsed_s if p.flown and p.elapsed_s > 0 else math.nan
     eta = 0.0 if p.done >= p.total else (p.total - p.done) / per_s
     bar = "#" * round(width * share)
+    rate = f"{60 * per_s:6.1f}" if math.isfinite(per_s) else f"{'--':>6}"
     return (f"[{bar:.<{width}}] {p.done:>6}/{p.total} flights {100 * share:3.0f}%  "
-            f"{60 * per_s:6.1f} flights/min  ETA {_duration(eta)}")
+            f"{rate} flights/min  ETA {_duration(eta)}")
 
 
 def _numbers(rows: Sequence[Mapping[str, str]], column: str) -> np.ndarray:

@@ -1,0 +1,37 @@
+"""A sweep on a real Dask cluster (a LocalCluster of 2 worker processes on loopback) gives the
+same results, to the byte, as the same sweep in this process: the chunk function is pure.
+
+A computing test (no realtime xdist group). 8 flights of 5 s in 2 chunks: about 4 s of wall time
+on 2 cores, most of it the workers' start (measured 3.6-4.4 s with the suite's other work).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from gcs_hybrid.study.execution import dask_execution, in_process
+from gcs_hybrid.study.runner import run_sweep
+from gcs_hybrid.study.spec import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+SPEC = {"base": str(ROOT / "config" / "scenarios" / "upside_down.yaml"), "samples": 4,
+        "chunk_size": 4, "set": {"sim.duration_s": 5.0, "plant.floor": False},
+        "grid": {"controller.level": ["full", "kinematic"]}, "attitude": "uniform",
+        "random": {"plant.initial_position_m": {"ball": 1.0},
+                   "mocap.seed": {"integers": [0, 1000]}}}
+
+
+def test_a_local_dask_cluster_of_two_workers_gives_the_in_process_results(tmp_path):
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(SPEC, sort_keys=False))
+    spec = load_spec(path)
+    here = run_sweep(spec, tmp_path / "here", in_process)
+    with dask_execution(workers=2) as execute:
+        there = run_sweep(spec, tmp_path / "dask", execute)
+    assert there.chunks_flown == 2 and there.summary["flights"] == 8
+    results = [(tmp_path / d / "results.csv").read_text() for d in ("here", "dask")]
+    assert results[0] == results[1]
+    assert {k: v for k, v in there.summary.items() if k != "results"} == {
+        k: v for k, v in here.summary.items() if k != "results"}
