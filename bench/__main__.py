@@ -18,6 +18,7 @@ from bench import (
     bench_sitl,
     bench_soak,
     bench_startup,
+    bench_sweep,
 )
 from bench.table import Row, print_table
 
@@ -32,6 +33,7 @@ def main() -> None:
     for section, run in (("controller", bench_controller.run),
                          ("lockstep", bench_lockstep.run),
                          ("batched lockstep", lambda: bench_batch.run(profile=False)),
+                         ("sweep", bench_sweep.run),
                          ("plant", bench_plant.run),
                          ("frame reader", bench_link.run),
                          ("cold start", bench_startup.run),

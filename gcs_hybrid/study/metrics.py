@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.review.metrics import hold_durations, share_at_limit
 from gcs_hybrid.runlog.schema import CONTROL
 
 #: The figures of a flown flight, in the order of the results table (units in the names).
@@ -40,9 +41,9 @@ def flight_metrics(cfg: Config, table: np.ndarray, summary: dict[str, Any]) -> d
     - errors [m]: RMS and max of the position error norm after convergence;
     - ``rate_cmd_rms_deg_s``, ``rate_cmd_step_rms_deg_s``: RMS over the roll and pitch axes of
       the rate command after convergence, and of its change from one control step to the next;
-    - time at the limits [s]: control steps whose thrust command is at or outside [0,
-      vehicle.max_thrust_N], or with a rate command at or beyond vehicle.max_rate_deg_s, times
-      the control period;
+    - time at the limits [s]: how long the thrust command is at or outside [0,
+      vehicle.max_thrust_N], and a rate command at or beyond vehicle.max_rate_deg_s (each
+      command held until the next step: :func:`gcs_hybrid.review.metrics.share_at_limit`);
     - altitude [m] (-z, NED): the lowest, and how far under the first step's it went;
     - the initial attitude error 2 acos|eta1| [deg] and h0 eta1 at the first control step.
     """
@@ -52,9 +53,9 @@ def flight_metrics(cfg: Config, table: np.ndarray, summary: dict[str, Any]) -> d
     after = t >= t_conv if t_conv is not None else np.zeros(len(t), dtype=bool)
     rates = CONTROL.quantity(table, "w_cmd")
     roll_pitch = np.degrees(rates[after, :2])
-    thrust = CONTROL.column(table, "thrust_cmd_N")
+    thrust = CONTROL.column(table, "thrust_cmd_N")[:, None]
     max_rates = np.asarray(cfg.vehicle.max_rate_rad_s)
-    period = 1.0 / cfg.controller.rate_hz
+    held = float(np.sum(hold_durations(t)))
     altitude = -CONTROL.quantity(table, "p")[:, 2]
     eta1 = float(CONTROL.column(table, "eta1")[0])
     return {
@@ -65,9 +66,9 @@ def flight_metrics(cfg: Config, table: np.ndarray, summary: dict[str, Any]) -> d
         "jumps": int(summary["jumps"]),
         "rate_cmd_rms_deg_s": _rms(roll_pitch),
         "rate_cmd_step_rms_deg_s": _rms(np.diff(roll_pitch, axis=0)),
-        "time_at_thrust_limit_s": period * int(np.sum((thrust <= 0.0)
-                                                      | (thrust >= cfg.vehicle.max_thrust_N))),
-        "time_at_rate_limit_s": period * int(np.sum(np.any(np.abs(rates) >= max_rates, axis=1))),
+        "time_at_thrust_limit_s": held * float(share_at_limit(
+            t, thrust, np.zeros(1), np.full(1, cfg.vehicle.max_thrust_N))[-1]),
+        "time_at_rate_limit_s": held * float(share_at_limit(t, rates, -max_rates, max_rates)[-1]),
         "min_altitude_m": float(np.min(altitude)),
         "altitude_lost_m": float(altitude[0] - np.min(altitude)),
         "initial_attitude_error_deg": math.degrees(2.0 * math.acos(min(abs(eta1), 1.0))),
