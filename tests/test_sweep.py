@@ -285,3 +285,18 @@ def test_a_directory_of_another_sweep_is_refused(tmp_path):
     other = load_spec(_spec_file(tmp_path, {**CHEAP, "samples": 2, "seed": 4}, "other"))
     with pytest.raises(RunDirError, match="another sweep's"):
         run_sweep(other, out, in_process)
+
+
+def test_ctrl_c_keeps_the_finished_chunks_says_so_and_exits_130(tmp_path, capsys, monkeypatch):
+    import gcs_hybrid.study.command as command
+
+    def interrupted(spec, out, execute, limit, progress):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(command, "run_sweep", interrupted)
+    out = tmp_path / "out"
+    path = _spec_file(tmp_path, CHEAP)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 130
+    err = capsys.readouterr().err.strip()
+    assert err == (f"gcs-hybrid: sweep interrupted; its finished chunks are kept in {out}, the "
+                   "same command resumes it")

@@ -1,16 +1,20 @@
 """A sweep on a real Dask cluster (a LocalCluster of 2 worker processes on loopback) gives the
-same results, to the byte, as the same sweep in this process: the chunk function is pure.
+same results, to the byte, as the same sweep in this process: the chunk function is pure; a
+scheduler that cannot be reached is one line.
 
-A computing test (no realtime xdist group). 8 flights of 5 s in 2 chunks: about 4 s of wall time
-on 2 cores, most of it the workers' start (measured 3.6-4.4 s with the suite's other work).
+A computing test (no realtime xdist group). 8 flights of 5 s in 2 chunks: 4-6 s of wall time on
+2 cores, both runs and the workers' start (measured 3.7-5.7 s with other work on the machine).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import yaml
 
+from gcs_hybrid.cli import main
+from gcs_hybrid.study import execution
 from gcs_hybrid.study.execution import dask_execution, in_process
 from gcs_hybrid.study.runner import run_sweep
 from gcs_hybrid.study.spec import load_spec
@@ -35,3 +39,19 @@ def test_a_local_dask_cluster_of_two_workers_gives_the_in_process_results(tmp_pa
     assert results[0] == results[1]
     assert {k: v for k, v in there.summary.items() if k != "results"} == {
         k: v for k, v in here.summary.items() if k != "results"}
+
+
+@pytest.mark.parametrize(("address", "message"), [
+    ("nonsense", "--scheduler nonsense: cannot connect (missing port number"),
+    ("tcp://127.0.0.1:9", "--scheduler tcp://127.0.0.1:9: cannot connect (Timed out"),
+])
+def test_a_scheduler_that_cannot_be_reached_is_one_line_and_exit_status_2(
+        tmp_path, capsys, monkeypatch, address, message):
+    monkeypatch.setattr(execution, "CONNECT_TIMEOUT_S", 0.5)  # port 9 (discard): nobody there
+    path = tmp_path / "spec.yaml"
+    path.write_text(yaml.safe_dump(SPEC, sort_keys=False))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--scheduler",
+                 address]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"gcs-hybrid: {message}") and err.count("\n") == 1, err
+    assert not (tmp_path / "out").exists()

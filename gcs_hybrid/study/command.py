@@ -4,7 +4,8 @@
 Flies the spec's flights in chunks into ``--out`` (default ``<sim.logs_dir>/sweep-<spec
 name>``, so running it again takes up where it stopped), with a progress line on stderr; then
 prints the table (or, with --json, the summary) and the command that replays the slowest flight
-alone. Bad input prints one line and exits with status 2.
+alone. Bad input prints one line and exits with status 2; Ctrl-C keeps the finished chunks,
+says so in one line and exits with 130.
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ from gcs_hybrid.study.expand import replay_command
 from gcs_hybrid.study.report import Progress, format_table, progress_line
 from gcs_hybrid.study.runner import run_sweep
 from gcs_hybrid.study.spec import SweepSpec, load_spec
+
+#: Exit status of a sweep stopped by the operator (128 + SIGINT), as a flight's.
+INTERRUPTED = 130
 
 
 def _count(least: int):
@@ -69,8 +73,13 @@ def _printer(stream: TextIO):
 def sweep(args: argparse.Namespace) -> int:
     spec = load_spec(args.spec)
     out = Path(args.out) if args.out else default_out(spec)
-    with execution(args.workers, args.scheduler) as execute:
-        run = run_sweep(spec, out, execute, args.limit, _printer(sys.stderr))
+    try:
+        with execution(args.workers, args.scheduler) as execute:
+            run = run_sweep(spec, out, execute, args.limit, _printer(sys.stderr))
+    except KeyboardInterrupt:
+        print(f"\ngcs-hybrid: sweep interrupted; its finished chunks are kept in {out}, the "
+              "same command resumes it", file=sys.stderr)
+        return INTERRUPTED
     if sys.stderr.isatty():
         print(file=sys.stderr)
     print(f"chunks: {run.chunks_flown} flown, {run.chunks_done_before} done before",
