@@ -24,7 +24,9 @@ from gcs_hybrid.errors import ConfigError
 from gcs_hybrid.mavlink.endpoint import Endpoint, Kind, parse_endpoint
 
 
-def _check(cond: bool, key: str, expected: str, value: Any) -> None:
+def ensure(cond: bool, key: str, expected: str, value: Any) -> None:
+    """Raise a one-line ConfigError naming ``key``, what was ``expected`` and ``value``, unless
+    ``cond``."""
     if not cond:
         raise ConfigError(f"{key}: expected {expected}, got {value!r}")
 
@@ -33,7 +35,7 @@ def _check_gains(section: Any, key: str, names: tuple[str, ...], zero_ok: bool =
     """Each named gain of ``section`` > 0 (>= 0 with ``zero_ok``), else a ConfigError."""
     for name in names:
         value = getattr(section, name)
-        _check(value >= 0 if zero_ok else value > 0, f"{key}.{name}",
+        ensure(value >= 0 if zero_ok else value > 0, f"{key}.{name}",
                "a gain >= 0" if zero_ok else "a gain > 0", value)
 
 
@@ -55,21 +57,21 @@ class VehicleConfig:
     gravity_m_s2: float = 9.81
 
     def validate(self, key: str) -> None:
-        _check(self.mass_kg > 0, f"{key}.mass_kg", "a mass > 0 kg", self.mass_kg)
-        _check(self.max_thrust_N > 0, f"{key}.max_thrust_N", "a thrust > 0 N", self.max_thrust_N)
-        _check(all(r > 0 for r in self.max_rate_deg_s), f"{key}.max_rate_deg_s",
+        ensure(self.mass_kg > 0, f"{key}.mass_kg", "a mass > 0 kg", self.mass_kg)
+        ensure(self.max_thrust_N > 0, f"{key}.max_thrust_N", "a thrust > 0 N", self.max_thrust_N)
+        ensure(all(r > 0 for r in self.max_rate_deg_s), f"{key}.max_rate_deg_s",
                "three rates > 0 deg/s", self.max_rate_deg_s)
-        _check(self.lag_pole_hz > 0, f"{key}.lag_pole_hz", "a pole > 0 Hz", self.lag_pole_hz)
-        _check(all(i > 0 for i in self.inertia_kg_m2), f"{key}.inertia_kg_m2",
+        ensure(self.lag_pole_hz > 0, f"{key}.lag_pole_hz", "a pole > 0 Hz", self.lag_pole_hz)
+        ensure(all(i > 0 for i in self.inertia_kg_m2), f"{key}.inertia_kg_m2",
                "three inertias > 0 kg m^2", self.inertia_kg_m2)
         xs, ys = self.thrust_map_normalized, self.thrust_map_fraction
-        _check(len(xs) == len(ys) >= 2, f"{key}.thrust_map_fraction",
+        ensure(len(xs) == len(ys) >= 2, f"{key}.thrust_map_fraction",
                f"as many points as thrust_map_normalized ({len(xs)}), at least 2", ys)
         for name, pts in (("thrust_map_normalized", xs), ("thrust_map_fraction", ys)):
             increasing = all(a < b for a, b in zip(pts, pts[1:], strict=False))
-            _check(pts[0] == 0.0 and pts[-1] == 1.0 and increasing,
+            ensure(pts[0] == 0.0 and pts[-1] == 1.0 and increasing,
                    f"{key}.{name}", "increasing values from 0 to 1", pts)
-        _check(self.gravity_m_s2 > 0, f"{key}.gravity_m_s2", "g > 0 m/s^2", self.gravity_m_s2)
+        ensure(self.gravity_m_s2 > 0, f"{key}.gravity_m_s2", "g > 0 m/s^2", self.gravity_m_s2)
 
     @property
     def max_rate_rad_s(self) -> tuple[float, float, float]:
@@ -115,10 +117,10 @@ class GainsConfig:
 
     def validate(self, key: str) -> None:
         _check_gains(self, key, ("kV0", "kz", "kp", "kv", "k", "K", "kw", "kb1", "kb2", "kq"))
-        _check(0 < self.beta < self.kv, f"{key}.beta", f"a value in (0, kv={self.kv})", self.beta)
-        _check(0 < self.delta < 1, f"{key}.delta", "a value in (0, 1)", self.delta)
-        _check(0 < self.alpha < math.sqrt(2), f"{key}.alpha", "a value in (0, sqrt(2))", self.alpha)
-        _check(self.saturation in ("atan", "tanh"), f"{key}.saturation", "'atan' or 'tanh'",
+        ensure(0 < self.beta < self.kv, f"{key}.beta", f"a value in (0, kv={self.kv})", self.beta)
+        ensure(0 < self.delta < 1, f"{key}.delta", "a value in (0, 1)", self.delta)
+        ensure(0 < self.alpha < math.sqrt(2), f"{key}.alpha", "a value in (0, sqrt(2))", self.alpha)
+        ensure(self.saturation in ("atan", "tanh"), f"{key}.saturation", "'atan' or 'tanh'",
                self.saturation)
 
 
@@ -186,7 +188,7 @@ class CascadeGainsConfig:
         self.xy.validate(f"{key}.xy")
         self.z.validate(f"{key}.z")
         _check_gains(self, key, ("roll_p", "pitch_p", "yaw_p"))
-        _check(0 < self.tilt_max_deg < 90, f"{key}.tilt_max_deg", "an angle in (0, 90) deg",
+        ensure(0 < self.tilt_max_deg < 90, f"{key}.tilt_max_deg", "an angle in (0, 90) deg",
                self.tilt_max_deg)
 
     @property
@@ -232,17 +234,17 @@ class ControllerConfig:
     rate_source: str = "model"
 
     def validate(self, key: str) -> None:
-        _check(self.kind in CONTROLLER_KINDS, f"{key}.kind",
+        ensure(self.kind in CONTROLLER_KINDS, f"{key}.kind",
                "'hybrid', 'geometric', 'cascade' or 'discontinuous'", self.kind)
-        _check(self.level in ("kinematic", "full"), f"{key}.level", "'kinematic' or 'full'",
+        ensure(self.level in ("kinematic", "full"), f"{key}.level", "'kinematic' or 'full'",
                self.level)
-        _check(0 < self.rate_hz <= MAX_CONTROL_RATE_HZ, f"{key}.rate_hz",
+        ensure(0 < self.rate_hz <= MAX_CONTROL_RATE_HZ, f"{key}.rate_hz",
                f"a rate in (0, {MAX_CONTROL_RATE_HZ:g}] Hz (what the control loop keeps)",
                self.rate_hz)
-        _check(self.h0 in (-1, 1), f"{key}.h0", "+1 or -1", self.h0)
-        _check(self.disturbance_bound_m_s2 >= 0, f"{key}.disturbance_bound_m_s2",
+        ensure(self.h0 in (-1, 1), f"{key}.h0", "+1 or -1", self.h0)
+        ensure(self.disturbance_bound_m_s2 >= 0, f"{key}.disturbance_bound_m_s2",
                "a bound >= 0 m/s^2", self.disturbance_bound_m_s2)
-        _check(self.rate_source in ("model", "telemetry"), f"{key}.rate_source",
+        ensure(self.rate_source in ("model", "telemetry"), f"{key}.rate_source",
                "'model' or 'telemetry'", self.rate_source)
 
 
@@ -271,14 +273,14 @@ class TrajectoryConfig:
     yaw_rate_deg_s: float = 0.0
 
     def validate(self, key: str) -> None:
-        _check(self.kind in ("circle", "hover", "figure8"), f"{key}.kind",
+        ensure(self.kind in ("circle", "hover", "figure8"), f"{key}.kind",
                "'circle', 'hover' or 'figure8'", self.kind)
-        _check(self.radius_m >= 0, f"{key}.radius_m", "a radius >= 0 m", self.radius_m)
-        _check(self.frequency_hz >= 0, f"{key}.frequency_hz", "a frequency >= 0 Hz",
+        ensure(self.radius_m >= 0, f"{key}.radius_m", "a radius >= 0 m", self.radius_m)
+        ensure(self.frequency_hz >= 0, f"{key}.frequency_hz", "a frequency >= 0 Hz",
                self.frequency_hz)
-        _check(self.takeoff_s >= 0, f"{key}.takeoff_s", "a duration >= 0 s", self.takeoff_s)
-        _check(self.landing_s > 0, f"{key}.landing_s", "a duration > 0 s", self.landing_s)
-        _check(self.land_at_s is None or self.land_at_s >= 0, f"{key}.land_at_s",
+        ensure(self.takeoff_s >= 0, f"{key}.takeoff_s", "a duration >= 0 s", self.takeoff_s)
+        ensure(self.landing_s > 0, f"{key}.landing_s", "a duration > 0 s", self.landing_s)
+        ensure(self.land_at_s is None or self.land_at_s >= 0, f"{key}.land_at_s",
                "null or a time >= 0 s", self.land_at_s)
 
     @property
@@ -298,7 +300,7 @@ class DisturbanceStep:
     accel_m_s2: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def validate(self, key: str) -> None:
-        _check(self.t_s >= 0, f"{key}.t_s", "a time >= 0 s", self.t_s)
+        ensure(self.t_s >= 0, f"{key}.t_s", "a time >= 0 s", self.t_s)
 
 
 @dataclass(frozen=True)
@@ -316,7 +318,7 @@ class TelemetryConfig:
     def validate(self, key: str) -> None:
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            _check(0 <= value <= 500, f"{key}.{f.name}", "a rate in [0, 500] Hz", value)
+            ensure(0 <= value <= 500, f"{key}.{f.name}", "a rate in [0, 500] Hz", value)
 
 
 @dataclass(frozen=True)
@@ -337,12 +339,12 @@ class LinkFaultConfig:
     def validate(self, key: str) -> None:
         for name in ("uplink_loss", "downlink_loss"):
             value = getattr(self, name)
-            _check(0 <= value < 1, f"{key}.{name}", "a probability in [0, 1)", value)
+            ensure(0 <= value < 1, f"{key}.{name}", "a probability in [0, 1)", value)
         for name in ("uplink_latency_s", "downlink_latency_s"):
             value = getattr(self, name)
-            _check(0 <= value <= 10, f"{key}.{name}", "a latency in [0, 10] s", value)
+            ensure(0 <= value <= 10, f"{key}.{name}", "a latency in [0, 10] s", value)
         for i, window in enumerate(self.outages_s):
-            _check(len(window) == 2 and 0 <= window[0] < window[1], f"{key}.outages_s[{i}]",
+            ensure(len(window) == 2 and 0 <= window[0] < window[1], f"{key}.outages_s[{i}]",
                    "a [start, end] pair of times with 0 <= start < end s", window)
 
 
@@ -360,11 +362,11 @@ class WindConfig:
     seed: int = 0
 
     def validate(self, key: str) -> None:
-        _check(self.gust_m_s >= 0, f"{key}.gust_m_s", "a standard deviation >= 0 m/s",
+        ensure(self.gust_m_s >= 0, f"{key}.gust_m_s", "a standard deviation >= 0 m/s",
                self.gust_m_s)
-        _check(self.gust_time_constant_s > 0, f"{key}.gust_time_constant_s",
+        ensure(self.gust_time_constant_s > 0, f"{key}.gust_time_constant_s",
                "a time constant > 0 s", self.gust_time_constant_s)
-        _check(self.drag_per_mass_1_s >= 0, f"{key}.drag_per_mass_1_s", "a coefficient >= 0 1/s",
+        ensure(self.drag_per_mass_1_s >= 0, f"{key}.drag_per_mass_1_s", "a coefficient >= 0 1/s",
                self.drag_per_mass_1_s)
 
     @property
@@ -395,16 +397,16 @@ class RadioConfig:
     seed: int = 0
 
     def validate(self, key: str) -> None:
-        _check(2 <= self.air_speed_kbps <= 250, f"{key}.air_speed_kbps",
+        ensure(2 <= self.air_speed_kbps <= 250, f"{key}.air_speed_kbps",
                "a SiK air rate in [2, 250] kbps", self.air_speed_kbps)
-        _check(16 <= self.packet_bytes <= 248, f"{key}.packet_bytes", "a size in [16, 248] bytes",
+        ensure(16 <= self.packet_bytes <= 248, f"{key}.packet_bytes", "a size in [16, 248] bytes",
                self.packet_bytes)
-        _check(self.buffer_bytes >= 280, f"{key}.buffer_bytes",
+        ensure(self.buffer_bytes >= 280, f"{key}.buffer_bytes",
                "a buffer of at least one MAVLink frame (280 bytes)", self.buffer_bytes)
         for name in ("latency_s", "jitter_s"):
             value = getattr(self, name)
-            _check(0 <= value <= 10, f"{key}.{name}", "a time in [0, 10] s", value)
-        _check(0 <= self.loss < 1, f"{key}.loss", "a probability in [0, 1)", self.loss)
+            ensure(0 <= value <= 10, f"{key}.{name}", "a time in [0, 10] s", value)
+        ensure(0 <= self.loss < 1, f"{key}.loss", "a probability in [0, 1)", self.loss)
 
 
 #: Baud rates [bit/s] of the emulated radio's serial side (``plant.mavlink_url``).
@@ -477,26 +479,26 @@ class PlantConfig:
         return parse_endpoint(self.mocap_url, f"{key}.mocap_url", (Kind.UDPOUT, Kind.UDPIN))
 
     def validate(self, key: str) -> None:
-        _check(self.model in ("rate", "torque"), f"{key}.model", "'rate' or 'torque'", self.model)
+        ensure(self.model in ("rate", "torque"), f"{key}.model", "'rate' or 'torque'", self.model)
         self.mavlink_endpoint(key)
         self.mocap_endpoint(key)
-        _check(1 <= self.system_id <= 255, f"{key}.system_id", "an id in [1, 255]",
+        ensure(1 <= self.system_id <= 255, f"{key}.system_id", "an id in [1, 255]",
                self.system_id)
-        _check(self.offboard_loss_timeout_s > 0, f"{key}.offboard_loss_timeout_s",
+        ensure(self.offboard_loss_timeout_s > 0, f"{key}.offboard_loss_timeout_s",
                "a timeout > 0 s", self.offboard_loss_timeout_s)
-        _check(self.gcs_timeout_s > 0, f"{key}.gcs_timeout_s", "a timeout > 0 s",
+        ensure(self.gcs_timeout_s > 0, f"{key}.gcs_timeout_s", "a timeout > 0 s",
                self.gcs_timeout_s)
-        _check(self.position_valid_s > 0, f"{key}.position_valid_s", "a time > 0 s",
+        ensure(self.position_valid_s > 0, f"{key}.position_valid_s", "a time > 0 s",
                self.position_valid_s)
-        _check(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
+        ensure(self.physics_rate_hz > 0, f"{key}.physics_rate_hz", "a rate > 0 Hz",
                self.physics_rate_hz)
-        _check(0 < self.state_log_hz <= self.physics_rate_hz, f"{key}.state_log_hz",
+        ensure(0 < self.state_log_hz <= self.physics_rate_hz, f"{key}.state_log_hz",
                f"a rate in (0, physics_rate_hz={self.physics_rate_hz}] Hz", self.state_log_hz)
         self.telemetry.validate(f"{key}.telemetry")
         self.link.validate(f"{key}.link")
         self.wind.validate(f"{key}.wind")
         self.radio.validate(f"{key}.radio")
-        _check(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
+        ensure(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
                self.thrust_efficiency)
         for i, step in enumerate(self.disturbance_steps):
             step.validate(f"{key}.disturbance_steps[{i}]")
@@ -518,18 +520,18 @@ class MocapConfig:
     output_frame: str = "ned"
 
     def validate(self, key: str) -> None:
-        _check(self.output_frame in ("ned", "zup"), f"{key}.output_frame", "'ned' or 'zup'",
+        ensure(self.output_frame in ("ned", "zup"), f"{key}.output_frame", "'ned' or 'zup'",
                self.output_frame)
-        _check(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
-        _check(self.position_noise_m >= 0, f"{key}.position_noise_m", "a noise >= 0 m",
+        ensure(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
+        ensure(self.position_noise_m >= 0, f"{key}.position_noise_m", "a noise >= 0 m",
                self.position_noise_m)
-        _check(self.attitude_noise_deg >= 0, f"{key}.attitude_noise_deg", "a noise >= 0 deg",
+        ensure(self.attitude_noise_deg >= 0, f"{key}.attitude_noise_deg", "a noise >= 0 deg",
                self.attitude_noise_deg)
-        _check(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
-        _check(0 <= self.dropout_probability < 1, f"{key}.dropout_probability",
+        ensure(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
+        ensure(0 <= self.dropout_probability < 1, f"{key}.dropout_probability",
                "a probability in [0, 1)", self.dropout_probability)
         for i, window in enumerate(self.dropouts_s):
-            _check(len(window) == 2 and window[0] < window[1], f"{key}.dropouts_s[{i}]",
+            ensure(len(window) == 2 and window[0] < window[1], f"{key}.dropouts_s[{i}]",
                    "a [start, end] pair with start < end", window)
 
     @property
@@ -561,12 +563,12 @@ class EstimatorConfig:
     gate_sigmas: float = 3.0
 
     def validate(self, key: str) -> None:
-        _check(self.jerk_psd > 0, f"{key}.jerk_psd", "a spectral density > 0 (m/s^3)^2/Hz",
+        ensure(self.jerk_psd > 0, f"{key}.jerk_psd", "a spectral density > 0 (m/s^3)^2/Hz",
                self.jerk_psd)
-        _check(self.position_noise_m > 0, f"{key}.position_noise_m", "a noise > 0 m",
+        ensure(self.position_noise_m > 0, f"{key}.position_noise_m", "a noise > 0 m",
                self.position_noise_m)
-        _check(self.gate_m > 0, f"{key}.gate_m", "a distance > 0 m", self.gate_m)
-        _check(self.gate_sigmas >= 0, f"{key}.gate_sigmas", "a number >= 0", self.gate_sigmas)
+        ensure(self.gate_m > 0, f"{key}.gate_m", "a distance > 0 m", self.gate_m)
+        ensure(self.gate_sigmas >= 0, f"{key}.gate_sigmas", "a number >= 0", self.gate_sigmas)
 
 
 _MOCAP_FRAMES = ("ned", "zup", "yup")
@@ -610,23 +612,23 @@ class LinkConfig:
         self.endpoint(key)
         for name in ("source_system", "target_system"):
             value = getattr(self, name)
-            _check(1 <= value <= 255, f"{key}.{name}", "a system id in 1..255", value)
+            ensure(1 <= value <= 255, f"{key}.{name}", "a system id in 1..255", value)
         for name in ("source_component", "target_component"):
             value = getattr(self, name)
-            _check(0 <= value <= 255, f"{key}.{name}", "a component id in 0..255", value)
-        _check(self.autopilot in ("px4", "ardupilot"), f"{key}.autopilot", "'px4' or 'ardupilot'",
+            ensure(0 <= value <= 255, f"{key}.{name}", "a component id in 0..255", value)
+        ensure(self.autopilot in ("px4", "ardupilot"), f"{key}.autopilot", "'px4' or 'ardupilot'",
                self.autopilot)
         for name in ("heartbeat_hz", "connect_timeout_s", "command_timeout_s",
                      "setpoint_stream_s", "link_timeout_s"):
             value = getattr(self, name)
-            _check(value > 0, f"{key}.{name}", "a value > 0", value)
-        _check(self.command_retries >= 1, f"{key}.command_retries", "at least 1",
+            ensure(value > 0, f"{key}.{name}", "a value > 0", value)
+        ensure(self.command_retries >= 1, f"{key}.command_retries", "at least 1",
                self.command_retries)
-        _check(self.radio_baud >= 0, f"{key}.radio_baud", "a baud rate >= 0 (0: no radio)",
+        ensure(self.radio_baud >= 0, f"{key}.radio_baud", "a baud rate >= 0 (0: no radio)",
                self.radio_baud)
-        _check(0 < self.budget_margin <= 1, f"{key}.budget_margin",
+        ensure(0 < self.budget_margin <= 1, f"{key}.budget_margin",
                "the usable share of the radio's capacity, in (0, 1]", self.budget_margin)
-        _check(self.forward_mocap in ("none", "odometry", "vision_position_estimate"),
+        ensure(self.forward_mocap in ("none", "odometry", "vision_position_estimate"),
                f"{key}.forward_mocap", "'none', 'odometry' or 'vision_position_estimate'",
                self.forward_mocap)
 
@@ -677,28 +679,28 @@ class MocapInputConfig:
         return parse_endpoint(self.url, f"{key}.url", (Kind.UDPIN,))
 
     def validate(self, key: str) -> None:
-        _check(self.source in ("mavlink", "motioncapture"), f"{key}.source",
+        ensure(self.source in ("mavlink", "motioncapture"), f"{key}.source",
                "'mavlink' or 'motioncapture'", self.source)
-        _check(self.frame in _MOCAP_FRAMES, f"{key}.frame", "'ned', 'zup' or 'yup'", self.frame)
-        _check(self.time_base in ("vehicle", "receive"), f"{key}.time_base",
+        ensure(self.frame in _MOCAP_FRAMES, f"{key}.frame", "'ned', 'zup' or 'yup'", self.frame)
+        ensure(self.time_base in ("vehicle", "receive"), f"{key}.time_base",
                "'vehicle' or 'receive'", self.time_base)
-        _check(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
-        _check(self.max_speed_m_s > 0, f"{key}.max_speed_m_s", "a speed > 0 m/s",
+        ensure(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
+        ensure(self.max_speed_m_s > 0, f"{key}.max_speed_m_s", "a speed > 0 m/s",
                self.max_speed_m_s)
-        _check(self.timeout_s > 0, f"{key}.timeout_s", "a timeout > 0 s", self.timeout_s)
-        _check(self.connect_timeout_s > 0, f"{key}.connect_timeout_s", "a timeout > 0 s",
+        ensure(self.timeout_s > 0, f"{key}.timeout_s", "a timeout > 0 s", self.timeout_s)
+        ensure(self.connect_timeout_s > 0, f"{key}.connect_timeout_s", "a timeout > 0 s",
                self.connect_timeout_s)
-        _check(self.source != "motioncapture" or self.time_base == "receive", f"{key}.time_base",
+        ensure(self.source != "motioncapture" or self.time_base == "receive", f"{key}.time_base",
                "'receive' with source motioncapture (it gives no capture time stamp)",
                self.time_base)
-        _check(self.max_latency_s >= self.latency_s and self.max_latency_s > 0,
+        ensure(self.max_latency_s >= self.latency_s and self.max_latency_s > 0,
                f"{key}.max_latency_s", f"a latency > 0 s and >= latency_s={self.latency_s:g}",
                self.max_latency_s)
-        _check(self.stamp_tolerance_s >= 0, f"{key}.stamp_tolerance_s", "a tolerance >= 0 s",
+        ensure(self.stamp_tolerance_s >= 0, f"{key}.stamp_tolerance_s", "a tolerance >= 0 s",
                self.stamp_tolerance_s)
-        _check(len(self.source_hosts) > 0 and all(map(self._is_ip, self.source_hosts)),
+        ensure(len(self.source_hosts) > 0 and all(map(self._is_ip, self.source_hosts)),
                f"{key}.source_hosts", "a list of IP addresses", list(self.source_hosts))
-        _check(self.system_id is None or 1 <= self.system_id <= 255, f"{key}.system_id",
+        ensure(self.system_id is None or 1 <= self.system_id <= 255, f"{key}.system_id",
                "null (the link's target system) or a system id in 1..255", self.system_id)
 
     @staticmethod
@@ -728,14 +730,14 @@ class FlightConfig:
     status_hz: float = 2.0
 
     def validate(self, key: str) -> None:
-        _check(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
-        _check(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
+        ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        ensure(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
                f"{key}.geofence_max_m", "a box with geofence_min_m < geofence_max_m on each axis",
                self.geofence_max_m)
-        _check(self.mocap_timeout_s > 0, f"{key}.mocap_timeout_s", "a timeout > 0 s",
+        ensure(self.mocap_timeout_s > 0, f"{key}.mocap_timeout_s", "a timeout > 0 s",
                self.mocap_timeout_s)
-        _check(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
-        _check(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
+        ensure(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
+        ensure(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
                self.status_hz)
 
 
@@ -751,8 +753,8 @@ class SimConfig:
     state_source: str = "mocap"
 
     def validate(self, key: str) -> None:
-        _check(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
-        _check(self.state_source in ("mocap", "truth"), f"{key}.state_source",
+        ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        ensure(self.state_source in ("mocap", "truth"), f"{key}.state_source",
                "'mocap' or 'truth'", self.state_source)
 
 
@@ -777,10 +779,10 @@ class Config:
     def validate(self, key: str = "") -> None:
         for f in dataclasses.fields(self):
             getattr(self, f.name).validate(f.name)
-        _check(self.plant.model == "rate" or self.controller.level == "full", "plant.model",
+        ensure(self.plant.model == "rate" or self.controller.level == "full", "plant.model",
                "'rate' unless controller.level is 'full' (only the full level gives a torque)",
                self.plant.model)
-        _check(self.plant.model == "rate" or self.controller.kind not in RATE_ONLY_KINDS,
+        ensure(self.plant.model == "rate" or self.controller.kind not in RATE_ONLY_KINDS,
                "plant.model", f"'rate' for controller.kind {self.controller.kind!r} (it "
                "commands body rates, no torque)", self.plant.model)
         if self.mocap_input.source == "mavlink":  # the url is read by that source only
@@ -813,27 +815,27 @@ def _convert(value: Any, hint: Any, key: str) -> Any:
         (inner,) = [a for a in args if a is not type(None)]
         return _convert(value, inner, key)
     if dataclasses.is_dataclass(hint):
-        _check(isinstance(value, Mapping), key, "a mapping", value)
+        ensure(isinstance(value, Mapping), key, "a mapping", value)
         return _build(hint, value, key)
     if origin is tuple:
-        _check(isinstance(value, (list, tuple)), key, "a list", value)
+        ensure(isinstance(value, (list, tuple)), key, "a list", value)
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
-        _check(len(value) == len(args), key, f"a list of {len(args)} values", value)
+        ensure(len(value) == len(args), key, f"a list of {len(args)} values", value)
         pairs = zip(value, args, strict=True)
         return tuple(_convert(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(pairs))
     if hint is bool:
-        _check(isinstance(value, bool), key, "true or false", value)
+        ensure(isinstance(value, bool), key, "true or false", value)
         return value
     if hint is int:
-        _check(isinstance(value, int) and not isinstance(value, bool), key, "an integer", value)
+        ensure(isinstance(value, int) and not isinstance(value, bool), key, "an integer", value)
         return value
     if hint is float:
         ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        _check(ok and math.isfinite(value), key, "a finite number", value)
+        ensure(ok and math.isfinite(value), key, "a finite number", value)
         return float(value)
     if hint is str:
-        _check(isinstance(value, str), key, "a string", value)
+        ensure(isinstance(value, str), key, "a string", value)
         return value
     raise TypeError(f"unsupported config type {hint!r} for {key}")
 
@@ -883,14 +885,14 @@ def config_from_dict(data: Mapping[str, Any] | None,
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Config:
     """Read a YAML config. A top-level ``include: other.yaml`` (relative path) is read first and
     this file's keys override it, section by section."""
-    data = _read_yaml(Path(path), ())
+    data = read_yaml(Path(path), ())
     try:
         return config_from_dict(data, overrides)
     except RecursionError:  # a YAML alias that contains itself: `a: &x [*x]`
         raise ConfigError(f"{path}: expected plain values, got a recursive YAML alias") from None
 
 
-def _read_yaml(path: Path, including: tuple[Path, ...]) -> dict[str, Any]:
+def read_yaml(path: Path, including: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The mapping in ``path`` merged over its includes; ``including``: the files that include
     it (an include cycle is an error, not a recursion)."""
     if path.resolve() in including:
@@ -913,9 +915,9 @@ def _read_yaml(path: Path, including: tuple[Path, ...]) -> dict[str, Any]:
     include = data.pop("include", None)
     if include is None:
         return data
-    _check(isinstance(include, str) and bool(include), f"{path}: include",
+    ensure(isinstance(include, str) and bool(include), f"{path}: include",
            "a relative path to a YAML file", include)
-    base = _read_yaml(path.parent / include, (*including, path.resolve()))
+    base = read_yaml(path.parent / include, (*including, path.resolve()))
     return _merge(base, data)
 
 

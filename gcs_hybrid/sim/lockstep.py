@@ -46,6 +46,9 @@ from gcs_hybrid.sim.mocap import MocapBatch, MocapEmulator, MocapFrame, capture_
 
 _HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
 
+#: What the configs of one :func:`simulate_batch` must share (dotted config keys).
+BATCH_KEYS = ("controller.kind", "controller.level", "trajectory.kind", "plant.model",
+              "plant.physics_rate_hz")
 
 @dataclass
 class SimResult:
@@ -266,8 +269,7 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int
     wall0 = time.perf_counter()
     if not cfgs:
         raise ValueError("cfgs: expected at least one config")
-    for name in ("controller.kind", "controller.level", "trajectory.kind", "plant.model",
-                 "plant.physics_rate_hz"):
+    for name in BATCH_KEYS:
         _common(cfgs, name)
     if workers < 1:
         raise ValueError(f"workers: expected a number of processes >= 1, got {workers!r}")

@@ -22,7 +22,7 @@ import numpy as np
 from gcs_hybrid.config import Config
 from gcs_hybrid.reference.feasibility import check_feasibility
 from gcs_hybrid.reference.trajectory import reference_from_config
-from gcs_hybrid.sim.lockstep import simulate_batch
+from gcs_hybrid.sim.lockstep import BATCH_KEYS, simulate_batch
 from gcs_hybrid.study.chunks import (
     chunk_ranges,
     done_chunk,
@@ -36,11 +36,6 @@ from gcs_hybrid.study.metrics import flight_metrics, unflown_metrics
 from gcs_hybrid.study.report import Progress, sweep_summary
 from gcs_hybrid.study.spec import SweepSpec
 
-#: The config keys the flights of one batch share (simulate_batch's, and controller.kind where
-#: the config has it).
-BATCH_KEYS = ("controller.level", "controller.kind", "trajectory.kind", "plant.model",
-              "plant.physics_rate_hz")
-
 
 @dataclass(frozen=True)
 class ChunkJob:
@@ -52,7 +47,7 @@ class ChunkJob:
 
 
 def _batch_key(cfg: Config) -> tuple[Any, ...]:
-    return tuple(getattr(getattr(cfg, section), key, None)
+    return tuple(getattr(getattr(cfg, section), key)
                  for section, key in (name.split(".") for name in BATCH_KEYS))
 
 

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gcs_hybrid.config import Config, _check, _read_yaml, load_config
+from gcs_hybrid.config import Config, ensure, load_config, read_yaml
 from gcs_hybrid.errors import ConfigError
 
 #: The config keys the ``attitude`` axis sets (ZYX Euler angles [deg]).
@@ -110,26 +110,26 @@ def _number(value: Any) -> bool:
 
 
 def _integer(value: Any, key: str, least: int) -> int:
-    _check(isinstance(value, int) and not isinstance(value, bool) and value >= least, key,
+    ensure(isinstance(value, int) and not isinstance(value, bool) and value >= least, key,
            f"an integer >= {least}", value)
     return value
 
 
 def _mapping(value: Any, key: str) -> Mapping[str, Any]:
-    _check(isinstance(value, Mapping) and all(isinstance(k, str) and k for k in value), key,
+    ensure(isinstance(value, Mapping) and all(isinstance(k, str) and k for k in value), key,
            "a mapping of config keys (section.key)", value)
     return value
 
 
 def _pair(value: Any, key: str, expected: str, ok: Any) -> tuple[Any, Any]:
-    _check(isinstance(value, list) and len(value) == 2 and ok(*value), key, expected, value)
+    ensure(isinstance(value, list) and len(value) == 2 and ok(*value), key, expected, value)
     return value[0], value[1]
 
 
 def _base_value(base: Config, dotted: str, key: str) -> Any:
     node: Any = base.to_dict()
     for part in dotted.split("."):
-        _check(isinstance(node, dict) and part in node, key, "a config key (section.key)",
+        ensure(isinstance(node, dict) and part in node, key, "a config key (section.key)",
                dotted)
         node = node[part]
     return node
@@ -137,18 +137,18 @@ def _base_value(base: Config, dotted: str, key: str) -> Any:
 
 def _distribution(value: Any, key: str, dotted: str, base: Config) -> Distribution:
     kinds = set(value) - {"center"} if isinstance(value, Mapping) else set()
-    _check(len(kinds) == 1 and kinds <= DISTRIBUTIONS.keys()
+    ensure(len(kinds) == 1 and kinds <= DISTRIBUTIONS.keys()
            and ("center" not in value or kinds == {"ball"}), key,
            "a mapping of one distribution: " + ", ".join(DISTRIBUTIONS), value)
     (kind,) = kinds
     arg, where = value[kind], f"{key}.{kind}"
     if kind == "choice":
-        _check(isinstance(arg, list) and len(arg) > 0, where, DISTRIBUTIONS[kind], arg)
+        ensure(isinstance(arg, list) and len(arg) > 0, where, DISTRIBUTIONS[kind], arg)
         return Distribution(kind, tuple(arg))
     if kind == "ball":
-        _check(_number(arg) and arg > 0, where, DISTRIBUTIONS[kind], arg)
+        ensure(_number(arg) and arg > 0, where, DISTRIBUTIONS[kind], arg)
         center = value.get("center", _base_value(base, dotted, key))
-        _check(isinstance(center, list) and len(center) > 0 and all(map(_number, center)),
+        ensure(isinstance(center, list) and len(center) > 0 and all(map(_number, center)),
                f"{key}.center", "a list of numbers (a vector config key)", center)
         return Distribution(kind, (float(arg),), tuple(float(c) for c in center))
     ok = {"uniform": lambda a, b: _number(a) and _number(b) and a <= b,
@@ -163,10 +163,10 @@ def _attitude(value: Any) -> AttitudeAxis | None:
     if value is None or value == "uniform":
         return None if value is None else AttitudeAxis()
     expected = "'uniform' or {axis: [x, y, z], angle_deg: [low, high]}"
-    _check(isinstance(value, Mapping) and set(value) == {"axis", "angle_deg"}, "attitude",
+    ensure(isinstance(value, Mapping) and set(value) == {"axis", "angle_deg"}, "attitude",
            expected, value)
     axis = value["axis"]
-    _check(isinstance(axis, list) and len(axis) == 3 and all(map(_number, axis))
+    ensure(isinstance(axis, list) and len(axis) == 3 and all(map(_number, axis))
            and any(axis), "attitude.axis", "a non-zero vector [x, y, z] (NED)", axis)
     angles = _pair(value["angle_deg"], "attitude.angle_deg", "[low, high] [deg], low <= high",
                    lambda a, b: _number(a) and _number(b) and a <= b)
@@ -196,12 +196,12 @@ def spec_from_dict(data: Mapping[str, Any], name: str, folder: Path) -> SweepSpe
         if k not in _TOP_KEYS:
             raise ConfigError(f"{k}: unknown key (expected one of: {', '.join(_TOP_KEYS)})")
     base = data.get("base")
-    _check(isinstance(base, str) and bool(base), "base", "the path of a scenario YAML", base)
+    ensure(isinstance(base, str) and bool(base), "base", "the path of a scenario YAML", base)
     path = os.path.normpath(folder / base)
     base_config = load_config(path)
     grid = _mapping(data.get("grid", {}), "grid")
     for k, values in grid.items():
-        _check(isinstance(values, list) and len(values) > 0, f"grid.{k}",
+        ensure(isinstance(values, list) and len(values) > 0, f"grid.{k}",
                "a non-empty list of values", values)
     spec = SweepSpec(
         name=name, base=path, base_config=base_config,
@@ -220,4 +220,4 @@ def spec_from_dict(data: Mapping[str, Any], name: str, folder: Path) -> SweepSpe
 def load_spec(path: str | Path) -> SweepSpec:
     """Read a sweep spec (named after its file) and its base scenario."""
     path = Path(path)
-    return spec_from_dict(_read_yaml(path, ()), path.stem, path.parent)
+    return spec_from_dict(read_yaml(path, ()), path.stem, path.parent)
