@@ -95,8 +95,16 @@ def _stats(rows: Sequence[Mapping[str, str]]) -> dict[str, Any]:
     }
 
 
-def _controller(row: Mapping[str, str], keys: Sequence[str]) -> str:
-    return "/".join(row[k] for k in keys)
+def by_controller(rows: Sequence[Mapping[str, str]]) -> dict[str, list[Mapping[str, str]]]:
+    """The rows of each controller (in order of first appearance), named by the values of the
+    :data:`CONTROLLER_KEYS` the rows vary (``kind/level`` where both vary); empty where the
+    rows vary neither."""
+    keys = [k for k in CONTROLLER_KEYS if any(k in r for r in rows)]
+    groups: dict[str, list[Mapping[str, str]]] = {}
+    if keys:
+        for r in rows:
+            groups.setdefault("/".join(r[k] for k in keys), []).append(r)
+    return groups
 
 
 def sweep_summary(spec: SweepSpec, rows: Sequence[Mapping[str, str]],
@@ -104,11 +112,9 @@ def sweep_summary(spec: SweepSpec, rows: Sequence[Mapping[str, str]],
     """summary.json of the result rows (cells as written) of sweep ``spec`` in ``out``."""
     summary = {"sweep": spec.name, "base": spec.base, "flights_in_spec": spec.flights,
                **_stats(rows), "results": str(out / RESULTS_FILE)}
-    keys = [k for k in CONTROLLER_KEYS if any(k in r for r in rows)]
-    if keys:
-        names = dict.fromkeys(_controller(r, keys) for r in rows)
-        summary["controllers"] = {
-            name: _stats([r for r in rows if _controller(r, keys) == name]) for name in names}
+    groups = by_controller(rows)
+    if groups:
+        summary["controllers"] = {name: _stats(group) for name, group in groups.items()}
     return summary
 
 

@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gcs_hybrid.config import Config
+from gcs_hybrid.config import Config, config_from_dict
 from gcs_hybrid.reference.feasibility import check_feasibility
 from gcs_hybrid.reference.trajectory import reference_from_config
 from gcs_hybrid.sim.lockstep import BATCH_KEYS, simulate_batch
@@ -34,7 +34,7 @@ from gcs_hybrid.study.execution import Executor
 from gcs_hybrid.study.expand import check_spec, flight_config, flight_overrides, yaml_value
 from gcs_hybrid.study.metrics import flight_metrics, unflown_metrics
 from gcs_hybrid.study.report import Progress, sweep_summary
-from gcs_hybrid.study.spec import SweepSpec
+from gcs_hybrid.study.spec import AttitudeAxis, Distribution, SweepSpec
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,22 @@ def identity(spec: SweepSpec) -> dict[str, Any]:
     base's path, the base config in full."""
     plain = dataclasses.asdict(spec)
     return {k: v for k, v in plain.items() if k not in ("name", "base")}
+
+
+def spec_from_identity(data: Mapping[str, Any], name: str, base: str) -> SweepSpec:
+    """The spec of a sweep directory: its sweep.json (:func:`identity`, as read back from JSON)
+    with the spec's ``name`` and ``base`` path (summary.json's ``sweep`` and ``base``)."""
+    attitude = data["attitude"]
+    return SweepSpec(
+        name=name, base=base, base_config=config_from_dict(data["base_config"]),
+        samples=data["samples"], seed=data["seed"], chunk_size=data["chunk_size"],
+        fixed=tuple((k, v) for k, v in data["fixed"]),
+        grid=tuple((k, tuple(v)) for k, v in data["grid"]),
+        random=tuple((k, Distribution(d["kind"], tuple(d["args"]), tuple(d["center"])))
+                     for k, d in data["random"]),
+        attitude=None if attitude is None else AttitudeAxis(
+            None if attitude["axis"] is None else tuple(attitude["axis"]),
+            tuple(attitude["angle_deg"])))
 
 
 @dataclass(frozen=True)
