@@ -171,25 +171,39 @@ def to_json(runs: Sequence[Metrics]) -> str:
     return json.dumps(runs[0] if len(runs) == 1 else list(runs), indent=2)
 
 
-def write_html(path: Path, runs: Sequence[Metrics], plots: Mapping[str, Path]) -> Path:
-    """One self-contained HTML file: the table, the details, the figures (base64 PNG) and the
-    metrics as JSON."""
-    rows = table_rows(runs)
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
-                   for r in rows[1:])
-    details = "".join(f"<h3>{html.escape(str(m['label']))}</h3><pre>"
-                      f"{html.escape(chr(10).join(_details(m)))}</pre>" for m in runs)
-    figs = "".join(
+def figures_html(plots: Mapping[str, Path]) -> str:
+    """The figures as ``<figure>`` elements, each PNG embedded as base64."""
+    return "".join(
         f'<figure><img alt="{name}" src="data:image/png;base64,'
         f'{base64.b64encode(p.read_bytes()).decode("ascii")}"><figcaption>{name}'
         "</figcaption></figure>" for name, p in plots.items())
+
+
+def write_page(path: Path, body: str, plots: Mapping[str, Path], data: str) -> Path:
+    """One self-contained HTML file: ``body`` (HTML), the figures (base64 PNG) and ``data``
+    (JSON text) at the end."""
     page = (
         "<!DOCTYPE html><html><head><meta charset='utf-8'><title>gcs-hybrid review</title>"
         "<style>body{font-family:sans-serif;margin:2em}table{border-collapse:collapse}"
         "td,th{border:1px solid #ccc;padding:2px 8px;text-align:left}img{max-width:100%}"
         "</style></head><body><h1>gcs-hybrid review</h1>"
-        f"<table><tr>{head}</tr>{body}</table>{details}<h2>Figures</h2>{figs}"
-        f"<h2>Metrics (JSON)</h2><pre>{html.escape(to_json(runs))}</pre></body></html>\n")
+        f"{body}<h2>Figures</h2>{figures_html(plots)}"
+        f"<h2>Metrics (JSON)</h2><pre>{html.escape(data)}</pre></body></html>\n")
     path.write_text(page)
     return path
+
+
+def table_html(rows: Sequence[Sequence[str]]) -> str:
+    """A table: the first row is the header."""
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+                   for r in rows[1:])
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def write_html(path: Path, runs: Sequence[Metrics], plots: Mapping[str, Path]) -> Path:
+    """One self-contained HTML file: the table, the details, the figures (base64 PNG) and the
+    metrics as JSON."""
+    details = "".join(f"<h3>{html.escape(str(m['label']))}</h3><pre>"
+                      f"{html.escape(chr(10).join(_details(m)))}</pre>" for m in runs)
+    return write_page(path, table_html(table_rows(runs)) + details, plots, to_json(runs))
