@@ -3,6 +3,7 @@
 Prints the table (or, with --json, the metrics), writes the figures to --out (default
 ``RUN_DIR/review/`` for one run directory, ``<name>-review/`` beside a tlog file, and
 ``review-<UTC time>/`` beside the runs for several) and, with --html, ``review.html`` there.
+A sweep directory (``sweep.json`` in it) is reviewed as a sweep (:mod:`.sweep`).
 Input that cannot be reviewed prints one line naming the file and exits with status 2.
 """
 
@@ -18,12 +19,14 @@ from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.plots import write_plots
 from gcs_hybrid.review.report import format_table, to_json, write_html
 from gcs_hybrid.review.run_reader import ReviewError, Run, read_run
+from gcs_hybrid.review.sweep import is_sweep_dir, review_sweep
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the review's arguments to its subparser."""
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR",
-                        help="run directory (control.csv, events.jsonl, ...) or a .tlog")
+                        help="run directory (control.csv, events.jsonl, ...), a .tlog, or "
+                             "one sweep directory (sweep.json, results.csv, ...)")
     parser.add_argument("--json", action="store_true",
                         help="print the metrics as JSON (keys as summary.json) instead")
     parser.add_argument("--out", help="directory for the figures (default: RUN_DIR/review, "
@@ -44,6 +47,12 @@ def default_out_dir(runs: list[Run]) -> Path:
 
 
 def review(args: argparse.Namespace) -> int:
+    sweeps = [p for p in args.runs if is_sweep_dir(Path(p))]
+    if sweeps and len(args.runs) > 1:
+        raise ReviewError(f"{sweeps[0]}: a sweep directory; expected it alone, got "
+                          f"{len(args.runs)} paths")
+    if sweeps:
+        return review_sweep(Path(sweeps[0]), args)
     runs = [read_run(p) for p in args.runs]
     out = Path(args.out) if args.out else default_out_dir(runs)
     metrics = [run_metrics(r) for r in runs]
