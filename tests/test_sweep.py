@@ -23,7 +23,7 @@ from gcs_hybrid.rotations import euler_zyx_to_matrix
 from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.study.chunks import chunk_path, read_rows
 from gcs_hybrid.study.execution import in_process
-from gcs_hybrid.study.expand import flight_config, flight_overrides, replay_command
+from gcs_hybrid.study.expand import check_spec, flight_config, flight_overrides, replay_command
 from gcs_hybrid.study.metrics import flight_metrics
 from gcs_hybrid.study.report import Progress, progress_line
 from gcs_hybrid.study.runner import run_sweep
@@ -300,3 +300,12 @@ def test_ctrl_c_keeps_the_finished_chunks_says_so_and_exits_130(tmp_path, capsys
     err = capsys.readouterr().err.strip()
     assert err == (f"gcs-hybrid: sweep interrupted; its finished chunks are kept in {out}, the "
                    "same command resumes it")
+
+
+@pytest.mark.parametrize("path", sorted(Path("config/sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_ready_sweep_spec_loads_and_builds_its_flights(path):
+    spec = load_spec(path)
+    check_spec(spec)  # every grid point's config, as a sweep does before it writes anything
+    for i in (0, spec.flights - 1):
+        assert flight_config(spec, i).sim.duration_s == spec.base_config.replace(
+            dict(spec.fixed)).sim.duration_s

@@ -1,9 +1,13 @@
-"""A sweep on a real Dask cluster (a LocalCluster of 2 worker processes on loopback) gives the
-same results, to the byte, as the same sweep in this process: the chunk function is pure; a
-scheduler that cannot be reached is one line.
+"""A sweep on a real Dask cluster (a scheduler and 2 workers talking TCP on loopback, reached
+as a user's cluster is, with ``--scheduler``'s address) gives the same results, to the byte, as
+the same sweep in this process: the chunk function is pure; a scheduler that cannot be reached is
+one line.
 
-A computing test (no realtime xdist group). 8 flights of 5 s in 2 chunks: 4-6 s of wall time on
-2 cores, both runs and the workers' start (measured 3.7-5.7 s with other work on the machine).
+A computing test (no realtime xdist group). The cluster's workers are threads of this process
+(``processes=False``, so at most one more busy core): with two worker processes starting beside
+the suite's two real-time lanes on 2 cores, a fuzzed SITL flight once counted 9,870 of the
+10,000 datagrams sent to its mocap port (tests/test_fuzz_flight.py).
+``python -m bench.bench_sweep`` runs the default local cluster of worker processes.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from distributed import LocalCluster
 
 from gcs_hybrid.cli import main
 from gcs_hybrid.study import execution
@@ -32,7 +37,10 @@ def test_a_local_dask_cluster_of_two_workers_gives_the_in_process_results(tmp_pa
     path.write_text(yaml.safe_dump(SPEC, sort_keys=False))
     spec = load_spec(path)
     here = run_sweep(spec, tmp_path / "here", in_process)
-    with dask_execution(workers=2) as execute:
+    with (LocalCluster(n_workers=2, threads_per_worker=1, processes=False, protocol="tcp",
+                       host="127.0.0.1", dashboard_address=None) as cluster,
+          dask_execution(workers=0, scheduler=cluster.scheduler_address) as execute):
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         there = run_sweep(spec, tmp_path / "dask", execute)
     assert there.chunks_flown == 2 and there.summary["flights"] == 8
     results = [(tmp_path / d / "results.csv").read_text() for d in ("here", "dask")]

@@ -27,20 +27,14 @@ class BaselineStep:
 
 
 class BaselineController:
-    """A baseline law (one of :mod:`gcs_hybrid.control.baselines`) for one flight."""
+    """A baseline law (one of :mod:`gcs_hybrid.control.baselines`) for one flight: ``state``
+    (the logged controller state: NaN where the hybrid law's has no counterpart) and ``last``
+    (the last step, or None) as :class:`HybridController` has them."""
 
     def __init__(self, batch: BatchBaseline) -> None:
         self._batch = batch
-        self._state = ControllerState(h=math.nan, z=_NAN3, b1=_NAN3, b2=_NAN3)
-        self._last: BaselineStep | None = None
-
-    @property
-    def state(self) -> ControllerState:
-        return self._state
-
-    @property
-    def last(self) -> BaselineStep | None:
-        return self._last
+        self.state = ControllerState(h=math.nan, z=_NAN3, b1=_NAN3, b2=_NAN3)
+        self.last: BaselineStep | None = None
 
     def update(self, t: float, p: Any, v: Any, R: Any, w: Any, ref: Any) -> Command:
         """The command for time ``t`` [s] from the state (p, v, R, w) and the reference
@@ -50,7 +44,7 @@ class BaselineController:
                                        for name in ("p", "v", "a", "j", "s", "R", "w", "wdot")))
         cmd = self._batch.update(np.array([t]), p[None], v[None], R[None], w[None], one)
         command = Command(t, float(cmd.thrust[0]), cmd.body_rates[0], None)
-        self._state = ControllerState(h=math.nan, z=_NAN3, b1=_NAN3, b2=_NAN3,
-                                      eta1=float(self._batch.eta1[0]))
-        self._last = BaselineStep(command)
+        self.state = ControllerState(h=math.nan, z=_NAN3, b1=_NAN3, b2=_NAN3,
+                                     eta1=float(self._batch.eta1[0]))
+        self.last = BaselineStep(command)
         return command
