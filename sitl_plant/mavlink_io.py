@@ -30,13 +30,11 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkFaultConfig
-from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
+from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES, Endpoint, Kind
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
 from gcs_hybrid.mavlink.signing import enable_signing
 from gcs_hybrid.runlog.tlog import TlogWriter
 
-#: Receive buffer asked of the OS for the vehicle's sockets [bytes] (the OS may cap it).
-_RCVBUF = 1 << 22
 #: Longest UDP payload read [bytes].
 _MAX_DATAGRAM = 65535
 #: Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS), which the socket module does not export: 35 in
@@ -100,7 +98,7 @@ class UdpSocket:
     def __init__(self, endpoint: Endpoint) -> None:
         self.endpoint = endpoint
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _RCVBUF)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self.sock.setblocking(False)
         #: Whether datagrams carry the kernel's arrival time (else the time they are read).
         self.arrival_stamps = _enable_arrival_stamps(self.sock)

@@ -16,6 +16,10 @@ from gcs_hybrid.errors import ConfigError
 
 #: Highest UDP / TCP port.
 MAX_PORT = 65535
+#: Receive buffer asked of the OS for the UDP sockets that take a stream (mocap, the vehicle's
+#: link) [bytes]: a process starved of CPU for a moment keeps what arrived meanwhile instead of
+#: the OS dropping it (Linux caps the request at net.core.rmem_max).
+UDP_RCVBUF_BYTES = 1 << 22
 
 
 class Kind(Enum):

@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import ipaddress
+import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import LinkConfig, MocapInputConfig
 from gcs_hybrid.errors import MocapSourceError
+from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES
 from gcs_hybrid.mavlink.frames import decode_datagram
 from gcs_hybrid.mocap.frames import frame_conversion
 from gcs_hybrid.mocap.gate import Candidate, GateParams, GateState, gate
@@ -242,6 +244,8 @@ class MavlinkMocapSource:
         except OSError as exc:
             raise MocapSourceError(f"mocap_input.url {self.cfg.url}: cannot bind "
                                    f"({exc.strerror or exc})") from None
+        sock = transport.get_extra_info("socket")
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self._transport = transport
         self._port = transport.get_extra_info("sockname")[1]
 
