@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import io
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -180,12 +181,22 @@ def test_an_outage_leaves_the_random_loss_outside_it_unchanged():
 
 # -- flights --------------------------------------------------------------------------------------
 
+def _retries_for(loss: float, failure: float = 1e-5) -> int:
+    """Command tries that keep a command's failure below ``failure`` at ``loss`` on the uplink:
+    a command fails only if every try is lost (the HEARTBEATs confirm one that took effect, over
+    the whole wait), so ``loss ** n <= failure``. Three tries, the default, fail 2.7 % of the
+    commands at 30 % loss: about one flight in 12 (OFFBOARD, arm, disarm)."""
+    return math.ceil(math.log(failure) / math.log(loss) - 1e-9)  # 1e-5 at 0.1: 5, not 6
+
+
 @pytest.mark.parametrize("loss", [0.1, 0.3])
 def test_loss_both_ways_is_flown_through(tmp_path, loss):
-    """D7: at 10 % the vehicle's disarm ACK was lost, the retries failed: exit 2, no summary."""
+    """D7: at 10 % the vehicle's disarm ACK was lost, the retries failed: exit 2, no summary.
+    The tries are sized to the loss (5 and 10), as a user of a lossy radio would set them."""
     run = tmp_path / f"loss{int(100 * loss)}"
     summary, out, _ = _fly(run, **{"plant.link.uplink_loss": loss,
-                                   "plant.link.downlink_loss": loss, "plant.link.seed": 3})
+                                   "plant.link.downlink_loss": loss, "plant.link.seed": 3,
+                                   "link.command_retries": _retries_for(loss)})
     _assert_flown_as_planned(summary, out, run, HOVER_ERR_LOSS_M)
 
 

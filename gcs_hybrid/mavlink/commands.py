@@ -64,8 +64,8 @@ class Commander:
                 raise CommandError(f"{what}: {_result_name(ack.result)}{why}", command, ack.result)
             if await self._confirm(confirmed, confirm_s):
                 return
-        if ack is None and await self._confirm(confirmed, confirm_s):
-            return  # the last try took effect; its ACK was lost and the HEARTBEAT came later
+        if await self._confirm(confirmed, confirm_s):
+            return  # a try took effect; its ACK or the HEARTBEATs that showed it came late or lost
         raise CommandError(f"{what}: no confirmation after {cfg.command_retries} tries "
                            f"({cfg.command_timeout_s:g} s for the ACK, {confirm_s:g} s for the "
                            f"HEARTBEAT, each)", command, None if ack is None else ack.result)
