@@ -6,7 +6,7 @@
 base: ../scenarios/paper_yaw175_hpos.yaml
 samples: 500
 seed: 2
-chunk_size: 100
+chunk_size: 500
 set:
   sim.duration_s: 20.0
 grid:

@@ -6,7 +6,7 @@
 base: ../scenarios/upside_down.yaml
 samples: 10000
 seed: 1
-chunk_size: 100
+chunk_size: 1000
 set:
   sim.duration_s: 60.0
   plant.floor: false          # the altitude lost is measured, not stopped by the floor
