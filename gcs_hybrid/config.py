@@ -83,6 +83,10 @@ class VehicleConfig:
         return 2.0 * math.pi * self.lag_pole_hz
 
 
+#: The full level's jump rules (gains.jump_rule; gcs_hybrid.control.hybrid_logic.JumpRule).
+JUMP_RULES = ("v2", "paper", "bounded")
+
+
 @dataclass(frozen=True)
 class GainsConfig:
     """Controller gains. Section 7's values, plus the four the paper leaves open.
@@ -98,6 +102,10 @@ class GainsConfig:
     - ``alpha`` (path lifting, eq. 55, Euclidean form) = 0.5: leaves sqrt(2) - 0.5 = 0.91 of
       quaternion distance (about 105 deg of rotation) between two samples before the lift could
       pick the wrong sign.
+    - ``jump_rule`` (full level only): ``v2`` (jump when the flip lowers V2 of eq. 46 by
+      4 k delta; the proof of Theorem 3 holds), ``paper`` (h eta1 <= -delta, eq. 44b: a jump may
+      raise V2) or ``bounded`` (the V2 rule, or the paper's where V2 rises by at most
+      ``jump_v2_bound``, dimensionless like V2); see gcs_hybrid.control.hybrid_logic.
     """
 
     kV0: float = 0.01
@@ -114,9 +122,15 @@ class GainsConfig:
     delta: float = 0.3
     alpha: float = 0.5
     saturation: str = "atan"
+    jump_rule: str = "v2"
+    jump_v2_bound: float = 0.0
 
     def validate(self, key: str) -> None:
         _check_gains(self, key, ("kV0", "kz", "kp", "kv", "k", "K", "kw", "kb1", "kb2", "kq"))
+        ensure(self.jump_rule in JUMP_RULES, f"{key}.jump_rule", f"one of {JUMP_RULES}",
+               self.jump_rule)
+        ensure(self.jump_v2_bound >= 0, f"{key}.jump_v2_bound", "a number >= 0",
+               self.jump_v2_bound)
         ensure(0 < self.beta < self.kv, f"{key}.beta", f"a value in (0, kv={self.kv})", self.beta)
         ensure(0 < self.delta < 1, f"{key}.delta", "a value in (0, 1)", self.delta)
         ensure(0 < self.alpha < math.sqrt(2), f"{key}.alpha", "a value in (0, sqrt(2))", self.alpha)

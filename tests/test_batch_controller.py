@@ -1,12 +1,13 @@
 """Flight i of a BatchHybridController gives the commands of a HybridController of the same
-config for the same times and states, with gains, h0 and update times differing per flight."""
+config for the same times and states, with gains, h0, the full level's jump rule and update times
+differing per flight."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from gcs_hybrid.config import config_from_dict
+from gcs_hybrid.config import JUMP_RULES, config_from_dict
 from gcs_hybrid.control.batch_controller import BatchHybridController
 from gcs_hybrid.control.controller import HybridController
 from gcs_hybrid.reference.trajectory import ReferenceSample
@@ -22,6 +23,7 @@ def _configs(level: str) -> list:
         "controller.level": level, "controller.h0": int(rng.choice([-1, 1])),
         "gains.kq": float(rng.uniform(2, 6)), "gains.kw": float(rng.uniform(10, 40)),
         "gains.delta": float(rng.uniform(0.1, 0.5)),
+        "gains.jump_rule": JUMP_RULES[i % 3], "gains.jump_v2_bound": float(rng.uniform(0, 20)),
         "vehicle.mass_kg": float(rng.uniform(0.05, 0.1)),
         "controller.compensate_lag": bool(i % 2)}) for i in range(N)]
 

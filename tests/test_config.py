@@ -44,6 +44,8 @@ def test_the_defaults_are_section_7s_gains_and_the_identified_mqx():
     ({"vehicle.max_rate_deg_s": [1, 2]}, "vehicle.max_rate_deg_s: expected a list of 3 values"),
     ({"gains.beta": 7.0}, "gains.beta: expected a value in (0, kv=6.0), got 7.0"),
     ({"gains.delta": 1.5}, "gains.delta: expected a value in (0, 1)"),
+    ({"gains.jump_rule": "V2"}, "gains.jump_rule: expected one of ('v2', 'paper', 'bounded')"),
+    ({"gains.jump_v2_bound": -0.5}, "gains.jump_v2_bound: expected a number >= 0, got -0.5"),
     ({"controller.level": "torque"}, "controller.level: expected 'kinematic' or 'full'"),
     ({"controller.h0": 0}, "controller.h0: expected +1 or -1, got 0"),
     ({"controller.rate_hz": "fast"}, "controller.rate_hz: expected a finite number, got 'fast'"),

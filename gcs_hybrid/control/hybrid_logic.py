@@ -16,6 +16,18 @@ dV2 = -4 k, so they are still in the jump set, which keeps attractivity global; 
 jump dV2 >= 4 k delta, so the rule has the same hysteresis as eq. (26). At the kinematic level
 (no w~ in V1) the rule is exactly h eta1 <= -delta.
 
+``gains.jump_rule`` picks the full level's rule (:class:`JumpRule`):
+
+- ``v2`` (the default): the rule above. Theorem 3's proof holds as written.
+- ``paper``: h eta1 <= -delta, eq. (44b). A jump may raise V2, so claim (50) does not follow.
+- ``bounded``: the V2 rule, or the paper's rule where the jump raises V2 by at most
+  ``gains.jump_v2_bound`` = B. With B = 0 V2 never rises at a jump (nor along flows), so V2 is
+  still a weak Lyapunov function; the strict drop of (50) is lost for the added jumps.
+  With B > 0 V2 may rise by B at each jump: the argument closes only if the flow between two such
+  jumps lowers V2 by more than B (README, "Slow and inverted starts").
+
+The kinematic level keeps eq. (26) whatever the rule.
+
 The discontinuous baseline (``controller.kind: discontinuous``) replaces both rules by
 h = sign(eta1) (:func:`sign_jump`): no hysteresis, at either level. That is not the hybrid law
 with delta = 0: at the full level the V2 rule with delta = 0 jumps on dV2 <= 0, not on the sign
@@ -24,9 +36,26 @@ of eta1.
 
 from __future__ import annotations
 
+from enum import Enum
 from typing import Any
 
 import numpy as np
+
+
+class JumpRule(Enum):
+    """The full level's jump rule (``gains.jump_rule``, see the module docstring)."""
+
+    V2 = "v2"
+    PAPER = "paper"
+    BOUNDED = "bounded"
+
+
+def rule_arrays(rule: JumpRule, bound: float) -> tuple[bool, float]:
+    """(paper_only, rise_bound) of :func:`full_level_jump` for ``rule`` with the bound B of the
+    bounded rule: the V2 rule allows the paper's jumps that raise V2 by at most -inf (none)."""
+    if rule is JumpRule.PAPER:
+        return True, np.inf
+    return False, bound if rule is JumpRule.BOUNDED else -np.inf
 
 
 def kinematic_jump(h: Any, eta1: Any, delta: Any) -> Any:
@@ -50,7 +79,19 @@ def v2_jump_change(h: Any, eta1: Any, k: Any, w_tilde: np.ndarray, dw1: np.ndarr
     return 4.0 * k * h * eta1 - _dot(w_tilde, dw1) + 0.5 * _dot(dw1, dw1)
 
 
-def full_level_jump(h: Any, eta1: Any, k: Any, delta: Any, w_tilde: np.ndarray,
-                    dw1: np.ndarray) -> Any:
-    """True when flipping h lowers V2 by at least 4 k delta (see the module docstring)."""
-    return v2_jump_change(h, eta1, k, w_tilde, dw1) <= -4.0 * k * delta
+def v2_rule_jump(k: Any, delta: Any, dv2: Any) -> Any:
+    """True when flipping h lowers V2 by at least 4 k delta (the V2 rule); ``dv2`` from
+    :func:`v2_jump_change`; elementwise on arrays."""
+    return dv2 <= -4.0 * k * delta
+
+
+def full_level_jump(h: Any, eta1: Any, k: Any, delta: Any, w_tilde: np.ndarray, dw1: np.ndarray,
+                    paper_only: Any = False, rise_bound: Any = -np.inf) -> Any:
+    """True in the full level's jump set; elementwise on one state or on stacks (n,) / (n, 3).
+
+    With ``paper_only`` the paper's rule h eta1 <= -delta (eq. 44b); otherwise the V2 rule, or
+    the paper's rule where the jump raises V2 by at most ``rise_bound`` (-inf: the V2 rule alone;
+    :func:`rule_arrays` maps a :class:`JumpRule` to the two)."""
+    paper = kinematic_jump(h, eta1, delta)  # eq. (44b)
+    dv2 = v2_jump_change(h, eta1, k, w_tilde, dw1)
+    return np.where(paper_only, paper, v2_rule_jump(k, delta, dv2) | (paper & (dv2 <= rise_bound)))
