@@ -84,7 +84,7 @@ class VehicleConfig:
 
 
 #: The full level's jump rules (gains.jump_rule; gcs_hybrid.control.hybrid_logic.JumpRule).
-JUMP_RULES = ("v2", "paper", "bounded")
+JUMP_RULES = ("v2", "paper", "bounded", "guarded")
 
 
 @dataclass(frozen=True)
@@ -104,8 +104,9 @@ class GainsConfig:
       pick the wrong sign.
     - ``jump_rule`` (full level only): ``v2`` (jump when the flip lowers V2 of eq. 46 by
       4 k delta; the proof of Theorem 3 holds), ``paper`` (h eta1 <= -delta, eq. 44b: a jump may
-      raise V2) or ``bounded`` (the V2 rule, or the paper's where V2 rises by at most
-      ``jump_v2_bound``, dimensionless like V2); see gcs_hybrid.control.hybrid_logic.
+      raise V2), ``bounded`` (the V2 rule, or the paper's where V2 rises by at most
+      ``jump_v2_bound``, dimensionless like V2) or ``guarded`` (the paper's where V2 rises by at
+      most ``jump_v2_bound``); see gcs_hybrid.control.hybrid_logic.
     """
 
     kV0: float = 0.01

@@ -23,7 +23,7 @@ def _configs(level: str) -> list:
         "controller.level": level, "controller.h0": int(rng.choice([-1, 1])),
         "gains.kq": float(rng.uniform(2, 6)), "gains.kw": float(rng.uniform(10, 40)),
         "gains.delta": float(rng.uniform(0.1, 0.5)),
-        "gains.jump_rule": JUMP_RULES[i % 3], "gains.jump_v2_bound": float(rng.uniform(0, 20)),
+        "gains.jump_rule": JUMP_RULES[i % 4], "gains.jump_v2_bound": float(rng.uniform(0, 20)),
         "vehicle.mass_kg": float(rng.uniform(0.05, 0.1)),
         "controller.compensate_lag": bool(i % 2)}) for i in range(N)]
 

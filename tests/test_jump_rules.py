@@ -1,5 +1,6 @@
-"""The full level's jump rules (gains.jump_rule): the V2 rule, the paper's eq. (44b) and the
-bounded rule (the V2 rule, or the paper's where V2 rises by at most B), as sets of states.
+"""The full level's jump rules (gains.jump_rule) as sets of states: the V2 rule, the paper's
+eq. (44b), the bounded rule (the V2 rule, or the paper's where V2 rises by at most B) and the
+guarded rule (the paper's where V2 rises by at most B).
 
 States are (h, eta1, k, delta, w~, dw1) with dV2 = V2(x, -h) - V2(x, h) of eq. (46) at fixed state.
 """
@@ -63,18 +64,30 @@ def test_bounded_with_an_infinite_bound_is_the_union_of_the_v2_and_paper_rules(s
 
 
 @settings(max_examples=300, deadline=None)
+@given(STATES, BOUNDS)
+def test_guarded_is_the_paper_rule_cut_by_the_bound_and_bounded_adds_the_v2_rule(state, bound):
+    h, eta1, _, delta = state[:4]
+    guarded = _jump(JumpRule.GUARDED, state, bound)
+    assert guarded == (bool(kinematic_jump(h, eta1, delta)) and _dv2(state) <= bound)
+    assert _jump(JumpRule.BOUNDED, state, bound) == (_jump(JumpRule.V2, state) or guarded)
+    assert _jump(JumpRule.GUARDED, state, np.inf) == _jump(JumpRule.PAPER, state)
+
+
+@settings(max_examples=300, deadline=None)
 @given(STATES, BOUNDS, BOUNDS)
 def test_the_bounded_jump_set_grows_with_the_bound_from_the_v2_rules(state, b1, b2):
     low, high = sorted((b1, b2))
     assert _jump(JumpRule.V2, state) <= _jump(JumpRule.BOUNDED, state, low)
     assert _jump(JumpRule.BOUNDED, state, low) <= _jump(JumpRule.BOUNDED, state, high)
+    assert _jump(JumpRule.GUARDED, state, low) <= _jump(JumpRule.GUARDED, state, high)
 
 
 @settings(max_examples=300, deadline=None)
 @given(STATES, BOUNDS)
-def test_a_bounded_jump_raises_v2_by_at_most_the_bound(state, bound):
-    if _jump(JumpRule.BOUNDED, state, bound):
-        assert _dv2(state) <= bound
+def test_a_jump_of_either_bounded_rule_raises_v2_by_at_most_the_bound(state, bound):
+    for rule in (JumpRule.BOUNDED, JumpRule.GUARDED):
+        if _jump(rule, state, bound):
+            assert _dv2(state) <= bound
 
 
 @settings(max_examples=300, deadline=None)
@@ -97,8 +110,8 @@ def test_on_stacks_each_row_is_its_own_state_and_rule(states, bounds, rules):
     n = len(states)
     cols = [np.array([s[j] for s in states]) for j in range(6)]
     arrays = [rule_arrays(r, b) for r, b in zip(rules[:n], bounds[:n], strict=True)]
-    paper_only, rise = (np.array(c) for c in zip(*arrays, strict=True))
-    stacked = full_level_jump(*cols, paper_only, rise)
+    use_v2, rise = (np.array(c) for c in zip(*arrays, strict=True))
+    stacked = full_level_jump(*cols, use_v2, rise)
     assert stacked.shape == (n,)
     expected = [_jump(r, s, b) for r, s, b in zip(rules[:n], states, bounds[:n], strict=True)]
     assert list(stacked) == expected

@@ -86,7 +86,7 @@ class BatchHybridController:
         self._delta = np.array([P.delta for P in params])
         self._alpha = np.array([P.alpha for P in params])
         self._k = np.array([P.k for P in params])
-        self._paper_only = np.array([P.paper_only for P in params])
+        self._use_v2 = np.array([P.use_v2 for P in params])
         self._rise_bound = np.array([P.rise_bound for P in params])
         self.h = h
         self.zb = np.zeros((n, 9))
@@ -155,7 +155,7 @@ class BatchHybridController:
             x[:, -1] = h
             self._kernel.flow(x, g, y)
             jump = full_level_jump(h, eta1, self._k[idx], delta, y[:, Y["w_tilde"]],
-                                   y[:, Y["dw1"]], self._paper_only[idx], self._rise_bound[idx])
+                                   y[:, Y["dw1"]], self._use_v2[idx], self._rise_bound[idx])
             h = np.where(jump, -h, h)
             if np.any(jump):
                 j = np.flatnonzero(jump)

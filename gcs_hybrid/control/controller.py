@@ -127,7 +127,7 @@ class LawEvaluator:
         elif self._full:
             y = self._flow_at(h)
             jump = allow_jump and bool(full_level_jump(h, eta1, P.k, P.delta, y[Y["w_tilde"]],
-                                                       y[Y["dw1"]], P.paper_only, P.rise_bound))
+                                                       y[Y["dw1"]], P.use_v2, P.rise_bound))
         else:
             jump = allow_jump and kinematic_jump(h, eta1, P.delta)
         if jump or y is None:

@@ -16,15 +16,20 @@ dV2 = -4 k, so they are still in the jump set, which keeps attractivity global; 
 jump dV2 >= 4 k delta, so the rule has the same hysteresis as eq. (26). At the kinematic level
 (no w~ in V1) the rule is exactly h eta1 <= -delta.
 
-``gains.jump_rule`` picks the full level's rule (:class:`JumpRule`):
+``gains.jump_rule`` picks the full level's rule (:class:`JumpRule`), B is
+``gains.jump_v2_bound``:
 
 - ``v2`` (the default): the rule above. Theorem 3's proof holds as written.
 - ``paper``: h eta1 <= -delta, eq. (44b). A jump may raise V2, so claim (50) does not follow.
-- ``bounded``: the V2 rule, or the paper's rule where the jump raises V2 by at most
-  ``gains.jump_v2_bound`` = B. With B = 0 V2 never rises at a jump (nor along flows), so V2 is
-  still a weak Lyapunov function; the strict drop of (50) is lost for the added jumps.
-  With B > 0 V2 may rise by B at each jump: the argument closes only if the flow between two such
-  jumps lowers V2 by more than B (README, "Slow and inverted starts").
+- ``bounded``: the V2 rule, or the paper's rule where the jump raises V2 by at most B.
+- ``guarded``: the paper's rule where the jump raises V2 by at most B (B = inf: the paper's rule).
+  Unlike the other two it never jumps where h eta1 > -delta, so it keeps eq. (26)'s hysteresis in
+  eta1; with B = 0 no jump raises V2.
+
+With B = 0 V2 never rises at a jump of either bounded rule (nor along flows), so V2 stays a weak
+Lyapunov function, but the strict drop of (50) is lost for the jumps with -4 k delta < dV2 <= 0.
+With B > 0 V2 may rise by B at a jump: the argument closes only if the flow between two such jumps
+lowers V2 by more than B (README, "Slow and inverted starts").
 
 The kinematic level keeps eq. (26) whatever the rule.
 
@@ -48,14 +53,15 @@ class JumpRule(Enum):
     V2 = "v2"
     PAPER = "paper"
     BOUNDED = "bounded"
+    GUARDED = "guarded"
 
 
 def rule_arrays(rule: JumpRule, bound: float) -> tuple[bool, float]:
-    """(paper_only, rise_bound) of :func:`full_level_jump` for ``rule`` with the bound B of the
-    bounded rule: the V2 rule allows the paper's jumps that raise V2 by at most -inf (none)."""
-    if rule is JumpRule.PAPER:
-        return True, np.inf
-    return False, bound if rule is JumpRule.BOUNDED else -np.inf
+    """(use_v2, rise_bound) of :func:`full_level_jump` for ``rule`` with the bound B of the
+    bounded rules: the V2 rule is itself plus the paper's jumps raising V2 by at most -inf (none),
+    the paper's rule those raising it by at most +inf (all)."""
+    return {JumpRule.V2: (True, -np.inf), JumpRule.PAPER: (False, np.inf),
+            JumpRule.BOUNDED: (True, bound), JumpRule.GUARDED: (False, bound)}[rule]
 
 
 def kinematic_jump(h: Any, eta1: Any, delta: Any) -> Any:
@@ -86,12 +92,12 @@ def v2_rule_jump(k: Any, delta: Any, dv2: Any) -> Any:
 
 
 def full_level_jump(h: Any, eta1: Any, k: Any, delta: Any, w_tilde: np.ndarray, dw1: np.ndarray,
-                    paper_only: Any = False, rise_bound: Any = -np.inf) -> Any:
+                    use_v2: Any = True, rise_bound: Any = -np.inf) -> Any:
     """True in the full level's jump set; elementwise on one state or on stacks (n,) / (n, 3).
 
-    With ``paper_only`` the paper's rule h eta1 <= -delta (eq. 44b); otherwise the V2 rule, or
-    the paper's rule where the jump raises V2 by at most ``rise_bound`` (-inf: the V2 rule alone;
-    :func:`rule_arrays` maps a :class:`JumpRule` to the two)."""
+    The paper's rule h eta1 <= -delta (eq. 44b) where the jump raises V2 by at most
+    ``rise_bound``, or (with ``use_v2``) the V2 rule. The defaults are the V2 rule;
+    :func:`rule_arrays` maps a :class:`JumpRule` to the two."""
     paper = kinematic_jump(h, eta1, delta)  # eq. (44b)
     dv2 = v2_jump_change(h, eta1, k, w_tilde, dw1)
-    return np.where(paper_only, paper, v2_rule_jump(k, delta, dv2) | (paper & (dv2 <= rise_bound)))
+    return (use_v2 & v2_rule_jump(k, delta, dv2)) | (paper & (dv2 <= rise_bound))

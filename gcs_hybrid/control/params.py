@@ -35,22 +35,22 @@ class ControlParams:
     #: h = sign(eta1) without hysteresis (the discontinuous baseline) in place of the jump rules.
     sign_switch: bool = False
     #: The full level's jump rule (:func:`gcs_hybrid.control.hybrid_logic.full_level_jump`):
-    #: the paper's eq. (44b) alone, or the V2 rule plus the paper's jumps raising V2 by at most
-    #: ``rise_bound`` (-inf: the V2 rule alone).
-    paper_only: bool = False
+    #: the paper's jumps (eq. 44b) that raise V2 by at most ``rise_bound``, and with ``use_v2``
+    #: the V2 rule's. The defaults are the V2 rule.
+    use_v2: bool = True
     rise_bound: float = -np.inf
 
     @classmethod
     def from_config(cls: type[ControlParams], config: Config) -> ControlParams:
         g, v, c = config.gains, config.vehicle, config.controller
-        paper_only, rise_bound = rule_arrays(JumpRule(g.jump_rule), g.jump_v2_bound)
+        use_v2, rise_bound = rule_arrays(JumpRule(g.jump_rule), g.jump_v2_bound)
         pos = PositionGains(kp=g.kp, kv=g.kv, kz=g.kz, beta=g.beta,
                             sat=make_saturation(g.saturation, g.K))
         return cls(pos=pos, kV0=g.kV0, k=g.k, kq=g.kq, kb1=g.kb1, kb2=g.kb2, kw=g.kw,
                    delta=g.delta, alpha=g.alpha, mass=v.mass_kg, grav=v.gravity_m_s2,
                    lam=v.lag_rad_s, inertia=np.diag(v.inertia_kg_m2), level=c.level,
                    compensate_lag=c.compensate_lag, sign_switch=c.kind == "discontinuous",
-                   paper_only=paper_only, rise_bound=rise_bound)
+                   use_v2=use_v2, rise_bound=rise_bound)
 
 
 def gain_vector(P: ControlParams) -> np.ndarray:
