@@ -95,3 +95,13 @@ def test_the_flip_loses_in_the_simulator_what_the_module_computes(tilt_deg):
         lowest = max(lowest, st.p[2] - z0)
     assert abs(st.q[1]) < 0.01, "upright at the end"
     assert lowest == pytest.approx(flip.loss_m, abs=0.02)
+
+
+def test_from_upside_down_the_bound_is_what_a_flip_about_the_body_diagonal_loses():
+    """From roll = 180 deg a rotation about the body axis (1, 1, 0)/sqrt(2), both rates at
+    200 deg/s, is admissible and turns the thrust axis up at the combined rate: the bound is tight
+    there (the instant stop it allows costs nothing measurable)."""
+    diagonal = Vehicle(max_rate_rad_s=(math.hypot(*MQX.max_rate_rad_s),) * 2)
+    flip = altitude_loss_single_axis_flip(math.pi, diagonal)
+    bound = altitude_loss_lower_bound(math.pi)
+    assert bound.loss_m <= flip.loss_m <= bound.loss_m + 0.05

@@ -29,6 +29,8 @@ the largest downward excursion max_t z(t) - z(0) [m], reached where z' returns t
 on the least loss from a tilt about one roll/pitch axis (the sweep's starts are rolls about x):
 the time-optimal bang-bang rate command about that axis through the lag (full rate, then full
 reverse rate so that the rate reaches 0 as the tilt does), and the best single thrust switch.
+From upside down the flip may turn about the body diagonal, both rates at their limit; it then
+loses what the lower bound says, to 1 cm (4.8 m for the mQX): the bound is tight there.
 """
 
 from __future__ import annotations
