@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs_hybrid.config import config_from_dict
+from gcs_hybrid.config import JUMP_RULES, config_from_dict
 from gcs_hybrid.control import oracle
 from gcs_hybrid.control.controller import ControllerState, control_law
 from gcs_hybrid.control.kernel import NG, NX, NY, X, Y, load_kernel
@@ -28,10 +28,10 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
-def _params(level: str, saturation: str, lag: bool) -> ControlParams:
+def _params(level: str, saturation: str, lag: bool, rule: str = "v2") -> ControlParams:
     return ControlParams.from_config(config_from_dict({}, {
         "controller.level": level, "gains.saturation": saturation,
-        "controller.compensate_lag": lag}))
+        "controller.compensate_lag": lag, "gains.jump_rule": rule, "gains.jump_v2_bound": 12.0}))
 
 
 def _controller_state(rng: np.random.Generator) -> ControllerState:
@@ -45,11 +45,11 @@ def _controller_state(rng: np.random.Generator) -> ControllerState:
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), level=st.sampled_from(["kinematic", "full"]),
        saturation=st.sampled_from(["atan", "tanh"]), lag=st.booleans(),
-       allow_jump=st.booleans())
+       allow_jump=st.booleans(), rule=st.sampled_from(JUMP_RULES))
 def test_the_kernel_evaluates_the_same_law_as_the_interpreted_oracle(seed, level, saturation, lag,
-                                                                     allow_jump):
+                                                                     allow_jump, rule):
     rng = np.random.default_rng(seed)
-    P = _params(level, saturation, lag)
+    P = _params(level, saturation, lag, rule)
     ref, s, cs = random_reference(rng), random_state(rng), _controller_state(rng)
     ours = control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs, allow_jump)
     theirs = oracle.control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs, allow_jump)
@@ -68,11 +68,12 @@ def test_the_kernel_evaluates_the_same_law_as_the_interpreted_oracle(seed, level
 
 
 def test_jumps_near_180_degrees_agree_with_the_oracle():
-    """Starts in and around the jump sets of both levels, where the two paths branch."""
+    """Starts in and around the jump sets of both levels (each jump rule at the full level),
+    where the two paths branch."""
     rng = np.random.default_rng(3)
-    jumped = {"kinematic": 0, "full": 0}
-    for level in jumped:
-        P = _params(level, "atan", True)
+    jumped = {("kinematic", "v2"): 0, **{("full", rule): 0 for rule in JUMP_RULES}}
+    for level, rule in jumped:
+        P = _params(level, "atan", True, rule)
         for _ in range(100):
             ref, s = random_reference(rng), random_state(rng)
             cs = ControllerState(h=int(rng.choice([-1, 1])), z=rng.normal(size=3) * 0.2)
@@ -80,7 +81,7 @@ def test_jumps_near_180_degrees_agree_with_the_oracle():
             theirs = oracle.control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs)
             assert ours.jumped == theirs.jumped
             assert _rel(ours.command.body_rates, theirs.command.body_rates) < TOL
-            jumped[level] += ours.jumped
+            jumped[level, rule] += ours.jumped
     assert min(jumped.values()) >= 5, jumped
 
 

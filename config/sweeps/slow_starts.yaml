@@ -4,7 +4,8 @@
 # the drop of V2 at a jump from the undesired equilibrium): convergence time and altitude lost.
 # The kinematic level ignores the jump rule (it keeps eq. 26): fly it with controller.level:
 # kinematic in `set` and without the gains.jump_rule axis.
-# gcs-hybrid sweep config/sweeps/slow_starts.yaml   (4,800 flights of 90 s)
+# gcs-hybrid sweep config/sweeps/slow_starts.yaml --workers 2   (4,800 flights of 90 s: 906 CPU-s,
+# 27 min 49 s on 2 cores loaded by other work, load average 3-14; chunks of 1,200 flights)
 base: ../scenarios/upside_down.yaml
 samples: 200
 seed: 4

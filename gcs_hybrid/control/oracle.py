@@ -71,7 +71,8 @@ def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.
         w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h, q1, z_dot,
                                                     b1_dot)
         dw1 = 2.0 * cmd.R0.T @ (w1_star + P.kq * h * eps1)
-        jump = allow_jump and full_level_jump(h, eta1, P.k, P.delta, w - w1, dw1)
+        jump = allow_jump and bool(full_level_jump(h, eta1, P.k, P.delta, w - w1, dw1, P.use_v2,
+                                                   P.rise_bound))
         if jump:
             h = -h
             b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
