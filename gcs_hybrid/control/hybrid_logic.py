@@ -13,18 +13,20 @@ We jump when dV2 <= -4 k delta: the synergistic-Lyapunov rule of Mayhew, Sanfeli
 2011). Every jump then lowers V2 by at least 4 k delta, so the Lyapunov argument of Theorem 3
 holds as written; the undesired equilibria q1 = [-h, 0] (where w~ = 0, w1* = 0 and eps1 = 0) have
 dV2 = -4 k, so they are still in the jump set, which keeps attractivity global; and right after a
-jump dV2 >= 4 k delta, so the rule has the same hysteresis as eq. (26). At the kinematic level
+jump dV2 >= 4 k delta, so the rule has a hysteresis, in dV2 rather than in eta1 as eq. (26)
+has. At the kinematic level
 (no w~ in V1) the rule is exactly h eta1 <= -delta.
 
 ``gains.jump_rule`` picks the full level's rule (:class:`JumpRule`), B is
 ``gains.jump_v2_bound``:
 
-- ``v2`` (the default): the rule above. Theorem 3's proof holds as written.
+- ``v2`` (the default): the rule above. Theorem 3's proof holds as written. From rest at large
+  tilts it turns the long way: w~ = -w1 there carries R0's own rotation (README, sweep d).
 - ``paper``: h eta1 <= -delta, eq. (44b). A jump may raise V2, so claim (50) does not follow.
 - ``bounded``: the V2 rule, or the paper's rule where the jump raises V2 by at most B.
 - ``guarded``: the paper's rule where the jump raises V2 by at most B (B = inf: the paper's rule).
-  Unlike the other two it never jumps where h eta1 > -delta, so it keeps eq. (26)'s hysteresis in
-  eta1; with B = 0 no jump raises V2.
+  Unlike ``v2`` and ``bounded`` it never jumps where h eta1 > -delta, so it keeps eq. (26)'s
+  hysteresis in eta1; with B = 0 no jump raises V2.
 
 With B = 0 V2 never rises at a jump of either bounded rule (nor along flows), so V2 stays a weak
 Lyapunov function, but the strict drop of (50) is lost for the jumps with -4 k delta < dV2 <= 0.
