@@ -97,6 +97,12 @@ plant:
     jitter_s: 0.01                      # plus up to this, uniform (assumed)
     loss: 0.0                           # probability an air packet is lost, each way
     seed: 0
+  battery:                              # the 1S LiPo (gcs_hybrid/sim/battery.py); SYS_STATUS reports it
+    capacity_mah: 200.0
+    charge: 1.0                         # state of charge at the start, 0..1 (a low battery: 0.05)
+    internal_resistance_ohm: 0.15       # cell, wiring and connector (assumed)
+    idle_current_a: 0.1                 # flight board and radio, armed or not (assumed)
+    hover_current_a: 1.8                # more at the thrust m g, as (T / m g)^1.5 (assumed)
 mocap:
   rate_hz: 100.0
   position_noise_m: 0.0005
@@ -156,3 +162,4 @@ flight:
   mocap_timeout_s: 0.5
   wait_mocap_s: 5.0
   status_hz: 2.0
+  min_battery_v: 3.3     # battery voltage under load: take off above it; below it in flight: land

@@ -409,6 +409,33 @@ class RadioConfig:
         ensure(0 <= self.loss < 1, f"{key}.loss", "a probability in [0, 1)", self.loss)
 
 
+@dataclass(frozen=True)
+class BatteryConfig:
+    """The SITL vehicle's battery (``gcs_hybrid.sim.battery``; the lockstep simulator has none):
+    a 1S LiPo of ``capacity_mah`` [mAh], at ``charge`` (state of charge, 0 empty .. 1 full) at
+    the start, with ``internal_resistance_ohm`` [ohm] (cell, wiring, connector). It feeds
+    ``idle_current_a`` [A] always and ``hover_current_a`` [A] more to the motors at the thrust
+    m g, as (T / m g)^(3/2) at a thrust T. Defaults: the mQX's E-flite 200 mAh 1S pack; the
+    currents and resistance are assumed (1.9 A in hover, a sag of 0.29 V), not measured. A low
+    battery to provoke: ``plant.battery.charge: 0.05``."""
+
+    capacity_mah: float = 200.0
+    charge: float = 1.0
+    internal_resistance_ohm: float = 0.15
+    idle_current_a: float = 0.1
+    hover_current_a: float = 1.8
+
+    def validate(self, key: str) -> None:
+        ensure(self.capacity_mah > 0, f"{key}.capacity_mah", "a capacity > 0 mAh",
+               self.capacity_mah)
+        ensure(0 <= self.charge <= 1, f"{key}.charge", "a state of charge in [0, 1]", self.charge)
+        ensure(0 <= self.internal_resistance_ohm <= 1, f"{key}.internal_resistance_ohm",
+               "a resistance in [0, 1] ohm", self.internal_resistance_ohm)
+        for name in ("idle_current_a", "hover_current_a"):
+            value = getattr(self, name)
+            ensure(0 <= value <= 100, f"{key}.{name}", "a current in [0, 100] A", value)
+
+
 #: Baud rates [bit/s] of the emulated radio's serial side (``plant.mavlink_url``).
 RADIO_BAUDS = (1200, 230400)
 
@@ -467,6 +494,7 @@ class PlantConfig:
     link: LinkFaultConfig = field(default_factory=LinkFaultConfig)
     wind: WindConfig = field(default_factory=WindConfig)
     radio: RadioConfig = field(default_factory=RadioConfig)
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
 
     def mavlink_endpoint(self, key: str = "plant") -> Endpoint:
         """The parsed ``mavlink_url``: UDP, or serial at a SiK radio's baud rate (ConfigError
@@ -498,6 +526,7 @@ class PlantConfig:
         self.link.validate(f"{key}.link")
         self.wind.validate(f"{key}.wind")
         self.radio.validate(f"{key}.radio")
+        self.battery.validate(f"{key}.battery")
         ensure(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
                self.thrust_efficiency)
         for i, step in enumerate(self.disturbance_steps):
@@ -719,7 +748,12 @@ class FlightConfig:
     The flight takes off along the trajectory's takeoff blend (``trajectory.takeoff_s``) from where
     the vehicle is, flies ``duration_s`` of the trajectory, then lands (``trajectory.landing_s``)
     and disarms. ``mocap_timeout_s``: after that long without a valid frame the loop stops flying
-    on prediction and lands.
+    on prediction and lands. ``min_battery_v`` [V]: the lowest battery voltage under load
+    (SYS_STATUS.voltage_battery) to take off with and to fly on: below it in flight, reported so
+    for ``gcs_hybrid.flight.failsafes.LOW_BATTERY_S``, a controlled landing (``low_battery``).
+    The default, 3.3 V, is for the mQX's 1S LiPo (its hover voltage at about 5 % charge); a
+    pack of n cells needs n times a cell's limit. There is no "off": a vehicle that reports no
+    voltage (UINT16_MAX) has no battery failsafe in flight.
     """
 
     duration_s: float = 60.0
@@ -728,9 +762,12 @@ class FlightConfig:
     mocap_timeout_s: float = 0.5
     wait_mocap_s: float = 5.0
     status_hz: float = 2.0
+    min_battery_v: float = 3.3
 
     def validate(self, key: str) -> None:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        ensure(self.min_battery_v > 0, f"{key}.min_battery_v", "a voltage > 0 V",
+               self.min_battery_v)
         ensure(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
                f"{key}.geofence_max_m", "a box with geofence_min_m < geofence_max_m on each axis",
                self.geofence_max_m)

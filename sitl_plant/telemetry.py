@@ -6,7 +6,8 @@ Pure: every method takes the vehicle time ``t`` [s] (since boot: ``time_boot_ms`
 and returns the messages to send; nothing here reads a clock or a socket.
 
 Streams: HEARTBEAT 1 Hz (MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4, MAV_MODE_FLAG_SAFETY_ARMED when
-armed, PX4 custom mode), SYS_STATUS, EXTENDED_SYS_STATE, ATTITUDE, ATTITUDE_QUATERNION,
+armed, PX4 custom mode), SYS_STATUS (with the emulated battery's voltage under load, current and
+charge), EXTENDED_SYS_STATE, ATTITUDE, ATTITUDE_QUATERNION,
 LOCAL_POSITION_NED, ATTITUDE_TARGET at ``plant.telemetry`` rates, changeable with
 MAV_CMD_SET_MESSAGE_INTERVAL.
 """
@@ -20,7 +21,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.estimation.actuator_model import clip_command
+from gcs_hybrid.mavlink.vehicle_state import UNKNOWN_VOLTAGE
 from gcs_hybrid.rotations import quat_to_euler_zyx
+from gcs_hybrid.sim.battery import BatteryState
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand
 from sitl_plant.px4_state import Px4State
 
@@ -37,8 +40,6 @@ SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR
            | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
            | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
            | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
-#: A full 1S LiPo, as the mQX flies [mV].
-BATTERY_MV = 4100
 
 _STREAMS = {
     "SYS_STATUS": ("sys_status_hz", mavlink.MAVLINK_MSG_ID_SYS_STATUS),
@@ -59,13 +60,15 @@ _REQUESTABLE = {mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: "AUTOPILOT_VERSION",
 @dataclass(frozen=True)
 class Snapshot:
     """What the telemetry reports at one instant: the true state, the command the plant is
-    executing (clipped as it executes it), and link figures for SYS_STATUS."""
+    executing (clipped as it executes it), and for SYS_STATUS link figures and the battery
+    (None: none reported)."""
 
     state: PlantState
     command: RateCommand
     load: float = 0.0
     uplink_drop_rate: float = 0.0
     errors_comm: int = 0
+    battery: BatteryState | None = None
 
 
 class StreamSchedule:
@@ -90,6 +93,15 @@ class StreamSchedule:
             nxt = self._next[name] + period
             self._next[name] = nxt if nxt > t else t + period
         return out
+
+
+def battery_fields(battery: BatteryState | None) -> tuple[int, int, int]:
+    """SYS_STATUS's voltage_battery [mV], current_battery [cA] and battery_remaining [%] of
+    ``battery`` (None: unknown, UINT16_MAX, -1, -1)."""
+    if battery is None:
+        return UNKNOWN_VOLTAGE, -1, -1
+    return (min(max(round(battery.voltage_v * 1000), 0), UNKNOWN_VOLTAGE - 1),
+            min(round(battery.current_a * 100), 32767), round(battery.charge * 100))
 
 
 def statustext(text: str, severity: int = mavlink.MAV_SEVERITY_INFO
@@ -131,7 +143,8 @@ class StreamEncoder:
                 self.px4.mode.custom_mode, status, 3)
         if name == "SYS_STATUS":
             return mavlink.MAVLink_sys_status_message(
-                SENSORS, SENSORS, SENSORS, min(int(snap.load * 1000), 1000), BATTERY_MV, -1, -1,
+                SENSORS, SENSORS, SENSORS, min(int(snap.load * 1000), 1000),
+                *battery_fields(snap.battery),
                 min(int(snap.uplink_drop_rate * 10000), 10000), min(snap.errors_comm, 65535),
                 0, 0, 0, 0)
         if name == "EXTENDED_SYS_STATE":

@@ -93,7 +93,7 @@ class SitlVehicle:
         up = self.link.uplink
         return Snapshot(self.physics.state, self.physics.command, self.loop.load,
                         up.lost / up.offered if up.offered else 0.0,
-                        self.link.counts.datagrams_rejected)
+                        self.link.counts.datagrams_rejected, self.physics.battery)
 
     def describe(self) -> list[str]:
         """Where it talks and logs, one line each."""

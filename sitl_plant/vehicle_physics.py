@@ -1,5 +1,6 @@
 """The vehicle's physics and what its motors execute: the identified plant (on the floor at the
-start if ``plant.start_on_floor``) under the wind, and the command PX4 would give it.
+start if ``plant.start_on_floor``) under the wind, its battery (``plant.battery``, drawn by the
+motors' thrust: :mod:`gcs_hybrid.sim.battery`), and the command PX4 would give it.
 
 The command for the next step (:meth:`VehiclePhysics.select_command`): OFFBOARD: the last valid
 setpoint; AUTO.LAND: the autoland law, holding the stopping point of when it began while
@@ -14,6 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.sim.battery import BatteryState, battery_at, current_draw, discharge
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
 from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
@@ -32,7 +34,8 @@ def touching(state: PlantState) -> bool:
 
 
 class VehiclePhysics:
-    """The plant, its state at the last step, and the command it executes until the next."""
+    """The plant and its battery, their states at the last step, and the command it executes
+    until the next."""
 
     def __init__(self, cfg: Config) -> None:
         self.vehicle = cfg.vehicle
@@ -45,6 +48,10 @@ class VehiclePhysics:
         self.plant = make_plant(cfg.vehicle, plant_cfg, 0.0)
         self.state = self.plant.state
         self.wind = Wind(cfg.plant.wind) if cfg.plant.wind.enabled else None
+        self._battery_cfg = cfg.plant.battery
+        self._hover_N = cfg.vehicle.mass_kg * cfg.vehicle.gravity_m_s2
+        self.battery: BatteryState = battery_at(
+            self._battery_cfg, self.state.t, self._battery_cfg.charge, self._current())
         #: The last valid setpoint received (None: none yet).
         self.setpoint: Setpoint | None = None
         #: Where AUTO.LAND holds the vehicle [m, NED] (None: not landing with a position).
@@ -53,11 +60,16 @@ class VehiclePhysics:
 
     def advance(self, t: float) -> PlantState:
         """Advance the plant to vehicle time ``t`` [s] under the command held since the last
-        step (and the wind at ``t``)."""
+        step (and the wind at ``t``), and its battery by the current drawn since."""
         if self.wind is not None:
             self.plant.set_external_acceleration(self.wind.acceleration(t))
         self.state = self.plant.advance(t, self.command)
+        self.battery = discharge(self._battery_cfg, self.battery, t, self._current())
         return self.state
+
+    def _current(self) -> float:
+        """The current [A] the battery gives at the plant's actual thrust."""
+        return current_draw(self._battery_cfg, self.state.thrust_N, self._hover_N)
 
     def select_command(self, t: float, px4: Px4State) -> None:
         """The command for the steps after ``t``, from what ``px4`` lets the motors do."""

@@ -1,7 +1,8 @@
 """A pymavlink ground station flies the real-time vehicle over real UDP sockets: OFFBOARD is
 refused before a setpoint stream, accepted after one; a hover holds altitude; body-rate steps
-follow the identified first-order response (1.5 Hz pole) and the rate limits; losing the
-setpoint stream lands and disarms the vehicle; its tlog and state CSV are readable.
+follow the identified first-order response (1.5 Hz pole) and the rate limits; SYS_STATUS reports
+the battery the thrust drew down; losing the setpoint stream lands and disarms the vehicle; its
+tlog and state CSV are readable.
 
 One flight (a module fixture, ~17 s) is recorded; each test checks one part of it.
 """
@@ -19,6 +20,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.config import BatteryConfig
+from gcs_hybrid.review.tlog import read_tlog
+from gcs_hybrid.sim.battery import COULOMB_PER_MAH, current_draw, open_circuit_voltage
 from tests.sitl_support import (
     LOOPBACK,
     PX4_AUTO_LAND,
@@ -191,6 +195,48 @@ def test_body_rate_steps_follow_the_first_order_model_and_the_limits(flight: Fli
     print(f"rate steps: worst |w - model| {worst:.2f} of its tolerance")
     saturated = [s for s in flight.steps if abs(s[2]) > MAX_RATE[s[1]]]
     assert saturated, "the steps include one beyond the rate limit"
+
+
+def test_sys_status_reports_the_battery_the_thrust_drew_down(flight: Flight) -> None:
+    """The default battery (full, 200 mAh, 0.15 ohm), rebuilt from the thrust in state.csv
+    (100 Hz): every SYS_STATUS the vehicle sent (1 Hz, its tlog: sent at vehicle times mapped
+    by ATTITUDE's time_boot_ms) carries the current of the thrust then, the charge that current
+    drew down since the start, and the voltage under load OCV(charge) - I R; in the hold the
+    current is the hover's 1.9 A and the voltage sags by it. What the ground station heard of
+    them is what was sent."""
+    bat = BatteryConfig()
+    log_dir = Path(flight.plant.log_dir)
+    table = np.genfromtxt(log_dir / "state.csv", delimiter=",", names=True)
+    t = np.concatenate([[0.0], table["t_s"]])
+    current = np.array([current_draw(bat, x, VEHICLE.mass_kg * VEHICLE.gravity_m_s2)
+                        for x in np.concatenate([[0.0], table["thrust_N"]])])
+    drawn_c = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (current[1:] + current[:-1]))])
+    charge = 1.0 - drawn_c / (bat.capacity_mah * COULOMB_PER_MAH)
+    tlog = read_tlog(log_dir / "link.tlog").messages
+    att = tlog["ATTITUDE"]
+    offset = float(np.median(att.fields["time_boot_ms"] * 1e-3 - att.t))
+    sys_status = tlog["SYS_STATUS"]
+    tv = sys_status.t + offset
+    amps = sys_status.fields["current_battery"] * 1e-2
+    volts = sys_status.fields["voltage_battery"] * 1e-3
+    q_model = np.interp(tv, t, charge)
+    ocv = np.array([open_circuit_voltage(q) for q in q_model])
+    v_model = ocv - amps * bat.internal_resistance_ohm
+    heard = {(m.voltage_battery, m.current_battery) for _, m in flight.gcs.messages("SYS_STATUS")}
+    sent = set(zip(sys_status.fields["voltage_battery"].astype(int),
+                   sys_status.fields["current_battery"].astype(int), strict=True))
+    assert len(tv) >= 15 and len(heard) >= 10 and heard <= sent
+    np.testing.assert_allclose(amps, np.interp(tv, t, current), atol=0.01)
+    assert np.all(np.abs(sys_status.fields["battery_remaining"] - 100 * q_model) <= 0.501)
+    hold = (tv >= flight.gcs.vehicle_time(flight.hold_window[0])) & (
+        tv <= flight.gcs.vehicle_time(flight.hold_window[1]))
+    print(f"SYS_STATUS: {len(tv)} sent, |V - model| <= {1e3 * np.abs(volts - v_model).max():.2f}"
+          f" mV, |I - model| <= {np.abs(amps - np.interp(tv, t, current)).max():.4f} A; in the"
+          f" hold {amps[hold].min():.2f}-{amps[hold].max():.2f} A, {volts[hold].min():.3f}-"
+          f"{volts[hold].max():.3f} V; charge at the end {charge[-1]:.4f}")
+    np.testing.assert_allclose(volts, v_model, atol=1e-3)  # the mV and cA rounding: 0.5 + 0.75 mV
+    assert hold.sum() >= 4 and np.all((amps[hold] >= 1.8) & (amps[hold] <= 2.0))
+    assert np.all((volts[hold] >= 3.87) & (volts[hold] <= 3.92))
 
 
 def _first_text(flight: Flight, part: str) -> float:

@@ -1,5 +1,6 @@
 """Telemetry plugin: what the vehicle says about itself (HEARTBEAT mode and armed flag, body
-rates from ATTITUDE, landed state, STATUSTEXT), kept current from the link."""
+rates from ATTITUDE, landed state, battery from SYS_STATUS, STATUSTEXT), kept current from the
+link."""
 
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.mavlink.autopilot import heartbeat_mode, is_armed
+
+#: SYS_STATUS.voltage_battery when the vehicle reports no voltage.
+UNKNOWN_VOLTAGE = 0xFFFF
 
 if TYPE_CHECKING:  # annotations only: the SITL vehicle imports this without the asyncio link
     from gcs_hybrid.mavlink.link import MavlinkLink
@@ -28,6 +32,12 @@ class VehicleState:
     rates_t: float | None = None
     attitude_time_s: float | None = None  #: ATTITUDE.time_boot_ms [s], the vehicle clock
     landed_state: int = mavlink.MAV_LANDED_STATE_UNDEFINED
+    #: Battery voltage [V] from SYS_STATUS.voltage_battery (None: not reported, UINT16_MAX).
+    battery_v: float | None = None
+    #: Battery charge left (0..1) from SYS_STATUS.battery_remaining (None: not reported, -1).
+    battery_remaining: float | None = None
+    #: When the last SYS_STATUS came [s, the ground station's clock] (None: none yet).
+    battery_t: float | None = None
     statustext: deque = field(default_factory=lambda: deque(maxlen=20))
 
 
@@ -42,6 +52,7 @@ class VehicleTelemetry:
         link.subscribe("HEARTBEAT", self._heartbeat)
         link.subscribe("ATTITUDE", self._attitude)
         link.subscribe("EXTENDED_SYS_STATE", self._ext)
+        link.subscribe("SYS_STATUS", self._sys_status)
         link.subscribe("STATUSTEXT", self._text)
 
     def _heartbeat(self, msg: Any) -> str | None:
@@ -73,6 +84,19 @@ class VehicleTelemetry:
         if msg.landed_state not in mavlink.enums["MAV_LANDED_STATE"]:
             return "out_of_range"
         self.state.landed_state = msg.landed_state
+        return None
+
+    def _sys_status(self, msg: Any) -> str | None:
+        if msg.get_srcComponent() != self.link.cfg.target_component:
+            return "other_component"
+        if not -1 <= msg.battery_remaining <= 100:
+            return "out_of_range"
+        st = self.state
+        mv = msg.voltage_battery
+        st.battery_v = None if mv == UNKNOWN_VOLTAGE else mv * 1e-3
+        st.battery_remaining = (None if msg.battery_remaining == -1
+                                else msg.battery_remaining / 100.0)
+        st.battery_t = self.link.clock()
         return None
 
     def _text(self, msg: Any) -> None:
