@@ -1,8 +1,11 @@
 """The SITL vehicle's battery (gcs_hybrid.sim.battery, ``plant.battery``): a 1S LiPo's voltage
-under load, drawn down by the motors' thrust; the vehicle reports it in SYS_STATUS and the
-ground station's telemetry reads it as ``battery_v``."""
+under load, drawn down by the motors' thrust; the vehicle reports it in SYS_STATUS, the ground
+station's telemetry reads it as ``battery_v``, and below ``flight.min_battery_v`` for
+LOW_BATTERY_S in flight the ground station lands (``low_battery``): pure, then one real flight."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +14,10 @@ from hypothesis import strategies as hst
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import BatteryConfig, ConfigError, config_from_dict
+from gcs_hybrid.flight.ending import EXIT_FAILSAFE
+from gcs_hybrid.flight.failsafes import LOW_BATTERY_S, BatteryWatch
 from gcs_hybrid.mavlink.vehicle_state import UNKNOWN_VOLTAGE, VehicleTelemetry
+from gcs_hybrid.review.tlog import read_tlog
 from gcs_hybrid.sim.battery import (
     COULOMB_PER_MAH,
     OCV_CHARGE,
@@ -26,10 +32,27 @@ from sitl_plant.commands import MOTORS_OFF
 from sitl_plant.px4_state import Px4State
 from sitl_plant.telemetry import Snapshot, StreamEncoder
 from sitl_plant.vehicle_physics import VehiclePhysics
+from tests.test_ground_station_sitl import _events, _phases
 from tests.test_ground_station_units import _from_vehicle, _Wire
+from tests.test_link_chaos import (
+    GS_LANDING_DRIFT_M,
+    TOUCHDOWN_SPEED_M_S,
+    _assert_on_the_floor_disarmed_and_readable,
+    _fly,
+    _gs_landing_drift,
+    _hover_error,
+    _phase_t,
+    _touchdown_speed,
+)
 
 CFG = BatteryConfig()
 HOVER_N = 0.08 * 9.81
+
+
+@given(charge=hst.floats(-0.5, 1.5))
+def test_the_rest_voltage_is_the_tables_linear_interpolation(charge):
+    assert open_circuit_voltage(charge) == pytest.approx(np.interp(charge, OCV_CHARGE, OCV_V),
+                                                         rel=1e-12)
 
 
 def test_a_full_cell_rests_at_4_2_v_and_an_empty_one_at_3_0_v():
@@ -156,3 +179,95 @@ def test_a_sys_status_from_another_component_or_out_of_range_is_refused():
                wire.handlers["SYS_STATUS"](_from_vehicle(status(3000, 101)))]
     assert refused == ["other_component", "out_of_range"]
     assert (seen.state.battery_v, seen.state.battery_remaining) == (3.7, 0.5)
+
+
+def test_the_battery_is_low_from_its_first_low_report_until_one_at_or_above_the_limit():
+    watch = BatteryWatch(3.3)
+    assert watch.low_for(0.5, None, None) == 0.0  # nothing reported yet
+    assert watch.low_for(1.0, 3.35, 1.0) == 0.0
+    assert watch.low_for(2.02, 3.29, 2.0) == pytest.approx(0.02)
+    assert watch.low_for(3.5, 3.25, 3.0) == pytest.approx(1.5)
+    assert watch.low_for(4.0, 3.25, 3.0) == pytest.approx(LOW_BATTERY_S)
+    assert watch.low_for(4.1, 3.3, 4.0) == 0.0  # at the limit is not below it
+    assert watch.low_for(5.1, 3.1, 5.0) == pytest.approx(0.1)  # a new run
+    assert watch.low_for(6.1, None, 6.0) == 0.0  # a report without a voltage ends it
+
+
+@given(volts=hst.lists(hst.sampled_from([3.1, 3.29, 3.3, 3.4, None]), min_size=1, max_size=12),
+       phase_s=hst.floats(0.0, 0.99))
+def test_the_low_time_is_the_age_of_the_trailing_run_of_low_reports(volts, phase_s):
+    """1 Hz reports (report k at k s), checked every 0.1 s from ``phase_s`` on: the low time is
+    the time since the first report of the run of low ones that ends with the latest."""
+    watch = BatteryWatch(3.3)
+    for step in range(10 * len(volts)):
+        now = phase_s + 0.1 * step
+        k = min(int(now), len(volts) - 1)
+        got = watch.low_for(now, volts[k], float(k))
+        low = [v is not None and v < 3.3 for v in volts[:k + 1]]
+        start = k
+        while start >= 0 and low[start]:
+            start -= 1
+        assert got == pytest.approx(now - (start + 1) if low[k] else 0.0)
+
+
+#: A battery that runs low a few seconds into the hover: 150 mAh, 6.5 % charged at power-on.
+#: At 1.9 A in hover it falls 0.35 %/s and crosses 3.3 V (4.8 %) a few seconds into the hover
+#: (the first report below it: measured 3.7-3.8 s), long before its planned end (10 s); the
+#: landing leaves 3 % (measured).
+LOW_BATTERY = {"plant.battery.capacity_mah": 150.0, "plant.battery.charge": 0.065,
+               "flight.duration_s": 10.0}
+#: From the first SYS_STATUS below the limit (sent) to the failsafe [s]: LOW_BATTERY_S plus the
+#: report's way to the ground station and a loop period (20 ms) at most; measured 4 ms.
+FAILSAFE_LATE_S = 0.1
+#: Largest tracking error over the hover [m]: measured 1.4-2.1 cm.
+HOVER_ERR_M = 0.05
+
+
+def _vehicle_minus_run_s(run: Path) -> tuple[float, dict]:
+    """The vehicle clock minus the ground station's run time [s], and the vehicle's tlog: the
+    tlog is stamped by the vehicle (ATTITUDE's time_boot_ms maps its stamps to vehicle time),
+    the setpoints in it by the ground station's run time (their time_boot_ms); the least
+    difference is the one with the least latency (< 1 ms on loopback)."""
+    tlog = read_tlog(run / "plant" / "link.tlog").messages
+    att, sp = tlog["ATTITUDE"], tlog["SET_ATTITUDE_TARGET"]
+    stamp_to_vehicle = float(np.median(att.fields["time_boot_ms"] * 1e-3 - att.t))
+    offset = float(np.min(sp.t + stamp_to_vehicle - sp.fields["time_boot_ms"] * 1e-3))
+    return offset, {name: (m.t + stamp_to_vehicle - offset, m.fields) for name, m in tlog.items()}
+
+
+@pytest.mark.xdist_group("realtime-a")
+def test_a_battery_running_low_in_the_hover_lands_the_vehicle_under_control(tmp_path):
+    """The SITL vehicle's battery crosses flight.min_battery_v (3.3 V) in the hover by its own
+    discharge (no report below it before the hover); LOW_BATTERY_S after its first report below
+    the ground station's controlled landing begins, and ends on the floor, disarmed, named."""
+    run = tmp_path / "low_battery"
+    summary, out, _ = _fly(run, **LOW_BATTERY)
+    fs = [e for e in _events(run) if e["event"] == "failsafe"]
+    assert [(f["kind"], f["action"]) for f in fs] == [("low_battery", "controlled landing")], out
+    assert summary["ending"] == {"exit_status": EXIT_FAILSAFE, "text": (
+        "flight ended by failsafe low_battery (controlled landing), disarmed")}
+    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"], out
+    _, tlog = _vehicle_minus_run_s(run)
+    t_report, fields = tlog["SYS_STATUS"]
+    volts = fields["voltage_battery"] * 1e-3
+    low = np.flatnonzero(volts < 3.3)[0]
+    first_low = float(t_report[low])
+    track, land = _phase_t(run, "track"), _phase_t(run, "land")
+    late = fs[0]["t"] - first_low
+    state = _assert_on_the_floor_disarmed_and_readable(run)
+    err, drift, speed = _hover_error(run), _gs_landing_drift(run), _touchdown_speed(state)
+    print(f"{run.name}: first report below 3.3 V {first_low - track:.2f} s into the hover, "
+          f"failsafe {late:.3f} s after it, landing {land - fs[0]['t']:.3f} s after that; "
+          f"{volts.min():.3f} V at the lowest, {fields['battery_remaining'][-1]:.0f} % left; "
+          f"hover error max {100 * err:.1f} cm, landing drift {100 * drift:.1f} cm, "
+          f"touchdown {speed:.2f} m/s")
+    assert np.all(volts[t_report < track] >= 3.3)  # the takeoff did not sag it below
+    # In the hover, early enough to land before its planned end; at the charge of the model's
+    # 3.3 V in hover (4.8 %) less at most a report period's 0.35 %.
+    assert 1.0 <= first_low - track <= LOW_BATTERY["flight.duration_s"] - LOW_BATTERY_S - 1.0
+    assert fields["battery_remaining"][low] in (4, 5)
+    assert LOW_BATTERY_S <= late <= LOW_BATTERY_S + FAILSAFE_LATE_S
+    assert 0.0 <= land - fs[0]["t"] < 0.05
+    assert err < HOVER_ERR_M
+    assert fields["battery_remaining"][-1] >= 1  # landed with charge left
+    assert drift < GS_LANDING_DRIFT_M and speed < TOUCHDOWN_SPEED_M_S

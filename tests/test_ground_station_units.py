@@ -28,6 +28,7 @@ from gcs_hybrid.flight.context import Connections  # noqa: E402
 from gcs_hybrid.flight.control_step import ControlStep  # noqa: E402
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
 from gcs_hybrid.flight.failsafes import (  # noqa: E402
+    LOW_BATTERY_S,
     VEHICLE_GONE_S,
     VEHICLE_LAND_WAIT_S,
     Action,
@@ -446,28 +447,34 @@ _OUT_OF_BOX = np.array([0.0, 0.0, -3.5])  # above the geofence's ceiling (NED z 
 @settings(max_examples=400)
 @given(phase=hst.sampled_from(Phase), silent_s=hst.floats(0.0, 3.0),
        age_s=hst.floats(0.0, 2.0) | hst.just(math.inf), since_disagreed_s=hst.floats(0.0, 2.0),
-       position=hst.sampled_from([_IN_BOX, _OUT_OF_BOX, None]))
+       position=hst.sampled_from([_IN_BOX, _OUT_OF_BOX, None]),
+       battery_low_s=hst.just(0.0) | hst.floats(0.0, 2 * LOW_BATTERY_S))
 def test_each_failsafe_fires_when_and_only_when_its_condition_holds(
-        phase, silent_s, age_s, since_disagreed_s, position):
+        phase, silent_s, age_s, since_disagreed_s, position, battery_low_s):
     """In the flying phases, in this order: the link's silence, the mocap's (disagreement if a
-    disagreeing frame came within the timeout), the geofence (takeoff and track only)."""
+    disagreeing frame came within the timeout), the geofence, the low battery (these two in
+    takeoff and track only)."""
     now, limits = 100.0, _CFG.flight
-    trigger = check(_CFG, phase, now, silent_s, age_s, now - since_disagreed_s, position)
+    trigger = check(_CFG, phase, now, silent_s, age_s, now - since_disagreed_s, position,
+                    3.1, battery_low_s)
     flying = phase in (Phase.TAKEOFF, Phase.TRACK, Phase.LAND)
     link_lost = flying and silent_s > _CFG.link.link_timeout_s
     mocap_lost = flying and not link_lost and age_s > limits.mocap_timeout_s
     outside = (phase in (Phase.TAKEOFF, Phase.TRACK) and not link_lost and not mocap_lost
                and position is _OUT_OF_BOX)
+    low_battery = (phase in (Phase.TAKEOFF, Phase.TRACK) and not (link_lost or mocap_lost
+                   or outside) and battery_low_s >= LOW_BATTERY_S)
     kind = None if trigger is None else trigger.kind
     assert (kind == "link_lost") is link_lost
     assert (kind in ("mocap_timeout", "mocap_disagreement")) is mocap_lost
     assert (kind == "geofence") is outside
+    assert (kind == "low_battery") is low_battery
     if mocap_lost:
         disagreed = since_disagreed_s <= limits.mocap_timeout_s
         assert kind == ("mocap_disagreement" if disagreed else "mocap_timeout")
     actions = {"link_lost": Action.VEHICLE_FAILSAFE, "mocap_timeout": Action.VEHICLE_LAND_MODE,
                "mocap_disagreement": Action.VEHICLE_LAND_MODE,
-               "geofence": Action.CONTROLLED_LANDING}
+               "geofence": Action.CONTROLLED_LANDING, "low_battery": Action.CONTROLLED_LANDING}
     if trigger is not None:
         assert trigger.action is actions[kind] and "\n" not in trigger.reason
 

@@ -5,7 +5,9 @@ None. The flight carries the action out (:mod:`gcs_hybrid.flight.response`).
 - the vehicle silent for ``link.link_timeout_s`` (``link_lost``): the vehicle's own failsafe;
 - no valid frame for ``flight.mocap_timeout_s``: the vehicle's LAND mode (``mocap_timeout``, or
   ``mocap_disagreement`` if frames kept arriving but were rejected as disagreeing);
-- outside the ``flight.geofence_*`` box in takeoff or track: a controlled landing.
+- outside the ``flight.geofence_*`` box in takeoff or track: a controlled landing;
+- the battery reported below ``flight.min_battery_v`` for :data:`LOW_BATTERY_S` in takeoff or
+  track (``low_battery``, :class:`BatteryWatch`): a controlled landing.
 While the vehicle lands itself (:func:`vehicle_land_check`): its disarm, its silence, a bounded
 wait, the link's loss and return.
 """
@@ -23,6 +25,10 @@ from gcs_hybrid.flight.phases import FLYING, Phase
 
 VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
 VEHICLE_GONE_S = 5.0  #: silent this long during its LAND: the link is lost, stop waiting
+#: The battery below flight.min_battery_v this long [s] (every SYS_STATUS since the first low
+#: one): land. Longer than a thrust transient's sag (the takeoff's, a correction's: a few tenths
+#: of a second), and two of PX4's 1 Hz SYS_STATUS reports.
+LOW_BATTERY_S = 2.0
 
 
 class Action(StrEnum):
@@ -51,12 +57,33 @@ def link_lost(silent_s: float) -> Trigger:
                    Action.VEHICLE_FAILSAFE)
 
 
+class BatteryWatch:
+    """How long the vehicle's battery has been reported below ``limit_v`` [V]: since the first of
+    the reports below it that followed the last report at or above it (or without a voltage)."""
+
+    def __init__(self, limit_v: float) -> None:
+        self.limit_v = limit_v
+        self._since: float | None = None
+
+    def low_for(self, now: float, voltage_v: float | None, report_t: float | None) -> float:
+        """At clock time ``now`` [s], the latest report ``voltage_v`` [V] (None: none or no
+        voltage) received at ``report_t`` [s]: how long [s] the battery has been low (0: not)."""
+        if voltage_v is None or report_t is None or voltage_v >= self.limit_v:
+            self._since = None
+            return 0.0
+        if self._since is None:
+            self._since = report_t
+        return now - self._since
+
+
 def check(cfg: Config, phase: Phase, now: float, silent_s: float, frame_age_s: float,
-          disagreed_at: float, position: np.ndarray | None) -> Trigger | None:
+          disagreed_at: float, position: np.ndarray | None, battery_v: float | None,
+          battery_low_s: float) -> Trigger | None:
     """The failsafe to act on at clock time ``now`` [s] in ``phase`` (not vehicle-land), the
     vehicle silent for ``silent_s`` [s], the newest valid frame received ``frame_age_s`` [s] ago
     (inf: none), a disagreeing frame last seen at ``disagreed_at`` [s], at ``position`` [m, NED]
-    (None: no frame); the first that holds, in the order above."""
+    (None: no frame), its battery reported at ``battery_v`` [V] and below the limit for
+    ``battery_low_s`` [s]; the first that holds, in the order above."""
     if phase not in FLYING:
         return None
     if silent_s > cfg.link.link_timeout_s:
@@ -73,6 +100,10 @@ def check(cfg: Config, phase: Phase, now: float, silent_s: float, frame_age_s: f
         if np.any(position < lo) or np.any(position > hi):
             return Trigger("geofence", f"position {np.round(position, 2)} m outside the box",
                            Action.CONTROLLED_LANDING)
+    if battery_low_s >= LOW_BATTERY_S and phase in (Phase.TAKEOFF, Phase.TRACK):
+        return Trigger("low_battery", f"battery {battery_v:.2f} V, below flight.min_battery_v "
+                       f"{cfg.flight.min_battery_v:.2f} V for {battery_low_s:.1f} s",
+                       Action.CONTROLLED_LANDING)
     return None
 
 

@@ -36,6 +36,7 @@ class FailsafeResponse:
         #: while it is heard (again: a HEARTBEAT since then).
         self._link_lost_t: float | None = None
         self._vehicle_land_t = math.inf
+        self._battery = failsafes.BatteryWatch(ctx.cfg.flight.min_battery_v)
         self.land_task: asyncio.Task | None = None
 
     async def check(self, now: float) -> None:
@@ -47,10 +48,12 @@ class FailsafeResponse:
             self._watch_vehicle_land(now, silent_s)
             return
         frame = self.intake.frame
+        st = self.conn.telemetry.state
         trigger = failsafes.check(
             self.ctx.cfg, self.phases.phase, now, silent_s,
             math.inf if frame is None else now - frame.t_receive, self.intake.disagreed_at,
-            None if frame is None else frame.position)
+            None if frame is None else frame.position, st.battery_v,
+            self._battery.low_for(now, st.battery_v, st.battery_t))
         if trigger is not None:
             if trigger.kind == "link_lost":
                 self._link_lost_t = now

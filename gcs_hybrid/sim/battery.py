@@ -22,9 +22,8 @@ vehicle (``sitl_plant``) steps it with its physics.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
-
-import numpy as np
 
 from gcs_hybrid.config import BatteryConfig
 
@@ -34,7 +33,6 @@ from gcs_hybrid.config import BatteryConfig
 #: discharge cut-off of LiPo cell data sheets. Typical, not measured on the mQX's pack.
 OCV_CHARGE = (0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 OCV_V = (3.0, 3.61, 3.69, 3.73, 3.77, 3.80, 3.84, 3.87, 3.95, 4.02, 4.11, 4.20)
-_OCV_CHARGE, _OCV_V = np.array(OCV_CHARGE), np.array(OCV_V)
 #: Coulombs in a milliamp-hour.
 COULOMB_PER_MAH = 3.6
 
@@ -51,8 +49,16 @@ class BatteryState:
 
 
 def open_circuit_voltage(charge: float) -> float:
-    """OCV [V] at the state of charge ``charge`` (clipped to 0..1)."""
-    return float(np.interp(charge, _OCV_CHARGE, _OCV_V))
+    """OCV [V] at the state of charge ``charge`` (clipped to 0..1): linear between the table's
+    points (as ``numpy.interp``; a scalar's bisection is a tenth of its cost, at every physics
+    step)."""
+    if charge <= 0.0:
+        return OCV_V[0]
+    if charge >= 1.0:
+        return OCV_V[-1]
+    k = bisect.bisect_right(OCV_CHARGE, charge)
+    x0, x1, y0, y1 = OCV_CHARGE[k - 1], OCV_CHARGE[k], OCV_V[k - 1], OCV_V[k]
+    return y0 + (y1 - y0) * (charge - x0) / (x1 - x0)
 
 
 def current_draw(cfg: BatteryConfig, thrust_N: float, hover_thrust_N: float) -> float:
