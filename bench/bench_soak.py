@@ -32,6 +32,9 @@ SAMPLE_S = 5.0
 #: The first minutes after the takeoff are left out of the minute statistics: the paper's
 #: experiment converges within them (175 deg of yaw, 1 m of position).
 SETTLE_S = 60.0
+#: The emulated battery's capacity [mAh] for the soak: the mQX's 200 mAh lasts about 6 min in
+#: the air and would end the flight by the low-battery failsafe; this lasts 5 h.
+SOAK_BATTERY_MAH = 10000.0
 
 
 def rss_mb(pid: int) -> float | None:
@@ -105,7 +108,8 @@ def _steady_rss(samples: list[tuple[float, float | None, float | None]], t0: flo
 
 def run(minutes: float = 30.0) -> list[Row]:
     seconds = 60.0 * minutes
-    cfg = load_config(SCENARIO, {"flight.duration_s": seconds, "flight.status_hz": 0.1})
+    cfg = load_config(SCENARIO, {"flight.duration_s": seconds, "flight.status_hz": 0.1,
+                                 "plant.battery.capacity_mah": SOAK_BATTERY_MAH})
     sampler = RssSampler()
     with tempfile.TemporaryDirectory() as tmp:
         sampler.start()
