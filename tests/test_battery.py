@@ -219,20 +219,21 @@ LOW_BATTERY = {"plant.battery.capacity_mah": 150.0, "plant.battery.charge": 0.06
 #: From the first SYS_STATUS below the limit (sent) to the failsafe [s]: LOW_BATTERY_S plus the
 #: report's way to the ground station and a loop period (20 ms) at most; measured 4 ms.
 FAILSAFE_LATE_S = 0.1
-#: Largest tracking error over the hover [m]: measured 1.4-2.1 cm.
-HOVER_ERR_M = 0.05
+#: Largest tracking error over the hover [m]: measured 1.4-3.6 cm in 7 flights; about twice.
+HOVER_ERR_M = 0.08
 
 
-def _vehicle_minus_run_s(run: Path) -> tuple[float, dict]:
-    """The vehicle clock minus the ground station's run time [s], and the vehicle's tlog: the
-    tlog is stamped by the vehicle (ATTITUDE's time_boot_ms maps its stamps to vehicle time),
-    the setpoints in it by the ground station's run time (their time_boot_ms); the least
-    difference is the one with the least latency (< 1 ms on loopback)."""
+def _vehicle_tlog_in_run_time(run: Path) -> dict[str, tuple[np.ndarray, dict]]:
+    """The vehicle's tlog, per message type its times [s of the ground station's run time] and
+    fields. The vehicle stamps its tlog (ATTITUDE's time_boot_ms maps the stamps to vehicle
+    time); the ground station's setpoints in it carry its run time (their time_boot_ms): the
+    vehicle's time minus the run time is their least difference, the least latency's (< 1 ms
+    on loopback)."""
     tlog = read_tlog(run / "plant" / "link.tlog").messages
     att, sp = tlog["ATTITUDE"], tlog["SET_ATTITUDE_TARGET"]
     stamp_to_vehicle = float(np.median(att.fields["time_boot_ms"] * 1e-3 - att.t))
     offset = float(np.min(sp.t + stamp_to_vehicle - sp.fields["time_boot_ms"] * 1e-3))
-    return offset, {name: (m.t + stamp_to_vehicle - offset, m.fields) for name, m in tlog.items()}
+    return {name: (m.t + stamp_to_vehicle - offset, m.fields) for name, m in tlog.items()}
 
 
 @pytest.mark.xdist_group("realtime-a")
@@ -247,8 +248,7 @@ def test_a_battery_running_low_in_the_hover_lands_the_vehicle_under_control(tmp_
     assert summary["ending"] == {"exit_status": EXIT_FAILSAFE, "text": (
         "flight ended by failsafe low_battery (controlled landing), disarmed")}
     assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"], out
-    _, tlog = _vehicle_minus_run_s(run)
-    t_report, fields = tlog["SYS_STATUS"]
+    t_report, fields = _vehicle_tlog_in_run_time(run)["SYS_STATUS"]
     volts = fields["voltage_battery"] * 1e-3
     low = np.flatnonzero(volts < 3.3)[0]
     first_low = float(t_report[low])
