@@ -217,7 +217,7 @@ def test_the_low_time_is_the_age_of_the_trailing_run_of_low_reports(volts, phase
 LOW_BATTERY = {"plant.battery.capacity_mah": 150.0, "plant.battery.charge": 0.065,
                "flight.duration_s": 10.0}
 #: From the first SYS_STATUS below the limit (sent) to the failsafe [s]: LOW_BATTERY_S plus the
-#: report's way to the ground station and a loop period (20 ms) at most; measured 4 ms.
+#: report's way to the ground station and a loop period (20 ms) at most; measured 2-6 ms.
 FAILSAFE_LATE_S = 0.1
 #: Largest tracking error over the hover [m]: measured 1.4-3.6 cm in 7 flights; about twice.
 HOVER_ERR_M = 0.08
