@@ -179,6 +179,8 @@ def test_a_sys_status_from_another_component_or_out_of_range_is_refused():
                wire.handlers["SYS_STATUS"](_from_vehicle(status(3000, 101)))]
     assert refused == ["other_component", "out_of_range"]
     assert (seen.state.battery_v, seen.state.battery_remaining) == (3.7, 0.5)
+    assert wire.handlers["SYS_STATUS"](_from_vehicle(status(0, -1))) is None  # no monitor
+    assert (seen.state.battery_v, seen.state.battery_remaining) == (None, None)
 
 
 def test_the_battery_is_low_from_its_first_low_report_until_one_at_or_above_the_limit():

@@ -32,7 +32,8 @@ class VehicleState:
     rates_t: float | None = None
     attitude_time_s: float | None = None  #: ATTITUDE.time_boot_ms [s], the vehicle clock
     landed_state: int = mavlink.MAV_LANDED_STATE_UNDEFINED
-    #: Battery voltage [V] from SYS_STATUS.voltage_battery (None: not reported, UINT16_MAX).
+    #: Battery voltage [V] from SYS_STATUS.voltage_battery (None: not reported, UINT16_MAX, or
+    #: 0, which autopilots without a battery monitor send: no pack in use reads 0 V).
     battery_v: float | None = None
     #: Battery charge left (0..1) from SYS_STATUS.battery_remaining (None: not reported, -1).
     battery_remaining: float | None = None
@@ -93,7 +94,7 @@ class VehicleTelemetry:
             return "out_of_range"
         st = self.state
         mv = msg.voltage_battery
-        st.battery_v = None if mv == UNKNOWN_VOLTAGE else mv * 1e-3
+        st.battery_v = None if mv in (0, UNKNOWN_VOLTAGE) else mv * 1e-3
         st.battery_remaining = (None if msg.battery_remaining == -1
                                 else msg.battery_remaining / 100.0)
         st.battery_t = self.link.clock()
