@@ -37,7 +37,7 @@ GRID = {"base": HOVER, "samples": 2, "seed": 0, "chunk_size": 8,
                    "controller.h0": {"choice": [-1, 1]}, "mocap.seed": {"integers": [0, 999]},
                    "gains.kq": {"uniform": [3.5, 4.5]}, "gains.kp": {"log_uniform": [2.5, 3.5]}},
         "attitude": {"axis": [1, 0, 0], "angle_deg": [0.0, 180.0]}}
-FIGURES = {"convergence_cdf", "convergence_vs_attitude", "tracking_vs_chatter"}
+FIGURES = {"convergence_cdf", "convergence_vs_attitude", "tracking_vs_chatter", "wasted_rotation"}
 
 
 @pytest.fixture(scope="module")

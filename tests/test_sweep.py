@@ -206,6 +206,10 @@ def test_the_figures_are_read_from_the_control_table():
     assert m["altitude_lost_m"] == pytest.approx(0.5)
     assert m["initial_attitude_error_deg"] == pytest.approx(120.0)  # 2 acos(0.5)
     assert m["h0_eta1_0"] == -0.5
+    # The error stays at 120 deg with h = 0 throughout: a transient of the whole flight, no
+    # switch, nothing wasted (the definitions: tests/test_attitude_transient.py).
+    assert m["attitude_transient_s"] == 10.0 and m["h_switches"] == 0
+    assert m["eta1_sign_changes"] == 0 and m["wasted_rotation_deg"] == 0.0
 
 
 def test_the_progress_line_counts_and_gives_an_eta():

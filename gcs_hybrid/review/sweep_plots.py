@@ -7,7 +7,10 @@
 - ``tracking_vs_chatter``: the RMS position error after convergence [mm] against the
   step-to-step roll/pitch rate command RMS [deg/s], one point per grid point (the medians over
   its converged flights) where the spec has a grid, else per converged flight, with the Pareto
-  front (:func:`pareto_front`: neither figure can be lowered without raising the other).
+  front (:func:`pareto_front`: neither figure can be lowered without raising the other);
+- ``wasted_rotation``: the rotation about the error axis wasted in the attitude transient [deg]
+  against h0 eta1 at the first step (study/metrics.py), per controller: where h0 eta1 < 0 the
+  hybrid law's hysteresis turns the long way, 2 (180 deg - the initial error) more.
 """
 
 from __future__ import annotations
@@ -150,13 +153,28 @@ def fig_tracking_vs_chatter(spec: SweepSpec, rows: Sequence[Row]) -> Figure | No
                    + (" (per grid point, medians)" if spec.grid else " (per flight)"))
 
 
+def fig_wasted_rotation(rows: Sequence[Row]) -> Figure | None:
+    """The wasted rotation [deg] against h0 eta1(0), one point per flight flown, per
+    controller; None where no flight has the column (results written before it existed)."""
+    flown = [r for r in rows if r["feasible"] == "true"]
+    if not np.any(np.isfinite(_values(flown, "wasted_rotation_deg"))):
+        return None
+    fig, ax = _figure()
+    for name, group in _groups(flown).items():
+        ax.plot(_values(group, "h0_eta1_0"), _values(group, "wasted_rotation_deg"), "o",
+                markersize=3, alpha=0.6, label=name)
+    return _finish(fig, ax, ("h0 eta1 at the first step", "wasted rotation [deg]"),
+                   "upper right", "Rotation about the error axis beyond the shortest way")
+
+
 def write_sweep_plots(spec: SweepSpec, rows: Sequence[Row], out_dir: Path) -> dict[str, Path]:
     """Write each figure the rows hold data for as ``out_dir/<name>.png``; returns them by
     name."""
     out_dir.mkdir(parents=True, exist_ok=True)
     figures = {"convergence_cdf": fig_convergence_cdf(rows),
                "convergence_vs_attitude": fig_convergence_vs_attitude(rows),
-               "tracking_vs_chatter": fig_tracking_vs_chatter(spec, rows)}
+               "tracking_vs_chatter": fig_tracking_vs_chatter(spec, rows),
+               "wasted_rotation": fig_wasted_rotation(rows)}
     written = {}
     for name, fig in figures.items():
         if fig is not None:

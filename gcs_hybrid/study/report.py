@@ -4,7 +4,10 @@ terminal table, and the progress line with its ETA (pure functions; times are ar
 The summary is over the flights with results: ``flights``, ``feasible``, ``converged`` (counts)
 and ``converged_fraction``; convergence time median / p90 / max over the converged flights
 [s]; the median RMS error after 10 s [m] and step-to-step rate command [deg/s]; the most
-altitude lost [m]; the slowest flight and the first flights that did not converge; ``results``:
+altitude lost [m]; over the flights flown, the mean jumps of h and sign changes of eta1 per
+flight, the mean and max h switches per second of the attitude transient [1/s] and how many
+flights switch at all, the wasted rotation median / p90 / max [deg] (definitions in
+:mod:`.metrics`); the slowest flight and the first flights that did not converge; ``results``:
 the path of results.csv. Where the spec varies ``controller.kind`` or ``controller.level``, the
 same figures per controller under ``controllers`` (keyed by the value, ``kind/level`` where both
 vary).
@@ -73,10 +76,19 @@ def _stats(rows: Sequence[Mapping[str, str]]) -> dict[str, Any]:
     times = _numbers(converged, "convergence_time_s")
     flown = [r for r in rows if r["feasible"] == "true"]
 
-    def median(column: str) -> float | None:
+    def finite(column: str) -> np.ndarray:
         x = _numbers(flown, column)
-        x = x[np.isfinite(x)]
+        return x[np.isfinite(x)]
+
+    def median(column: str) -> float | None:
+        x = finite(column)
         return _finite(float(np.median(x))) if len(x) else None
+
+    def mean(column: str) -> float | None:
+        x = finite(column)
+        return float(np.mean(x)) if len(x) else None
+
+    switches, wasted = finite("h_switches_per_s"), finite("wasted_rotation_deg")
 
     lost = _numbers(flown, "altitude_lost_m")
     return {
@@ -92,6 +104,15 @@ def _stats(rows: Sequence[Mapping[str, str]]) -> dict[str, Any]:
         "rms_err_after_10s_m": median("rms_err_after_10s_m"),
         "rate_cmd_step_rms_deg_s": median("rate_cmd_step_rms_deg_s"),
         "altitude_lost_max_m": _finite(float(np.max(lost))) if len(lost) else None,
+        "jumps_per_flight": mean("jumps"),
+        "eta1_sign_changes_per_flight": mean("eta1_sign_changes"),
+        "h_switches_per_s": {"mean": mean("h_switches_per_s"),
+                             "max": float(np.max(switches)) if len(switches) else None},
+        "flights_with_h_switches": int(np.count_nonzero(finite("h_switches"))),
+        "wasted_rotation_deg": {
+            "median": float(np.median(wasted)) if len(wasted) else None,
+            "p90": float(np.percentile(wasted, 90)) if len(wasted) else None,
+            "max": float(np.max(wasted)) if len(wasted) else None},
     }
 
 
@@ -122,18 +143,23 @@ def _cells(s: Mapping[str, Any]) -> list[str]:
     def num(x: float | None, scale: float = 1.0, fmt: str = ".1f") -> str:
         return "-" if x is None else format(scale * x, fmt)
 
-    t = s["convergence_time_s"]
+    # A summary written before a figure existed has none: "-".
+    t, rot, sw = (s["convergence_time_s"], s.get("wasted_rotation_deg", {}),
+                  s.get("h_switches_per_s", {}))
     share = "" if s["converged_fraction"] is None else f" ({100 * s['converged_fraction']:.0f}%)"
     return [str(s["flights"]), f"{s['converged']}{share}",
             f"{num(t['median'])} / {num(t['p90'])} / {num(t['max'])}",
             num(s["rms_err_after_10s_m"], 1000.0), num(s["rate_cmd_step_rms_deg_s"]),
-            num(s["altitude_lost_max_m"])]
+            num(s["altitude_lost_max_m"]), num(s.get("jumps_per_flight"), fmt=".2f"),
+            f"{num(sw.get('mean'), fmt='.2f')} / {num(sw.get('max'), fmt='.2f')}",
+            f"{num(rot.get('median'))} / {num(rot.get('p90'))} / {num(rot.get('max'))}"]
 
 
 def format_table(summary: Mapping[str, Any]) -> str:
     """The terminal table: one line for all the flights, one per controller."""
     head = ["controller", "flights", "converged", "t_conv median / p90 / max [s]",
-            "rms err > 10 s [mm]", "rate step rms [deg/s]", "altitude lost max [m]"]
+            "rms err > 10 s [mm]", "rate step rms [deg/s]", "altitude lost max [m]",
+            "jumps/flight", "h switches/s mean / max", "wasted rot median / p90 / max [deg]"]
     lines = [["all", *_cells(summary)]]
     lines += [[name, *_cells(s)] for name, s in summary.get("controllers", {}).items()]
     widths = [max(len(row[j]) for row in [head, *lines]) for j in range(len(head))]
