@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 from gcs_hybrid.config import LinkConfig, config_from_dict, load_config  # noqa: E402
 from gcs_hybrid.errors import CommandError, LinkError  # noqa: E402
 from gcs_hybrid.estimation.kalman import kf_init  # noqa: E402
+from gcs_hybrid.flight.console import Status, status_line  # noqa: E402
 from gcs_hybrid.flight.context import Connections  # noqa: E402
 from gcs_hybrid.flight.control_step import ControlStep  # noqa: E402
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, OPERATOR, Ending, Failsafe, flight_ending  # noqa: E402
@@ -522,6 +523,14 @@ def test_a_control_step_logs_its_row_by_name():
     assert [row[f"p_{a}"] for a in "xyz"] == [0.2, 0.0, -1.0]
     assert row["thrust_cmd_N"] == sent[0][0] and row["h"] in (-1.0, 1.0)
     assert step.latency.count == 1 and len(step.history) == 2
+
+
+@pytest.mark.parametrize(("h", "shown"), [(1, "h=+1"), (-1.0, "h=-1"), (math.nan, "h= -")])
+def test_the_status_line_shows_h_and_a_dash_for_a_law_without_one(h, shown):
+    """The baselines (controller.kind geometric, cascade) log h as NaN."""
+    line = status_line(Status("track", 12.0, 0.034, h, 100.0, 180.0, 0.45, "OFFBOARD"))
+    assert line.split() == ["track", "t=", "12.0s", "|e|=", "3.4cm", *shown.split(), "mocap",
+                            "100.0Hz", "link", "180.0msg/s", "loop", "0.45ms", "OFFBOARD"]
 
 
 def test_no_class_of_the_flight_is_over_150_lines():
