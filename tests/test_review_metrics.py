@@ -12,6 +12,7 @@ import pytest
 from gcs_hybrid.review.metrics import (
     PhaseSpan,
     convergence_time,
+    jump_times,
     phases,
     run_metrics,
     sequence_losses,
@@ -66,6 +67,13 @@ def test_errors_after_10_s_with_the_summary_keys(metrics):
 def test_jumps_of_h(metrics):
     assert metrics["jump_times_s"] == [2.0, 3.0]
     assert metrics["jumps"] == 2 and metrics["jump_events"] == 2
+
+
+def test_a_law_without_h_has_no_jumps():
+    """The baselines (controller.kind geometric, cascade) log h as NaN at every step."""
+    t = np.arange(5) * 0.02
+    assert len(jump_times(t, np.full(5, np.nan))) == 0
+    assert jump_times(t, np.array([1.0, 1.0, -1.0, -1.0, 1.0])).tolist() == [0.04, 0.08]
 
 
 def test_thrust_range_and_share_of_time_at_a_limit(metrics):

@@ -10,7 +10,8 @@ Definitions (t is control.csv's time column, e = p - p_d):
   the definitions of summary.json);
 - share of time at a limit: each command held until the next row (zero-order hold), the share of
   the logged time a command is at or beyond a limit (within :data:`LIMIT_TOL`);
-- jumps of h: the sample times at which h differs from the previous sample;
+- jumps of h: the sample times at which h differs from the previous sample (none for the
+  baselines, which log h as NaN);
 - mocap rate: summary.json's ``mocap_rate_hz`` (a flight), else its mocap_frames / duration_s
   (a simulation);
 - link losses: per MAVLink source, the gaps in its 8-bit sequence numbers (a gap of 256 or more
@@ -105,8 +106,8 @@ def error_stats(err: np.ndarray) -> ErrorStats | None:
 
 
 def jump_times(t: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Times [s] of the samples where h changed."""
-    return t[1:][h[1:] != h[:-1]]
+    """Times [s] of the samples where h changed (none where h is NaN: a law without h)."""
+    return t[1:][(h[1:] != h[:-1]) & np.isfinite(h[1:]) & np.isfinite(h[:-1])]
 
 
 def hold_durations(t: np.ndarray) -> np.ndarray:

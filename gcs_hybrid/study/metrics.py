@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.review.metrics import hold_durations, share_at_limit
+from gcs_hybrid.review.metrics import hold_durations, jump_times, share_at_limit
 from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.runlog.summary import CONVERGED_ETA1
 
@@ -89,14 +89,14 @@ def attitude_transient(t: np.ndarray, h: np.ndarray, eta1: np.ndarray,
     end = int(settled[0]) if len(settled) else len(t) - 1
     span = float(t[end] - t[0])
     has_h = bool(np.all(np.isfinite(h)))
-    switched = np.flatnonzero(h[1:] != h[:-1]) + 1 if has_h else np.zeros(0, dtype=int)
+    switched = jump_times(t, h)
     phi = 2.0 * np.arccos(np.clip(eta1[:end + 1], -1.0, 1.0))
     theta = 2.0 * np.arccos(np.clip(np.abs(eta1[[0, end]]), 0.0, 1.0))
     wasted = variation(phi, resolution_rad) - (theta[0] - theta[1])
     return {
         "attitude_transient_s": span,
         "h_switches": len(switched) if has_h else math.nan,
-        "h_switches_per_s": (int(np.sum(switched <= end)) / span if has_h and span > 0
+        "h_switches_per_s": (int(np.sum(switched <= t[end])) / span if has_h and span > 0
                              else math.nan),
         "eta1_sign_changes": sign_changes(eta1),
         "wasted_rotation_deg": math.degrees(wasted),
