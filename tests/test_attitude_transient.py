@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as hst
 
 from gcs_hybrid.config import load_config
+from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.sim.lockstep import simulate_batch
 from gcs_hybrid.study.chunks import cell
 from gcs_hybrid.study.metrics import attitude_transient, flight_metrics, variation
@@ -29,6 +30,21 @@ RATE_HZ = 50.0
 def _flight(phi_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(t [s], eta1) of control steps at 50 Hz with the error angle phi = 2 acos(eta1) [deg]."""
     return np.arange(len(phi_deg)) / RATE_HZ, np.cos(np.radians(phi_deg) / 2.0)
+
+
+def test_a_flights_figures_resolve_the_error_angle_to_6_sigma_of_its_mocap_noise():
+    """The chatter of the test below, through flight_metrics: its 2 deg reversals count at
+    0.2 deg of mocap noise (1.2 deg resolution), and are noise at 0.5 deg (3 deg)."""
+    phi = np.concatenate([np.tile([181.0, 179.0], 5), np.linspace(178.0, 0.0, 40)])
+    t, eta1 = _flight(phi)
+    table = np.zeros((len(t), CONTROL.width))
+    table[:, CONTROL.index("t")], table[:, CONTROL.index("eta1")] = t, eta1
+    table[:, CONTROL.index("h")] = np.sign(eta1)
+    summary = {"converged": False, "convergence_time_s": None, "jumps": 9}
+    wasted = {noise: flight_metrics(load_config(PAPER, {"mocap.attitude_noise_deg": noise}),
+                                    table, summary)["wasted_rotation_deg"]
+              for noise in (0.2, 0.5)}
+    assert wasted == {0.2: pytest.approx(18.0), 0.5: pytest.approx(2.0)}
 
 
 def test_a_rotation_the_long_way_wastes_twice_the_distance_to_180_deg():
