@@ -1,12 +1,18 @@
 """``gcs-hybrid``: the command line.
 
-    gcs-hybrid sitl [SCENARIO.yaml] [--out DIR] [--set key=value ...]  fly the SITL vehicle
-    gcs-hybrid fly CONFIG.yaml [--out DIR] [--set key=value ...]       fly a real vehicle
+    gcs-hybrid sitl [SCENARIO.yaml] [--dry-run] [--force] [--out DIR] [--set key=value ...]
+                                                                      fly the SITL vehicle
+    gcs-hybrid fly CONFIG.yaml [--dry-run] [--force] [--out DIR] [--set key=value ...]
+                                                                      fly a real vehicle
     gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]    lockstep simulation
     gcs-hybrid check CONFIG.yaml [--set key=value ...]                feasibility (eqs. 7, 59)
     gcs-hybrid sweep SPEC.yaml [--out DIR] [--workers N] [--limit N]  Monte-Carlo sweep
 
-Errors in the input print one line on stderr and exit with status 2 (nothing flown). A flight that
+Errors in the input print one line on stderr and exit with status 2 (nothing flown). Before
+arming, ``fly`` and ``sitl`` run the GO / NO-GO checks (gcs_hybrid.preflight) and print their
+table; ``--dry-run`` stops there (never arms) and exits 0 when all are GO, 1 otherwise. A NO-GO
+refuses the flight with 1 and one line naming the checks, unless ``--force`` (the run log records
+the checks it overrode; an infeasible configuration stays bad input, 2). A flight that
 did not go as planned prints one line on stderr naming why and exits with 3 (a failsafe, or the
 vehicle not answering its disarm) or 128 + the signal's number (the operator's SIGINT / SIGTERM:
 130 / 143); see gcs_hybrid.flight.ending.
@@ -70,17 +76,25 @@ def _cmd_flight(args: argparse.Namespace) -> int:
     from gcs_hybrid.runlog.run_dir import new_run_dir
 
     cfg = _load(args)
-    require_feasible(flight_config(cfg))  # before anything is written or armed
+    if not args.dry_run:  # a dry run shows it as its feasibility row
+        require_feasible(flight_config(cfg))  # before anything is written or armed
     out = new_run_dir(cfg, args.out)
     if args.command == "sitl":
-        summary = asyncio.run(fly_sitl(cfg, out))
+        summary = asyncio.run(fly_sitl(cfg, out, dry_run=args.dry_run, force=args.force))
     else:
-        summary = asyncio.run(Flight(cfg, out).run())
+        summary = asyncio.run(Flight(cfg, out, dry_run=args.dry_run, force=args.force).run())
+    ending = summary["ending"]
+    if args.dry_run:
+        print(f"run directory       {out}")
+        if ending["text"] is not None:
+            print(f"gcs-hybrid: dry run: {ending['text']}", file=sys.stderr)
+        return ending["exit_status"]
     if "converged" in summary:  # the control table has rows
         _print_summary(summary, out)
     for key in ("latency_p50_ms", "latency_p99_ms", "mocap_rate_hz", "missed_frames"):
         print(f"{key:<19} {summary[key]:.3g}")
-    ending = summary["ending"]
+    if summary["overridden"]:
+        print(f"overridden NO-GO    {', '.join(summary['overridden'])}")
     if ending["text"] is not None:
         print(f"gcs-hybrid: {ending['text']}", file=sys.stderr)
     return ending["exit_status"]
@@ -129,6 +143,11 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("--out", help="run directory (default: logs/<name>-<UTC time>)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE",
                        help="override a config key, e.g. --set controller.h0=-1")
+        p.add_argument("--dry-run", action="store_true",
+                       help="open the link and the mocap, run the GO / NO-GO checks, never arm "
+                            "(exit 0: all GO, 1: a NO-GO)")
+        p.add_argument("--force", action="store_true",
+                       help="arm despite a NO-GO (the run log records the checks overridden)")
         p.set_defaults(func=_cmd_flight)
     sim = sub.add_parser("sim", help="lockstep simulation of a scenario")
     sim.add_argument("config", help="scenario YAML (config/scenarios/...)")

@@ -583,7 +583,8 @@ class LinkConfig:
     ``px4`` (OFFBOARD) or ``ardupilot`` (GUIDED_NOGPS). ``radio_baud`` > 0 turns on the link
     budget check for a radio of that rate (a serial URL's baud is used when this is 0).
     ``forward_mocap``: ``none``, ``odometry`` or ``vision_position_estimate`` (for onboard
-    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP).
+    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP). ``max_rtt_s``: the longest median
+    TIMESYNC round trip the GO / NO-GO checks accept.
     """
 
     url: str = "udpin:127.0.0.1:14540"
@@ -602,6 +603,7 @@ class LinkConfig:
     signing_key_file: str | None = None
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
+    max_rtt_s: float = 0.25
 
     def endpoint(self, key: str = "link") -> Endpoint:
         """The parsed ``url`` (ConfigError naming ``{key}.url``)."""
@@ -619,7 +621,7 @@ class LinkConfig:
         ensure(self.autopilot in ("px4", "ardupilot"), f"{key}.autopilot", "'px4' or 'ardupilot'",
                self.autopilot)
         for name in ("heartbeat_hz", "connect_timeout_s", "command_timeout_s",
-                     "setpoint_stream_s", "link_timeout_s"):
+                     "setpoint_stream_s", "link_timeout_s", "max_rtt_s"):
             value = getattr(self, name)
             ensure(value > 0, f"{key}.{name}", "a value > 0", value)
         ensure(self.command_retries >= 1, f"{key}.command_retries", "at least 1",
@@ -720,6 +722,13 @@ class FlightConfig:
     the vehicle is, flies ``duration_s`` of the trajectory, then lands (``trajectory.landing_s``)
     and disarms. ``mocap_timeout_s``: after that long without a valid frame the loop stops flying
     on prediction and lands.
+
+    The GO / NO-GO checks before arming (and of ``--dry-run``, :mod:`gcs_hybrid.preflight`)
+    observe the vehicle and the mocap for ``dry_run_s`` after the first HEARTBEAT. A vehicle at
+    rest whose mocap attitude is tilted more than ``max_rest_tilt_deg`` is NO-GO, as is a mocap
+    attitude farther than ``attitude_tolerance_deg`` from the vehicle's own ATTITUDE: in the
+    vertical always, in heading too with ``compare_heading`` (false for a vehicle whose heading
+    is its magnetometer's, not aligned with the mocap's north).
     """
 
     duration_s: float = 60.0
@@ -728,6 +737,10 @@ class FlightConfig:
     mocap_timeout_s: float = 0.5
     wait_mocap_s: float = 5.0
     status_hz: float = 2.0
+    dry_run_s: float = 3.0
+    max_rest_tilt_deg: float = 20.0
+    attitude_tolerance_deg: float = 5.0
+    compare_heading: bool = True
 
     def validate(self, key: str) -> None:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
@@ -739,6 +752,19 @@ class FlightConfig:
         ensure(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
         ensure(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
                self.status_hz)
+        ensure(0 < self.dry_run_s <= 60, f"{key}.dry_run_s", "a time in (0, 60] s",
+               self.dry_run_s)
+        for name in ("max_rest_tilt_deg", "attitude_tolerance_deg"):
+            value = getattr(self, name)
+            ensure(0 < value < 180, f"{key}.{name}", "an angle in (0, 180) deg", value)
+
+    @property
+    def max_rest_tilt_rad(self) -> float:
+        return math.radians(self.max_rest_tilt_deg)
+
+    @property
+    def attitude_tolerance_rad(self) -> float:
+        return math.radians(self.attitude_tolerance_deg)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,13 @@ class FlightError(GcsError):
     """A pre-flight check failed: nothing was armed (one-line message)."""
 
 
+class NoGoError(FlightError):
+    """A GO / NO-GO check before arming said NO-GO: nothing was armed (the message names the
+    checks). Its own exit status, as a dry run's NO-GO has, apart from bad input's 2."""
+
+    exit_status = 1
+
+
 class ClusterError(GcsError):
     """The Dask cluster given with ``--scheduler`` cannot be reached (one-line message)."""
 

@@ -37,7 +37,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.errors import FlightError
+from gcs_hybrid.errors import FlightError, NoGoError
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.course import Course
@@ -52,6 +52,7 @@ from gcs_hybrid.flight.uplink import Uplink
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
 from gcs_hybrid.mocap.mavlink_source import MocapSourceError, PoseFrame
+from gcs_hybrid.preflight.verdict import CheckResult, no_go
 from gcs_hybrid.runlog.flight_log import FlightLog
 from gcs_hybrid.runlog.schema import CONTROL
 
@@ -68,12 +69,23 @@ def flight_config(cfg: Config) -> Config:
                         "trajectory.land_at_s": cfg.trajectory.takeoff_s + cfg.flight.duration_s})
 
 
+def dry_run_summary(checks: list[CheckResult]) -> dict[str, Any]:
+    """The summary of a dry run: its rows and its ending (0: all GO; NoGoError's status and a
+    line naming the NO-GO checks otherwise)."""
+    failed = no_go(checks)
+    text = f"NO-GO: {', '.join(failed)}" if failed else None
+    return {"dry_run": True, "checks": [c.to_dict() for c in checks], "no_go": failed,
+            "ending": {"exit_status": NoGoError.exit_status if failed else 0, "text": text}}
+
+
 class Flight:
     """One flight of one vehicle. ``run()`` returns the summary (also written to summary.json)."""
 
     def __init__(self, cfg: Config, run_dir: Path, out: TextIO = sys.stdout,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, *, dry_run: bool = False,
+                 force: bool = False) -> None:
         self.cfg = flight_config(cfg)
+        self.dry_run, self.force = dry_run, force
         self.clock = clock
         self.log = FlightLog(run_dir, self.cfg, CONTROL.columns, clock)
         self.ctx = Context(self.cfg, clock, run_dir, self.log, out)
@@ -81,6 +93,8 @@ class Flight:
         self.course = Course(self.cfg)
         self.intake = MocapIntake(self.cfg.estimator, self.ctx.event)
         self._idle_task: asyncio.Task | None = None
+        #: The mocap frames of the pre-flight window (None once it is over).
+        self._watch: list[PoseFrame] | None = []
 
     def attach(self, conn: Connections, task: asyncio.Task | None) -> None:
         """Build the parts that act through ``conn``; ``task`` is the one an operator's signal
@@ -122,11 +136,17 @@ class Flight:
             pump = asyncio.get_running_loop().create_task(self._pump())
             self.phases.start()
             self.ctx.event("preflight", check="priority", text=priority)
-            await preflight_checks(self.ctx, self.conn)
+            checks = await preflight_checks(self.ctx, self.conn, self._watch)
+            self._watch = None
+            if self.dry_run:
+                summary = dry_run_summary(checks)
+                return summary
+            overridden = self._go(checks)
             await self._wait_mocap()
             await self._arm()
             await self._fly()
             summary = self.report.summary()
+            summary.update({"checks": [c.to_dict() for c in checks], "overridden": overridden})
             return summary
         except asyncio.CancelledError:
             if self.operator.count == 0:
@@ -150,6 +170,19 @@ class Flight:
     async def _pump(self) -> None:
         async for frame in self.conn.mocap:
             self.intake.put(frame)
+            if self._watch is not None:
+                self._watch.append(frame)
+
+    def _go(self, checks: list[CheckResult]) -> list[str]:
+        """The NO-GO checks ``--force`` overrides (logged); NoGoError without it."""
+        failed = no_go(checks)
+        if failed and not self.force:
+            raise NoGoError(f"NO-GO: {', '.join(failed)}: not armed (see the table; --force "
+                            f"arms anyway)")
+        if failed:
+            self.ctx.event("override", checks=failed)
+            self.ctx.say(f"--force: arming despite NO-GO: {', '.join(failed)}")
+        return failed
 
     async def _wait_mocap(self) -> None:
         wait = self.cfg.flight.wait_mocap_s

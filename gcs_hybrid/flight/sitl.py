@@ -83,8 +83,10 @@ async def wait_for_device(proc: subprocess.Popen, device: Path, plant_dir: Path)
         await asyncio.sleep(0.02)
 
 
-async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout) -> dict[str, Any]:
-    """Start the plant, fly the flight against it, stop it; the flight's summary."""
+async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
+                   dry_run: bool = False, force: bool = False) -> dict[str, Any]:
+    """Start the plant, fly the flight against it (or only its GO / NO-GO checks: ``dry_run``;
+    ``force``: arm despite a NO-GO), stop it; the flight's summary."""
     mocap_port = free_udp_port()
     plant_dir = run_dir / "plant"
     link = cfg.link.endpoint()
@@ -99,7 +101,7 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout) -> dict
         where = f"MAVLink on udp 127.0.0.1:{link_port}"
     gs_cfg = cfg.replace({"link.url": link_url,
                           "mocap_input.url": str(_loopback(Kind.UDPIN, mocap_port))})
-    flight = Flight(gs_cfg, run_dir, out)
+    flight = Flight(gs_cfg, run_dir, out, dry_run=dry_run, force=force)
     proc = start_plant(cfg, plant_dir, plant_link, mocap_port)
     print(f"sitl: plant pid {proc.pid}, {where}, mocap on udp 127.0.0.1:{mocap_port}, "
           f"logs in {plant_dir}", file=out, flush=True)

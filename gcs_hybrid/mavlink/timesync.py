@@ -76,6 +76,11 @@ class TimeSync:
         return len(self._samples) > 0
 
     @property
+    def exchanges(self) -> int:
+        """The round trips the estimates are taken from (the newest ``window``)."""
+        return len(self._samples)
+
+    @property
     def rtt_s(self) -> float | None:
         """The median round-trip time [s] of the recent exchanges."""
         return self._rtt_s
