@@ -133,7 +133,7 @@ link:                  # the ground station's link to the vehicle (see LinkConfi
   signing_key_file: null           # MAVLink 2 signing key (32 bytes, or 64 hex characters)
   forward_mocap: none              # none, odometry or vision_position_estimate
   link_timeout_s: 1.0
-  max_rtt_s: 0.25                  # GO / NO-GO: longest median TIMESYNC round trip
+  max_rtt_s: 0.5                   # GO / NO-GO: longest median TIMESYNC round trip
 mocap_input:           # where the ground station reads the pose (see MocapInputConfig)
   source: mavlink                  # mavlink (ATT_POS_MOCAP / ODOMETRY) or motioncapture
   url: udpin:127.0.0.1:14541
@@ -157,7 +157,8 @@ flight:
   mocap_timeout_s: 0.5
   wait_mocap_s: 5.0
   status_hz: 2.0
-  dry_run_s: 3.0                   # GO / NO-GO checks: observed this long after the first HEARTBEAT
+  preflight_s: 1.0                 # GO / NO-GO checks before arming: observed this long after the first HEARTBEAT
+  dry_run_s: 3.0                   # ... and in a --dry-run
   max_rest_tilt_deg: 20.0          # a vehicle at rest whose mocap attitude is tilted more: NO-GO
   attitude_tolerance_deg: 5.0      # mocap attitude vs the vehicle's ATTITUDE
   compare_heading: true            # false: the vehicle's heading is its magnetometer's (vertical only)

@@ -603,7 +603,7 @@ class LinkConfig:
     signing_key_file: str | None = None
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
-    max_rtt_s: float = 0.25
+    max_rtt_s: float = 0.5
 
     def endpoint(self, key: str = "link") -> Endpoint:
         """The parsed ``url`` (ConfigError naming ``{key}.url``)."""
@@ -723,8 +723,9 @@ class FlightConfig:
     and disarms. ``mocap_timeout_s``: after that long without a valid frame the loop stops flying
     on prediction and lands.
 
-    The GO / NO-GO checks before arming (and of ``--dry-run``, :mod:`gcs_hybrid.preflight`)
-    observe the vehicle and the mocap for ``dry_run_s`` after the first HEARTBEAT. A vehicle at
+    The GO / NO-GO checks (:mod:`gcs_hybrid.preflight`) observe the vehicle and the mocap for
+    ``preflight_s`` after the first HEARTBEAT before arming, ``dry_run_s`` in a ``--dry-run``
+    (long enough to watch its status line, and to turn the vehicle by hand). A vehicle at
     rest whose mocap attitude is tilted more than ``max_rest_tilt_deg`` is NO-GO, as is a mocap
     attitude farther than ``attitude_tolerance_deg`` from the vehicle's own ATTITUDE: in the
     vertical always, in heading too with ``compare_heading`` (false for a vehicle whose heading
@@ -737,6 +738,7 @@ class FlightConfig:
     mocap_timeout_s: float = 0.5
     wait_mocap_s: float = 5.0
     status_hz: float = 2.0
+    preflight_s: float = 1.0
     dry_run_s: float = 3.0
     max_rest_tilt_deg: float = 20.0
     attitude_tolerance_deg: float = 5.0
@@ -752,8 +754,9 @@ class FlightConfig:
         ensure(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
         ensure(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
                self.status_hz)
-        ensure(0 < self.dry_run_s <= 60, f"{key}.dry_run_s", "a time in (0, 60] s",
-               self.dry_run_s)
+        for name in ("preflight_s", "dry_run_s"):
+            value = getattr(self, name)
+            ensure(0 < value <= 60, f"{key}.{name}", "a time in (0, 60] s", value)
         for name in ("max_rest_tilt_deg", "attitude_tolerance_deg"):
             value = getattr(self, name)
             ensure(0 < value < 180, f"{key}.{name}", "an angle in (0, 180) deg", value)

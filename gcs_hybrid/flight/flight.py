@@ -136,7 +136,9 @@ class Flight:
             pump = asyncio.get_running_loop().create_task(self._pump())
             self.phases.start()
             self.ctx.event("preflight", check="priority", text=priority)
-            checks = await preflight_checks(self.ctx, self.conn, self._watch)
+            fl = self.cfg.flight
+            checks = await preflight_checks(self.ctx, self.conn, self._watch,
+                                            fl.dry_run_s if self.dry_run else fl.preflight_s)
             self._watch = None
             if self.dry_run:
                 summary = dry_run_summary(checks)

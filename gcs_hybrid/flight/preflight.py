@@ -12,10 +12,11 @@ from gcs_hybrid.preflight.observe import Observer
 from gcs_hybrid.preflight.verdict import CheckResult, table
 
 
-async def preflight_checks(ctx: Context, conn: Connections,
-                           frames: list[PoseFrame]) -> list[CheckResult]:
-    """Observe, judge, print and log; the rows (``frames``: the list the mocap pump fills)."""
-    obs = await Observer(ctx, conn, frames).observe()
+async def preflight_checks(ctx: Context, conn: Connections, frames: list[PoseFrame],
+                           window_s: float) -> list[CheckResult]:
+    """Observe for ``window_s`` [s], judge, print and log; the rows (``frames``: the list the
+    mocap pump fills)."""
+    obs = await Observer(ctx, conn, frames, window_s).observe()
     results = evaluate(obs, ctx.cfg)
     ctx.say(table(results))
     for r in results:

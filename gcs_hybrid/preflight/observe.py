@@ -2,9 +2,10 @@
 into :class:`~gcs_hybrid.preflight.observations.Observations`, with a status line at
 ``flight.status_hz`` meanwhile.
 
-The window opens when the link and the mocap source start and ends ``flight.dry_run_s`` after the
-vehicle's first HEARTBEAT (``link.connect_timeout_s`` without one), once the TIMESYNC exchange,
-a SYS_STATUS and two mocap frames are in, for at most twice ``flight.dry_run_s``: the checks get
+The window opens when the link and the mocap source start and ends ``window_s`` after the
+vehicle's first HEARTBEAT (``link.connect_timeout_s`` without one: ``flight.preflight_s`` before
+arming, ``flight.dry_run_s`` in a dry run), once the TIMESYNC exchange, a SYS_STATUS and two
+mocap frames are in, for at most twice ``window_s``: the checks get
 what they need by counts, and a stream that is missing costs a bounded wait. The link budget's
 downlink is counted from the first HEARTBEAT to the end.
 """
@@ -49,10 +50,12 @@ def dry_run_line(t: float, obs: Observations, mode: str, link_hz: float) -> str:
 
 
 class Observer:
-    """Gathers the observations; ``frames`` is the list the flight's mocap pump appends to."""
+    """Gathers the observations over ``window_s`` [s]; ``frames`` is the list the flight's mocap
+    pump appends to."""
 
-    def __init__(self, ctx: Context, conn: Connections, frames: list[PoseFrame]) -> None:
-        self.ctx, self.conn, self.frames = ctx, conn, frames
+    def __init__(self, ctx: Context, conn: Connections, frames: list[PoseFrame],
+                 window_s: float) -> None:
+        self.ctx, self.conn, self.frames, self.window_s = ctx, conn, frames, window_s
         self.attitude: list[AttitudeSample] = []
         self.heartbeat: Any = None
         self.heartbeats = 0
@@ -101,8 +104,8 @@ class Observer:
             if self._t_heard is None:
                 if now - start >= wait:
                     return
-            elif now - self._t_heard >= cfg.flight.dry_run_s and (
-                    self._complete() or now - self._t_heard >= 2 * cfg.flight.dry_run_s):
+            elif now - self._t_heard >= self.window_s and (
+                    self._complete() or now - self._t_heard >= 2 * self.window_s):
                 return
             await asyncio.sleep(TICK_S)
 
