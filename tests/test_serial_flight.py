@@ -24,6 +24,7 @@ import pytest
 from pymavlink import mavutil
 
 from gcs_hybrid.config import load_config
+from gcs_hybrid.errors import NoGoError
 from gcs_hybrid.flight.sitl import fly_sitl
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
@@ -35,8 +36,9 @@ FLIGHT_S = 13.0
 #: RMS of the tracking-error norm after 10 s [m]. Measured over this radio: 14.3 mm (UDP: ~2-3
 #: mm; each setpoint spends ~25-45 ms in the radio); 3 cm is the bound, a physical one.
 RMS_ERR_AFTER_10S_M = 0.03
-BUDGET = re.compile(r"link budget: (\d+) B/s up \+ (\d+) B/s down = (\d+)% of the radio's "
-                    r"(\d+) B/s \(margin \d+%\): (\w+)")
+#: The GO / NO-GO table's row of the link budget: (up, down, load %, capacity, verdict).
+BUDGET = re.compile(r"link_budget +(?P<verdict>GO|NO-GO) +(\d+) B/s up \+ (\d+) B/s down = "
+                    r"(\d+)%[^<]*<= 100% of the radio's (\d+) B/s")
 #: The budget's uplink is computed from the configured rates with the largest payloads: what
 #: crossed the radio while setpoints streamed is within this of it (1% of packets are lost) ...
 UPLINK_TOLERANCE = 0.05
@@ -101,8 +103,9 @@ def test_the_link_budget_is_what_the_radio_carried(flight):
     while the setpoints streamed (from the plant's tlog, whose bytes are the radio's)."""
     match = BUDGET.search(flight["out"])
     assert match, flight["out"]
-    up, down, load, capacity = (int(x) for x in match.groups()[:4])
-    assert capacity == 5760 and match.group(5) == "warn"  # 56% of a 57600-baud radio: busy
+    up, down, load, capacity = (int(x) for x in match.groups()[1:])
+    assert capacity == 5760 and match["verdict"] == "GO"
+    assert 50 < load <= 100 and "(over the margin)" in match.group(0)  # a 57600-baud radio: busy
     frames = _frames(flight["run"] / "plant" / "link.tlog")
     setpoints = [f[0] for f in frames if f[3] == "SET_ATTITUDE_TARGET"]
     t0, t1 = setpoints[0], setpoints[-1]
@@ -123,15 +126,17 @@ def test_the_link_budget_is_what_the_radio_carried(flight):
     assert 0 <= radio["uplink"]["delivered_bytes"] - read <= 8 * 51
 
 
-def test_a_radio_too_slow_for_the_setpoints_is_refused_before_arming(tmp_path):
+def test_a_radio_too_slow_for_the_setpoints_is_no_go_and_refused_before_arming(tmp_path):
     run = tmp_path / "run"
     done = subprocess.run([*GCS, "sitl", SCENARIO, "--out", str(run),
                            "--set", "link.url=serial:radio:9600"],
                           capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2, done.stdout + done.stderr
-    assert done.stderr.count("\n") == 1
-    match = BUDGET.search(done.stderr)
-    assert match and match.group(4) == "960" and match.group(5) == "refuse", done.stderr
+    assert done.returncode == NoGoError.exit_status == 1, done.stdout + done.stderr
+    assert done.stderr == ("gcs-hybrid: NO-GO: link_budget: not armed (see the table; --force "
+                           "arms anyway)\n")
+    match = BUDGET.search(done.stdout)
+    assert match and match.group(5) == "960" and match["verdict"] == "NO-GO", done.stdout
+    assert int(match.group(4)) > 100
     events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
     assert not any(e["event"] == "armed" for e in events)
     state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)

@@ -1,0 +1,143 @@
+"""``--dry-run`` and the GO / NO-GO checks before arming, against the SITL vehicle (real
+processes, real UDP): all GO on the default setup, as a new user runs it (the vehicle started on
+its own, ``gcs-hybrid fly CONFIG --dry-run`` pointed at its ports); each NO-GO provoked with its
+row and exit status 1 (``gcs-hybrid sitl --dry-run``); and ``--force`` arming through a NO-GO,
+the run log naming the checks it overrode. (The radio too slow for the stream, refused before
+arming by ``gcs-hybrid sitl``: tests/test_serial_flight.py.) Each dry run is ~8 s of wall."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs_hybrid.config import load_config
+from gcs_hybrid.errors import NoGoError
+from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
+from tests.test_link_chaos import SHORT
+
+pytestmark = pytest.mark.xdist_group("realtime-a")
+
+SCENARIO = "config/scenarios/sitl_paper.yaml"
+GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
+#: Every row of the table, in its order.
+ROWS = ["heartbeat", "signing", "timesync", "link_budget", "mocap_rate", "mocap_jitter",
+        "mocap_latency", "mocap_rejected", "rigid_body", "mocap_attitude", "level_at_rest",
+        "feasibility", "reference_in_geofence", "vehicle_in_geofence", "battery", "disarmed",
+        "offboard_mode"]
+CFG = load_config(SCENARIO)
+#: The vehicle sits at 175 deg of yaw: a Z-up mocap read as NED puts it at -175, 10 deg off.
+SWAPPED_HEADING_DEG = 2 * (180.0 - CFG.plant.initial_yaw_deg)
+
+
+def _settings(settings: tuple[str, ...]) -> list[str]:
+    return [arg for s in settings for arg in ("--set", s)]
+
+
+def _dry_run(run: Path, *settings: str) -> tuple[subprocess.CompletedProcess, dict]:
+    """``gcs-hybrid sitl SCENARIO --dry-run``: the finished process and its summary."""
+    done = subprocess.run([*GCS, "sitl", SCENARIO, "--dry-run", "--out", str(run),
+                           *_settings(settings)], capture_output=True, text=True, timeout=120)
+    return done, json.loads((run / "summary.json").read_text())
+
+
+def _rows(summary: dict) -> dict[str, dict]:
+    return {r["name"]: r for r in summary["checks"]}
+
+
+def _no_go(summary: dict) -> list[str]:
+    return [r["name"] for r in summary["checks"] if r["verdict"] == "NO-GO"]
+
+
+def _assert_never_armed(run: Path, plant_dir: Path) -> None:
+    events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
+    assert not any(e["event"] == "armed" and e["armed"] for e in events)
+    assert [e["phase"] for e in events if e["event"] == "phase"] == ["preflight"]
+    state = np.genfromtxt(plant_dir / "state.csv", delimiter=",", names=True)
+    assert np.all(state["armed"] == 0)
+
+
+def _assert_refused(done: subprocess.CompletedProcess, names: list[str]) -> None:
+    assert done.returncode == NoGoError.exit_status == 1, done.stdout + done.stderr
+    assert done.stderr == f"gcs-hybrid: dry run: NO-GO: {', '.join(names)}\n"
+    assert f"NO-GO: {', '.join(names)}" in done.stdout
+
+
+def test_a_dry_run_against_the_sitl_vehicle_started_on_its_own_is_all_go(tmp_path):
+    link_port, mocap_port = free_udp_port(), free_udp_port()
+    run, plant_dir = tmp_path / "run", tmp_path / "plant"
+    with plant_process(plant_dir, f"udpout:{LOOPBACK}:{link_port}",
+                       f"plant.mocap_url=udpout:{LOOPBACK}:{mocap_port}",
+                       extra_args=("--config", SCENARIO)):
+        done = subprocess.run(
+            [*GCS, "fly", SCENARIO, "--dry-run", "--out", str(run),
+             *_settings((f"link.url=udpin:{LOOPBACK}:{link_port}",
+                         f"mocap_input.url=udpin:{LOOPBACK}:{mocap_port}"))],
+            capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stderr == ""
+    summary = json.loads((run / "summary.json").read_text())
+    assert list(_rows(summary)) == ROWS and _no_go(summary) == []
+    assert summary["ending"] == {"exit_status": 0, "text": None}
+    out = done.stdout.splitlines()
+    status = [line for line in out if line.startswith("dry-run ")]
+    assert len(status) >= CFG.flight.dry_run_s * CFG.flight.status_hz, done.stdout
+    assert "GO: all 17 checks" in out
+    rows = _rows(summary)
+    print("\n".join(f"{n:<22} {r['measured']}" for n, r in rows.items()))
+    assert rows["heartbeat"]["measured"].startswith("QUADROTOR PX4 ")
+    assert re.fullmatch(r"\d+\.\d Hz \(\d+ frames\)", rows["mocap_rate"]["measured"])
+    _assert_never_armed(run, plant_dir)
+
+
+def test_a_z_up_mocap_read_as_ned_is_no_go_naming_mocap_input_frame(tmp_path):
+    done, summary = _dry_run(tmp_path / "run", "mocap.output_frame=zup")
+    _assert_refused(done, ["mocap_attitude"])
+    row = _rows(summary)["mocap_attitude"]
+    heading = float(re.search(r"heading (\d+\.\d) deg", row["measured"]).group(1))
+    assert heading == pytest.approx(SWAPPED_HEADING_DEG, abs=1.0), row
+    assert "mocap_input.frame" in row["hint"]
+    _assert_never_armed(tmp_path / "run", tmp_path / "run" / "plant")
+
+
+def test_a_rigid_body_absent_from_the_stream_is_no_go(tmp_path):
+    """The mocap streams the vehicle (system 1) only; the config asks for the body of system 2."""
+    done, summary = _dry_run(tmp_path / "run", "mocap_input.system_id=2")
+    rows = _rows(summary)
+    assert rows["rigid_body"]["verdict"] == "NO-GO"
+    received = int(re.fullmatch(r"not seen \((\d+) frames received\)",
+                                rows["rigid_body"]["measured"]).group(1))
+    assert received > CFG.flight.dry_run_s * CFG.mocap.rate_hz * 0.9
+    assert rows["mocap_rejected"]["measured"] == f"{received} of {received}: other_system " \
+                                                 f"{received}"
+    # No pose: nothing of the mocap, nor where the vehicle is, can be judged.
+    assert _no_go(summary) == ["mocap_rate", "mocap_jitter", "mocap_latency", "mocap_rejected",
+                               "rigid_body", "mocap_attitude", "level_at_rest",
+                               "vehicle_in_geofence"]
+    _assert_refused(done, _no_go(summary))
+
+
+def test_force_arms_through_a_no_go_and_the_run_log_names_the_checks_overridden(tmp_path):
+    """A round-trip limit no link meets (timesync NO-GO), forced: the short hover is flown."""
+    run = tmp_path / "run"
+    settings = [f"{k}={json.dumps(v)}" for k, v in SHORT.items()] + ["link.max_rtt_s=0.000001"]
+    done = subprocess.run([*GCS, "sitl", SCENARIO, "--force", "--out", str(run),
+                           *_settings(tuple(settings))], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "--force: arming despite NO-GO: timesync" in done.stdout
+    assert "overridden NO-GO    timesync" in done.stdout
+    events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
+    names = [e["event"] for e in events]
+    override = events[names.index("override")]
+    assert override["checks"] == ["timesync"]
+    assert names.index("override") < names.index("armed")  # logged before the arming
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["overridden"] == ["timesync"]
+    assert [r["name"] for r in summary["checks"] if r["verdict"] == "NO-GO"] == ["timesync"]
+    assert [e["phase"] for e in events if e["event"] == "phase"][-1] == "disarmed"
