@@ -164,6 +164,7 @@ flight:
   wait_mocap_s: 5.0
   status_hz: 2.0
   min_battery_v: 3.3     # battery voltage under load: take off above it; below it in flight: land
+  battery_sag_v: 0.4     # GO / NO-GO before arming, at rest: min_battery_v + this (the hover load's drop)
   preflight_s: 1.0                 # GO / NO-GO checks before arming: observed this long after the first HEARTBEAT
   dry_run_s: 3.0                   # ... and in a --dry-run
   max_rest_tilt_deg: 20.0          # a vehicle at rest whose mocap attitude is tilted more: NO-GO

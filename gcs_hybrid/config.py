@@ -755,7 +755,10 @@ class FlightConfig:
     for ``gcs_hybrid.flight.failsafes.LOW_BATTERY_S``, a controlled landing (``low_battery``).
     The default, 3.3 V, is for the mQX's 1S LiPo (its hover voltage at about 5 % charge); a
     pack of n cells needs n times a cell's limit. There is no "off": a vehicle that reports no
-    voltage (UINT16_MAX) has no battery failsafe in flight.
+    voltage (UINT16_MAX) has no battery failsafe in flight. Before arming the battery is at rest:
+    the GO / NO-GO check asks ``min_battery_v + battery_sag_v`` of it, ``battery_sag_v`` [V]
+    the drop expected under the hover load with a margin (the SITL mQX's assumed 1.9 A through
+    0.15 ohm is 0.29 V; 0.4 V keeps a flight from starting at the failsafe's edge).
 
     The GO / NO-GO checks (:mod:`gcs_hybrid.preflight`) observe the vehicle and the mocap for
     ``preflight_s`` after the first HEARTBEAT before arming, ``dry_run_s`` in a ``--dry-run``
@@ -773,6 +776,7 @@ class FlightConfig:
     wait_mocap_s: float = 5.0
     status_hz: float = 2.0
     min_battery_v: float = 3.3
+    battery_sag_v: float = 0.4
     preflight_s: float = 1.0
     dry_run_s: float = 3.0
     max_rest_tilt_deg: float = 20.0
@@ -783,6 +787,8 @@ class FlightConfig:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
         ensure(self.min_battery_v > 0, f"{key}.min_battery_v", "a voltage > 0 V",
                self.min_battery_v)
+        ensure(self.battery_sag_v >= 0, f"{key}.battery_sag_v", "a voltage >= 0 V",
+               self.battery_sag_v)
         ensure(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
                f"{key}.geofence_max_m", "a box with geofence_min_m < geofence_max_m on each axis",
                self.geofence_max_m)

@@ -141,3 +141,21 @@ def test_force_arms_through_a_no_go_and_the_run_log_names_the_checks_overridden(
     assert summary["overridden"] == ["timesync"]
     assert [r["name"] for r in summary["checks"] if r["verdict"] == "NO-GO"] == ["timesync"]
     assert [e["phase"] for e in events if e["event"] == "phase"][-1] == "disarmed"
+
+
+def test_a_reference_outside_the_room_and_a_low_battery_are_each_their_no_go(tmp_path):
+    """The room 0.5 m short of the circle's +x side; the battery at 5 % charge (at rest above
+    flight.min_battery_v, but not by the drop under the hover load, flight.battery_sag_v): two
+    rows, each NO-GO with its own numbers."""
+    done, summary = _dry_run(tmp_path / "run", "flight.geofence_max_m=[0.5, 4.0, 0.5]",
+                             "plant.battery.charge=0.05")
+    _assert_refused(done, ["reference_in_geofence", "battery"])
+    rows = _rows(summary)
+    spans = re.fullmatch(r"spans \[.*\]\.\.\[(-?\d+\.\d+), .*", rows["reference_in_geofence"][
+        "measured"])
+    assert float(spans.group(1)) == pytest.approx(CFG.trajectory.radius_m, abs=0.01)
+    assert "..[0.50, 4.00, 0.50] m NED" in rows["reference_in_geofence"]["limit"]
+    volts = float(rows["battery"]["measured"].removesuffix(" V"))
+    fl = CFG.flight
+    assert fl.min_battery_v < volts < fl.min_battery_v + fl.battery_sag_v, rows["battery"]
+    print(f"battery at 5 % charge, at rest: {volts:.2f} V")

@@ -16,6 +16,7 @@ from gcs_hybrid.flight.flight import flight_config
 from gcs_hybrid.mocap.frames import frame_conversion
 from gcs_hybrid.mocap.mavlink_source import PoseFrame
 from gcs_hybrid.preflight import flight_checks, link_checks, mocap_checks, vehicle_checks
+from gcs_hybrid.preflight.evaluate import evaluate
 from gcs_hybrid.preflight.observations import (
     AttitudeSample,
     HeartbeatSeen,
@@ -235,14 +236,21 @@ def test_the_vehicle_must_be_inside_the_geofence_now():
 
 
 # -- the vehicle ------------------------------------------------------------------------------
-@given(st.floats(0.0, 5.0), st.floats(2.5, 4.2))
-def test_the_battery_is_go_from_min_battery_v(battery_v, min_v):
-    row = vehicle_checks.battery_check(battery_v, min_v)
-    assert row.go is (battery_v >= min_v)
+@given(st.floats(0.0, 5.0), st.floats(2.5, 4.2), st.floats(0.0, 1.0))
+def test_the_battery_at_rest_is_go_from_min_battery_v_plus_the_sag_under_load(battery_v, min_v,
+                                                                              sag_v):
+    row = vehicle_checks.battery_check(battery_v, min_v, sag_v)
+    assert row.go is (battery_v >= min_v + sag_v)
+
+
+def test_a_battery_at_the_failsafes_voltage_at_rest_is_no_go():
+    fl = CFG.flight
+    row = vehicle_checks.battery_check(fl.min_battery_v + 0.1, fl.min_battery_v, fl.battery_sag_v)
+    assert row.verdict is NO_GO and row.limit.startswith(">= 3.70 V at rest")
 
 
 def test_a_battery_not_reported_is_no_go():
-    row = vehicle_checks.battery_check(None, 3.3)
+    row = vehicle_checks.battery_check(None, 3.3, 0.4)
     assert row.verdict is NO_GO and "SYS_STATUS" in row.hint
 
 
@@ -273,3 +281,15 @@ def test_the_table_has_a_row_per_check_then_the_no_go_names_and_their_hints():
     assert text[3:] == ["NO-GO: battery", "  battery: charge the battery"]
     assert no_go(rows) == ["battery"]
     assert table(rows[:1]).splitlines()[-1] == "GO: all 1 checks"
+
+
+def test_a_nominal_window_is_go_on_every_row_in_the_tables_order():
+    frames = _frames()
+    attitude = [_attitude(f.t_capture) for f in frames[::2]]
+    rows = evaluate(_obs(frames, attitude, rejected={"capture_time_backwards": 2}), CFG)
+    assert [r.name for r in rows] == [
+        "heartbeat", "signing", "timesync", "link_budget", "mocap_rate", "mocap_jitter",
+        "mocap_latency", "mocap_rejected", "rigid_body", "mocap_attitude", "level_at_rest",
+        "feasibility", "reference_in_geofence", "vehicle_in_geofence", "battery", "disarmed",
+        "offboard_mode"]
+    assert no_go(rows) == [], table(rows)

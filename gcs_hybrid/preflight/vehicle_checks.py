@@ -1,4 +1,5 @@
-"""The vehicle's checks: battery voltage (SYS_STATUS) against ``flight.min_battery_v``, disarmed,
+"""The vehicle's checks: battery voltage (SYS_STATUS) at rest against ``flight.min_battery_v`` plus
+the drop under the hover load ``flight.battery_sag_v``, disarmed,
 and the offboard mode available: its autopilot the configured one, and on ArduPilot
 GUID_OPTIONS taking the thrust as a thrust (pure)."""
 
@@ -20,14 +21,18 @@ from gcs_hybrid.preflight.verdict import CheckResult, judge
 AUTOPILOTS = {"px4": mavlink.MAV_AUTOPILOT_PX4, "ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA}
 
 
-def battery_check(battery_v: float | None, min_battery_v: float) -> CheckResult:
-    """The battery's voltage [V] at least ``min_battery_v`` [V] (unknown: NO-GO)."""
-    limit = f">= {min_battery_v:.2f} V (flight.min_battery_v)"
+def battery_check(battery_v: float | None, min_battery_v: float, sag_v: float) -> CheckResult:
+    """The battery's voltage at rest [V] at least ``min_battery_v + sag_v`` [V], so that under the
+    hover load it stays above ``min_battery_v`` (unknown: NO-GO)."""
+    need = min_battery_v + sag_v
+    limit = (f">= {need:.2f} V at rest (flight.min_battery_v {min_battery_v:.2f} "
+             f"+ flight.battery_sag_v {sag_v:.2f})")
     if battery_v is None:
         return CheckResult("battery", judge(False), "not reported", limit,
                            "the vehicle sends no battery voltage in SYS_STATUS")
-    return CheckResult("battery", judge(battery_v >= min_battery_v), f"{battery_v:.2f} V", limit,
-                       "charge or change the battery")
+    return CheckResult("battery", judge(battery_v >= need), f"{battery_v:.2f} V", limit,
+                       "charge or change the battery: under the hover load it would fall "
+                       "below flight.min_battery_v")
 
 
 def disarmed_check(obs: Observations, cfg: Config) -> CheckResult:
@@ -63,5 +68,7 @@ def mode_check(obs: Observations, cfg: Config) -> CheckResult:
 
 
 def vehicle_checks(obs: Observations, cfg: Config) -> list[CheckResult]:
-    return [battery_check(obs.battery_v, cfg.flight.min_battery_v), disarmed_check(obs, cfg),
+    fl = cfg.flight
+    return [battery_check(obs.battery_v, fl.min_battery_v, fl.battery_sag_v),
+            disarmed_check(obs, cfg),
             mode_check(obs, cfg)]
