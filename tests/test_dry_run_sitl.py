@@ -1,9 +1,10 @@
 """``--dry-run`` and the GO / NO-GO checks before arming, against the SITL vehicle (real
 processes, real UDP): all GO on the default setup, as a new user runs it (the vehicle started on
 its own, ``gcs-hybrid fly CONFIG --dry-run`` pointed at its ports); each NO-GO provoked with its
-row and exit status 1 (``gcs-hybrid sitl --dry-run``); and ``--force`` arming through a NO-GO,
-the run log naming the checks it overrode. (The radio too slow for the stream, refused before
-arming by ``gcs-hybrid sitl``: tests/test_serial_flight.py.) Each dry run is ~8 s of wall."""
+row and exit status 1 (``gcs-hybrid sitl --dry-run``). Elsewhere: the radio too slow for the
+stream, refused before arming by ``gcs-hybrid sitl`` (tests/test_serial_flight.py); ``--force``
+through the reference_in_geofence NO-GO, logged, to the geofence failsafe, and no mocap at all
+refused (tests/test_ground_station_sitl.py). Each dry run is ~8 s of wall."""
 
 from __future__ import annotations
 
@@ -19,7 +20,6 @@ import pytest
 from gcs_hybrid.config import load_config
 from gcs_hybrid.errors import NoGoError
 from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
-from tests.test_link_chaos import SHORT
 
 pytestmark = pytest.mark.xdist_group("realtime-a")
 
@@ -120,27 +120,6 @@ def test_a_rigid_body_absent_from_the_stream_is_no_go(tmp_path):
                                "rigid_body", "mocap_attitude", "level_at_rest",
                                "vehicle_in_geofence"]
     _assert_refused(done, _no_go(summary))
-
-
-def test_force_arms_through_a_no_go_and_the_run_log_names_the_checks_overridden(tmp_path):
-    """A round-trip limit no link meets (timesync NO-GO), forced: the short hover is flown."""
-    run = tmp_path / "run"
-    settings = [f"{k}={json.dumps(v)}" for k, v in SHORT.items()] + ["link.max_rtt_s=0.000001"]
-    done = subprocess.run([*GCS, "sitl", SCENARIO, "--force", "--out", str(run),
-                           *_settings(tuple(settings))], capture_output=True, text=True,
-                          timeout=120)
-    assert done.returncode == 0, done.stdout + done.stderr
-    assert "--force: arming despite NO-GO: timesync" in done.stdout
-    assert "overridden NO-GO    timesync" in done.stdout
-    events = [json.loads(x) for x in (run / "events.jsonl").read_text().splitlines()]
-    names = [e["event"] for e in events]
-    override = events[names.index("override")]
-    assert override["checks"] == ["timesync"]
-    assert names.index("override") < names.index("armed")  # logged before the arming
-    summary = json.loads((run / "summary.json").read_text())
-    assert summary["overridden"] == ["timesync"]
-    assert [r["name"] for r in summary["checks"] if r["verdict"] == "NO-GO"] == ["timesync"]
-    assert [e["phase"] for e in events if e["event"] == "phase"][-1] == "disarmed"
 
 
 def test_a_reference_outside_the_room_and_a_low_battery_are_each_their_no_go(tmp_path):

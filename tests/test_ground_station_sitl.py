@@ -10,6 +10,7 @@ import asyncio
 import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import Config, load_config
+from gcs_hybrid.errors import NoGoError
 from gcs_hybrid.flight.flight import flight_config
 from gcs_hybrid.flight.sitl import fly_sitl
 from gcs_hybrid.runlog.schema import CONTROL
@@ -163,7 +165,7 @@ def test_an_unreachable_vehicle_is_a_one_line_error(tmp_path):
     assert done.stderr.count("\n") == 1
 
 
-def test_no_mocap_is_a_one_line_error_and_nothing_is_armed(tmp_path):
+def test_no_mocap_is_no_go_in_one_line_and_nothing_is_armed(tmp_path):
     from gcs_hybrid.flight.sitl import free_udp_port, start_plant, stop_plant
 
     cfg = _cfg(**{"flight.wait_mocap_s": 1.0})
@@ -177,8 +179,10 @@ def test_no_mocap_is_a_one_line_error_and_nothing_is_armed(tmp_path):
                               capture_output=True, text=True, timeout=60)
     finally:
         stop_plant(plant)
-    assert done.returncode == 2 and "no mocap frames on udpin:127.0.0.1:" in done.stderr
+    assert done.returncode == NoGoError.exit_status, done.stdout + done.stderr
+    assert done.stderr.startswith("gcs-hybrid: NO-GO: mocap_rate, ") and "rigid_body" in done.stderr
     assert done.stderr.count("\n") == 1
+    assert re.search(r"^rigid_body +NO-GO +not seen \(0 frames received\)", done.stdout, re.M)
     events = [json.loads(x) for x in (tmp_path / "r" / "events.jsonl").read_text().splitlines()]
     assert not any(e["event"] == "armed" for e in events)
     state = np.genfromtxt(tmp_path / "plant" / "state.csv", delimiter=",", names=True)
@@ -201,9 +205,19 @@ def test_the_console_script_is_installed():
 
 
 def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
+    """The reference leaves the geofence: NO-GO before arming, forced (the run log names the
+    check overridden), and the failsafe lands the vehicle in flight."""
     cfg = _cfg(**{"flight.duration_s": 20.0, "flight.geofence_max_m": [0.5, 4.0, 0.5]})
-    summary, out = _fly(cfg, tmp_path / "run")
+    (tmp_path / "run").mkdir()
+    out = io.StringIO()
+    summary = asyncio.run(fly_sitl(cfg, tmp_path / "run", out, force=True))
+    out = out.getvalue()
     events = _events(tmp_path / "run")
+    names = [e["event"] for e in events]
+    assert events[names.index("override")]["checks"] == ["reference_in_geofence"]
+    assert names.index("override") < names.index("armed")
+    assert summary["overridden"] == ["reference_in_geofence"]
+    assert "--force: arming despite NO-GO: reference_in_geofence" in out
     fs = [e for e in events if e["event"] == "failsafe"]
     assert [f["kind"] for f in fs] == ["geofence"] and fs[0]["action"] == "controlled landing"
     assert _phases(tmp_path / "run")[-2:] == ["land", "disarmed"], out

@@ -1,6 +1,9 @@
 """A flight over MAVLink: pre-flight checks, arm, offboard, takeoff along the reference's C4 blend
 to the trajectory, the trajectory, landing, disarm; with the failsafes of a lab flight.
 
+The pre-flight checks are the GO / NO-GO table (:mod:`gcs_hybrid.preflight`, :mod:`.preflight`):
+a NO-GO refuses to arm (exit status 1) unless ``force``; a ``dry_run`` ends after the table.
+
 The loop is driven by mocap frames: each is Kalman-filtered; at the control rate the newest one is
 predicted to the send time (the mocap latency measured with TIMESYNC and the commands already
 sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, each logged:
@@ -37,14 +40,14 @@ from typing import Any, TextIO
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.errors import FlightError, NoGoError
+from gcs_hybrid.errors import FlightError
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.course import Course
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.operator import OperatorSignals
 from gcs_hybrid.flight.phases import Phase, Phases, advance
-from gcs_hybrid.flight.preflight import preflight_checks
+from gcs_hybrid.flight.preflight import dry_run_summary, go_or_refuse, preflight_checks
 from gcs_hybrid.flight.priority import raised_priority
 from gcs_hybrid.flight.report import Report
 from gcs_hybrid.flight.response import FailsafeResponse
@@ -52,7 +55,6 @@ from gcs_hybrid.flight.uplink import Uplink
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
 from gcs_hybrid.mocap.mavlink_source import MocapSourceError, PoseFrame
-from gcs_hybrid.preflight.verdict import CheckResult, no_go
 from gcs_hybrid.runlog.flight_log import FlightLog
 from gcs_hybrid.runlog.schema import CONTROL
 
@@ -69,15 +71,6 @@ def flight_config(cfg: Config) -> Config:
                         "trajectory.land_at_s": cfg.trajectory.takeoff_s + cfg.flight.duration_s})
 
 
-def dry_run_summary(checks: list[CheckResult]) -> dict[str, Any]:
-    """The summary of a dry run: its rows and its ending (0: all GO; NoGoError's status and a
-    line naming the NO-GO checks otherwise)."""
-    failed = no_go(checks)
-    text = f"NO-GO: {', '.join(failed)}" if failed else None
-    return {"dry_run": True, "checks": [c.to_dict() for c in checks], "no_go": failed,
-            "ending": {"exit_status": NoGoError.exit_status if failed else 0, "text": text}}
-
-
 class Flight:
     """One flight of one vehicle. ``run()`` returns the summary (also written to summary.json)."""
 
@@ -85,16 +78,15 @@ class Flight:
                  clock: Callable[[], float] = time.monotonic, *, dry_run: bool = False,
                  force: bool = False) -> None:
         self.cfg = flight_config(cfg)
-        self.dry_run, self.force = dry_run, force
-        self.clock = clock
+        self.clock, self.dry_run, self.force = clock, dry_run, force
         self.log = FlightLog(run_dir, self.cfg, CONTROL.columns, clock)
         self.ctx = Context(self.cfg, clock, run_dir, self.log, out)
         self.phases = Phases(lambda phase: self.ctx.event("phase", phase=phase))
         self.course = Course(self.cfg)
         self.intake = MocapIntake(self.cfg.estimator, self.ctx.event)
         self._idle_task: asyncio.Task | None = None
-        #: The mocap frames of the pre-flight window (None once it is over).
-        self._watch: list[PoseFrame] | None = []
+        #: The mocap frames of the preflight phase (the GO / NO-GO checks' window).
+        self._watch: list[PoseFrame] = []
 
     def attach(self, conn: Connections, task: asyncio.Task | None) -> None:
         """Build the parts that act through ``conn``; ``task`` is the one an operator's signal
@@ -136,14 +128,10 @@ class Flight:
             pump = asyncio.get_running_loop().create_task(self._pump())
             self.phases.start()
             self.ctx.event("preflight", check="priority", text=priority)
-            fl = self.cfg.flight
-            checks = await preflight_checks(self.ctx, self.conn, self._watch,
-                                            fl.dry_run_s if self.dry_run else fl.preflight_s)
-            self._watch = None
+            checks = await preflight_checks(self.ctx, self.conn, self._watch, self.dry_run)
             if self.dry_run:
-                summary = dry_run_summary(checks)
-                return summary
-            overridden = self._go(checks)
+                return (summary := dry_run_summary(checks))
+            overridden = go_or_refuse(self.ctx, checks, self.force)
             await self._wait_mocap()
             await self._arm()
             await self._fly()
@@ -172,19 +160,8 @@ class Flight:
     async def _pump(self) -> None:
         async for frame in self.conn.mocap:
             self.intake.put(frame)
-            if self._watch is not None:
+            if self.phases.phase is Phase.PREFLIGHT:
                 self._watch.append(frame)
-
-    def _go(self, checks: list[CheckResult]) -> list[str]:
-        """The NO-GO checks ``--force`` overrides (logged); NoGoError without it."""
-        failed = no_go(checks)
-        if failed and not self.force:
-            raise NoGoError(f"NO-GO: {', '.join(failed)}: not armed (see the table; --force "
-                            f"arms anyway)")
-        if failed:
-            self.ctx.event("override", checks=failed)
-            self.ctx.say(f"--force: arming despite NO-GO: {', '.join(failed)}")
-        return failed
 
     async def _wait_mocap(self) -> None:
         wait = self.cfg.flight.wait_mocap_s

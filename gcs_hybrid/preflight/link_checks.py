@@ -25,7 +25,9 @@ def heartbeat_check(link: LinkSeen, cfg: Config) -> CheckResult:
     limit = f"heard from system {cfg.link.target_system} within {cfg.link.connect_timeout_s:g} s"
     hb = link.heartbeat
     if hb is None:
-        return CheckResult("heartbeat", judge(False), "not heard", limit,
+        foreign = link.rejected.get("foreign", 0)
+        others = f" ({foreign} messages from other systems)" if foreign else ""
+        return CheckResult("heartbeat", judge(False), f"not heard{others}", limit,
                            f"is the vehicle on {cfg.link.url} (link.url) as system "
                            f"{cfg.link.target_system} (link.target_system)?")
     measured = (f"{enum_label('MAV_TYPE', hb.type)} {enum_label('MAV_AUTOPILOT', hb.autopilot)} "
