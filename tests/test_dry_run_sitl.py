@@ -33,6 +33,8 @@ ROWS = ["heartbeat", "signing", "timesync", "link_budget", "mocap_rate", "mocap_
 CFG = load_config(SCENARIO)
 #: The vehicle sits at 175 deg of yaw: a Z-up mocap read as NED puts it at -175, 10 deg off.
 SWAPPED_HEADING_DEG = 2 * (180.0 - CFG.plant.initial_yaw_deg)
+#: The window of the provoked NO-GOs' dry runs [s] (the default is for a person to watch).
+DRY_RUN_S = 1.5
 
 
 def _settings(settings: tuple[str, ...]) -> list[str]:
@@ -40,9 +42,11 @@ def _settings(settings: tuple[str, ...]) -> list[str]:
 
 
 def _dry_run(run: Path, *settings: str) -> tuple[subprocess.CompletedProcess, dict]:
-    """``gcs-hybrid sitl SCENARIO --dry-run``: the finished process and its summary."""
+    """``gcs-hybrid sitl SCENARIO --dry-run`` over a window of DRY_RUN_S: the finished process
+    and its summary."""
     done = subprocess.run([*GCS, "sitl", SCENARIO, "--dry-run", "--out", str(run),
-                           *_settings(settings)], capture_output=True, text=True, timeout=120)
+                           *_settings((f"flight.dry_run_s={DRY_RUN_S}", *settings))],
+                          capture_output=True, text=True, timeout=120)
     return done, json.loads((run / "summary.json").read_text())
 
 
@@ -112,7 +116,7 @@ def test_a_rigid_body_absent_from_the_stream_is_no_go(tmp_path):
     assert rows["rigid_body"]["verdict"] == "NO-GO"
     received = int(re.fullmatch(r"not seen \((\d+) frames received\)",
                                 rows["rigid_body"]["measured"]).group(1))
-    assert received > CFG.flight.dry_run_s * CFG.mocap.rate_hz * 0.9
+    assert received > DRY_RUN_S * CFG.mocap.rate_hz * 0.9
     assert rows["mocap_rejected"]["measured"] == f"{received} of {received}: other_system " \
                                                  f"{received}"
     # No pose: nothing of the mocap, nor where the vehicle is, can be judged.

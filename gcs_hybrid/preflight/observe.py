@@ -92,12 +92,12 @@ class Observer:
     async def _window(self) -> None:
         cfg, clock = self.ctx.cfg, self.ctx.clock
         start = clock()
-        wait, last_status, last_count = cfg.link.connect_timeout_s, -float("inf"), 0
+        wait, last_status, last_count = cfg.link.connect_timeout_s, start, 0
         while True:
             now = clock()
-            if now - last_status >= 1.0 / cfg.flight.status_hz:
+            if now == start or now - last_status >= 1.0 / cfg.flight.status_hz:
                 count = sum(self.conn.link.stats.received.values())
-                link_hz = (count - last_count) * cfg.flight.status_hz
+                link_hz = (count - last_count) / max(now - last_status, 1e-9)
                 last_status, last_count = now, count
                 self.ctx.say(dry_run_line(now - start, self.observations(None),
                                           self.conn.telemetry.state.mode, link_hz))
