@@ -7,8 +7,9 @@
 - 128 + the signal's number (130 for SIGINT, 143 for SIGTERM): the operator ended it (a
   controlled landing; a disarm at once on the second signal). Not a fault of the vehicle, but
   not the planned flight either: the shell's status of a process stopped by that signal, so that a
-  script tells it from a failsafe, and from 2 (bad input or a failed pre-flight check: nothing
-  flown). A failsafe during an operator's landing makes it 3.
+  script tells it from a failsafe, from 2 (bad input, or a vehicle not heard: nothing flown) and
+  from 1 (a GO / NO-GO check said NO-GO: not armed, :class:`gcs_hybrid.errors.NoGoError`). A
+  failsafe during an operator's landing makes it 3.
 """
 
 from __future__ import annotations
