@@ -56,7 +56,7 @@ def _obs(frames=None, attitude=(), link=None, rejected=None, battery_v=4.1,
     frames = _frames() if frames is None else tuple(frames)
     rejected = rejected or {}
     mocap = MocapSeen(frames, len(frames) + sum(rejected.values()), rejected)
-    return Observations(3.0, link or _link(), mocap, tuple(attitude), battery_v, guid_options)
+    return Observations(link or _link(), mocap, tuple(attitude), battery_v, guid_options)
 
 
 def _attitude(t: float, yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0,

@@ -64,11 +64,10 @@ class MocapSeen:
 
 @dataclass(frozen=True)
 class Observations:
-    """Everything the checks judge: ``window_s`` [s] observed, the link, the mocap, the vehicle's
-    ATTITUDE samples, its battery voltage [V] (SYS_STATUS; None: not reported) and ArduPilot's
-    GUID_OPTIONS (None: not read: PX4, or no answer)."""
+    """Everything the checks judge: the link, the mocap, the vehicle's ATTITUDE samples, its
+    battery voltage [V] (SYS_STATUS; None: not reported) and ArduPilot's GUID_OPTIONS (None:
+    not read: PX4, or no answer)."""
 
-    window_s: float
     link: LinkSeen
     mocap: MocapSeen
     attitude: tuple[AttitudeSample, ...] = ()

@@ -137,5 +137,5 @@ class Observer:
                         conn.timesync.rtt_s, conn.timesync.exchanges)
         ms = conn.mocap.stats
         mocap = MocapSeen(tuple(self.frames), ms.received, dict(ms.rejected), ms.time_fallbacks)
-        return Observations(self.ctx.clock() - self.ctx.t_start, link, mocap,
-                            tuple(self.attitude), conn.telemetry.state.battery_v, guid_options)
+        return Observations(link, mocap, tuple(self.attitude), conn.telemetry.state.battery_v,
+                            guid_options)
