@@ -132,6 +132,10 @@ def test_rejected_frames_are_counted_by_reason_and_no_go_over_5_percent():
     bad = mocap_checks.rejected_check(
         MocapSeen(_frames(94), 100, {"position_jump": 4, "stamp_stale": 2}), CFG)
     assert bad.verdict is NO_GO and bad.measured == "6 of 100: position_jump 4, stamp_stale 2"
+    # The clock mapping settling (TIMESYNC's first exchanges) is not the mocap's fault.
+    settling = mocap_checks.rejected_check(
+        MocapSeen(_frames(90), 100, {"capture_time_backwards": 8, "stamp_stale": 2}), CFG)
+    assert settling.verdict is GO and settling.measured.startswith("10 of 100")
 
 
 def test_a_rigid_body_never_seen_is_no_go():

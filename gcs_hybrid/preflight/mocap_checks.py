@@ -29,8 +29,11 @@ MAX_JITTER_PERIODS = 0.5
 #: The largest median latency accepted, as a share of ``mocap_input.max_latency_s`` (older
 #: frames are rejected ``stamp_stale``).
 MAX_LATENCY_SHARE = 0.5
-#: The largest share of the received frames that may be rejected.
+#: The largest share of the received frames that may be rejected ...
 MAX_REJECTED_SHARE = 0.05
+#: ... not counting these: a sane pose whose capture time did not advance because the clock
+#: mapping appeared or stepped back (TIMESYNC settling: over a radio, several in the first second).
+UNCOUNTED_REASONS = ("capture_time_backwards",)
 #: A body that moved less than this over the window [m], turning slower than REST_RATE_RAD_S
 #: (the vehicle's gyros, when it reports them), is at rest.
 REST_SPAN_M = 0.05
@@ -92,14 +95,17 @@ def latency_check(mocap: MocapSeen, cfg: Config) -> CheckResult:
 
 
 def rejected_check(mocap: MocapSeen, cfg: Config) -> CheckResult:
-    """Frames rejected (by reason) at most MAX_REJECTED_SHARE of those received."""
+    """Frames rejected (by reason) at most MAX_REJECTED_SHARE of those received, those of
+    UNCOUNTED_REASONS aside."""
     total = sum(mocap.rejected.values())
+    counted = total - sum(mocap.rejected.get(r, 0) for r in UNCOUNTED_REASONS)
     reasons = ", ".join(f"{r} {n}" for r, n in sorted(mocap.rejected.items(),
                                                       key=lambda kv: -kv[1]))
-    share = total / mocap.received if mocap.received else 0.0
+    share = counted / mocap.received if mocap.received else 0.0
     measured = f"{total} of {mocap.received}" + (f": {reasons}" if total else "")
     return CheckResult("mocap_rejected", judge(share <= MAX_REJECTED_SHARE), measured,
-                       f"<= {100 * MAX_REJECTED_SHARE:.0f}% of the frames received",
+                       f"<= {100 * MAX_REJECTED_SHARE:.0f}% of the frames received "
+                       f"({', '.join(UNCOUNTED_REASONS)} aside)",
                        "see the reasons (mocap_input: source_hosts, system_id, max_speed_m_s, "
                        "time_base)")
 
