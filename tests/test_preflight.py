@@ -116,6 +116,18 @@ def test_jitter_of_more_than_half_a_period_is_no_go():
     assert mocap_checks.jitter_check(MocapSeen(shaken, 300, {}), CFG).verdict is NO_GO
 
 
+def test_rate_and_jitter_are_the_sources_own_stamps_not_the_clock_mappings_steps():
+    """Each of 10 steps of the TIMESYNC mapping moves the capture times 8 ms back: the stamps on
+    the source's clock stay regular, and so are the rate and the jitter judged."""
+    period = 1.0 / RATE_HZ
+    frames = tuple(PoseFrame(k * period - 0.008 * (k // 10), k * period + 0.02, np.zeros(3),
+                             np.eye(3), np.array([1.0, 0, 0, 0]), stamp=5.0 + k * period)
+                   for k in range(100))
+    mocap = MocapSeen(frames, 100, {})
+    assert mocap_checks.jitter_check(mocap, CFG).measured == "p95 0.00 ms"
+    assert mocap_checks.rate_check(mocap, CFG).measured == "100.0 Hz (100 frames)"
+
+
 def test_a_mocap_latency_over_half_max_latency_s_is_no_go():
     bound = 0.5 * CFG.mocap_input.max_latency_s
     for latency, verdict in ((0.02, GO), (bound - 1e-3, GO), (bound + 1e-3, NO_GO)):

@@ -53,7 +53,9 @@ class PoseFrame:
     it, both on the ground station's clock [s]. ``position`` (3,) NED [m]; ``rotation`` (3, 3)
     body FRD -> NED; ``quaternion`` (4,) [w, x, y, z] of ``rotation`` (unit). ``anchor``: the
     gate's anchoring it was accepted under (0 from the start, +1 per re-anchoring): frames of
-    different anchors do not continue each other.
+    different anchors do not continue each other. ``stamp``: the capture time on the source's
+    own clock [s] (the gate's, see :class:`~gcs_hybrid.mocap.gate.Candidate`), untouched by the
+    clock mapping's steps; None where no source gave one.
     """
 
     t_capture: float
@@ -62,6 +64,7 @@ class PoseFrame:
     rotation: np.ndarray
     quaternion: np.ndarray
     anchor: int = 0
+    stamp: float | None = None
 
 
 @dataclass(frozen=True)
@@ -149,7 +152,7 @@ class PosePipeline:
         self._accepted_at.append(t_receive)
         self._last_capture = t_capture
         return PoseFrame(t_capture, t_receive, ok.position, quat_to_matrix(ok.quaternion),
-                         ok.quaternion, self.state.reanchors)
+                         ok.quaternion, self.state.reanchors, ok.stamp)
 
     def stats(self, now: float) -> MocapStats:
         """A snapshot at ground-station time ``now`` [s]."""

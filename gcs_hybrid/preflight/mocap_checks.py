@@ -2,8 +2,9 @@
 rejected by reason, the configured rigid body seen, its attitude against the vehicle's own
 ATTITUDE, and a vehicle at rest that looks level (pure).
 
-Rate and jitter are taken from the capture times (the mocap's own clock mapped to the ground
-station's), so a stall of the ground station's process does not count as the mocap's jitter. A
+Rate and jitter are taken from the capture time stamps on the source's own clock (with
+``mocap_input.time_base: receive``, the receive times), so neither a stall of the ground
+station's process nor a step of the TIMESYNC clock mapping counts as the mocap's jitter. A
 mismatch of axes between the mocap and the vehicle (a wrong ``mocap_input.frame``) shows as a
 disagreement with the vehicle's ATTITUDE (the vertical is gravity's, the heading the vehicle's
 estimate: compared with ``flight.compare_heading``), and as a vehicle at rest that looks tilted
@@ -47,14 +48,21 @@ FRAME_HINT = ("check mocap_input.frame (ned, zup or yup) against the mocap syste
 
 
 def _captures(frames: tuple[PoseFrame, ...]) -> np.ndarray:
+    """The frames' capture times on the ground station's clock [s]."""
     return np.array([f.t_capture for f in frames])
+
+
+def _stamps(frames: tuple[PoseFrame, ...]) -> np.ndarray:
+    """The frames' capture stamps on the source's clock [s] (the capture times where a frame has
+    none)."""
+    return np.array([f.t_capture if f.stamp is None else f.stamp for f in frames])
 
 
 def rate_check(mocap: MocapSeen, cfg: Config) -> CheckResult:
     """Accepted frames per second of capture time, at least MIN_RATE_SHARE of ``mocap.rate_hz``."""
     want = cfg.mocap.rate_hz
     limit = f">= {MIN_RATE_SHARE * want:.1f} Hz ({100 * MIN_RATE_SHARE:.0f}% of mocap.rate_hz)"
-    t = _captures(mocap.frames)
+    t = _stamps(mocap.frames)
     rate = (len(t) - 1) / (t[-1] - t[0]) if len(t) >= 2 and t[-1] > t[0] else 0.0
     return CheckResult("mocap_rate", judge(rate >= MIN_RATE_SHARE * want),
                        f"{rate:.1f} Hz ({len(t)} frames)", limit,
@@ -67,7 +75,7 @@ def jitter_check(mocap: MocapSeen, cfg: Config) -> CheckResult:
     MAX_JITTER_PERIODS of the configured period."""
     bound = MAX_JITTER_PERIODS / cfg.mocap.rate_hz
     limit = f"<= {1e3 * bound:.1f} ms ({MAX_JITTER_PERIODS:g} period)"
-    dt = np.diff(_captures(mocap.frames))
+    dt = np.diff(_stamps(mocap.frames))
     if len(dt) < 2:
         return CheckResult("mocap_jitter", judge(False), "too few frames", limit,
                            "no mocap stream to judge")
