@@ -33,7 +33,7 @@ ROWS = ["heartbeat", "signing", "timesync", "link_budget", "mocap_rate", "mocap_
 CFG = load_config(SCENARIO)
 #: The vehicle sits at 175 deg of yaw: a Z-up mocap read as NED puts it at -175, 10 deg off.
 SWAPPED_HEADING_DEG = 2 * (180.0 - CFG.plant.initial_yaw_deg)
-#: The window of the provoked NO-GOs' dry runs [s] (the default is for a person to watch).
+#: The window of these dry runs [s] (the default, 3 s, is for a person to watch).
 DRY_RUN_S = 1.5
 
 
@@ -81,7 +81,8 @@ def test_a_dry_run_against_the_sitl_vehicle_started_on_its_own_is_all_go(tmp_pat
         done = subprocess.run(
             [*GCS, "fly", SCENARIO, "--dry-run", "--out", str(run),
              *_settings((f"link.url=udpin:{LOOPBACK}:{link_port}",
-                         f"mocap_input.url=udpin:{LOOPBACK}:{mocap_port}"))],
+                         f"mocap_input.url=udpin:{LOOPBACK}:{mocap_port}",
+                         f"flight.dry_run_s={DRY_RUN_S}"))],
             capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stderr == ""
@@ -90,7 +91,7 @@ def test_a_dry_run_against_the_sitl_vehicle_started_on_its_own_is_all_go(tmp_pat
     assert summary["ending"] == {"exit_status": 0, "text": None}
     out = done.stdout.splitlines()
     status = [line for line in out if line.startswith("dry-run ")]
-    assert len(status) >= CFG.flight.dry_run_s * CFG.flight.status_hz, done.stdout
+    assert len(status) >= DRY_RUN_S * CFG.flight.status_hz, done.stdout
     assert "GO: all 17 checks" in out
     rows = _rows(summary)
     print("\n".join(f"{n:<22} {r['measured']}" for n, r in rows.items()))
