@@ -139,6 +139,7 @@ link:                  # the ground station's link to the vehicle (see LinkConfi
   signing_key_file: null           # MAVLink 2 signing key (32 bytes, or 64 hex characters)
   forward_mocap: none              # none, odometry or vision_position_estimate
   link_timeout_s: 1.0
+  max_rtt_s: 0.5                   # GO / NO-GO: longest median TIMESYNC round trip
 mocap_input:           # where the ground station reads the pose (see MocapInputConfig)
   source: mavlink                  # mavlink (ATT_POS_MOCAP / ODOMETRY) or motioncapture
   url: udpin:127.0.0.1:14541
@@ -163,3 +164,9 @@ flight:
   wait_mocap_s: 5.0
   status_hz: 2.0
   min_battery_v: 3.3     # battery voltage under load: take off above it; below it in flight: land
+  battery_sag_v: 0.4     # GO / NO-GO before arming, at rest: min_battery_v + this (the hover load's drop)
+  preflight_s: 1.0                 # GO / NO-GO checks before arming: observed this long after the first HEARTBEAT
+  dry_run_s: 3.0                   # ... and in a --dry-run
+  max_rest_tilt_deg: 20.0          # a vehicle at rest whose mocap attitude is tilted more: NO-GO
+  attitude_tolerance_deg: 5.0      # mocap attitude vs the vehicle's ATTITUDE
+  compare_heading: true            # false: the vehicle's heading is its magnetometer's (vertical only)

@@ -612,7 +612,8 @@ class LinkConfig:
     ``px4`` (OFFBOARD) or ``ardupilot`` (GUIDED_NOGPS). ``radio_baud`` > 0 turns on the link
     budget check for a radio of that rate (a serial URL's baud is used when this is 0).
     ``forward_mocap``: ``none``, ``odometry`` or ``vision_position_estimate`` (for onboard
-    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP).
+    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP). ``max_rtt_s``: the longest median
+    TIMESYNC round trip the GO / NO-GO checks accept.
     """
 
     url: str = "udpin:127.0.0.1:14540"
@@ -631,6 +632,7 @@ class LinkConfig:
     signing_key_file: str | None = None
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
+    max_rtt_s: float = 0.5
 
     def endpoint(self, key: str = "link") -> Endpoint:
         """The parsed ``url`` (ConfigError naming ``{key}.url``)."""
@@ -648,7 +650,7 @@ class LinkConfig:
         ensure(self.autopilot in ("px4", "ardupilot"), f"{key}.autopilot", "'px4' or 'ardupilot'",
                self.autopilot)
         for name in ("heartbeat_hz", "connect_timeout_s", "command_timeout_s",
-                     "setpoint_stream_s", "link_timeout_s"):
+                     "setpoint_stream_s", "link_timeout_s", "max_rtt_s"):
             value = getattr(self, name)
             ensure(value > 0, f"{key}.{name}", "a value > 0", value)
         ensure(self.command_retries >= 1, f"{key}.command_retries", "at least 1",
@@ -753,7 +755,18 @@ class FlightConfig:
     for ``gcs_hybrid.flight.failsafes.LOW_BATTERY_S``, a controlled landing (``low_battery``).
     The default, 3.3 V, is for the mQX's 1S LiPo (its hover voltage at about 5 % charge); a
     pack of n cells needs n times a cell's limit. There is no "off": a vehicle that reports no
-    voltage (UINT16_MAX) has no battery failsafe in flight.
+    voltage (UINT16_MAX) has no battery failsafe in flight. Before arming the battery is at rest:
+    the GO / NO-GO check asks ``min_battery_v + battery_sag_v`` of it, ``battery_sag_v`` [V]
+    the drop expected under the hover load with a margin (the SITL mQX's assumed 1.9 A through
+    0.15 ohm is 0.29 V; 0.4 V keeps a flight from starting at the failsafe's edge).
+
+    The GO / NO-GO checks (:mod:`gcs_hybrid.preflight`) observe the vehicle and the mocap for
+    ``preflight_s`` after the first HEARTBEAT before arming, ``dry_run_s`` in a ``--dry-run``
+    (long enough to watch its status line, and to turn the vehicle by hand). A vehicle at
+    rest whose mocap attitude is tilted more than ``max_rest_tilt_deg`` is NO-GO, as is a mocap
+    attitude farther than ``attitude_tolerance_deg`` from the vehicle's own ATTITUDE: in the
+    vertical always, in heading too with ``compare_heading`` (false for a vehicle whose heading
+    is its magnetometer's, not aligned with the mocap's north).
     """
 
     duration_s: float = 60.0
@@ -763,11 +776,19 @@ class FlightConfig:
     wait_mocap_s: float = 5.0
     status_hz: float = 2.0
     min_battery_v: float = 3.3
+    battery_sag_v: float = 0.4
+    preflight_s: float = 1.0
+    dry_run_s: float = 3.0
+    max_rest_tilt_deg: float = 20.0
+    attitude_tolerance_deg: float = 5.0
+    compare_heading: bool = True
 
     def validate(self, key: str) -> None:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
         ensure(self.min_battery_v > 0, f"{key}.min_battery_v", "a voltage > 0 V",
                self.min_battery_v)
+        ensure(self.battery_sag_v >= 0, f"{key}.battery_sag_v", "a voltage >= 0 V",
+               self.battery_sag_v)
         ensure(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
                f"{key}.geofence_max_m", "a box with geofence_min_m < geofence_max_m on each axis",
                self.geofence_max_m)
@@ -776,6 +797,20 @@ class FlightConfig:
         ensure(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
         ensure(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
                self.status_hz)
+        for name in ("preflight_s", "dry_run_s"):
+            value = getattr(self, name)
+            ensure(0 < value <= 60, f"{key}.{name}", "a time in (0, 60] s", value)
+        for name in ("max_rest_tilt_deg", "attitude_tolerance_deg"):
+            value = getattr(self, name)
+            ensure(0 < value < 180, f"{key}.{name}", "an angle in (0, 180) deg", value)
+
+    @property
+    def max_rest_tilt_rad(self) -> float:
+        return math.radians(self.max_rest_tilt_deg)
+
+    @property
+    def attitude_tolerance_rad(self) -> float:
+        return math.radians(self.attitude_tolerance_deg)
 
 
 @dataclass(frozen=True)
