@@ -111,7 +111,7 @@ mocap:
   dropout_probability: 0.0
   dropouts_s: []
   seed: 0
-  output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, or zup (x north, y west, z up) as Vicon/OptiTrack
+  output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, zup (x north, y west, z up: Vicon) or yup (OptiTrack)
 estimator:
   jerk_psd: 30.0         # (m/s^3)^2/Hz; tuned on the scenarios for 0.5 mm noise (EstimatorConfig)
   position_noise_m: 0.0005

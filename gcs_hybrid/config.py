@@ -544,12 +544,13 @@ class MocapConfig:
     dropout_probability: float = 0.0
     dropouts_s: tuple[tuple[float, float], ...] = ()
     seed: int = 0
-    #: Frame of the ATT_POS_MOCAP stream (``sitl-plant``): ``ned`` (NED world, FRD body) or
-    #: ``zup`` (as a Vicon or OptiTrack gives: x north, y west, z up; body x forward, y left, z up).
+    #: Frame of the ATT_POS_MOCAP stream (``sitl-plant``), a ``mocap_input.frame`` convention:
+    #: ``ned`` (NED world, FRD body), ``zup`` (as a Vicon gives: x north, y west, z up; body x
+    #: forward, y left, z up) or ``yup`` (OptiTrack Motive's default).
     output_frame: str = "ned"
 
     def validate(self, key: str) -> None:
-        ensure(self.output_frame in ("ned", "zup"), f"{key}.output_frame", "'ned' or 'zup'",
+        ensure(self.output_frame in _MOCAP_FRAMES, f"{key}.output_frame", "'ned', 'zup' or 'yup'",
                self.output_frame)
         ensure(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
         ensure(self.position_noise_m >= 0, f"{key}.position_noise_m", "a noise >= 0 m",

@@ -3,10 +3,10 @@ and encode it as MAVLink ATT_POS_MOCAP.
 
 ATT_POS_MOCAP.time_usec is the true capture time on the vehicle clock [us] (the clock of
 ATTITUDE.time_boot_ms and TIMESYNC), not the send time; q is (w, x, y, z), x/y/z [m].
-Output frames (``mocap.output_frame``): ``ned`` (world NED, body FRD) or ``zup`` as a Vicon or
-OptiTrack gives, the NED pose turned by pi about north: world x north, y west, z up; body x
-forward, y left, z up. p_zup = T p, R_zup = T R T with T = diag(1, -1, -1), so
-q_zup = (w, x, -y, -z).
+Output frames (``mocap.output_frame``): the conventions of :mod:`gcs_hybrid.mocap.frames`,
+``ned`` (world NED, body FRD), ``zup`` as a Vicon gives (world x north, y west, z up; body x
+forward, y left, z up: p_zup = T p, q_zup = (w, x, -y, -z) with T = diag(1, -1, -1)) or ``yup``
+as OptiTrack Motive gives by default.
 
 Pure: times are arguments. Captures between two physics steps use the state at the later step,
 moved back to the capture time to first order (p - v dt, R exp(-S(w) dt), dt < one step).
@@ -21,25 +21,22 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import MocapConfig
+from gcs_hybrid.mocap.frames import frame_conversion
 from gcs_hybrid.rotations import quat_from_axis_angle, quat_to_matrix
 from gcs_hybrid.sim.dynamics import PlantState
 from gcs_hybrid.sim.mocap import MocapEmulator, MocapFrame
 
 #: Grid times closer than this fraction of a mocap period to a step count as on it.
 _GRID_TOL = 1e-9
-_T = np.diag([1.0, -1.0, -1.0])
 #: ATT_POS_MOCAP.covariance: first element NaN means unknown.
 _NO_COVARIANCE = [math.nan] + [0.0] * 20
 
 
 def to_output_frame(frame: MocapFrame, output_frame: str) -> tuple[np.ndarray, np.ndarray]:
-    """(position [m], unit quaternion (w, x, y, z)) of a frame in the output frame."""
-    q = frame.quaternion
-    if output_frame == "ned":
-        return frame.position, q
-    if output_frame == "zup":
-        return _T @ frame.position, np.array((q[0], q[1], -q[2], -q[3]))
-    raise ValueError(f"mocap.output_frame: expected 'ned' or 'zup', got {output_frame!r}")
+    """(position [m], unit quaternion (w, x, y, z)) of a frame in the output frame: the ground
+    station's input conversion (:mod:`gcs_hybrid.mocap.frames`) inverted."""
+    conversion = frame_conversion(output_frame).inverse()
+    return conversion.position(frame.position), conversion.attitude(frame.quaternion)
 
 
 def att_pos_mocap(frame: MocapFrame, output_frame: str) -> mavlink.MAVLink_att_pos_mocap_message:

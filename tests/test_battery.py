@@ -242,9 +242,12 @@ def _vehicle_tlog_in_run_time(run: Path) -> dict[str, tuple[np.ndarray, dict]]:
 def test_a_battery_running_low_in_the_hover_lands_the_vehicle_under_control(tmp_path):
     """The SITL vehicle's battery crosses flight.min_battery_v (3.3 V) in the hover by its own
     discharge (no report below it before the hover); LOW_BATTERY_S after its first report below
-    the ground station's controlled landing begins, and ends on the floor, disarmed, named."""
+    the ground station's controlled landing begins, and ends on the floor, disarmed, named. The
+    pre-flight battery row refuses so low a battery (its rest voltage is under min_battery_v +
+    battery_sag_v): flown with --force, as a user would to test this failsafe."""
     run = tmp_path / "low_battery"
-    summary, out, _ = _fly(run, **LOW_BATTERY)
+    summary, out, _ = _fly(run, force=True, **LOW_BATTERY)  # the battery row refuses it
+    assert summary["overridden"] == ["battery"], out
     fs = [e for e in _events(run) if e["event"] == "failsafe"]
     assert [(f["kind"], f["action"]) for f in fs] == [("low_battery", "controlled landing")], out
     assert summary["ending"] == {"exit_status": EXIT_FAILSAFE, "text": (

@@ -41,10 +41,11 @@ def _settings(settings: tuple[str, ...]) -> list[str]:
     return [arg for s in settings for arg in ("--set", s)]
 
 
-def _dry_run(run: Path, *settings: str) -> tuple[subprocess.CompletedProcess, dict]:
-    """``gcs-hybrid sitl SCENARIO --dry-run`` over a window of DRY_RUN_S: the finished process
+def _dry_run(run: Path, *settings: str, config: str = SCENARIO
+             ) -> tuple[subprocess.CompletedProcess, dict]:
+    """``gcs-hybrid sitl CONFIG --dry-run`` over a window of DRY_RUN_S: the finished process
     and its summary."""
-    done = subprocess.run([*GCS, "sitl", SCENARIO, "--dry-run", "--out", str(run),
+    done = subprocess.run([*GCS, "sitl", config, "--dry-run", "--out", str(run),
                            *_settings((f"flight.dry_run_s={DRY_RUN_S}", *settings))],
                           capture_output=True, text=True, timeout=120)
     return done, json.loads((run / "summary.json").read_text())
@@ -143,3 +144,18 @@ def test_a_reference_outside_the_room_and_a_low_battery_are_each_their_no_go(tmp
     fl = CFG.flight
     assert fl.min_battery_v < volts < fl.min_battery_v + fl.battery_sag_v, rows["battery"]
     print(f"battery at 5 % charge, at rest: {volts:.2f} V")
+
+
+def test_the_paper_setups_fly_config_dry_runs_all_go_against_the_sitl_vehicle_unchanged(tmp_path):
+    """config/fly/mqx_vicon_px4.yaml as a new user copies it: its serial radio is the plant's
+    emulated SiK pair at 57600 baud, its Vicon (Z-up, read with time_base receive) the plant's
+    emulated mocap in that frame; OptiTrack's Y-up streamed instead is the frame NO-GO."""
+    config = "config/fly/mqx_vicon_px4.yaml"
+    done, summary = _dry_run(tmp_path / "run", config=config)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert [r["name"] for r in summary["checks"]] == ROWS and _no_go(summary) == []
+    assert "standing in for vicon at 192.168.1.10, read as mocap_input.frame zup" in done.stdout
+    assert "radio's 5760 B/s" in _rows(summary)["link_budget"]["limit"]
+    done, summary = _dry_run(tmp_path / "yup", "mocap.output_frame=yup", config=config)
+    _assert_refused(done, ["mocap_attitude", "level_at_rest"])
+    assert "mocap_input.frame" in _rows(summary)["level_at_rest"]["hint"]

@@ -76,11 +76,12 @@ def _cfg(**overrides):
     return load_config(SCENARIO, {**SHORT, **overrides})
 
 
-def _fly(run: Path, **overrides) -> tuple[dict, str, float]:
+def _fly(run: Path, force: bool = False, **overrides) -> tuple[dict, str, float]:
+    """Fly the short flight with ``overrides``; ``force``: arm despite a NO-GO (--force)."""
     run.mkdir()
     out = io.StringIO()
     t0 = time.monotonic()
-    summary = asyncio.run(fly_sitl(_cfg(**overrides), run, out))
+    summary = asyncio.run(fly_sitl(_cfg(**overrides), run, out, force=force))
     wall = time.monotonic() - t0
     print(f"{run.name}: {wall:.1f} s wall")
     return summary, out.getvalue(), wall

@@ -27,7 +27,8 @@ from gcs_hybrid.config import (
 from gcs_hybrid.mavlink.frames import decode_datagram
 from gcs_hybrid.mavlink.setpoints import thrust_newtons
 from gcs_hybrid.mocap.forward import odometry, vision_position_estimate
-from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix
+from gcs_hybrid.mocap.frames import FRAMES, frame_conversion
+from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
 from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, RatePlant, make_plant
 from gcs_hybrid.sim.mocap import MocapFrame
@@ -388,6 +389,16 @@ def test_z_up_output_is_the_ned_pose_turned_by_pi_about_north() -> None:
     msg = att_pos_mocap(frame, "ned")
     assert msg.time_usec == 1_000_000 and msg.z == -3.0
     assert math.isnan(msg.covariance[0])
+
+
+@pytest.mark.parametrize("output_frame", FRAMES)
+def test_the_ground_stations_input_conversion_reads_each_output_frame_back_to_ned(output_frame):
+    r = euler_zyx_to_matrix(0.3, 0.1, -0.2)
+    frame = MocapFrame(1.0, 1.02, np.array([1.0, 2.0, -3.0]), r)
+    p, q = to_output_frame(frame, output_frame)
+    read = frame_conversion(output_frame)
+    assert read.position(p) == pytest.approx(frame.position)
+    assert quat_to_matrix(read.attitude(q)) == pytest.approx(r)
 
 
 def test_mocap_frames_are_captured_on_the_grid_and_released_after_the_latency() -> None:

@@ -9,6 +9,10 @@ disarm) and then exits by itself. After a normal flight the ground station stops
 With a serial ``link.url`` (``serial:PATH:BAUD``, a radio) the link is a pseudo-terminal the
 plant opens at ``RUN_DIR/radio.tty`` (PATH is not used) behind its emulated SiK-class radio
 pair at BAUD (``plant.radio``); the ground station opens it as its radio once it is there.
+The plant's emulated mocap (ATT_POS_MOCAP in ``mocap.output_frame``) stands in for the mocap
+system: a ``motioncapture`` source (a Vicon, an OptiTrack) is read from it as MAVLink, converted
+from ``mocap_input.frame`` as the real system's poses would be, so a ``config/fly/`` file's dry
+run and flight run against the simulated vehicle unchanged.
 """
 
 from __future__ import annotations
@@ -99,12 +103,16 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
         link_port = free_udp_port()
         link_url, plant_link = str(_loopback(Kind.UDPIN, link_port)), link_port
         where = f"MAVLink on udp 127.0.0.1:{link_port}"
-    gs_cfg = cfg.replace({"link.url": link_url,
+    gs_cfg = cfg.replace({"link.url": link_url, "mocap_input.source": "mavlink",
                           "mocap_input.url": str(_loopback(Kind.UDPIN, mocap_port))})
     flight = Flight(gs_cfg, run_dir, out, dry_run=dry_run, force=force)
     proc = start_plant(cfg, plant_dir, plant_link, mocap_port)
-    print(f"sitl: plant pid {proc.pid}, {where}, mocap on udp 127.0.0.1:{mocap_port}, "
-          f"logs in {plant_dir}", file=out, flush=True)
+    mocap = f"mocap on udp 127.0.0.1:{mocap_port} in frame {cfg.mocap.output_frame}"
+    if cfg.mocap_input.source == "motioncapture":
+        mocap += (f" (standing in for {cfg.mocap_input.backend} at {cfg.mocap_input.hostname}, "
+                  f"read as mocap_input.frame {cfg.mocap_input.frame})")
+    print(f"sitl: plant pid {proc.pid}, {where}, {mocap}, logs in {plant_dir}", file=out,
+          flush=True)
     try:
         if isinstance(plant_link, str):
             await wait_for_device(proc, device, plant_dir)
