@@ -9,6 +9,7 @@ import io
 import json
 import math
 import socket
+import types
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from gcs_hybrid.estimation.kalman import kf_init, kf_update, prediction_gate
 from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.flight import Flight
 from gcs_hybrid.flight.phases import Phase
+from gcs_hybrid.mavlink.vehicle_state import VehicleState
 from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapStats, PoseFrame
 from tests.test_mocap_source import WAIT_S, FakeClock, take, until
 
@@ -271,7 +273,8 @@ def flight_in_track(tmp_path) -> tuple[Flight, FakeClock]:
     clock = FakeClock(0.0)
     flight = Flight(load_config("config/scenarios/sitl_paper.yaml"), tmp_path, io.StringIO(),
                     clock)
-    flight.attach(Connections(_Link(clock), None, _Commander(), None, _Mocap()), task=None)
+    telemetry = types.SimpleNamespace(state=VehicleState())  # nothing reported: no battery failsafe
+    flight.attach(Connections(_Link(clock), telemetry, _Commander(), None, _Mocap()), task=None)
     for phase in (Phase.ARMING, Phase.TAKEOFF, Phase.TRACK):
         flight.phases.enter(phase)
     return flight, clock
