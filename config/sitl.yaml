@@ -97,6 +97,12 @@ plant:
     jitter_s: 0.01                      # plus up to this, uniform (assumed)
     loss: 0.0                           # probability an air packet is lost, each way
     seed: 0
+  battery:                              # the 1S LiPo (gcs_hybrid/sim/battery.py); SYS_STATUS reports it
+    capacity_mah: 200.0
+    charge: 1.0                         # state of charge at the start, 0..1 (a low battery: 0.05)
+    internal_resistance_ohm: 0.15       # cell, wiring and connector (assumed)
+    idle_current_a: 0.1                 # flight board and radio, armed or not (assumed)
+    hover_current_a: 1.8                # more at the thrust m g, as (T / m g)^1.5 (assumed)
 mocap:
   rate_hz: 100.0
   position_noise_m: 0.0005
@@ -105,7 +111,7 @@ mocap:
   dropout_probability: 0.0
   dropouts_s: []
   seed: 0
-  output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, or zup (x north, y west, z up) as Vicon/OptiTrack
+  output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, zup (x north, y west, z up: Vicon) or yup (OptiTrack)
 estimator:
   jerk_psd: 30.0         # (m/s^3)^2/Hz; tuned on the scenarios for 0.5 mm noise (EstimatorConfig)
   position_noise_m: 0.0005
@@ -133,6 +139,7 @@ link:                  # the ground station's link to the vehicle (see LinkConfi
   signing_key_file: null           # MAVLink 2 signing key (32 bytes, or 64 hex characters)
   forward_mocap: none              # none, odometry or vision_position_estimate
   link_timeout_s: 1.0
+  max_rtt_s: 0.5                   # GO / NO-GO: longest median TIMESYNC round trip
 mocap_input:           # where the ground station reads the pose (see MocapInputConfig)
   source: mavlink                  # mavlink (ATT_POS_MOCAP / ODOMETRY) or motioncapture
   url: udpin:127.0.0.1:14541
@@ -156,3 +163,10 @@ flight:
   mocap_timeout_s: 0.5
   wait_mocap_s: 5.0
   status_hz: 2.0
+  min_battery_v: 3.3     # battery voltage under load: take off above it; below it in flight: land
+  battery_sag_v: 0.4     # GO / NO-GO before arming, at rest: min_battery_v + this (the hover load's drop)
+  preflight_s: 1.0                 # GO / NO-GO checks before arming: observed this long after the first HEARTBEAT
+  dry_run_s: 3.0                   # ... and in a --dry-run
+  max_rest_tilt_deg: 20.0          # a vehicle at rest whose mocap attitude is tilted more: NO-GO
+  attitude_tolerance_deg: 5.0      # mocap attitude vs the vehicle's ATTITUDE
+  compare_heading: true            # false: the vehicle's heading is its magnetometer's (vertical only)

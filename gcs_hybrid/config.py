@@ -424,6 +424,33 @@ class RadioConfig:
         ensure(0 <= self.loss < 1, f"{key}.loss", "a probability in [0, 1)", self.loss)
 
 
+@dataclass(frozen=True)
+class BatteryConfig:
+    """The SITL vehicle's battery (``gcs_hybrid.sim.battery``; the lockstep simulator has none):
+    a 1S LiPo of ``capacity_mah`` [mAh], at ``charge`` (state of charge, 0 empty .. 1 full) at
+    the start, with ``internal_resistance_ohm`` [ohm] (cell, wiring, connector). It feeds
+    ``idle_current_a`` [A] always and ``hover_current_a`` [A] more to the motors at the thrust
+    m g, as (T / m g)^(3/2) at a thrust T. Defaults: the mQX's E-flite 200 mAh 1S pack; the
+    currents and resistance are assumed (1.9 A in hover, a sag of 0.29 V), not measured. A low
+    battery to provoke: ``plant.battery.charge: 0.05``."""
+
+    capacity_mah: float = 200.0
+    charge: float = 1.0
+    internal_resistance_ohm: float = 0.15
+    idle_current_a: float = 0.1
+    hover_current_a: float = 1.8
+
+    def validate(self, key: str) -> None:
+        ensure(self.capacity_mah > 0, f"{key}.capacity_mah", "a capacity > 0 mAh",
+               self.capacity_mah)
+        ensure(0 <= self.charge <= 1, f"{key}.charge", "a state of charge in [0, 1]", self.charge)
+        ensure(0 <= self.internal_resistance_ohm <= 1, f"{key}.internal_resistance_ohm",
+               "a resistance in [0, 1] ohm", self.internal_resistance_ohm)
+        for name in ("idle_current_a", "hover_current_a"):
+            value = getattr(self, name)
+            ensure(0 <= value <= 100, f"{key}.{name}", "a current in [0, 100] A", value)
+
+
 #: Baud rates [bit/s] of the emulated radio's serial side (``plant.mavlink_url``).
 RADIO_BAUDS = (1200, 230400)
 
@@ -482,6 +509,7 @@ class PlantConfig:
     link: LinkFaultConfig = field(default_factory=LinkFaultConfig)
     wind: WindConfig = field(default_factory=WindConfig)
     radio: RadioConfig = field(default_factory=RadioConfig)
+    battery: BatteryConfig = field(default_factory=BatteryConfig)
 
     def mavlink_endpoint(self, key: str = "plant") -> Endpoint:
         """The parsed ``mavlink_url``: UDP, or serial at a SiK radio's baud rate (ConfigError
@@ -513,6 +541,7 @@ class PlantConfig:
         self.link.validate(f"{key}.link")
         self.wind.validate(f"{key}.wind")
         self.radio.validate(f"{key}.radio")
+        self.battery.validate(f"{key}.battery")
         ensure(0 < self.thrust_efficiency <= 2, f"{key}.thrust_efficiency", "a factor in (0, 2]",
                self.thrust_efficiency)
         for i, step in enumerate(self.disturbance_steps):
@@ -530,12 +559,13 @@ class MocapConfig:
     dropout_probability: float = 0.0
     dropouts_s: tuple[tuple[float, float], ...] = ()
     seed: int = 0
-    #: Frame of the ATT_POS_MOCAP stream (``sitl-plant``): ``ned`` (NED world, FRD body) or
-    #: ``zup`` (as a Vicon or OptiTrack gives: x north, y west, z up; body x forward, y left, z up).
+    #: Frame of the ATT_POS_MOCAP stream (``sitl-plant``), a ``mocap_input.frame`` convention:
+    #: ``ned`` (NED world, FRD body), ``zup`` (as a Vicon gives: x north, y west, z up; body x
+    #: forward, y left, z up) or ``yup`` (OptiTrack Motive's default).
     output_frame: str = "ned"
 
     def validate(self, key: str) -> None:
-        ensure(self.output_frame in ("ned", "zup"), f"{key}.output_frame", "'ned' or 'zup'",
+        ensure(self.output_frame in _MOCAP_FRAMES, f"{key}.output_frame", "'ned', 'zup' or 'yup'",
                self.output_frame)
         ensure(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
         ensure(self.position_noise_m >= 0, f"{key}.position_noise_m", "a noise >= 0 m",
@@ -598,7 +628,8 @@ class LinkConfig:
     ``px4`` (OFFBOARD) or ``ardupilot`` (GUIDED_NOGPS). ``radio_baud`` > 0 turns on the link
     budget check for a radio of that rate (a serial URL's baud is used when this is 0).
     ``forward_mocap``: ``none``, ``odometry`` or ``vision_position_estimate`` (for onboard
-    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP).
+    estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP). ``max_rtt_s``: the longest median
+    TIMESYNC round trip the GO / NO-GO checks accept.
     """
 
     url: str = "udpin:127.0.0.1:14540"
@@ -617,6 +648,7 @@ class LinkConfig:
     signing_key_file: str | None = None
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
+    max_rtt_s: float = 0.5
 
     def endpoint(self, key: str = "link") -> Endpoint:
         """The parsed ``url`` (ConfigError naming ``{key}.url``)."""
@@ -634,7 +666,7 @@ class LinkConfig:
         ensure(self.autopilot in ("px4", "ardupilot"), f"{key}.autopilot", "'px4' or 'ardupilot'",
                self.autopilot)
         for name in ("heartbeat_hz", "connect_timeout_s", "command_timeout_s",
-                     "setpoint_stream_s", "link_timeout_s"):
+                     "setpoint_stream_s", "link_timeout_s", "max_rtt_s"):
             value = getattr(self, name)
             ensure(value > 0, f"{key}.{name}", "a value > 0", value)
         ensure(self.command_retries >= 1, f"{key}.command_retries", "at least 1",
@@ -734,7 +766,23 @@ class FlightConfig:
     The flight takes off along the trajectory's takeoff blend (``trajectory.takeoff_s``) from where
     the vehicle is, flies ``duration_s`` of the trajectory, then lands (``trajectory.landing_s``)
     and disarms. ``mocap_timeout_s``: after that long without a valid frame the loop stops flying
-    on prediction and lands.
+    on prediction and lands. ``min_battery_v`` [V]: the lowest battery voltage under load
+    (SYS_STATUS.voltage_battery) to take off with and to fly on: below it in flight, reported so
+    for ``gcs_hybrid.flight.failsafes.LOW_BATTERY_S``, a controlled landing (``low_battery``).
+    The default, 3.3 V, is for the mQX's 1S LiPo (its hover voltage at about 5 % charge); a
+    pack of n cells needs n times a cell's limit. There is no "off": a vehicle that reports no
+    voltage (UINT16_MAX) has no battery failsafe in flight. Before arming the battery is at rest:
+    the GO / NO-GO check asks ``min_battery_v + battery_sag_v`` of it, ``battery_sag_v`` [V]
+    the drop expected under the hover load with a margin (the SITL mQX's assumed 1.9 A through
+    0.15 ohm is 0.29 V; 0.4 V keeps a flight from starting at the failsafe's edge).
+
+    The GO / NO-GO checks (:mod:`gcs_hybrid.preflight`) observe the vehicle and the mocap for
+    ``preflight_s`` after the first HEARTBEAT before arming, ``dry_run_s`` in a ``--dry-run``
+    (long enough to watch its status line, and to turn the vehicle by hand). A vehicle at
+    rest whose mocap attitude is tilted more than ``max_rest_tilt_deg`` is NO-GO, as is a mocap
+    attitude farther than ``attitude_tolerance_deg`` from the vehicle's own ATTITUDE: in the
+    vertical always, in heading too with ``compare_heading`` (false for a vehicle whose heading
+    is its magnetometer's, not aligned with the mocap's north).
     """
 
     duration_s: float = 60.0
@@ -743,9 +791,20 @@ class FlightConfig:
     mocap_timeout_s: float = 0.5
     wait_mocap_s: float = 5.0
     status_hz: float = 2.0
+    min_battery_v: float = 3.3
+    battery_sag_v: float = 0.4
+    preflight_s: float = 1.0
+    dry_run_s: float = 3.0
+    max_rest_tilt_deg: float = 20.0
+    attitude_tolerance_deg: float = 5.0
+    compare_heading: bool = True
 
     def validate(self, key: str) -> None:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        ensure(self.min_battery_v > 0, f"{key}.min_battery_v", "a voltage > 0 V",
+               self.min_battery_v)
+        ensure(self.battery_sag_v >= 0, f"{key}.battery_sag_v", "a voltage >= 0 V",
+               self.battery_sag_v)
         ensure(all(a < b for a, b in zip(self.geofence_min_m, self.geofence_max_m, strict=True)),
                f"{key}.geofence_max_m", "a box with geofence_min_m < geofence_max_m on each axis",
                self.geofence_max_m)
@@ -754,6 +813,20 @@ class FlightConfig:
         ensure(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
         ensure(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
                self.status_hz)
+        for name in ("preflight_s", "dry_run_s"):
+            value = getattr(self, name)
+            ensure(0 < value <= 60, f"{key}.{name}", "a time in (0, 60] s", value)
+        for name in ("max_rest_tilt_deg", "attitude_tolerance_deg"):
+            value = getattr(self, name)
+            ensure(0 < value < 180, f"{key}.{name}", "an angle in (0, 180) deg", value)
+
+    @property
+    def max_rest_tilt_rad(self) -> float:
+        return math.radians(self.max_rest_tilt_deg)
+
+    @property
+    def attitude_tolerance_rad(self) -> float:
+        return math.radians(self.attitude_tolerance_deg)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,9 @@
 """A flight over MAVLink: pre-flight checks, arm, offboard, takeoff along the reference's C4 blend
 to the trajectory, the trajectory, landing, disarm; with the failsafes of a lab flight.
 
+The pre-flight checks are the GO / NO-GO table (:mod:`gcs_hybrid.preflight`, :mod:`.preflight`):
+a NO-GO refuses to arm (exit status 1) unless ``force``; a ``dry_run`` ends after the table.
+
 The loop is driven by mocap frames: each is Kalman-filtered; at the control rate the newest one is
 predicted to the send time (the mocap latency measured with TIMESYNC and the commands already
 sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, each logged:
@@ -44,7 +47,7 @@ from gcs_hybrid.flight.course import Course
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.operator import OperatorSignals
 from gcs_hybrid.flight.phases import Phase, Phases, advance
-from gcs_hybrid.flight.preflight import preflight_checks
+from gcs_hybrid.flight.preflight import dry_run_summary, go_or_refuse, preflight_checks
 from gcs_hybrid.flight.priority import raised_priority
 from gcs_hybrid.flight.report import Report
 from gcs_hybrid.flight.response import FailsafeResponse
@@ -72,15 +75,18 @@ class Flight:
     """One flight of one vehicle. ``run()`` returns the summary (also written to summary.json)."""
 
     def __init__(self, cfg: Config, run_dir: Path, out: TextIO = sys.stdout,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, *, dry_run: bool = False,
+                 force: bool = False) -> None:
         self.cfg = flight_config(cfg)
-        self.clock = clock
+        self.clock, self.dry_run, self.force = clock, dry_run, force
         self.log = FlightLog(run_dir, self.cfg, CONTROL.columns, clock)
         self.ctx = Context(self.cfg, clock, run_dir, self.log, out)
         self.phases = Phases(lambda phase: self.ctx.event("phase", phase=phase))
         self.course = Course(self.cfg)
         self.intake = MocapIntake(self.cfg.estimator, self.ctx.event)
         self._idle_task: asyncio.Task | None = None
+        #: The mocap frames of the preflight phase (the GO / NO-GO checks' window).
+        self._watch: list[PoseFrame] = []
 
     def attach(self, conn: Connections, task: asyncio.Task | None) -> None:
         """Build the parts that act through ``conn``; ``task`` is the one an operator's signal
@@ -122,11 +128,15 @@ class Flight:
             pump = asyncio.get_running_loop().create_task(self._pump())
             self.phases.start()
             self.ctx.event("preflight", check="priority", text=priority)
-            await preflight_checks(self.ctx, self.conn)
+            checks = await preflight_checks(self.ctx, self.conn, self._watch, self.dry_run)
+            if self.dry_run:
+                return (summary := dry_run_summary(checks))
+            overridden = go_or_refuse(self.ctx, checks, self.force)
             await self._wait_mocap()
             await self._arm()
             await self._fly()
             summary = self.report.summary()
+            summary.update({"checks": [c.to_dict() for c in checks], "overridden": overridden})
             return summary
         except asyncio.CancelledError:
             if self.operator.count == 0:
@@ -150,6 +160,8 @@ class Flight:
     async def _pump(self) -> None:
         async for frame in self.conn.mocap:
             self.intake.put(frame)
+            if self.phases.phase is Phase.PREFLIGHT:
+                self._watch.append(frame)
 
     async def _wait_mocap(self) -> None:
         wait = self.cfg.flight.wait_mocap_s
