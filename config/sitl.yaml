@@ -167,6 +167,7 @@ flight:
   battery_sag_v: 0.4     # GO / NO-GO before arming, at rest: min_battery_v + this (the hover load's drop)
   preflight_s: 1.0                 # GO / NO-GO checks before arming: observed this long after the first HEARTBEAT
   dry_run_s: 3.0                   # ... and in a --dry-run
+  preflight_wait_s: 10.0           # ... then at most this much more while a judged stream is missing
   max_rest_tilt_deg: 20.0          # a vehicle at rest whose mocap attitude is tilted more: NO-GO
   attitude_tolerance_deg: 5.0      # mocap attitude vs the vehicle's ATTITUDE
   compare_heading: true            # false: the vehicle's heading is its magnetometer's (vertical only)

@@ -778,7 +778,10 @@ class FlightConfig:
 
     The GO / NO-GO checks (:mod:`gcs_hybrid.preflight`) observe the vehicle and the mocap for
     ``preflight_s`` after the first HEARTBEAT before arming, ``dry_run_s`` in a ``--dry-run``
-    (long enough to watch its status line, and to turn the vehicle by hand). A vehicle at
+    (long enough to watch its status line, and to turn the vehicle by hand), and then for at
+    most ``preflight_wait_s`` more while a stream the checks judge is still missing (a
+    SYS_STATUS, TIMESYNC answers, mocap frames): a lossy radio loses the 1 Hz SYS_STATUS of a
+    1 s window one time in ten at 30 % loss, and one in 10^5 over 10 s more. A vehicle at
     rest whose mocap attitude is tilted more than ``max_rest_tilt_deg`` is NO-GO, as is a mocap
     attitude farther than ``attitude_tolerance_deg`` from the vehicle's own ATTITUDE: in the
     vertical always, in heading too with ``compare_heading`` (false for a vehicle whose heading
@@ -795,6 +798,7 @@ class FlightConfig:
     battery_sag_v: float = 0.4
     preflight_s: float = 1.0
     dry_run_s: float = 3.0
+    preflight_wait_s: float = 10.0
     max_rest_tilt_deg: float = 20.0
     attitude_tolerance_deg: float = 5.0
     compare_heading: bool = True
@@ -813,7 +817,7 @@ class FlightConfig:
         ensure(self.wait_mocap_s > 0, f"{key}.wait_mocap_s", "a timeout > 0 s", self.wait_mocap_s)
         ensure(0 < self.status_hz <= 10, f"{key}.status_hz", "a rate in (0, 10] Hz",
                self.status_hz)
-        for name in ("preflight_s", "dry_run_s"):
+        for name in ("preflight_s", "dry_run_s", "preflight_wait_s"):
             value = getattr(self, name)
             ensure(0 < value <= 60, f"{key}.{name}", "a time in (0, 60] s", value)
         for name in ("max_rest_tilt_deg", "attitude_tolerance_deg"):

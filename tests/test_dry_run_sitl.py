@@ -112,8 +112,10 @@ def test_a_z_up_mocap_read_as_ned_is_no_go_naming_mocap_input_frame(tmp_path):
 
 
 def test_a_rigid_body_absent_from_the_stream_is_no_go(tmp_path):
-    """The mocap streams the vehicle (system 1) only; the config asks for the body of system 2."""
-    done, summary = _dry_run(tmp_path / "run", "mocap_input.system_id=2")
+    """The mocap streams the vehicle (system 1) only; the config asks for the body of system 2
+    (its frames never come: the window waits flight.preflight_wait_s for them, shortened)."""
+    done, summary = _dry_run(tmp_path / "run", "mocap_input.system_id=2",
+                             f"flight.preflight_wait_s={DRY_RUN_S}")
     rows = _rows(summary)
     assert rows["rigid_body"]["verdict"] == "NO-GO"
     received = int(re.fullmatch(r"not seen \((\d+) frames received\)",

@@ -175,7 +175,8 @@ def test_no_mocap_is_no_go_in_one_line_and_nothing_is_armed(tmp_path):
         done = subprocess.run([*GCS, "fly", SCENARIO, "--out", str(tmp_path / "r"),
                                "--set", f"link.url=udpin:127.0.0.1:{link_port}",
                                "--set", f"mocap_input.url=udpin:127.0.0.1:{free_udp_port()}",
-                               "--set", "flight.wait_mocap_s=1.0"],
+                               "--set", "flight.wait_mocap_s=1.0",
+                               "--set", "flight.preflight_wait_s=1.0"],  # for frames: none come
                               capture_output=True, text=True, timeout=60)
     finally:
         stop_plant(plant)

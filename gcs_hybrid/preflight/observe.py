@@ -5,7 +5,7 @@ into :class:`~gcs_hybrid.preflight.observations.Observations`, with a status lin
 The window opens when the link and the mocap source start and ends ``window_s`` after the
 vehicle's first HEARTBEAT (``link.connect_timeout_s`` without one: ``flight.preflight_s`` before
 arming, ``flight.dry_run_s`` in a dry run), once the TIMESYNC exchange, a SYS_STATUS and two
-mocap frames are in, for at most twice ``window_s``: the checks get
+mocap frames are in, for at most ``flight.preflight_wait_s`` more: the checks get
 what they need by counts, and a stream that is missing costs a bounded wait. The link budget's
 downlink is counted from the first HEARTBEAT to the end.
 """
@@ -105,7 +105,8 @@ class Observer:
                 if now - start >= wait:
                     return
             elif now - self._t_heard >= self.window_s and (
-                    self._complete() or now - self._t_heard >= 2 * self.window_s):
+                    self._complete()
+                    or now - self._t_heard >= self.window_s + cfg.flight.preflight_wait_s):
                 return
             await asyncio.sleep(TICK_S)
 
