@@ -19,6 +19,11 @@ vehicle:                 # CHANGE: your vehicle (these are the mQX's identified 
   lag_pole_hz: 1.5
   thrust_map_normalized: [0.0, 1.0]    # CHANGE: MOT_THST_EXPO makes ArduPilot's thrust curve non-linear
   thrust_map_fraction: [0.0, 1.0]
+gains:                   # Section 7's, but kw (and estimator.jerk_psd below): sweep (c)'s recommendation, README
+  kw: 10.0               # the paper's 40 amplifies mocap noise through the 1.5 Hz lag: 59 -> 10 deg/s step-to-step, 2.4 mm either way
+  kq: 4.0
+  delta: 0.3
+  jump_rule: v2          # the rule with Theorem 3's proof; never start it tilted far at rest (README, sweep d)
 controller:
   kind: hybrid
   level: full
@@ -62,7 +67,7 @@ mocap_input:
   latency_s: 0.01                      # CHANGE: Motive's reported system latency plus the network
   max_latency_s: 0.25
 estimator:
-  jerk_psd: 30.0
+  jerk_psd: 10.0         # with kw 10 (sweep c): a smoother velocity estimate, the same tracking
   position_noise_m: 0.0005
 # The simulated vehicle and its emulated mocap, for `gcs-hybrid sitl` with this file
 # (`fly` uses only mocap.rate_hz).
