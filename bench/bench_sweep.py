@@ -1,9 +1,10 @@
 """Sweeps: flights per minute of ``gcs-hybrid sweep`` on this machine, in this process (one
 worker) and on a local Dask cluster of two worker processes (its start counted, as a user
 waits for it): config/sweeps/quick.yaml's random starts (20 s each), ``--flights`` of them in
-chunks of ``--chunk`` flights.
+chunks of each ``--chunk`` size: the batch's cost per step is mostly per chunk, so larger chunks
+fly more flights per minute.
 
-``python -m bench.bench_sweep [--flights N] [--chunk N]``
+``python -m bench.bench_sweep [--flights N] [--chunk N [N ...]]``
 """
 
 from __future__ import annotations
@@ -36,22 +37,24 @@ def _flights_per_minute(flights: int, chunk: int, workers: int) -> tuple[float, 
     return 60.0 * flights / wall, wall
 
 
-def run(flights: int = 600, chunk: int = 50) -> list[Row]:
+def run(flights: int = 2000, chunks: tuple[int, ...] = (50, 500)) -> list[Row]:
     rows: list[Row] = []
-    for workers in (1, 2):
-        rate, wall = _flights_per_minute(flights, chunk, workers)
-        where = "in process" if workers == 1 else f"Dask, {workers} workers"
-        rows += [(f"{flights} x 20 s flights ({where}): wall", wall, "s"),
-                 (f"  flights per minute ({where})", rate, "1/min")]
+    for chunk in chunks:
+        for workers in (1, 2):
+            rate, wall = _flights_per_minute(flights, chunk, workers)
+            where = "in process" if workers == 1 else f"Dask, {workers} workers"
+            rows += [(f"{flights} x 20 s flights, chunks of {chunk} ({where}): wall", wall, "s"),
+                     (f"  flights per minute ({where}, chunks of {chunk})", rate, "1/min")]
     return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--flights", type=int, default=600)
-    ap.add_argument("--chunk", type=int, default=50, help="flights per chunk")
+    ap.add_argument("--flights", type=int, default=2000)
+    ap.add_argument("--chunk", type=int, nargs="+", default=[50, 500],
+                    help="flights per chunk (each size is measured)")
     args = ap.parse_args()
-    print_table(run(args.flights, args.chunk), "sweeps")
+    print_table(run(args.flights, tuple(args.chunk)), "sweeps")
 
 
 if __name__ == "__main__":
