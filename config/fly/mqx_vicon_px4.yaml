@@ -52,7 +52,7 @@ link:
   autopilot: px4
   target_system: 1                     # CHANGE: the vehicle's MAV_SYS_ID
   forward_mocap: none                  # ODOMETRY at 50 Hz alone needs 2.6 times this radio: the vehicle's own AUTO.LAND descends without position
-  radio_baud: 57600                    # the budget check: the stream must fit half of it (budget_margin)
+  radio_baud: 0                        # the budget check at the url's baud (0); the stream must fit half of it (budget_margin)
   budget_margin: 0.5
   signing_key_file: null               # CHANGE: a 32-byte key file, the same as the vehicle's, to sign the link
   command_retries: 5                   # a radio loses more than loopback
