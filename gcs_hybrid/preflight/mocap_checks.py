@@ -208,7 +208,7 @@ def level_check(obs: Observations, cfg: Config) -> CheckResult:
     if not at_rest(obs):
         return CheckResult("level_at_rest", judge(True), "moving: not judged", limit)
     r = obs.mocap.frames[-1].rotation
-    tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(r[2, 2])))))
+    tilt = math.degrees(vertical_angle(r, np.eye(3)))  # against level
     looks = "inverted, " if tilt > 90.0 else ""
     return CheckResult("level_at_rest", judge(tilt <= cfg.flight.max_rest_tilt_deg),
                        f"{looks}tilt {tilt:.1f} deg", limit, FRAME_HINT)
