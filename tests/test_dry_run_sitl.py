@@ -21,9 +21,9 @@ from gcs_hybrid.config import load_config
 from gcs_hybrid.errors import NoGoError
 from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
 
-#: Not in a real-time lane: a dry run flies nothing, and what it judges (mocap rate and jitter on
-#: the plant's own time stamps, a TIMESYNC round trip under 0.5 s, attitudes at rest) does not
-#: depend on the load of the machine; it takes the computing worker's place meanwhile.
+#: A real-time lane: with ``mocap_input.time_base: receive`` (the fly configs) the mocap rate and
+#: jitter rows judge the ground station's receive times, which a starved process spreads.
+pytestmark = pytest.mark.xdist_group("realtime-a")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]

@@ -33,7 +33,7 @@ from tests.sitl_support import (
 )
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-a")
+pytestmark = pytest.mark.xdist_group("realtime-b")
 
 EXIT = ("--exit-when-gcs-gone",)
 #: The data-link timeout these plants run with [s].
