@@ -12,6 +12,10 @@ Semantics kept from PX4:
   AUTO.LAND; the last setpoint is flown until then.
 - AUTO.LAND (and, with no RC and no position controller here, any other mode in the air)
   descends; touchdown detected in AUTO.LAND disarms.
+- The land detector (``MulticopterLandDetector``, as in a mode without climb-rate control: the
+  rate setpoints of OFFBOARD) says landed only after ``LANDED_HOLD_S`` on the floor with the
+  throttle at most ``LANDED_MAX_THROTTLE``: a vehicle held on the floor at hover thrust is not
+  landed, and its disarm is DENIED unless forced.
 - Disarming in the air is DENIED unless forced (param2 = 21196, PX4's kill magic:
   ``gcs_hybrid.mavlink.commands.FORCE_DISARM``).
 - Data-link loss (COM_DL_LOSS_T = ``gcs_timeout_s``, with NAV_DLL_ACT = Land): once a ground
@@ -34,8 +38,12 @@ from gcs_hybrid.mavlink.autopilot import Px4AutoSubMode, Px4MainMode, enum_name,
 #: Setpoint stream needed before OFFBOARD is accepted: longest gap [s] (> 2 Hz) and duration [s].
 OFFBOARD_MAX_GAP_S = 0.5
 OFFBOARD_STREAM_S = 1.0
-#: How long the vehicle must rest on the floor before the land detector says landed [s].
-LANDED_HOLD_S = 0.5
+#: How long the vehicle must rest on the floor at low throttle before the land detector says
+#: landed [s]: LNDMC_TRIG_TIME, the three stages ground contact, maybe landed, landed.
+LANDED_HOLD_S = 1.0
+#: The highest throttle (normalised thrust 0..1) the land detector takes for landed: PX4's
+#: maybe-landed stage without climb-rate control asks MPC_MANTHR_MIN (0.08) + 0.01.
+LANDED_MAX_THROTTLE = 0.09
 Result = pymavlink_enum("Result", mavlink, "MAV_RESULT_",
                         "ACCEPTED TEMPORARILY_REJECTED DENIED UNSUPPORTED FAILED",
                         "MAV_RESULT values used in COMMAND_ACK.")
@@ -159,7 +167,7 @@ class Px4State:
         self.gcs_last: float | None = None
         self._t0 = t0
         self._gcs_lost = False
-        self._touching_since: float | None = t0 - LANDED_HOLD_S if landed else None
+        self._resting_since: float | None = t0 - LANDED_HOLD_S if landed else None
         self._texts: list[str] = []
 
     def pop_texts(self) -> list[str]:
@@ -205,18 +213,19 @@ class Px4State:
         self.mode = mode
         return Decision(Result.ACCEPTED)
 
-    def update(self, t: float, touching_floor: bool) -> None:
+    def update(self, t: float, touching_floor: bool, throttle: float) -> None:
         """Advance the commander to ``t``: land detector, offboard loss, data-link loss, disarm
         on touchdown.
 
-        ``touching_floor``: the vehicle rests on the floor (its land-detector input).
+        The land detector's inputs: ``touching_floor``, the vehicle rests on the floor;
+        ``throttle``, the normalised thrust 0..1 the motors are commanded.
         """
-        if touching_floor:
-            if self._touching_since is None:
-                self._touching_since = t
-            self.landed = t - self._touching_since >= LANDED_HOLD_S
+        if touching_floor and throttle <= LANDED_MAX_THROTTLE:
+            if self._resting_since is None:
+                self._resting_since = t
+            self.landed = t - self._resting_since >= LANDED_HOLD_S
         else:
-            self._touching_since = None
+            self._resting_since = None
             self.landed = False
         # Failsafes act on an armed vehicle only: after a disarm the setpoints may stop.
         if (self.armed and self.mode == OFFBOARD

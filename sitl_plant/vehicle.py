@@ -110,7 +110,7 @@ class SitlVehicle:
         t = k * self._dt
         state = self.physics.advance(t)
         self.link.poll(t, self._handle, max_datagrams=8)  # what arrived by t (read late if need be)
-        self.px4.update(t, touching(state))
+        self.px4.update(t, touching(state), self.physics.throttle)
         for text in self.px4.pop_texts():
             self.link.send(t, statustext(text, mavlink.MAV_SEVERITY_WARNING))
         self.physics.select_command(t, self.px4)

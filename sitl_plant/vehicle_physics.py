@@ -4,7 +4,8 @@ motors' thrust: :mod:`gcs_hybrid.sim.battery`), and the command PX4 would give i
 
 The command for the next step (:meth:`VehiclePhysics.select_command`): OFFBOARD: the last valid
 setpoint; AUTO.LAND: the autoland law, holding the stopping point of when it began while
-forwarded mocap gives a position; disarmed: motors off.
+forwarded mocap gives a position, and idle on the floor (PX4's velocity loop winds the thrust
+down against the floor and its maybe-landed stage idles the motors); disarmed: motors off.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.mavlink.setpoints import normalise_thrust
 from gcs_hybrid.sim.battery import BatteryState, battery_at, current_draw, discharge
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
@@ -67,6 +69,11 @@ class VehiclePhysics:
         self.battery = discharge(self._battery_cfg, self.battery, t, self._current())
         return self.state
 
+    @property
+    def throttle(self) -> float:
+        """The normalised thrust 0..1 the motors are commanded (the land detector's input)."""
+        return normalise_thrust(self.vehicle, self.command.thrust_N)
+
     def _current(self) -> float:
         """The current [A] the battery gives at the plant's actual thrust."""
         return current_draw(self._battery_cfg, self.state.thrust_N, self._hover_N)
@@ -79,7 +86,9 @@ class VehiclePhysics:
         if motors == Motors.OFFBOARD and self.setpoint is not None:
             self.command = self.setpoint.command
         elif motors == Motors.LAND:
-            if not px4.position.valid(t):
+            if touching(self.state):  # PX4's landing idles once its detector sees the floor
+                self.command = MOTORS_OFF  # (this plant's idle is no thrust)
+            elif not px4.position.valid(t):
                 self.command = land_command(self.vehicle, self.state, None)
             else:
                 if self.land_hold is None:

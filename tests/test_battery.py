@@ -252,7 +252,8 @@ def test_a_battery_running_low_in_the_hover_lands_the_vehicle_under_control(tmp_
     assert [(f["kind"], f["action"]) for f in fs] == [("low_battery", "controlled landing")], out
     assert summary["ending"] == {"exit_status": EXIT_FAILSAFE, "text": (
         "flight ended by failsafe low_battery (controlled landing), disarmed")}
-    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"], out
+    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "touchdown",
+                            "disarmed"], out
     t_report, fields = _vehicle_tlog_in_run_time(run)["SYS_STATUS"]
     volts = fields["voltage_battery"] * 1e-3
     low = np.flatnonzero(volts < 3.3)[0]

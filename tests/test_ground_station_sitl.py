@@ -64,7 +64,13 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     cfg = _cfg(**{"flight.duration_s": 20.0})
     summary, out = _fly(cfg, tmp_path / "run")
     run = tmp_path / "run"
-    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"]
+    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "touchdown",
+                            "disarmed"]
+    # The touchdown idles the motors on the floor: the vehicle's land detector says ON_GROUND,
+    # and the disarm is accepted (not refused as "not landed" and forced).
+    texts = [e.get("text", "") for e in _events(run) if e["event"] in ("statustext", "warning")]
+    assert "Disarmed by external command" in texts
+    assert not any("not landed" in text for text in texts), texts
     assert summary["converged"], out
     # h0 = -1 from 175 deg of yaw: the long way round, +185 deg, as in the lockstep run.
     assert summary["yaw_travel_deg"] == pytest.approx(185.0, abs=5.0)
@@ -221,7 +227,7 @@ def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
     assert "--force: arming despite NO-GO: reference_in_geofence" in out
     fs = [e for e in events if e["event"] == "failsafe"]
     assert [f["kind"] for f in fs] == ["geofence"] and fs[0]["action"] == "controlled landing"
-    assert _phases(tmp_path / "run")[-2:] == ["land", "disarmed"], out
+    assert _phases(tmp_path / "run")[-3:] == ["land", "touchdown", "disarmed"], out
     table = np.genfromtxt(tmp_path / "run" / "control.csv", delimiter=",", names=True)
     # Stopped within its stopping distance: v^2 / 2a = 0.5 m at 1 m/s with the position loop's
     # a = K = 1 m/s^2 per axis.
@@ -250,7 +256,7 @@ def test_a_first_sigint_lands_and_disarms(tmp_path):
     assert "gcs-hybrid: flight ended by the operator (SIGINT: controlled landing), disarmed" in out
     fs = _failsafes(run)
     assert [(f["kind"], f["action"]) for f in fs] == [("operator", "controlled landing")]
-    assert _phases(run)[-2:] == ["land", "disarmed"]
+    assert _phases(run)[-3:] == ["land", "touchdown", "disarmed"]
     assert json.loads((run / "summary.json").read_text())["failsafes"] == ["operator"]
 
 

@@ -39,15 +39,14 @@ from gcs_hybrid.flight.failsafes import (  # noqa: E402
 )
 from gcs_hybrid.flight.flight import Flight, flight_config  # noqa: E402
 from gcs_hybrid.flight.mocap_intake import MocapIntake  # noqa: E402
-from gcs_hybrid.flight.phases import (  # noqa: E402
+from gcs_hybrid.flight.phases import TRANSITIONS, Phase, PhaseError, Phases, advance  # noqa: E402
+from gcs_hybrid.flight.touchdown import (  # noqa: E402
     LANDED_WAIT_S,
     LANDED_Z_M,
-    TRANSITIONS,
-    Phase,
-    PhaseError,
-    Phases,
-    advance,
-    landing_over,
+    TOUCHDOWN_RAMP_S,
+    touchdown_due,
+    touchdown_over,
+    touchdown_thrust,
 )
 from gcs_hybrid.mavlink.autopilot import (  # noqa: E402
     guid_options_take_thrust,
@@ -193,7 +192,8 @@ def test_mavlink_heartbeat_constants_match_what_the_plant_sends():
         Result.ACCEPTED)
     _, st = hear(1.3)
     assert (st.armed, st.mode) == (True, offboard.name)
-    px4.update(2.5, touching_floor=False)  # no setpoint for over 1 s: the vehicle's own LAND
+    # No setpoint for over 1 s: the vehicle's own LAND.
+    px4.update(2.5, touching_floor=False, throttle=0.5)
     _, st = hear(2.5)
     assert (st.armed, st.mode) == (True, land_mode("px4").name)
     assert changes == [("mode", {"mode": "POSCTL", "previous": "UNKNOWN"}),
@@ -401,14 +401,15 @@ _CFG = flight_config(load_config("config/scenarios/sitl_paper.yaml"))
 
 def test_phases_are_logged_by_their_names_and_follow_only_the_table():
     assert [p.value for p in Phase] == ["preflight", "arming", "takeoff", "track", "land",
-                                        "vehicle-land", "disarmed"]
+                                        "touchdown", "vehicle-land", "disarmed"]
     entered: list[str] = []
     phases = Phases(lambda phase: entered.append(json.dumps(phase)))
     phases.start()
-    for phase in (Phase.ARMING, Phase.TAKEOFF, Phase.TRACK, Phase.LAND, Phase.DISARMED):
+    for phase in (Phase.ARMING, Phase.TAKEOFF, Phase.TRACK, Phase.LAND, Phase.TOUCHDOWN,
+                  Phase.DISARMED):
         phases.enter(phase)
     assert entered == ['"preflight"', '"arming"', '"takeoff"', '"track"', '"land"',
-                       '"disarmed"']
+                       '"touchdown"', '"disarmed"']
     for before in Phase:
         for after in Phase:
             phases.phase = before
@@ -429,16 +430,33 @@ def test_takeoff_gives_way_to_track_and_track_to_land_at_their_times(phase, t_re
     assert advance(phase, t_ref, tr) is expected
 
 
-@pytest.mark.parametrize(("t_ref", "on_ground", "z_m", "over"), [
-    (9.9, True, 0.0, False),  # before the landing's end: never
+@pytest.mark.parametrize(("t_ref", "on_ground", "z_m", "due"), [
+    (9.9, True, 0.0, False),  # before the landing's reference reaches the floor: never
     (10.0, True, -1.0, True),  # the vehicle's ON_GROUND
-    (10.0, False, 0.0, False),  # on the floor: waits LANDED_WAIT_S for the ON_GROUND
-    (10.0 + LANDED_WAIT_S, False, LANDED_Z_M + 0.01, True),
-    (10.0 + LANDED_WAIT_S, False, LANDED_Z_M - 0.01, False),  # still in the air
-    (10.0 + LANDED_WAIT_S, False, None, False),  # no pose
+    (10.0, False, LANDED_Z_M + 0.01, True),  # the pose near the floor
+    (10.0, False, LANDED_Z_M - 0.01, False),  # still in the air: the landing goes on
+    (10.0, False, None, False),  # no pose
 ])
-def test_a_landing_is_over_on_the_ground(t_ref, on_ground, z_m, over):
-    assert landing_over(t_ref, 10.0, on_ground, z_m) is over
+def test_the_touchdown_starts_once_the_landing_and_the_vehicle_are_on_the_floor(
+        t_ref, on_ground, z_m, due):
+    assert touchdown_due(t_ref, 10.0, on_ground, z_m) is due
+
+
+@given(hst.floats(0.0, 1.5), hst.floats(-1.0, 10.0), hst.floats(0.0, 10.0))
+def test_the_touchdown_ramps_the_thrust_down_to_idle_and_never_up(thrust0, t, dt):
+    assert touchdown_thrust(-1.0, thrust0) == thrust0 == touchdown_thrust(0.0, thrust0)
+    assert 0.0 <= touchdown_thrust(t + dt, thrust0) <= touchdown_thrust(t, thrust0) <= thrust0
+    assert touchdown_thrust(TOUCHDOWN_RAMP_S, thrust0) == 0.0
+    assert touchdown_thrust(0.5 * TOUCHDOWN_RAMP_S, thrust0) == pytest.approx(0.5 * thrust0)
+
+
+@pytest.mark.parametrize(("elapsed", "on_ground", "over"), [
+    (0.0, True, True),  # the vehicle's ON_GROUND ends it at once
+    (TOUCHDOWN_RAMP_S + LANDED_WAIT_S - 0.01, False, False),  # waiting for the ON_GROUND
+    (TOUCHDOWN_RAMP_S + LANDED_WAIT_S, False, True),  # none came: disarm anyway
+])
+def test_the_touchdown_disarms_on_the_ground_or_after_its_wait(elapsed, on_ground, over):
+    assert touchdown_over(elapsed, on_ground) is over
 
 
 _IN_BOX = np.array([0.0, 0.0, -1.0])
@@ -458,7 +476,7 @@ def test_each_failsafe_fires_when_and_only_when_its_condition_holds(
     now, limits = 100.0, _CFG.flight
     trigger = check(_CFG, phase, now, silent_s, age_s, now - since_disagreed_s, position,
                     3.1, battery_low_s)
-    flying = phase in (Phase.TAKEOFF, Phase.TRACK, Phase.LAND)
+    flying = phase in (Phase.TAKEOFF, Phase.TRACK, Phase.LAND, Phase.TOUCHDOWN)
     link_lost = flying and silent_s > _CFG.link.link_timeout_s
     mocap_lost = flying and not link_lost and age_s > limits.mocap_timeout_s
     outside = (phase in (Phase.TAKEOFF, Phase.TRACK) and not link_lost and not mocap_lost

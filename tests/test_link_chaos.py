@@ -61,9 +61,10 @@ CONVERGED_M = 0.12
 #: at 200 ms).
 GS_LANDING_DRIFT_M = 0.2
 GS_LANDING_DRIFT_LATENCY_M = {0.05: 0.2, 0.2: 0.6}
-#: Vertical speed at touchdown [m/s]: the C4 landing touches at 0.02-0.17 m/s; with latency the
-#: vehicle hovers just above the floor and the forced disarm within 5 cm of it (flight/phases.py
-#: LANDED_Z_M) drops it: a 5 cm free fall is 0.99 m/s (measured 0.57-0.65 m/s).
+#: Vertical speed at touchdown [m/s]: the C4 landing touches at 0.02-0.17 m/s; with latency or
+#: loss the vehicle hovers just above the floor and the touchdown's thrust ramp, begun within
+#: 5 cm of it (flight/touchdown.py LANDED_Z_M), sets it down: a 5 cm free fall is 0.99 m/s
+#: (measured 0.31-0.72 m/s).
 TOUCHDOWN_SPEED_M_S = 1.2
 #: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its 1 s
 #: offboard-loss timeout, then brakes to its stopping point and holds it (it has a position from
@@ -147,7 +148,8 @@ def _vehicle_landing_drift(state: np.ndarray) -> float:
 def _assert_flown_as_planned(summary: dict, out: str, run: Path, hover_err_m: float,
                              drift_m: float = GS_LANDING_DRIFT_M) -> None:
     assert summary["failsafes"] == [] and summary["ending"] == {"exit_status": 0, "text": None}
-    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "disarmed"], out
+    assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "touchdown",
+                            "disarmed"], out
     state = _assert_on_the_floor_disarmed_and_readable(run)
     err, drift, speed = _hover_error(run), _gs_landing_drift(run), _touchdown_speed(state)
     print(f"{run.name}: hover error max {100 * err:.1f} cm, landing drift {100 * drift:.1f} cm, "

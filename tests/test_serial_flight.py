@@ -81,7 +81,8 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
 def test_it_flies_the_papers_experiment_over_the_radio(flight):
     summary, run = flight["summary"], flight["run"]
     phases = [e["phase"] for e in flight["events"] if e["event"] == "phase"]
-    assert phases == ["preflight", "arming", "takeoff", "track", "land", "disarmed"], flight["out"]
+    assert phases == ["preflight", "arming", "takeoff", "track", "land", "touchdown",
+                      "disarmed"], flight["out"]
     assert "serial:" in flight["out"] and "radio.tty:57600" in flight["out"]
     radio = flight["counts"]["radio"]
     print(f"RMS tracking error after 10 s over the radio: "

@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.config import BatteryConfig
 from gcs_hybrid.review.tlog import read_tlog
 from gcs_hybrid.sim.battery import COULOMB_PER_MAH, current_draw, open_circuit_voltage
+from sitl_plant.px4_state import LANDED_HOLD_S
 from tests.sitl_support import (
     LOOPBACK,
     PX4_AUTO_LAND,
@@ -270,9 +271,10 @@ def test_stopping_the_setpoints_lands_and_disarms(flight: Flight) -> None:
               if t > flight.stop_time]
     assert mavlink.MAV_LANDED_STATE_LANDING in states
     assert states[-1] == mavlink.MAV_LANDED_STATE_ON_GROUND  # one sent after the disarm
-    # From 1 s into the landing to 0.2 s before touchdown (disarm - the land detector's 0.5 s).
+    # From 1 s into the landing to 0.2 s before touchdown (the disarm less the land detector's
+    # LANDED_HOLD_S).
     descent = [m.vz for _, m in gcs.messages("LOCAL_POSITION_NED")
-               if loss_t + 1.0 < m.time_boot_ms * 1e-3 < disarmed_t - 0.7]
+               if loss_t + 1.0 < m.time_boot_ms * 1e-3 < disarmed_t - LANDED_HOLD_S - 0.2]
     print(f"descent: median {np.median(descent):.3f} m/s over {len(descent)} samples")
     assert len(descent) >= 10 and np.median(descent) == pytest.approx(0.5, abs=0.1)
 

@@ -45,6 +45,8 @@ from sitl_plant.mavlink_io import DelayLine, InputCounts
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, to_output_frame
 from sitl_plant.px4_state import (
     AUTO_LAND,
+    LANDED_HOLD_S,
+    LANDED_MAX_THROTTLE,
     OFFBOARD,
     POSCTL,
     FlightMode,
@@ -97,19 +99,42 @@ def test_offboard_loss_switches_to_land_after_the_timeout_and_touchdown_disarms(
     px4.request_arm(0.0, True, False)
     stream_setpoints(px4, 0.0, 2.0, 50.0)
     px4.request_mode(2.0, OFFBOARD)
-    px4.update(2.5, touching_floor=False)
+    px4.update(2.5, touching_floor=False, throttle=0.5)
     assert px4.motors() == Motors.OFFBOARD and px4.landed_state == LandedState.IN_AIR
     last = px4.setpoints.last
-    px4.update(last + 0.99, touching_floor=False)
+    px4.update(last + 0.99, touching_floor=False, throttle=0.5)
     assert px4.mode == OFFBOARD
-    px4.update(last + 1.01, touching_floor=False)
+    px4.update(last + 1.01, touching_floor=False, throttle=0.5)
     assert px4.mode == AUTO_LAND and px4.motors() == Motors.LAND
     assert px4.landed_state == LandedState.LANDING and px4.offboard_losses == [last + 1.01]
-    px4.update(5.0, touching_floor=True)
+    px4.update(5.0, touching_floor=True, throttle=0.0)
     assert px4.armed  # the land detector waits before calling it landed
-    px4.update(5.6, touching_floor=True)
+    px4.update(5.0 + LANDED_HOLD_S - 0.01, touching_floor=True, throttle=0.0)
+    assert px4.armed
+    px4.update(5.0 + LANDED_HOLD_S, touching_floor=True, throttle=0.0)
     assert not px4.armed and px4.motors() == Motors.OFF
     assert any("no offboard" in t for t in px4.pop_texts())
+
+
+def test_a_vehicle_held_on_the_floor_at_hover_thrust_is_not_landed_until_the_throttle_is_low(
+) -> None:
+    """PX4's land detector without climb-rate control (OFFBOARD rates): on the floor is not
+    landed while the throttle is above its minimum, and a disarm is DENIED unless forced."""
+    px4 = Px4State(1.0, landed=True)
+    px4.request_arm(0.0, True, False)
+    stream_setpoints(px4, 0.0, 20.0, 50.0)
+    px4.request_mode(2.0, OFFBOARD)
+    px4.update(2.5, touching_floor=False, throttle=0.5)  # took off
+    for t in np.arange(5.0, 15.0, 0.01):  # back on the floor at hover thrust for 10 s
+        px4.update(float(t), touching_floor=True, throttle=0.5)
+    assert px4.landed_state == LandedState.IN_AIR
+    assert px4.request_arm(15.0, False, False).result == Result.DENIED
+    for t in np.arange(15.0, 15.0 + LANDED_HOLD_S, 0.01):  # the throttle at its limit
+        px4.update(float(t), touching_floor=True, throttle=LANDED_MAX_THROTTLE)
+    assert px4.landed_state == LandedState.IN_AIR  # not yet LANDED_HOLD_S
+    px4.update(15.0 + LANDED_HOLD_S, touching_floor=True, throttle=LANDED_MAX_THROTTLE)
+    assert px4.landed_state == LandedState.ON_GROUND
+    assert px4.request_arm(15.0 + LANDED_HOLD_S, False, False).result == Result.ACCEPTED
 
 
 def heartbeats(px4: Px4State, t0: float, t1: float) -> None:
@@ -126,14 +151,14 @@ def test_no_gcs_heartbeat_for_the_timeout_lands_a_vehicle_in_the_air() -> None:
     px4.request_arm(0.0, True, False)
     stream_setpoints(px4, 0.0, 10.0, 50.0)
     px4.request_mode(2.0, OFFBOARD)
-    px4.update(2.5, touching_floor=False)
-    px4.update(4.99, touching_floor=False)
+    px4.update(2.5, touching_floor=False, throttle=0.5)
+    px4.update(4.99, touching_floor=False, throttle=0.5)
     assert px4.mode == OFFBOARD and px4.gcs_losses == []
-    px4.update(5.01, touching_floor=False)
+    px4.update(5.01, touching_floor=False, throttle=0.5)
     assert px4.mode == AUTO_LAND and px4.motors() == Motors.LAND and px4.gcs_losses == [5.01]
     assert px4.offboard_losses == []
     assert any("ground station lost" in t for t in px4.pop_texts())
-    px4.update(5.5, touching_floor=False)
+    px4.update(5.5, touching_floor=False, throttle=0.5)
     assert px4.gcs_losses == [5.01] and px4.pop_texts() == []  # once per loss
     px4.on_gcs_heartbeat(6.0)
     assert px4.pop_texts() == ["Data link regained"]
@@ -142,7 +167,7 @@ def test_no_gcs_heartbeat_for_the_timeout_lands_a_vehicle_in_the_air() -> None:
 def test_no_gcs_heartbeat_on_the_ground_leaves_a_disarmed_vehicle_as_it_is() -> None:
     px4 = Px4State(1.0, landed=True, gcs_timeout_s=2.0)
     heartbeats(px4, 0.0, 1.0)
-    px4.update(10.0, touching_floor=True)
+    px4.update(10.0, touching_floor=True, throttle=0.0)
     assert px4.mode == POSCTL and not px4.armed and px4.motors() == Motors.OFF
     assert not any("Failsafe" in t for t in px4.pop_texts())
 
@@ -152,7 +177,7 @@ def test_no_gcs_heartbeat_disarms_a_vehicle_armed_on_the_ground() -> None:
     px4 = Px4State(1.0, landed=True, gcs_timeout_s=2.0)
     heartbeats(px4, 0.0, 1.0)
     px4.request_arm(1.0, True, False)
-    px4.update(3.01, touching_floor=True)
+    px4.update(3.01, touching_floor=True, throttle=0.0)
     assert px4.mode == AUTO_LAND and not px4.armed
 
 
@@ -161,38 +186,38 @@ def test_without_a_gcs_heartbeat_nothing_is_lost_in_the_air() -> None:
     px4 = Px4State(1.0, landed=False, gcs_timeout_s=2.0)
     px4.request_arm(0.0, True, False)
     px4.request_mode(0.0, AUTO_LAND)
-    px4.update(30.0, touching_floor=False)
+    px4.update(30.0, touching_floor=False, throttle=0.5)
     assert px4.gcs_losses == [] and px4.armed
 
 
 def test_the_plant_is_to_exit_once_its_ground_station_is_gone_and_it_is_disarmed_on_the_floor(
 ) -> None:
     never_came = Px4State(1.0, landed=True, t0=100.0, gcs_timeout_s=2.0)
-    never_came.update(101.99, touching_floor=True)
+    never_came.update(101.99, touching_floor=True, throttle=0.0)
     assert never_came.exit_reason(101.99) is None  # measured from the start
-    never_came.update(102.01, touching_floor=True)
+    never_came.update(102.01, touching_floor=True, throttle=0.0)
     assert "no GCS HEARTBEAT for 2 s" in never_came.exit_reason(102.01)
     went = Px4State(1.0, landed=True, t0=100.0, gcs_timeout_s=2.0)
     heartbeats(went, 100.0, 105.0)
-    went.update(106.99, touching_floor=True)
+    went.update(106.99, touching_floor=True, throttle=0.0)
     assert went.exit_reason(106.99) is None  # measured from the last HEARTBEAT
-    went.update(107.01, touching_floor=True)
+    went.update(107.01, touching_floor=True, throttle=0.0)
     assert went.exit_reason(107.01) is not None
     armed = Px4State(1.0, landed=False, gcs_timeout_s=2.0)
     armed.request_arm(0.0, True, False)
     armed.request_mode(0.0, AUTO_LAND)
-    armed.update(10.0, touching_floor=False)
+    armed.update(10.0, touching_floor=False, throttle=0.5)
     assert armed.exit_reason(10.0) is None  # still flying: the vehicle lands first
     lost = Px4State(1.0, landed=True, gcs_timeout_s=math.inf)
     lost.request_arm(0.0, True, False)
     stream_setpoints(lost, 0.0, 2.0, 50.0)
     lost.request_mode(2.0, OFFBOARD)
-    lost.update(2.5, touching_floor=False)
-    lost.update(3.5, touching_floor=False)
+    lost.update(2.5, touching_floor=False, throttle=0.5)
+    lost.update(3.5, touching_floor=False, throttle=0.5)
     assert lost.exit_reason(3.5) is None
-    lost.update(5.0, touching_floor=True)
-    lost.update(5.6, touching_floor=True)
-    assert lost.exit_reason(5.6) == "landed and disarmed after offboard loss"
+    lost.update(5.0, touching_floor=True, throttle=0.0)
+    lost.update(5.0 + LANDED_HOLD_S, touching_floor=True, throttle=0.0)
+    assert lost.exit_reason(5.0 + LANDED_HOLD_S) == "landed and disarmed after offboard loss"
 
 
 def test_a_forwarded_position_is_valid_for_position_valid_s_after_the_last_one() -> None:

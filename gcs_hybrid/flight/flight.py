@@ -16,6 +16,8 @@ sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, 
   own offboard-loss failsafe lands it; the ground station waits for its disarm (it sees it if the
   link comes back) and stops after ``failsafes.VEHICLE_GONE_S`` of silence;
 - first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
+A controlled landing ends in a touchdown (:mod:`.touchdown`): on the floor the thrust ramps to
+idle, so that the vehicle's land detector says ON_GROUND, and the flight disarms.
 While the link is up, the landings of the ground station's failsafes are its own controlled
 landing; the vehicle's LAND is used only without a pose (mocap timeout) or without a link.
 How the flight ended (exit status, one line) is in the summary's ``ending`` (:mod:`.ending`).
@@ -24,7 +26,7 @@ Real vehicle and SITL share this code; only the endpoints differ.
 The parts: :mod:`.phases` (which phase follows which), :mod:`.mocap_intake` (frames to the
 filter), :mod:`.control_step` (a step of the controller), :mod:`.failsafes` (the monitor, pure)
 and :mod:`.response` (its actions, the disarm), :mod:`.operator` (signals), :mod:`.report`
-(status line, summary); :class:`Flight` runs them.
+(status line, summary), :mod:`.touchdown`; :class:`Flight` runs them.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from gcs_hybrid.flight.preflight import dry_run_summary, go_or_refuse, preflight
 from gcs_hybrid.flight.priority import raised_priority
 from gcs_hybrid.flight.report import Report
 from gcs_hybrid.flight.response import FailsafeResponse
+from gcs_hybrid.flight.touchdown import Touchdown
 from gcs_hybrid.flight.uplink import Uplink
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
@@ -97,6 +100,8 @@ class Flight:
         self.response = FailsafeResponse(self.ctx, conn, self.phases, self.course,
                                          self.intake, self.uplink)
         self.operator = OperatorSignals(self.ctx, self.phases, self.course, self.response, task)
+        self.touchdown = Touchdown(conn, self.phases, self.course, self.intake, self.uplink,
+                                   self.response.disarm)
         self.report = Report(self.ctx, conn, self.course, self.intake, self.control,
                              self.response, self.operator)
 
@@ -164,13 +169,8 @@ class Flight:
                 self._watch.append(frame)
 
     async def _wait_mocap(self) -> None:
-        wait = self.cfg.flight.wait_mocap_s
-        try:
-            await self.intake.first(wait)
-        except TimeoutError:
-            raise FlightError(f"no mocap frames on {self.cfg.mocap_input.url} within "
-                              f"{wait:g} s") from None
-        self.ctx.say(f"mocap: first frame at {np.round(self.intake.frame.position, 3)} m (NED)")
+        frame = await self.intake.first(self.cfg.flight.wait_mocap_s, self.cfg.mocap_input.url)
+        self.ctx.say(f"mocap: first frame at {np.round(frame.position, 3)} m (NED)")
 
     async def _arm(self) -> None:
         self.control.hold(self.clock())
@@ -201,7 +201,10 @@ class Flight:
             if done.is_set() or self.phases.phase is Phase.VEHICLE_LAND:
                 continue
             if t >= next_tick and self.intake.frame is not None:
-                self._control(now, fresh)
+                if self.phases.phase is Phase.TOUCHDOWN:
+                    self.touchdown.send(now)
+                else:
+                    self._control(now, fresh)
                 next_tick = max(next_tick + period, t + 0.5 * period)
             if now - last_status >= 1.0 / self.cfg.flight.status_hz:
                 last_status = now
@@ -209,8 +212,8 @@ class Flight:
             t_ref = self.course.t_ref(t)
             if (phase := advance(self.phases.phase, t_ref, self.cfg.trajectory)) is not None:
                 self.phases.enter(phase)
-            elif self.phases.phase is Phase.LAND:
-                await self.response.end_landing(t_ref)
+            else:
+                await self.touchdown.check(now, t_ref, self.control.history[-1].thrust_cmd)
 
     def _control(self, now: float, fresh: PoseFrame | None) -> None:
         frame, kf, state = self.intake.frame, self.intake.kf, self.conn.telemetry.state

@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from gcs_hybrid.config import EstimatorConfig
+from gcs_hybrid.errors import FlightError
 from gcs_hybrid.estimation.kalman import KalmanState, kf_init, kf_update, prediction_gate
 from gcs_hybrid.mocap.gate import HISTORY_REASONS
 from gcs_hybrid.mocap.mavlink_source import PoseFrame
@@ -38,9 +39,13 @@ class MocapIntake:
     def put(self, frame: PoseFrame) -> None:
         self._queue.put_nowait(frame)
 
-    async def first(self, timeout_s: float) -> PoseFrame:
-        """Wait for a frame (TimeoutError after ``timeout_s``), fuse it and all that wait."""
-        frame = await asyncio.wait_for(self._queue.get(), timeout_s)
+    async def first(self, timeout_s: float, url: str) -> PoseFrame:
+        """Wait for a frame from the source at ``url`` (FlightError after ``timeout_s`` [s]),
+        fuse it and all that wait."""
+        try:
+            frame = await asyncio.wait_for(self._queue.get(), timeout_s)
+        except TimeoutError:
+            raise FlightError(f"no mocap frames on {url} within {timeout_s:g} s") from None
         self.take(frame)
         self.first_receive = frame.t_receive
         self.take_waiting()

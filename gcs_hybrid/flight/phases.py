@@ -16,12 +16,13 @@ class Phase(StrEnum):
     TAKEOFF = "takeoff"  #: the reference's C4 blend from the start position to the trajectory
     TRACK = "track"
     LAND = "land"  #: the ground station's controlled landing (planned or a failsafe's)
+    TOUCHDOWN = "touchdown"  #: on the floor: thrust ramped to idle for the land detector
     VEHICLE_LAND = "vehicle-land"  #: setpoints stopped; the vehicle lands itself
     DISARMED = "disarmed"
 
 
 #: The phases in which setpoints fly the vehicle.
-FLYING = frozenset((Phase.TAKEOFF, Phase.TRACK, Phase.LAND))
+FLYING = frozenset((Phase.TAKEOFF, Phase.TRACK, Phase.LAND, Phase.TOUCHDOWN))
 #: Which phase may follow which. A flying vehicle can be disarmed at once (the operator's second
 #: signal) or handed to its own landing (a failsafe without pose or link) in any flying phase.
 TRANSITIONS: Mapping[Phase, frozenset[Phase]] = {
@@ -29,12 +30,11 @@ TRANSITIONS: Mapping[Phase, frozenset[Phase]] = {
     Phase.ARMING: frozenset((Phase.TAKEOFF,)),
     Phase.TAKEOFF: frozenset((Phase.TRACK, Phase.LAND, Phase.VEHICLE_LAND, Phase.DISARMED)),
     Phase.TRACK: frozenset((Phase.LAND, Phase.VEHICLE_LAND, Phase.DISARMED)),
-    Phase.LAND: frozenset((Phase.VEHICLE_LAND, Phase.DISARMED)),
+    Phase.LAND: frozenset((Phase.TOUCHDOWN, Phase.VEHICLE_LAND, Phase.DISARMED)),
+    Phase.TOUCHDOWN: frozenset((Phase.VEHICLE_LAND, Phase.DISARMED)),
     Phase.VEHICLE_LAND: frozenset((Phase.DISARMED,)),
     Phase.DISARMED: frozenset(),
 }
-LANDED_Z_M = -0.05  #: within 5 cm of the floor (NED z = 0) counts as landed
-LANDED_WAIT_S = 2.0  #: on the floor this long without the vehicle's ON_GROUND: disarm anyway
 
 
 class PhaseError(RuntimeError):
@@ -70,12 +70,3 @@ def advance(phase: Phase, t_ref: float, trajectory: TrajectoryConfig) -> Phase |
         return Phase.LAND
     return None
 
-
-def landing_over(t_ref: float, landing_end: float, on_ground: bool, z_m: float | None) -> bool:
-    """Whether a landing that ends at ``landing_end`` [s, reference time] is over at ``t_ref``:
-    the vehicle reports ON_GROUND, or the pose is near the floor (NED ``z_m`` above
-    :data:`LANDED_Z_M`; None without a pose) for :data:`LANDED_WAIT_S` after the end."""
-    if t_ref < landing_end:
-        return False
-    near_floor = z_m is not None and z_m > LANDED_Z_M
-    return on_ground or (near_floor and t_ref >= landing_end + LANDED_WAIT_S)

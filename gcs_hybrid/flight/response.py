@@ -7,15 +7,13 @@ from __future__ import annotations
 import asyncio
 import math
 
-from pymavlink.dialects.v20 import common as mavlink
-
 from gcs_hybrid.flight import failsafes
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.course import Course
 from gcs_hybrid.flight.ending import Failsafe
 from gcs_hybrid.flight.failsafes import Action, Trigger, VehicleLand
 from gcs_hybrid.flight.mocap_intake import MocapIntake
-from gcs_hybrid.flight.phases import Phase, Phases, landing_over
+from gcs_hybrid.flight.phases import Phase, Phases
 from gcs_hybrid.flight.uplink import Uplink
 from gcs_hybrid.mavlink.autopilot import land_mode
 from gcs_hybrid.mavlink.link import LinkError
@@ -116,15 +114,6 @@ class FailsafeResponse:
         frame = self.intake.frame
         self.course.land_here(self.ctx.t(), None if frame is None else frame.position)
         self.phases.enter(Phase.LAND)
-
-    async def end_landing(self, t_ref: float) -> None:
-        """Disarm once the landing is over at reference time ``t_ref`` [s]."""
-        frame = self.intake.frame
-        on_ground = (self.conn.telemetry.state.landed_state
-                     == mavlink.MAV_LANDED_STATE_ON_GROUND)
-        if landing_over(t_ref, self.course.landing_end, on_ground,
-                        None if frame is None else float(frame.position[2])):
-            await self.disarm(force=False)
 
     async def disarm(self, force: bool) -> None:
         """Motors to idle, disarm (forced if the vehicle refuses); idle setpoints stream meanwhile

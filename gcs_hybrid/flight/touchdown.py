@@ -1,0 +1,85 @@
+"""The touchdown that ends the ground station's controlled landing.
+
+The landing's reference reaches the floor and holds it there, so the controller holds the vehicle
+on the floor at about hover thrust. An autopilot's land detector does not call that landed: PX4's
+asks for a throttle near its minimum for LNDMC_TRIG_TIME (1 s), ArduPilot's for the motors at
+their lower limit. So once the reference and the vehicle are on the floor the thrust is ramped
+from its last command to idle, body rates zero, and the flight disarms on the vehicle's ON_GROUND
+(or, without one, :data:`LANDED_WAIT_S` after the ramp: disarmed, forced if refused).
+
+The rules are pure functions of time; :class:`Touchdown` applies them to a flight.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Awaitable, Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs_hybrid.flight.context import Connections
+from gcs_hybrid.flight.course import Course
+from gcs_hybrid.flight.mocap_intake import MocapIntake
+from gcs_hybrid.flight.phases import Phase, Phases
+from gcs_hybrid.flight.uplink import Uplink
+
+#: Within 5 cm of the floor (NED z = 0) at the landing's end, the touchdown starts [m].
+LANDED_Z_M = -0.05
+#: The thrust falls linearly from its last command to idle over this time [s].
+TOUCHDOWN_RAMP_S = 0.3
+#: After the ramp, this long without the vehicle's ON_GROUND: disarm anyway [s] (PX4's detector
+#: needs 1 s at low throttle, and EXTENDED_SYS_STATE comes at 2 Hz).
+LANDED_WAIT_S = 2.0
+
+
+def touchdown_due(t_ref: float, landing_end: float, on_ground: bool, z_m: float | None) -> bool:
+    """Whether the touchdown starts at reference time ``t_ref`` [s]: the landing that ends at
+    ``landing_end`` [s] is on the floor, and so is the vehicle (it reports ON_GROUND, or its NED
+    ``z_m`` [m] is above :data:`LANDED_Z_M`; None: no pose)."""
+    if t_ref < landing_end:
+        return False
+    return on_ground or (z_m is not None and z_m > LANDED_Z_M)
+
+
+def touchdown_thrust(elapsed_s: float, thrust0_N: float) -> float:
+    """The thrust [N] ``elapsed_s`` [s] into the touchdown, from ``thrust0_N`` [N] to idle (0)."""
+    return thrust0_N * min(max(1.0 - elapsed_s / TOUCHDOWN_RAMP_S, 0.0), 1.0)
+
+
+def touchdown_over(elapsed_s: float, on_ground: bool) -> bool:
+    """Whether to disarm ``elapsed_s`` [s] into the touchdown: the vehicle reports ON_GROUND, or
+    it has not within :data:`LANDED_WAIT_S` of the ramp's end."""
+    return on_ground or elapsed_s >= TOUCHDOWN_RAMP_S + LANDED_WAIT_S
+
+
+class Touchdown:
+    """A flight's touchdown: :meth:`check` starts it (phase TOUCHDOWN) and ends it with
+    ``disarm(force)``; :meth:`send` is its setpoint at a control step."""
+
+    def __init__(self, conn: Connections, phases: Phases, course: Course, intake: MocapIntake,
+                 uplink: Uplink, disarm: Callable[[bool], Awaitable[None]]) -> None:
+        self.conn, self.phases, self.course, self.intake = conn, phases, course, intake
+        self.uplink, self._disarm = uplink, disarm
+        self._t0 = 0.0
+        self._thrust0_N = 0.0
+
+    def _on_ground(self) -> bool:
+        return self.conn.telemetry.state.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+
+    async def check(self, now: float, t_ref: float, last_thrust_N: float) -> None:
+        """At clock time ``now`` [s], reference time ``t_ref`` [s], with ``last_thrust_N`` [N]
+        the last thrust commanded: in LAND, start the touchdown when due; in TOUCHDOWN, disarm
+        when it is over."""
+        if self.phases.phase is Phase.LAND:
+            frame = self.intake.frame
+            if touchdown_due(t_ref, self.course.landing_end, self._on_ground(),
+                             None if frame is None else float(frame.position[2])):
+                self._t0, self._thrust0_N = now, last_thrust_N
+                self.phases.enter(Phase.TOUCHDOWN)
+        elif self.phases.phase is Phase.TOUCHDOWN and touchdown_over(now - self._t0,
+                                                                       self._on_ground()):
+            await self._disarm(False)
+
+    def send(self, now: float) -> None:
+        """The touchdown's setpoint at clock time ``now`` [s]: the ramped thrust, no rotation."""
+        self.uplink.setpoint(touchdown_thrust(now - self._t0, self._thrust0_N), np.zeros(3))
