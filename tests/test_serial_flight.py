@@ -1,4 +1,5 @@
-"""The paper's experiment flown over a radio: `gcs-hybrid sitl` with a serial link opens a
+"""The paper's experiment (its circle, on the identified mQX, with the gains recommended for a real
+flight: kw 10, jerk_psd 10) flown over a radio: `gcs-hybrid sitl` with a serial link opens a
 pseudo-terminal pair, the plant talks through its emulated SiK-class radio pair at 57600 baud
 (config/scenarios/sitl_radio.yaml: SiK's defaults, 1% of air packets lost each way) and the
 ground station opens the other end with pymavlink, as it would a USB radio. The flight converges
@@ -33,8 +34,10 @@ pytestmark = pytest.mark.xdist_group("realtime-b")
 SCENARIO = "config/scenarios/sitl_radio.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 FLIGHT_S = 13.0
-#: RMS of the tracking-error norm after 10 s [m]. Measured over this radio: 14.3 mm (UDP: ~2-3
-#: mm; each setpoint spends ~25-45 ms in the radio); 3 cm is the bound, a physical one.
+#: RMS of the tracking-error norm after 10 s [m]. Measured over this radio with a busy core: 3.4-9.1
+#: mm in 10 flights (UDP: ~2-3 mm; each setpoint spends ~25-95 ms in the radio); with the paper's
+#: kw 40 it was 7.0-12.5 mm, and once 43.5 mm in a full suite (one 6.3 cm excursion after a lost
+#: setpoint held a noisy rate command). 3 cm is the bound, a physical one.
 RMS_ERR_AFTER_10S_M = 0.03
 #: The GO / NO-GO table's row of the link budget: (up, down, load %, capacity, verdict).
 BUDGET = re.compile(r"link_budget +(?P<verdict>GO|NO-GO) +(\d+) B/s up \+ (\d+) B/s down = "
