@@ -222,6 +222,9 @@ RATE_ONLY_KINDS = ("geometric", "cascade")
 #: steps/s), but only 177 steps/s when asked for 200 Hz and 282 for 500 Hz: a rate above this
 #: would be a promise the loop does not keep (10 kHz was accepted and ran at ~107 Hz).
 MAX_CONTROL_RATE_HZ = 100.0
+#: The farthest [m] a floor may be from the mocap's origin vertically (``flight.floor_z_m``'s
+#: bound): a vehicle at rest seen farther is not on the floor, or its frame is wrong.
+FLOOR_Z_MAX_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -563,8 +566,14 @@ class MocapConfig:
     #: ``ned`` (NED world, FRD body), ``zup`` (as a Vicon gives: x north, y west, z up; body x
     #: forward, y left, z up) or ``yup`` (OptiTrack Motive's default).
     output_frame: str = "ned"
+    #: Height [m] of the point the mocap reports (a rigid body's pivot) above the vehicle's
+    #: centre, along the body's up axis (FRD -z): the vehicle resting on the floor (its centre at
+    #: z = 0) is seen at z = -pivot_height_m, the ``flight.floor_z_m`` to set.
+    pivot_height_m: float = 0.0
 
     def validate(self, key: str) -> None:
+        ensure(0 <= self.pivot_height_m <= 0.5, f"{key}.pivot_height_m", "a height in [0, 0.5] m",
+               self.pivot_height_m)
         ensure(self.output_frame in _MOCAP_FRAMES, f"{key}.output_frame", "'ned', 'zup' or 'yup'",
                self.output_frame)
         ensure(0 < self.rate_hz <= 1000, f"{key}.rate_hz", "a rate in (0, 1000] Hz", self.rate_hz)
@@ -786,6 +795,12 @@ class FlightConfig:
     attitude farther than ``attitude_tolerance_deg`` from the vehicle's own ATTITUDE: in the
     vertical always, in heading too with ``compare_heading`` (false for a vehicle whose heading
     is its magnetometer's, not aligned with the mocap's north).
+
+    ``floor_z_m`` [m, NED z]: where the mocap sees the vehicle resting on the floor (the rigid
+    body's pivot, the point it reports, above the floor makes it negative: -0.05 for a pivot 5 cm
+    up). Every landing ends there, and its touchdown starts within 5 cm of it
+    (:mod:`gcs_hybrid.flight.touchdown`); the GO / NO-GO row ``on_floor`` asks the vehicle at
+    rest to be within ``gcs_hybrid.preflight.flight_checks.FLOOR_TOLERANCE_M`` of it.
     """
 
     duration_s: float = 60.0
@@ -802,9 +817,14 @@ class FlightConfig:
     max_rest_tilt_deg: float = 20.0
     attitude_tolerance_deg: float = 5.0
     compare_heading: bool = True
+    floor_z_m: float = 0.0
 
     def validate(self, key: str) -> None:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        ensure(-FLOOR_Z_MAX_M <= self.floor_z_m <= FLOOR_Z_MAX_M, f"{key}.floor_z_m",
+               f"a height in [-{FLOOR_Z_MAX_M:g}, {FLOOR_Z_MAX_M:g}] m (NED z of the vehicle at "
+               f"rest on the floor)",
+               self.floor_z_m)
         ensure(self.min_battery_v > 0, f"{key}.min_battery_v", "a voltage > 0 V",
                self.min_battery_v)
         ensure(self.battery_sag_v >= 0, f"{key}.battery_sag_v", "a voltage >= 0 V",

@@ -30,8 +30,8 @@ GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 #: Every row of the table, in its order.
 ROWS = ["heartbeat", "signing", "timesync", "link_budget", "mocap_rate", "mocap_jitter",
         "mocap_latency", "mocap_rejected", "rigid_body", "mocap_attitude", "level_at_rest",
-        "feasibility", "reference_in_geofence", "vehicle_in_geofence", "battery", "disarmed",
-        "offboard_mode"]
+        "feasibility", "reference_in_geofence", "vehicle_in_geofence", "on_floor", "battery",
+        "disarmed", "offboard_mode"]
 CFG = load_config(SCENARIO)
 #: The vehicle sits at 175 deg of yaw: a Z-up mocap read as NED puts it at -175, 10 deg off.
 SWAPPED_HEADING_DEG = 2 * (180.0 - CFG.plant.initial_yaw_deg)
@@ -95,7 +95,7 @@ def test_a_dry_run_against_the_sitl_vehicle_started_on_its_own_is_all_go(tmp_pat
     out = done.stdout.splitlines()
     status = [line for line in out if line.startswith("dry-run ")]
     assert len(status) >= DRY_RUN_S * CFG.flight.status_hz, done.stdout
-    assert "GO: all 17 checks" in out
+    assert f"GO: all {len(ROWS)} checks" in out
     rows = _rows(summary)
     print("\n".join(f"{n:<22} {r['measured']}" for n, r in rows.items()))
     assert rows["heartbeat"]["measured"].startswith("QUADROTOR PX4 ")
@@ -128,7 +128,7 @@ def test_a_rigid_body_absent_from_the_stream_is_no_go(tmp_path):
     # No pose: nothing of the mocap, nor where the vehicle is, can be judged.
     assert _no_go(summary) == ["mocap_rate", "mocap_jitter", "mocap_latency", "mocap_rejected",
                                "rigid_body", "mocap_attitude", "level_at_rest",
-                               "vehicle_in_geofence"]
+                               "vehicle_in_geofence", "on_floor"]
     _assert_refused(done, _no_go(summary))
 
 
@@ -150,6 +150,17 @@ def test_a_reference_outside_the_room_and_a_low_battery_are_each_their_no_go(tmp
     print(f"battery at 5 % charge, at rest: {volts:.2f} V")
 
 
+def test_a_mocap_point_above_the_floor_unconfigured_is_no_go_naming_the_floor_z_to_set(tmp_path):
+    """The rigid body's pivot 8 cm above the vehicle's centre, flight.floor_z_m left at 0: the
+    landing would push the vehicle 8 cm into the floor and never touch down."""
+    done, summary = _dry_run(tmp_path / "run", "mocap.pivot_height_m=0.08")
+    _assert_refused(done, ["on_floor"])
+    row = _rows(summary)["on_floor"]
+    z = float(re.fullmatch(r"z ([-+]\d+\.\d+) m", row["measured"]).group(1))
+    assert z == pytest.approx(-0.08, abs=0.002), row
+    assert f"set flight.floor_z_m: {z:.3f}" in row["hint"]
+
+
 def test_the_paper_setups_fly_config_dry_runs_all_go_against_the_sitl_vehicle_unchanged(tmp_path):
     """config/fly/mqx_vicon_px4.yaml as a new user copies it: its serial radio is the plant's
     emulated SiK pair at 57600 baud, its Vicon (Z-up, read with time_base receive) the plant's
@@ -161,5 +172,7 @@ def test_the_paper_setups_fly_config_dry_runs_all_go_against_the_sitl_vehicle_un
     assert "standing in for vicon at 192.168.1.10, read as mocap_input.frame zup" in done.stdout
     assert "radio's 5760 B/s" in _rows(summary)["link_budget"]["limit"]
     done, summary = _dry_run(tmp_path / "yup", "mocap.output_frame=yup", config=config)
-    _assert_refused(done, ["mocap_attitude", "level_at_rest"])
-    assert "mocap_input.frame" in _rows(summary)["level_at_rest"]["hint"]
+    _assert_refused(done, ["mocap_attitude", "level_at_rest", "on_floor"])
+    rows = _rows(summary)
+    assert all("mocap_input.frame" in rows[n]["hint"] for n in ("level_at_rest", "on_floor"))
+    assert rows["on_floor"]["measured"] == "z -1.000 m"  # the plant's y read as up

@@ -43,7 +43,9 @@ from gcs_hybrid.flight.phases import TRANSITIONS, Phase, PhaseError, Phases, adv
 from gcs_hybrid.flight.touchdown import (  # noqa: E402
     LANDED_WAIT_S,
     LANDED_Z_M,
+    LANDING_OVERTIME_S,
     TOUCHDOWN_RAMP_S,
+    landing_overtime,
     touchdown_due,
     touchdown_over,
     touchdown_thrust,
@@ -430,16 +432,26 @@ def test_takeoff_gives_way_to_track_and_track_to_land_at_their_times(phase, t_re
     assert advance(phase, t_ref, tr) is expected
 
 
-@pytest.mark.parametrize(("t_ref", "on_ground", "z_m", "due"), [
+@pytest.mark.parametrize("floor", [0.0, -0.08])  # the mocap's point on the vehicle 8 cm up
+@pytest.mark.parametrize(("t_ref", "on_ground", "above", "due"), [
     (9.9, True, 0.0, False),  # before the landing's reference reaches the floor: never
-    (10.0, True, -1.0, True),  # the vehicle's ON_GROUND
-    (10.0, False, LANDED_Z_M + 0.01, True),  # the pose near the floor
-    (10.0, False, LANDED_Z_M - 0.01, False),  # still in the air: the landing goes on
+    (10.0, True, 1.0, True),  # the vehicle's ON_GROUND
+    (10.0, False, -LANDED_Z_M - 0.01, True),  # the pose near the floor
+    (10.0, False, -LANDED_Z_M + 0.01, False),  # still in the air: the landing goes on
     (10.0, False, None, False),  # no pose
 ])
 def test_the_touchdown_starts_once_the_landing_and_the_vehicle_are_on_the_floor(
-        t_ref, on_ground, z_m, due):
-    assert touchdown_due(t_ref, 10.0, on_ground, z_m) is due
+        floor, t_ref, on_ground, above, due):
+    z_m = None if above is None else floor - above  # NED: up is negative
+    assert touchdown_due(t_ref, 10.0, on_ground, z_m, floor) is due
+
+
+def test_a_landing_not_near_the_floor_after_its_overtime_goes_to_the_vehicles_land():
+    assert landing_overtime(10.0 + LANDING_OVERTIME_S - 0.01, 10.0, -0.08, 0.0) is None
+    trigger = landing_overtime(10.0 + LANDING_OVERTIME_S, 10.0, -0.08, 0.0)
+    assert trigger.kind == "landing_unfinished" and trigger.action is Action.VEHICLE_LAND_MODE
+    assert "z -0.080 m" in trigger.reason and "floor_z_m +0.000 m" in trigger.reason
+    assert "no pose" in landing_overtime(20.0, 10.0, None, 0.0).reason
 
 
 @given(hst.floats(0.0, 1.5), hst.floats(-1.0, 10.0), hst.floats(0.0, 10.0))

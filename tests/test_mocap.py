@@ -83,6 +83,15 @@ def test_noise_free_mocap_returns_the_true_pose() -> None:
     np.testing.assert_allclose(frame.rotation, R_TRUE, atol=1e-15)
 
 
+def test_the_point_measured_is_the_pivot_above_the_centre_along_the_body_up_axis() -> None:
+    cfg = MocapConfig(position_noise_m=0.0, attitude_noise_deg=0.0, pivot_height_m=0.06)
+    level = MocapEmulator(cfg).capture(0.3, np.zeros(3), np.eye(3))
+    np.testing.assert_allclose(level.position, [0.0, 0.0, -0.06], atol=1e-15)  # 6 cm up (NED)
+    tilted = MocapEmulator(cfg).capture(0.3, P_TRUE, R_TRUE)
+    np.testing.assert_allclose(tilted.position, P_TRUE + R_TRUE @ [0.0, 0.0, -0.06], atol=1e-15)
+    np.testing.assert_allclose(tilted.rotation, R_TRUE, atol=1e-15)
+
+
 def test_latency_is_exactly_the_configured_one() -> None:
     cfg = MocapConfig(latency_s=0.035)
     mocap = MocapEmulator(cfg)
@@ -158,7 +167,7 @@ def test_bad_inputs_are_rejected_naming_the_argument() -> None:
 def test_a_batch_captures_exactly_what_each_emulator_captures() -> None:
     cfgs = [MocapConfig(seed=3), MocapConfig(seed=4, dropout_probability=0.3),
             MocapConfig(seed=3, position_noise_m=0.01, attitude_noise_deg=20.0,
-                        dropouts_s=((0.5, 1.5),))]
+                        dropouts_s=((0.5, 1.5),), pivot_height_m=0.05)]
     times = np.arange(700) / 100.0  # more than two blocks of draws
     batch = MocapBatch(cfgs)
     idx = np.arange(len(cfgs))

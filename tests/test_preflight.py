@@ -251,6 +251,22 @@ def test_the_vehicle_must_be_inside_the_geofence_now():
     assert flight_checks.vehicle_check(_obs(()), CFG).verdict is NO_GO
 
 
+@pytest.mark.parametrize("floor", [0.0, -0.06])
+def test_the_vehicle_at_rest_must_be_where_the_landing_ends(floor):
+    """flight.floor_z_m: the z of the mocap's point on the vehicle resting on the floor."""
+    cfg = CFG.replace({"flight.floor_z_m": floor})
+    tol = flight_checks.FLOOR_TOLERANCE_M
+    for z, verdict in ((floor, GO), (floor - tol + 0.001, GO), (floor + tol - 0.001, GO),
+                       (floor - tol - 0.001, NO_GO), (floor + tol + 0.001, NO_GO)):
+        row = flight_checks.floor_check(_obs(_frames(position=(0.0, 0.0, z))), cfg)
+        assert row.verdict is verdict, (z, row)
+    row = flight_checks.floor_check(_obs(_frames(position=(0.0, 0.0, -0.082))), cfg)
+    assert row.measured == "z -0.082 m" and "set flight.floor_z_m: -0.082" in row.hint
+    assert flight_checks.floor_check(_obs(()), cfg).verdict is NO_GO
+    far = flight_checks.floor_check(_obs(_frames(position=(0.0, 0.0, -1.0))), cfg)
+    assert far.verdict is NO_GO and "mocap_input.frame" in far.hint and "set" not in far.hint
+
+
 # -- the vehicle ------------------------------------------------------------------------------
 @given(st.floats(0.0, 5.0), st.floats(2.5, 4.2), st.floats(0.0, 1.0))
 def test_the_battery_at_rest_is_go_from_min_battery_v_plus_the_sag_under_load(battery_v, min_v,
@@ -306,6 +322,6 @@ def test_a_nominal_window_is_go_on_every_row_in_the_tables_order():
     assert [r.name for r in rows] == [
         "heartbeat", "signing", "timesync", "link_budget", "mocap_rate", "mocap_jitter",
         "mocap_latency", "mocap_rejected", "rigid_body", "mocap_attitude", "level_at_rest",
-        "feasibility", "reference_in_geofence", "vehicle_in_geofence", "battery", "disarmed",
-        "offboard_mode"]
+        "feasibility", "reference_in_geofence", "vehicle_in_geofence", "on_floor", "battery",
+        "disarmed", "offboard_mode"]
     assert no_go(rows) == [], table(rows)

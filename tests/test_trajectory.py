@@ -33,6 +33,7 @@ REFERENCES = {
     "takeoff": Takeoff(PAPER_CIRCLE, FLOOR, 4.0),
     "landing": Landing(PAPER_CIRCLE, 6.0, 3.0),
     "takeoff_landing": Landing(Takeoff(Circle(0.8, 0.2, 1.2, yaw_rate=0.4), FLOOR, 3.0), 7.0, 4.0),
+    "landing_floor_up": Landing(PAPER_CIRCLE, 6.0, 3.0, floor_z_m=-0.06),  # a pivot 6 cm up
 }
 T_RANGE = (-2.0, 14.0)  # covers every switch time of the blends above
 H = 1e-4  # central-difference step [s]
@@ -121,6 +122,7 @@ SWITCHES = {
     "takeoff": [0.0, 4.0],
     "landing": [6.0, 9.0],
     "takeoff_landing": [0.0, 3.0, 7.0, 11.0],
+    "landing_floor_up": [6.0, 9.0],
 }
 
 
@@ -148,13 +150,14 @@ def test_takeoff_starts_at_the_start_position_at_rest_and_ends_on_the_trajectory
         np.testing.assert_allclose(ref.jet(t), PAPER_CIRCLE.jet(t), atol=1e-12)
 
 
-def test_landing_ends_on_the_floor_beneath_the_trajectory_and_holds():
-    ref = REFERENCES["landing"]
+@pytest.mark.parametrize(("name", "floor"), [("landing", 0.0), ("landing_floor_up", -0.06)])
+def test_landing_ends_on_the_floor_beneath_the_trajectory_and_holds(name, floor):
+    ref = REFERENCES[name]
     below = PAPER_CIRCLE(6.0).p
     np.testing.assert_allclose(ref.jet(5.0), PAPER_CIRCLE.jet(5.0))
     for t in (9.0, 9.5, 100.0):
         sample = ref(t)
-        np.testing.assert_allclose(sample.p, [below[0], below[1], 0.0], atol=1e-12)
+        np.testing.assert_allclose(sample.p, [below[0], below[1], floor], atol=1e-12)
         for derivative in (sample.v, sample.a, sample.j, sample.s, sample.w, sample.wdot):
             np.testing.assert_array_equal(derivative, 0.0)
     np.testing.assert_array_equal(ref(9.0).R, ref(100.0).R)
@@ -184,6 +187,8 @@ def test_reference_from_config_takeoff_and_landing():
     np.testing.assert_array_equal(ref(0.0).p, [0.0, 0.0, 0.0])
     np.testing.assert_allclose(ref.jet(3.0), PAPER_CIRCLE.jet(3.0), atol=1e-12)
     assert ref(34.0).p[2] == 0.0
+    up = cfg.replace({"flight.floor_z_m": -0.05})  # the landing ends at the configured floor z
+    assert reference_from_config(up, start_position=np.zeros(3))(34.0).p[2] == -0.05
     no_start = reference_from_config(cfg)
     np.testing.assert_allclose(no_start.jet(0.0), PAPER_CIRCLE.jet(0.0))
 

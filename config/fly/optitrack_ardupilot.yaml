@@ -42,6 +42,7 @@ flight:
   duration_s: 20.0
   geofence_min_m: [-1.8, -1.8, -2.6]   # CHANGE: a 4 x 4 x 3 m room, 0.2 m inside the walls and ceiling
   geofence_max_m: [1.8, 1.8, 0.3]
+  floor_z_m: -0.04                     # CHANGE: the z the mocap reads for the vehicle at rest on the floor (its pivot above the floor); the landing ends there, the dry run measures it (on_floor)
   mocap_timeout_s: 0.5
   status_hz: 2.0
   min_battery_v: 3.3     # CHANGE for your pack: per cell under load x cells (1S here); below it for 2 s in flight, a controlled landing
@@ -78,3 +79,4 @@ mocap:                                  # rate_hz: what the dry run's mocap_rate
   rate_hz: 120.0                       # CHANGE: your OptiTrack's frame rate (also the SITL emulation's)
   latency_s: 0.01
   output_frame: yup
+  pivot_height_m: 0.04                  # the emulated rigid body's pivot above the vehicle's centre (flight.floor_z_m -0.04)

@@ -49,5 +49,6 @@ class Course:
         p = position if position is not None else self.ref(t).p
         R = self.ref(t).R
         hold = Hover((float(p[0]), float(p[1]), float(p[2])), yaw=math.atan2(R[1, 0], R[0, 0]))
-        self.ref = Landing(hold, start_s=t, duration=self.cfg.trajectory.landing_s)
+        self.ref = Landing(hold, start_s=t, duration=self.cfg.trajectory.landing_s,
+                           floor_z_m=self.cfg.flight.floor_z_m)
         self.landing_end = t + self.cfg.trajectory.landing_s

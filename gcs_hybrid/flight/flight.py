@@ -101,7 +101,7 @@ class Flight:
                                          self.intake, self.uplink)
         self.operator = OperatorSignals(self.ctx, self.phases, self.course, self.response, task)
         self.touchdown = Touchdown(conn, self.phases, self.course, self.intake, self.uplink,
-                                   self.response.disarm)
+                                   self.response)
         self.report = Report(self.ctx, conn, self.course, self.intake, self.control,
                              self.response, self.operator)
 

@@ -5,40 +5,62 @@ on the floor at about hover thrust. An autopilot's land detector does not call t
 asks for a throttle near its minimum for LNDMC_TRIG_TIME (1 s), ArduPilot's for the motors at
 their lower limit. So once the reference and the vehicle are on the floor the thrust is ramped
 from its last command to idle, body rates zero, and the flight disarms on the vehicle's ON_GROUND
-(or, without one, :data:`LANDED_WAIT_S` after the ramp: disarmed, forced if refused).
+(or, without one, :data:`LANDED_WAIT_S` after the ramp: disarmed, forced if refused). A
+landing whose vehicle is not near the floor :data:`LANDING_OVERTIME_S` after its reference got
+there (held up, or ``flight.floor_z_m`` wrong) is handed to the vehicle's own LAND mode: its
+descent and its land detector (failsafe ``landing_unfinished``).
 
 The rules are pure functions of time; :class:`Touchdown` applies them to a flight.
 """
 
 from __future__ import annotations
 
-from collections.abc import Awaitable, Callable
-
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.course import Course
+from gcs_hybrid.flight.failsafes import Action, Trigger
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.phases import Phase, Phases
+from gcs_hybrid.flight.response import FailsafeResponse
 from gcs_hybrid.flight.uplink import Uplink
 
-#: Within 5 cm of the floor (NED z = 0) at the landing's end, the touchdown starts [m].
+#: Within 5 cm above the floor (``flight.floor_z_m``) at the landing's end, the touchdown starts
+#: [m, NED: up is negative].
 LANDED_Z_M = -0.05
 #: The thrust falls linearly from its last command to idle over this time [s].
 TOUCHDOWN_RAMP_S = 0.3
 #: After the ramp, this long without the vehicle's ON_GROUND: disarm anyway [s] (PX4's detector
 #: needs 1 s at low throttle, and EXTENDED_SYS_STATE comes at 2 Hz).
 LANDED_WAIT_S = 2.0
+#: A landing not near the floor this long after its reference reached it goes to the vehicle's
+#: own LAND [s].
+LANDING_OVERTIME_S = 5.0
 
 
-def touchdown_due(t_ref: float, landing_end: float, on_ground: bool, z_m: float | None) -> bool:
+def touchdown_due(t_ref: float, landing_end: float, on_ground: bool, z_m: float | None,
+                  floor_z_m: float) -> bool:
     """Whether the touchdown starts at reference time ``t_ref`` [s]: the landing that ends at
-    ``landing_end`` [s] is on the floor, and so is the vehicle (it reports ON_GROUND, or its NED
-    ``z_m`` [m] is above :data:`LANDED_Z_M`; None: no pose)."""
+    ``landing_end`` [s] is on the floor at NED ``floor_z_m`` [m], and so is the vehicle (it
+    reports ON_GROUND, or its NED ``z_m`` [m] is less than -:data:`LANDED_Z_M` above the floor;
+    None: no pose)."""
     if t_ref < landing_end:
         return False
-    return on_ground or (z_m is not None and z_m > LANDED_Z_M)
+    return on_ground or (z_m is not None and z_m > floor_z_m + LANDED_Z_M)
+
+
+def landing_overtime(t_ref: float, landing_end: float, z_m: float | None,
+                     floor_z_m: float) -> Trigger | None:
+    """The failsafe of a landing that ends at ``landing_end`` [s] whose touchdown has not begun
+    by reference time ``t_ref`` [s], :data:`LANDING_OVERTIME_S` after it (the vehicle at NED
+    ``z_m`` [m], None: no pose; the floor at ``floor_z_m`` [m]); None before then."""
+    if t_ref < landing_end + LANDING_OVERTIME_S:
+        return None
+    where = "no pose" if z_m is None else f"the vehicle at z {z_m:+.3f} m"
+    return Trigger("landing_unfinished", f"{LANDING_OVERTIME_S:g} s after the landing's end, "
+                   f"{where}, not within {-LANDED_Z_M:g} m above flight.floor_z_m "
+                   f"{floor_z_m:+.3f} m", Action.VEHICLE_LAND_MODE)
 
 
 def touchdown_thrust(elapsed_s: float, thrust0_N: float) -> float:
@@ -53,13 +75,14 @@ def touchdown_over(elapsed_s: float, on_ground: bool) -> bool:
 
 
 class Touchdown:
-    """A flight's touchdown: :meth:`check` starts it (phase TOUCHDOWN) and ends it with
-    ``disarm(force)``; :meth:`send` is its setpoint at a control step."""
+    """A flight's touchdown: :meth:`check` starts it (phase TOUCHDOWN), or hands an unfinished
+    landing to the vehicle, and ends it with ``response``'s disarm; :meth:`send` is its
+    setpoint at a control step."""
 
     def __init__(self, conn: Connections, phases: Phases, course: Course, intake: MocapIntake,
-                 uplink: Uplink, disarm: Callable[[bool], Awaitable[None]]) -> None:
+                 uplink: Uplink, response: FailsafeResponse) -> None:
         self.conn, self.phases, self.course, self.intake = conn, phases, course, intake
-        self.uplink, self._disarm = uplink, disarm
+        self.uplink, self.response = uplink, response
         self._t0 = 0.0
         self._thrust0_N = 0.0
 
@@ -68,17 +91,19 @@ class Touchdown:
 
     async def check(self, now: float, t_ref: float, last_thrust_N: float) -> None:
         """At clock time ``now`` [s], reference time ``t_ref`` [s], with ``last_thrust_N`` [N]
-        the last thrust commanded: in LAND, start the touchdown when due; in TOUCHDOWN, disarm
-        when it is over."""
+        the last thrust commanded: in LAND, start the touchdown when due (or fire the overtime
+        failsafe); in TOUCHDOWN, disarm when it is over."""
         if self.phases.phase is Phase.LAND:
-            frame = self.intake.frame
-            if touchdown_due(t_ref, self.course.landing_end, self._on_ground(),
-                             None if frame is None else float(frame.position[2])):
+            frame, floor = self.intake.frame, self.course.cfg.flight.floor_z_m
+            z = None if frame is None else float(frame.position[2])
+            if touchdown_due(t_ref, self.course.landing_end, self._on_ground(), z, floor):
                 self._t0, self._thrust0_N = now, last_thrust_N
                 self.phases.enter(Phase.TOUCHDOWN)
+            elif (overtime := landing_overtime(t_ref, self.course.landing_end, z, floor)):
+                self.response.fire(overtime)
         elif self.phases.phase is Phase.TOUCHDOWN and touchdown_over(now - self._t0,
                                                                        self._on_ground()):
-            await self._disarm(False)
+            await self.response.disarm(False)
 
     def send(self, now: float) -> None:
         """The touchdown's setpoint at clock time ``now`` [s]: the ramped thrust, no rotation."""

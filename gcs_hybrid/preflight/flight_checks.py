@@ -1,11 +1,12 @@
 """The flight's checks: Assumption 1 / eq. (59) (``gcs-hybrid check``), the whole reference from
-the takeoff point inside the geofence, and the vehicle inside it now (pure)."""
+the takeoff point inside the geofence, the vehicle inside it now, and on the floor where the
+landing will end (pure)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from gcs_hybrid.config import Config
+from gcs_hybrid.config import FLOOR_Z_MAX_M, Config
 from gcs_hybrid.preflight.observations import Observations
 from gcs_hybrid.preflight.verdict import CheckResult, judge
 from gcs_hybrid.reference.feasibility import check_feasibility
@@ -14,6 +15,10 @@ from gcs_hybrid.reference.trajectory import reference_from_config
 #: The reference is sampled this often to find its extent [s].
 SAMPLE_S = 0.02
 GEOFENCE_HINT = "flight.geofence_min_m / geofence_max_m against the trajectory's size and place"
+#: How far [m] the vehicle at rest may be from ``flight.floor_z_m``, vertically: less than the
+#: touchdown's 5 cm (``gcs_hybrid.flight.touchdown.LANDED_Z_M``), so that the landing that ends
+#: at the floor z starts the touchdown.
+FLOOR_TOLERANCE_M = 0.03
 
 
 def _box(cfg: Config) -> tuple[np.ndarray, np.ndarray]:
@@ -74,4 +79,21 @@ def vehicle_check(obs: Observations, cfg: Config) -> CheckResult:
                        "put the vehicle inside the geofence (or check mocap_input.frame)")
 
 
-FLIGHT_CHECKS = (feasibility_check, reference_check, vehicle_check)
+def floor_check(obs: Observations, cfg: Config) -> CheckResult:
+    """The vehicle at rest where the landing will end: its height over the window (the median
+    of the frames' NED z) within FLOOR_TOLERANCE_M of ``flight.floor_z_m``."""
+    floor = cfg.flight.floor_z_m
+    limit = f"flight.floor_z_m {floor:+.3f} m +- {FLOOR_TOLERANCE_M:.2f} m"
+    if not obs.mocap.frames:
+        return CheckResult("on_floor", judge(False), "not seen", limit,
+                           "no mocap frame: the vehicle's height is unknown")
+    z = float(np.median([f.position[2] for f in obs.mocap.frames]))
+    hint = (f"if the vehicle is on the floor, set flight.floor_z_m: {z:.3f} (where the mocap "
+            f"sees it at rest); if not, put it there" if abs(z) <= FLOOR_Z_MAX_M else
+            "no floor is this far from the mocap's origin: put the vehicle on the floor, or "
+            "check mocap_input.frame (an axis other than up read as up)")
+    return CheckResult("on_floor", judge(abs(z - floor) <= FLOOR_TOLERANCE_M), f"z {z:+.3f} m",
+                       limit, hint)
+
+
+FLIGHT_CHECKS = (feasibility_check, reference_check, vehicle_check, floor_check)

@@ -280,8 +280,10 @@ class Takeoff(_JetSampler):
 class Landing(_JetSampler):
     """C4 blend from ``trajectory`` at ``start_s`` [s] down to the floor point beneath it.
 
-    Over [start_s, start_s + duration] p goes from p_traj(t) to [x(start_s), y(start_s), 0]
-    (NED, z = 0 is the floor) and holds there afterwards, derivatives zero. The yaw is blended
+    Over [start_s, start_s + duration] p goes from p_traj(t) to [x(start_s), y(start_s),
+    floor_z_m] (NED: ``floor_z_m`` [m] is where the mocap sees the vehicle resting on the floor,
+    0 where its origin is the vehicle's point on the floor) and holds there afterwards,
+    derivatives zero. The yaw is blended
     the same way to the constant psi_traj(start_s + duration / 2), the angle a yaw rate ramped
     down by 1 - phi reaches, so the vehicle does not keep turning on the floor.
     """
@@ -289,6 +291,7 @@ class Landing(_JetSampler):
     trajectory: JetReference
     start_s: float
     duration: float
+    floor_z_m: float = 0.0
     floor_jet: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -296,6 +299,7 @@ class Landing(_JetSampler):
             raise ValueError(f"Landing.duration: expected a duration > 0 s, got {self.duration}")
         floor = np.zeros((5, 4))
         floor[0, :2] = self.trajectory.jet(self.start_s)[0, :2]
+        floor[0, 2] = self.floor_z_m
         floor[0, 3] = self.trajectory.jet(self.start_s + 0.5 * self.duration)[0, 3]
         floor.setflags(write=False)
         object.__setattr__(self, "floor_jet", floor)
@@ -337,7 +341,8 @@ def acceleration_bound(ref: Reference, t_end: float, dt: float = 1e-3) -> float:
 def reference_from_config(cfg: Config, start_position: np.ndarray | None = None) -> JetReference:
     """The configured reference: ``cfg.trajectory`` kind, with a takeoff blend from
     ``start_position`` [m, NED] when ``takeoff_s > 0`` (no blend when it is None: the reference
-    then starts at the trajectory's own start point) and a landing when ``land_at_s`` is set."""
+    then starts at the trajectory's own start point) and a landing when ``land_at_s`` is set, to
+    ``flight.floor_z_m``."""
     tc = cfg.trajectory
     timing = {"yaw": tc.yaw_rad, "yaw_rate": tc.yaw_rate_rad_s, "start_s": tc.start_s}
     ref: JetReference
@@ -349,5 +354,5 @@ def reference_from_config(cfg: Config, start_position: np.ndarray | None = None)
     if tc.takeoff_s > 0 and start_position is not None:
         ref = Takeoff(ref, tuple(np.asarray(start_position, dtype=float)), tc.takeoff_s)
     if tc.land_at_s is not None:
-        ref = Landing(ref, tc.land_at_s, tc.landing_s)
+        ref = Landing(ref, tc.land_at_s, tc.landing_s, cfg.flight.floor_z_m)
     return ref

@@ -121,8 +121,10 @@ class MocapEmulator:
         """Measure the true pose at time ``t`` [s]: position ``p_true`` [m, NED], attitude
         ``R_true`` (body -> NED). Returns None for a dropped frame.
 
-        Position noise is N(0, position_noise_m^2) per NED axis; attitude noise a rotation vector
-        dtheta ~ N(0, attitude_noise_rad^2) per body axis: R_meas = R_true exp(S(dtheta)).
+        The point measured is ``pivot_height_m`` above the centre along the body's up axis:
+        p_true - pivot_height_m R_true e3. Position noise is N(0, position_noise_m^2) per NED
+        axis; attitude noise a rotation vector dtheta ~ N(0, attitude_noise_rad^2) per body axis:
+        R_meas = R_true exp(S(dtheta)).
         """
         if not math.isfinite(t):
             raise ValueError(f"t: expected a finite time [s], got {t!r}")
@@ -143,7 +145,8 @@ class MocapEmulator:
             self._stats = CaptureCounts(st.captured, st.dropped_random + 1, st.dropped_scheduled)
             return None
         self._stats = CaptureCounts(st.captured + 1, st.dropped_random, st.dropped_scheduled)
-        position, rotation = measure(p, r, noise, self._pos_sigma, self._att_sigma)
+        pivot = p - self.cfg.pivot_height_m * r[:, 2]
+        position, rotation = measure(pivot, r, noise, self._pos_sigma, self._att_sigma)
         return MocapFrame(t_capture=float(t), t_available=float(t) + self.cfg.latency_s,
                           position=position, rotation=rotation)
 
@@ -160,6 +163,7 @@ class MocapBatch:
         self._pos_sigma = np.array([c.position_noise_m for c in cfgs])
         self._att_sigma = np.array([c.attitude_noise_rad for c in cfgs])
         self._p_drop = np.array([c.dropout_probability for c in cfgs])
+        self._pivot = np.array([c.pivot_height_m for c in cfgs])
         width = max(len(c.dropouts_s) for c in cfgs)
         self._window_start = np.full((n, width), np.inf)  # padding: never inside
         self._window_end = np.full((n, width), -np.inf)
@@ -192,6 +196,7 @@ class MocapBatch:
         self.dropped_scheduled[idx] += scheduled
         self.dropped_random[idx] += random
         self.captured[idx] += delivered
-        position, rotation = measure(p_true, R_true, self._normal[idx, slot],
+        pivot = p_true - self._pivot[idx, None] * R_true[:, :, 2]
+        position, rotation = measure(pivot, R_true, self._normal[idx, slot],
                                      self._pos_sigma[idx], self._att_sigma[idx])
         return delivered, position, rotation
