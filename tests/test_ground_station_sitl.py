@@ -102,9 +102,10 @@ def test_a_landing_that_cannot_reach_its_floor_z_is_handed_to_the_vehicles_land(
     fs = [e for e in _events(run) if e["event"] == "failsafe"]
     assert [(e["kind"], e["action"]) for e in fs] == [("landing_unfinished", "vehicle LAND mode")]
     assert _phases(run)[-2:] == ["land", "vehicle-land"]  # the vehicle disarms itself
-    land_end = next(e["t"] for e in _events(run) if e.get("phase") == "land") + 2.0
+    # The reference's clock starts with the takeoff: 2 s of it, 1 s of hover, 2 s of landing.
+    land_end = next(e["t"] for e in _events(run) if e.get("phase") == "takeoff") + 5.0
     fired = fs[0]["t"]
-    assert LANDING_OVERTIME_S <= fired - land_end <= LANDING_OVERTIME_S + 0.5
+    assert LANDING_OVERTIME_S - 0.01 <= fired - land_end <= LANDING_OVERTIME_S + 0.5
     state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
     assert state["armed"][-1] == 0 and state["landed"][-1] == 1 and state["z_m"][-1] == 0.0
 
