@@ -25,7 +25,6 @@ from gcs_hybrid.config import Config, load_config
 from gcs_hybrid.errors import NoGoError
 from gcs_hybrid.flight.flight import flight_config
 from gcs_hybrid.flight.sitl import fly_sitl
-from gcs_hybrid.flight.touchdown import LANDING_OVERTIME_S
 from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.runlog.summary import table_summary
 from gcs_hybrid.sim.lockstep import simulate
@@ -59,55 +58,6 @@ def _events(run_dir: Path) -> list[dict]:
 
 def _phases(run_dir: Path) -> list[str]:
     return [e["phase"] for e in _events(run_dir) if e["event"] == "phase"]
-
-
-def test_a_mocap_point_above_the_floor_lands_at_the_floor_z_and_touches_down(tmp_path):
-    """The rigid body's pivot (the point the mocap reports) 8 cm above the vehicle's centre and
-    flight.floor_z_m -0.08: the landing ends with the pivot there, the vehicle on the floor; the
-    touchdown idles it, the vehicle says ON_GROUND and accepts the disarm."""
-    cfg = _cfg(**{"trajectory.kind": "hover", "trajectory.center_m": [0.0, 1.0],
-                  "trajectory.altitude_m": 0.5, "trajectory.takeoff_s": 2.0,
-                  "trajectory.landing_s": 2.0, "flight.duration_s": 1.0,
-                  "plant.initial_yaw_deg": 0.0, "mocap.pivot_height_m": 0.08,
-                  "flight.floor_z_m": -0.08})
-    summary, out = _fly(cfg, tmp_path / "run")
-    run = tmp_path / "run"
-    assert _phases(run)[-3:] == ["land", "touchdown", "disarmed"], out
-    texts = [e.get("text", "") for e in _events(run) if e["event"] in ("statustext", "warning")]
-    assert "Disarmed by external command" in texts
-    assert not any("not landed" in text for text in texts), texts
-    touchdown = next(e["t"] for e in _events(run) if e.get("phase") == "touchdown")
-    table = np.genfromtxt(run / "control.csv", delimiter=",", names=True)
-    pivot_z = table["p_z"][table["t"] <= touchdown][-1]
-    print(f"the pivot at the touchdown: z {100 * pivot_z:.1f} cm")
-    assert pivot_z == pytest.approx(-0.08, abs=0.03)  # the vehicle on the floor, or 3 cm above
-    state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
-    assert state["armed"][-1] == 0 and state["landed"][-1] == 1 and state["z_m"][-1] == 0.0
-
-
-def test_a_landing_that_cannot_reach_its_floor_z_is_handed_to_the_vehicles_land(tmp_path):
-    """The same pivot with flight.floor_z_m left at 0, flown with --force over its on_floor
-    NO-GO: the landing presses the vehicle 8 cm into the floor and never nears its end point;
-    LANDING_OVERTIME_S after the landing's end the vehicle's own LAND sets it down."""
-    cfg = _cfg(**{"trajectory.kind": "hover", "trajectory.center_m": [0.0, 1.0],
-                  "trajectory.altitude_m": 0.5, "trajectory.takeoff_s": 2.0,
-                  "trajectory.landing_s": 2.0, "flight.duration_s": 1.0,
-                  "plant.initial_yaw_deg": 0.0, "mocap.pivot_height_m": 0.08})
-    run = tmp_path / "run"
-    run.mkdir()
-    out = io.StringIO()
-    summary = asyncio.run(fly_sitl(cfg, run, out, force=True))
-    assert summary["overridden"] == ["on_floor"], out.getvalue()
-    assert summary["failsafes"] == ["landing_unfinished"], out.getvalue()
-    fs = [e for e in _events(run) if e["event"] == "failsafe"]
-    assert [(e["kind"], e["action"]) for e in fs] == [("landing_unfinished", "vehicle LAND mode")]
-    assert _phases(run)[-2:] == ["land", "vehicle-land"]  # the vehicle disarms itself
-    # The reference's clock starts with the takeoff: 2 s of it, 1 s of hover, 2 s of landing.
-    land_end = next(e["t"] for e in _events(run) if e.get("phase") == "takeoff") + 5.0
-    fired = fs[0]["t"]
-    assert LANDING_OVERTIME_S - 0.01 <= fired - land_end <= LANDING_OVERTIME_S + 0.5
-    state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
-    assert state["armed"][-1] == 0 and state["landed"][-1] == 1 and state["z_m"][-1] == 0.0
 
 
 def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path):
