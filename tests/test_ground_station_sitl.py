@@ -37,6 +37,9 @@ GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 #: RMS of the tracking-error norm after 10 s that the real-time flight must reach [m]: the
 #: paper's experiment flown in lockstep reaches 2.3 mm; 1 cm is a physical bound, not a ratio.
 RMS_ERR_AFTER_10S_M = 0.01
+#: The controlled landing of the flights that test something else: 1 m in 2.5 s (the scenario's
+#: is 5 s), a C4 descent that touches the floor at rest as the longer one does [s].
+LANDING_S = 2.5
 
 
 def _cfg(**overrides) -> Config:
@@ -94,7 +97,8 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
 
 
 def test_a_short_mocap_dropout_is_flown_through_on_prediction(tmp_path):
-    cfg = _cfg(**{"flight.duration_s": 6.0, "mocap.dropouts_s": [[10.0, 10.3]]})
+    cfg = _cfg(**{"flight.duration_s": 6.0, "mocap.dropouts_s": [[10.0, 10.3]],
+                  "trajectory.landing_s": LANDING_S})
     summary, out = _fly(cfg, tmp_path / "run")
     assert _phases(tmp_path / "run")[-1] == "disarmed", out
     assert summary["failsafes"] == []
@@ -214,7 +218,8 @@ def test_the_console_script_is_installed():
 def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
     """The reference leaves the geofence: NO-GO before arming, forced (the run log names the
     check overridden), and the failsafe lands the vehicle in flight."""
-    cfg = _cfg(**{"flight.duration_s": 20.0, "flight.geofence_max_m": [0.5, 4.0, 0.5]})
+    cfg = _cfg(**{"flight.duration_s": 20.0, "flight.geofence_max_m": [0.5, 4.0, 0.5],
+                  "trajectory.landing_s": LANDING_S})
     (tmp_path / "run").mkdir()
     out = io.StringIO()
     summary = asyncio.run(fly_sitl(cfg, tmp_path / "run", out, force=True))
@@ -239,7 +244,8 @@ def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
 
 def _gcs_in_flight(run: Path) -> subprocess.Popen:
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--out", str(run),
-                            "--set", "flight.duration_s=30"],
+                            "--set", "flight.duration_s=30",
+                            "--set", f"trajectory.landing_s={LANDING_S}"],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert _wait_for(lambda: (run / "events.jsonl").exists() and "track" in _phases(run), 30)
     return gcs
