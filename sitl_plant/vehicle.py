@@ -19,7 +19,6 @@ The parts: :class:`~sitl_plant.vehicle_physics.VehiclePhysics` (plant and comman
 
 from __future__ import annotations
 
-import gc
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -27,6 +26,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config, ConfigError
+from gcs_hybrid.flight.heap import frozen_heap
 from gcs_hybrid.flight.priority import raised_priority
 from sitl_plant.input_handler import InputHandler
 from sitl_plant.px4_state import Px4State
@@ -159,9 +159,7 @@ class SitlVehicle:
         def should_stop() -> bool:
             return self.stop_reason is not None or stop()
 
-        gc.collect()
-        gc.freeze()  # what exists now is never collected: shorter collector pauses
-        with raised_priority(PHYSICS_NICE, session_group=True) as self.priority:
+        with raised_priority(PHYSICS_NICE, session_group=True) as self.priority, frozen_heap():
             self.loop.start()
             self._unix0 = time.time()
             self.loop.run(self.step, self.on_input,

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ast
 import asyncio
+import gc
 import io
 import json
 import math
@@ -38,6 +39,7 @@ from gcs_hybrid.flight.failsafes import (  # noqa: E402
     vehicle_land_check,
 )
 from gcs_hybrid.flight.flight import Flight, flight_config  # noqa: E402
+from gcs_hybrid.flight.heap import frozen_heap  # noqa: E402
 from gcs_hybrid.flight.mocap_intake import MocapIntake  # noqa: E402
 from gcs_hybrid.flight.phases import TRANSITIONS, Phase, PhaseError, Phases, advance  # noqa: E402
 from gcs_hybrid.flight.touchdown import (  # noqa: E402
@@ -577,3 +579,14 @@ def test_no_class_of_the_flight_is_over_150_lines():
              for node in ast.walk(ast.parse(path.read_text()))
              if isinstance(node, ast.ClassDef)}
     assert {name: n for name, n in sizes.items() if n > 150} == {}
+
+
+
+def test_the_loops_heap_is_frozen_for_the_block_and_given_back():
+    """What exists when a loop starts is out of the collector's scans while it runs (its full
+    collections scan only what it keeps), and back in them after."""
+    kept = [[] for _ in range(1000)]  # lists: objects the collector tracks
+    with frozen_heap():
+        assert gc.get_freeze_count() >= len(kept)
+        assert gc.get_count()[2] == 0  # collected just before the freeze
+    assert gc.get_freeze_count() == 0

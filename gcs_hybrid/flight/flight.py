@@ -46,6 +46,7 @@ from gcs_hybrid.errors import FlightError
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.course import Course
+from gcs_hybrid.flight.heap import frozen_heap
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.operator import OperatorSignals
 from gcs_hybrid.flight.phases import Phase, Phases, advance
@@ -106,7 +107,7 @@ class Flight:
                              self.response, self.operator)
 
     async def run(self) -> dict[str, Any]:
-        with raised_priority(_LOOP_NICE) as priority:
+        with raised_priority(_LOOP_NICE) as priority, frozen_heap():
             return await self._run(priority)
 
     async def _run(self, priority: str) -> dict[str, Any]:
