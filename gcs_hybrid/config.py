@@ -572,7 +572,8 @@ class MocapConfig:
     pivot_height_m: float = 0.0
 
     def validate(self, key: str) -> None:
-        ensure(0 <= self.pivot_height_m <= 0.5, f"{key}.pivot_height_m", "a height in [0, 0.5] m",
+        ensure(0 <= self.pivot_height_m <= FLOOR_Z_MAX_M, f"{key}.pivot_height_m",
+               f"a height in [0, {FLOOR_Z_MAX_M:g}] m",
                self.pivot_height_m)
         ensure(self.output_frame in _MOCAP_FRAMES, f"{key}.output_frame", "'ned', 'zup' or 'yup'",
                self.output_frame)
