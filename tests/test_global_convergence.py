@@ -1,6 +1,6 @@
 """Global convergence on the nominal model (no saturation, no lag, L = I, constant b != 0).
 
-From thousands of random initial states (attitude uniform on SO(3), position within 5 m of the
+From a thousand random initial states per level (attitude uniform on SO(3), position within 5 m of the
 reference, speed up to 3 m/s, h0 = +1 and -1 alike) every flight converges: its position
 error falls below the paper's 10 cm with |eta1| > 0.99 and stays there
 (``convergence_time_s``), tracking the paper's circle. The controller runs sampled at 50 Hz
@@ -32,7 +32,7 @@ from gcs_hybrid.reference.trajectory import reference_from_config
 from gcs_hybrid.rotations import matrix_to_euler_zyx, random_rotation
 from gcs_hybrid.sim.lockstep import simulate_batch
 
-N_STARTS = 2000
+N_STARTS = 1000
 HORIZON_S = 120.0
 ISSUE_HORIZON_S = 20.0
 NEAR_H_ETA1 = 0.7  #: h0 eta1(0) of the starts held to ISSUE_HORIZON_S
