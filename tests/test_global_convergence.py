@@ -1,7 +1,7 @@
 """Global convergence on the nominal model (no saturation, no lag, L = I, constant b != 0).
 
-From a thousand random initial states per level (attitude uniform on SO(3), position within 5 m of the
-reference, speed up to 3 m/s, h0 = +1 and -1 alike) every flight converges: its position
+From a thousand random initial states per level (attitude uniform on SO(3), position within
+5 m of the reference, speed up to 3 m/s, h0 = +1 and -1 alike) every flight converges: its position
 error falls below the paper's 10 cm with |eta1| > 0.99 and stays there
 (``convergence_time_s``), tracking the paper's circle. The controller runs sampled at 50 Hz
 on the exact state; the kinematic level drives the rate plant (no lag), the full level the
