@@ -23,7 +23,8 @@ RMS_ERR_AFTER_10S_M = 0.01
 
 
 def test_the_paper_flight_converges_through_10k_bad_datagrams_at_each_port(tmp_path):
-    cfg = load_config(SCENARIO, {"flight.duration_s": 12.0, "flight.status_hz": 0.5})
+    cfg = load_config(SCENARIO, {"flight.duration_s": 12.0, "flight.status_hz": 0.5,
+                                 "trajectory.landing_s": 2.5})  # the landing is not under test
     f = fly_fuzzed(cfg, tmp_path / "run", N_FRAMES, SPREAD_S)
     assert f.returncode == 0, f.output
     assert f.fuzz_done and not f.relay.errors, f.relay

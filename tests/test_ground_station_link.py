@@ -37,7 +37,8 @@ STATE_WAIT_S = 10.0
 @pytest.mark.skipif(not MAVPROXY.is_file(),
                     reason=f"{MAVPROXY} missing: make installs it (pip install --no-deps mavproxy)")
 def test_the_paper_flight_through_a_mavproxy_relay(tmp_path):
-    cfg = load_config(SCENARIO, {"flight.duration_s": 12.0, "flight.status_hz": 0.5})
+    cfg = load_config(SCENARIO, {"flight.duration_s": 12.0, "flight.status_hz": 0.5,
+                                 "trajectory.landing_s": 2.5})  # the landing is not under test
     relay_in, gcs_port, mocap_port = free_udp_port(), free_udp_port(), free_udp_port()
     run = tmp_path / "run"
     run.mkdir()

@@ -37,8 +37,8 @@ GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 #: RMS of the tracking-error norm after 10 s that the real-time flight must reach [m]: the
 #: paper's experiment flown in lockstep reaches 2.3 mm; 1 cm is a physical bound, not a ratio.
 RMS_ERR_AFTER_10S_M = 0.01
-#: The controlled landing of the flights that test something else: 1 m in 2.5 s (the scenario's
-#: is 5 s), a C4 descent that touches the floor at rest as the longer one does [s].
+#: The controlled landing of the flights whose landing is not under test: 1 m in 2.5 s (the
+#: scenario's is 5 s), a C4 descent that touches the floor at rest as the longer one does [s].
 LANDING_S = 2.5
 
 
@@ -64,7 +64,7 @@ def _phases(run_dir: Path) -> list[str]:
 
 
 def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path):
-    cfg = _cfg(**{"flight.duration_s": 20.0})
+    cfg = _cfg(**{"flight.duration_s": 20.0, "trajectory.landing_s": LANDING_S})
     summary, out = _fly(cfg, tmp_path / "run")
     run = tmp_path / "run"
     assert _phases(run) == ["preflight", "arming", "takeoff", "track", "land", "touchdown",

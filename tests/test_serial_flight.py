@@ -70,7 +70,8 @@ def _frames(tlog: Path) -> list[tuple[float, int, int, str]]:
 def flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
     run = tmp_path_factory.mktemp("radio-flight") / "run"
     run.mkdir()
-    cfg = load_config(SCENARIO, {"flight.duration_s": FLIGHT_S, "flight.status_hz": 0.5})
+    cfg = load_config(SCENARIO, {"flight.duration_s": FLIGHT_S, "flight.status_hz": 0.5,
+                                 "trajectory.landing_s": 2.5})  # the landing is not under test
     out = io.StringIO()
     start = time.monotonic()
     summary = asyncio.run(fly_sitl(cfg, run, out))
