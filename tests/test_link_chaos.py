@@ -51,7 +51,7 @@ ON_FLOOR_Z_M = -0.05
 #: most 0.4 control periods, 8 ms, of link latency), 35 cm after a 0.5 s outage (the vehicle
 #: holds the last rate command meanwhile). About twice each.
 HOVER_ERR_LOSS_M = 0.12
-HOVER_ERR_LATENCY_M = {0.05: 0.2, 0.2: 0.8}
+HOVER_ERR_LATENCY_M = {0.2: 0.8}
 HOVER_ERR_OUTAGE_M = 0.7
 #: Back after the 0.5 s outage: the largest error over the last 0.5 s of the hover [m]
 #: (1-3 cm in the flights without faults; measured 4.3-7.5 cm 3 s after the outage, from 30 cm).
@@ -60,7 +60,7 @@ CONVERGED_M = 0.12
 #: 0.5-8.7 cm; with latency the vehicle lands as it oscillates: up to 10 cm at 50 ms, 27 cm
 #: at 200 ms).
 GS_LANDING_DRIFT_M = 0.2
-GS_LANDING_DRIFT_LATENCY_M = {0.05: 0.2, 0.2: 0.6}
+GS_LANDING_DRIFT_LATENCY_M = {0.2: 0.6}
 #: Vertical speed at touchdown [m/s]: the C4 landing touches at 0.02-0.17 m/s; with latency or
 #: loss the vehicle hovers just above the floor and the touchdown's thrust ramp, begun within
 #: 5 cm of it (flight/touchdown.py LANDED_Z_M), sets it down: a 5 cm free fall is 0.99 m/s
@@ -205,7 +205,10 @@ def test_loss_both_ways_is_flown_through(tmp_path):
     _assert_flown_as_planned(summary, out, run, HOVER_ERR_LOSS_M)
 
 
-@pytest.mark.parametrize("latency_s", [0.05, 0.2])
+#: The latency added: 200 ms each way. Tens of milliseconds (a Wi-Fi bridge, a relay) are flown
+#: by tests/test_serial_flight.py, whose radio holds each setpoint 25-95 ms (the 50 ms case
+#: flown here until 12-22 went for the suite's time).
+@pytest.mark.parametrize("latency_s", [0.2])
 def test_added_latency_both_ways_is_flown_through(tmp_path, latency_s):
     run = tmp_path / f"latency{int(1000 * latency_s)}ms"
     summary, out, _ = _fly(run, **{"plant.link.uplink_latency_s": latency_s,
