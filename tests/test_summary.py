@@ -31,6 +31,15 @@ def test_errors_after_10_s_per_axis_and_rms():
     assert s["thrust_cmd_max_N"] == pytest.approx(0.8, abs=1e-4)
 
 
+def test_a_flight_that_ended_before_its_trajectory_is_summarised_not_converged():
+    """A failsafe in the takeoff: no sample of the trajectory (its summary must not crash)."""
+    none = np.zeros((0, 3))
+    s = tracking_summary(np.zeros(0), none, none, np.zeros((0, 4)), np.zeros(0), np.zeros(0), 0)
+    assert s["converged"] is False and s["convergence_time_s"] is None
+    assert np.isnan(s["rms_err_after_10s_m"]) and np.isnan(s["thrust_cmd_min_N"])
+    assert s["duration_s"] == 0.0 and s["yaw_travel_deg"] == 0.0
+
+
 def test_an_error_over_10_cm_at_the_end_is_not_converged():
     t, p, pd, q, eta1, thrust = _run(np.array([0.0, 0.12, 0.0]))
     assert tracking_summary(t, p, pd, q, eta1, thrust, 0)["converged"] is False

@@ -49,6 +49,7 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
     ``converged``: over the last settle_s seconds every component stays within the paper's
     10 cm, and at the end |eta1| > 0.99 (so a run with a late disturbance or a long recovery is
     judged by where it ends up); ``convergence_time_s``: :func:`convergence_time` (None: never).
+    No samples (a flight that ended before its trajectory): not converged, the figures NaN.
     """
     err = p - pd
     late = t >= settle_s
@@ -75,8 +76,8 @@ def tracking_summary(t: np.ndarray, p: np.ndarray, pd: np.ndarray, q: np.ndarray
         "max_abs_err_last_10s_m": [float(x) for x in max_final],
         "jumps": int(jumps),
         "yaw_travel_deg": float(np.degrees(yaw[-1] - yaw[0])),
-        "thrust_cmd_min_N": float(np.min(thrust_cmd)),
-        "thrust_cmd_max_N": float(np.max(thrust_cmd)),
+        "thrust_cmd_min_N": float(np.min(thrust_cmd)) if len(thrust_cmd) else float("nan"),
+        "thrust_cmd_max_N": float(np.max(thrust_cmd)) if len(thrust_cmd) else float("nan"),
         "duration_s": float(t[-1] - t[0]) if len(t) else 0.0,
     }
 
