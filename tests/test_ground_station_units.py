@@ -435,17 +435,16 @@ def test_takeoff_gives_way_to_track_and_track_to_land_at_their_times(phase, t_re
 
 
 @pytest.mark.parametrize("floor", [0.0, -0.08])  # the mocap's point on the vehicle 8 cm up
-@pytest.mark.parametrize(("t_ref", "on_ground", "above", "due"), [
-    (9.9, True, 0.0, False),  # before the landing's reference reaches the floor: never
-    (10.0, True, 1.0, True),  # the vehicle's ON_GROUND
-    (10.0, False, -LANDED_Z_M - 0.01, True),  # the pose near the floor
-    (10.0, False, -LANDED_Z_M + 0.01, False),  # still in the air: the landing goes on
-    (10.0, False, None, False),  # no pose
+@pytest.mark.parametrize(("t_ref", "above", "due"), [
+    (9.9, 0.0, False),  # before the landing's reference reaches the floor: never
+    (10.0, -LANDED_Z_M - 0.01, True),  # the pose near the floor
+    (10.0, -LANDED_Z_M + 0.01, False),  # still in the air: the landing goes on
+    (10.0, None, False),  # no pose (the vehicle's ON_GROUND, maybe stale, does not count)
 ])
 def test_the_touchdown_starts_once_the_landing_and_the_vehicle_are_on_the_floor(
-        floor, t_ref, on_ground, above, due):
+        floor, t_ref, above, due):
     z_m = None if above is None else floor - above  # NED: up is negative
-    assert touchdown_due(t_ref, 10.0, on_ground, z_m, floor) is due
+    assert touchdown_due(t_ref, 10.0, z_m, floor) is due
 
 
 def test_a_landing_not_near_the_floor_after_its_overtime_goes_to_the_vehicles_land():

@@ -39,15 +39,13 @@ LANDED_WAIT_S = 2.0
 LANDING_OVERTIME_S = 5.0
 
 
-def touchdown_due(t_ref: float, landing_end: float, on_ground: bool, z_m: float | None,
-                  floor_z_m: float) -> bool:
+def touchdown_due(t_ref: float, landing_end: float, z_m: float | None, floor_z_m: float) -> bool:
     """Whether the touchdown starts at reference time ``t_ref`` [s]: the landing that ends at
-    ``landing_end`` [s] is on the floor at NED ``floor_z_m`` [m], and so is the vehicle (it
-    reports ON_GROUND, or its NED ``z_m`` [m] is less than -:data:`LANDED_Z_M` above the floor;
-    None: no pose)."""
-    if t_ref < landing_end:
-        return False
-    return on_ground or (z_m is not None and z_m > floor_z_m + LANDED_Z_M)
+    ``landing_end`` [s] is on the floor at NED ``floor_z_m`` [m], and the mocap sees the vehicle
+    there too (its NED ``z_m`` [m] less than -:data:`LANDED_Z_M` above the floor; None: no
+    pose, never). The vehicle's ON_GROUND alone does not start it: a stale one would cut the
+    thrust in the air."""
+    return t_ref >= landing_end and z_m is not None and z_m > floor_z_m + LANDED_Z_M
 
 
 def landing_overtime(t_ref: float, landing_end: float, z_m: float | None,
@@ -96,7 +94,7 @@ class Touchdown:
         if self.phases.phase is Phase.LAND:
             frame, floor = self.intake.frame, self.course.cfg.flight.floor_z_m
             z = None if frame is None else float(frame.position[2])
-            if touchdown_due(t_ref, self.course.landing_end, self._on_ground(), z, floor):
+            if touchdown_due(t_ref, self.course.landing_end, z, floor):
                 self._t0, self._thrust0_N = now, last_thrust_N
                 self.phases.enter(Phase.TOUCHDOWN)
             elif (overtime := landing_overtime(t_ref, self.course.landing_end, z, floor)):
