@@ -110,7 +110,8 @@ class SitlVehicle:
         t = k * self._dt
         state = self.physics.advance(t)
         self.link.poll(t, self._handle, max_datagrams=8)  # what arrived by t (read late if need be)
-        self.px4.update(t, touching(state), self.physics.throttle)
+        on_floor = touching(state)  # the throttle (a thrust-map lookup) matters only there
+        self.px4.update(t, on_floor, self.physics.throttle if on_floor else 1.0)
         for text in self.px4.pop_texts():
             self.link.send(t, statustext(text, mavlink.MAV_SEVERITY_WARNING))
         self.physics.select_command(t, self.px4)
