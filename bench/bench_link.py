@@ -32,7 +32,7 @@ def _rate(reader: FrameReader, datagrams: list[bytes], wall_s: float | None = No
 def _telemetry(key: bytes | None) -> list[bytes]:
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     if key is not None:
-        enable_signing(mav, key)
+        enable_signing(mav, key, time.time())
         mav.signing.timestamp = 0
     msg = mavlink.MAVLink_attitude_message(10, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
     return [encode_frame(mav, msg, WALL + k * 1e-3) for k in range(N)]

@@ -1,7 +1,7 @@
 """``gcs-hybrid``: the command line.
 
-    gcs-hybrid sitl [SCENARIO.yaml] [--dry-run] [--force] [--out DIR] [--set key=value ...]
-                                                                      fly the SITL vehicle
+    gcs-hybrid sitl [SCENARIO.yaml] [--dry-run] [--force] [--realtime] [--out DIR]
+                    [--set key=value ...]          fly the SITL vehicle (simulated time)
     gcs-hybrid fly CONFIG.yaml [--dry-run] [--force] [--out DIR] [--set key=value ...]
                                                                       fly a real vehicle
     gcs-hybrid sim SCENARIO.yaml [--out DIR] [--set key=value ...]    lockstep simulation
@@ -72,7 +72,7 @@ DEFAULT_SITL_SCENARIO = Path(__file__).resolve().parent.parent / "config" / "sce
 
 def _cmd_flight(args: argparse.Namespace) -> int:
     from gcs_hybrid.flight.flight import Flight, flight_config
-    from gcs_hybrid.flight.sitl import fly_sitl
+    from gcs_hybrid.flight.sitl import run_sitl
     from gcs_hybrid.runlog.run_dir import new_run_dir
 
     cfg = _load(args)
@@ -80,7 +80,8 @@ def _cmd_flight(args: argparse.Namespace) -> int:
         require_feasible(flight_config(cfg))  # before anything is written or armed
     out = new_run_dir(cfg, args.out)
     if args.command == "sitl":
-        summary = asyncio.run(fly_sitl(cfg, out, dry_run=args.dry_run, force=args.force))
+        summary = run_sitl(cfg, out, realtime=args.realtime, dry_run=args.dry_run,
+                           force=args.force)
     else:
         summary = asyncio.run(Flight(cfg, out, dry_run=args.dry_run, force=args.force).run())
     ending = summary["ending"]
@@ -91,7 +92,8 @@ def _cmd_flight(args: argparse.Namespace) -> int:
         return ending["exit_status"]
     if "converged" in summary:  # the control table has rows
         _print_summary(summary, out)
-    for key in ("latency_p50_ms", "latency_p99_ms", "mocap_rate_hz", "missed_frames"):
+    for key in ("latency_p50_ms", "latency_p99_ms", "mocap_rate_hz", "missed_frames",
+                "realtime_factor"):
         print(f"{key:<19} {summary[key]:.3g}")
     if summary["overridden"]:
         print(f"overridden NO-GO    {', '.join(summary['overridden'])}")
@@ -137,6 +139,10 @@ def _parser() -> argparse.ArgumentParser:
     sitl.add_argument("config", nargs="?", default=str(DEFAULT_SITL_SCENARIO),
                       help="scenario YAML (default: the paper's experiment, "
                            "config/scenarios/sitl_paper.yaml)")
+    sitl.add_argument("--realtime", action="store_true",
+                      help="fly on the wall clock, as a real flight does (for rehearsing a real "
+                           "setup and measuring latencies); default: in simulated time, in "
+                           "lockstep with the vehicle, the same every run")
     fly = sub.add_parser("fly", help="fly a real vehicle (link and mocap from the config)")
     fly.add_argument("config", help="flight config YAML")
     for p in (sitl, fly):

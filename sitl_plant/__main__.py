@@ -1,12 +1,15 @@
 """``sitl-plant``: the identified mQX as a real-time MAVLink vehicle (PX4 face).
 
     sitl-plant [--config FILE] [--set key=value ...] [--log-dir DIR]
-               [--exit-when-gcs-gone]
+               [--exit-when-gcs-gone] [--lockstep HOST:PORT]
 
-Prints where it talks, runs until SIGINT / SIGTERM (or, with the last option, until its ground
-station is gone and it is disarmed on the floor: landed by an offboard-loss failsafe, or no GCS
-HEARTBEAT for ``plant.gcs_timeout_s``), then prints the counts as one JSON line
+Prints where it talks, runs until SIGINT / SIGTERM (or, with ``--exit-when-gcs-gone``, until its
+ground station is gone and it is disarmed on the floor: landed by an offboard-loss failsafe, or
+no GCS HEARTBEAT for ``plant.gcs_timeout_s``), then prints the counts as one JSON line
 (``sitl-plant: counts {...}``), also written to ``counts.json`` in the log directory.
+
+In real time by default; with ``--lockstep HOST:PORT`` (a ground station's lockstep listener on
+the loopback, :mod:`gcs_hybrid.clock.wire`) in simulated time, in lockstep with that station.
 """
 
 from __future__ import annotations
@@ -14,11 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import signal
+import socket
 import sys
 from collections.abc import Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 
+from gcs_hybrid.clock.wire import Wire
 from gcs_hybrid.config import Config, config_from_dict, load_config, parse_overrides
 from gcs_hybrid.errors import GcsError
 from sitl_plant.vehicle import SitlVehicle, check_sitl_config
@@ -40,7 +45,23 @@ def _parser() -> argparse.ArgumentParser:
                         "disarmed on the floor: landed by an offboard-loss failsafe, or no GCS "
                         "HEARTBEAT for plant.gcs_timeout_s (for a plant started by a ground "
                         "station; the second spelling is the old one)")
+    p.add_argument("--lockstep", metavar="HOST:PORT",
+                   help="fly in simulated time, in lockstep with the ground station listening "
+                        "there (its lockstep channel, TCP on the loopback)")
     return p
+
+
+#: The longest wait to connect to the ground station's lockstep listener [s].
+LOCKSTEP_CONNECT_S = 10.0
+
+
+def _lockstep(address: str | None) -> Wire | None:
+    """The lockstep connection to ``HOST:PORT`` (None: real time); OSError if it cannot."""
+    if address is None:
+        return None
+    host, _, port = address.rpartition(":")
+    sock = socket.create_connection((host, int(port)), timeout=LOCKSTEP_CONNECT_S)
+    return Wire(sock)
 
 
 def _config(args: argparse.Namespace) -> Config:
@@ -68,9 +89,10 @@ def _run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        vehicle = SitlVehicle(cfg, log_dir, args.exit_when_gcs_gone)
+        vehicle = SitlVehicle(cfg, log_dir, args.exit_when_gcs_gone, _lockstep(args.lockstep))
     except OSError as exc:  # the machine's, not the input's: exit status 1
-        print(f"sitl-plant: cannot open its sockets or log dir: {exc}", file=sys.stderr)
+        print(f"sitl-plant: cannot open its sockets, its log dir or the lockstep channel: {exc}",
+              file=sys.stderr)
         return 1
     for line in vehicle.describe():
         print(f"sitl-plant: {line}", flush=True)

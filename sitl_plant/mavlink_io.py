@@ -22,13 +22,13 @@ import platform
 import socket
 import struct
 import sys
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import LinkFaultConfig
 from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES, Endpoint, Kind
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
@@ -57,31 +57,15 @@ def _enable_arrival_stamps(sock: socket.socket) -> bool:
     return True
 
 
-#: Bracketed reads of the two clocks per conversion (the tightest is used).
-_CLOCK_READS = 3
-
-
-def _realtime_minus_monotonic() -> float:
-    """time.time() - time.monotonic() [s], from the tightest of a few bracketed reads: a process
-    preempted between two reads (a busy machine) would otherwise skew the offset by as long."""
-    best_gap, offset = float("inf"), 0.0
-    for _ in range(_CLOCK_READS):
-        before = time.monotonic()
-        wall = time.time()
-        after = time.monotonic()
-        if after - before < best_gap:
-            best_gap, offset = after - before, wall - 0.5 * (before + after)
-    return offset
-
-
 def _arrival(ancdata: list[tuple[int, int, bytes]]) -> float | None:
-    """The arrival time [s, time.monotonic] from a datagram's ancillary data, if stamped."""
+    """The arrival time [s, the host's monotonic clock] from a datagram's ancillary data, if
+    stamped."""
     for level, kind, data in ancdata:
         if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
             sec, nsec = _TIMESPEC.unpack_from(data)
             # The stamp is on CLOCK_REALTIME: converted with the clocks' offset, never later than
             # now (should the real-time clock have been stepped).
-            return min(time.monotonic(), sec + 1e-9 * nsec - _realtime_minus_monotonic())
+            return min(wall.monotonic(), sec + 1e-9 * nsec - wall.realtime_minus_monotonic())
     return None
 
 
@@ -90,18 +74,21 @@ class UdpSocket:
 
     ``udpout``: sends to HOST:PORT from an ephemeral local port and takes whatever arrives on
     that port (PX4 SITL's offboard link). ``udpin``: binds HOST:PORT and replies to the last
-    sender (nothing is sent before someone has sent to it).
+    sender (nothing is sent before someone has sent to it). ``arrival_stamps``: ask the kernel
+    for each datagram's arrival time (real time; in simulated time input counts from when it is
+    read). ``bytes_sent`` and ``bytes_received`` count the datagrams' bytes (the lockstep's
+    counts).
     """
 
     datagram = True  #: what ``receive`` returns are datagrams (a frame never spans two)
 
-    def __init__(self, endpoint: Endpoint) -> None:
+    def __init__(self, endpoint: Endpoint, arrival_stamps: bool = True) -> None:
         self.endpoint = endpoint
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self.sock.setblocking(False)
         #: Whether datagrams carry the kernel's arrival time (else the time they are read).
-        self.arrival_stamps = _enable_arrival_stamps(self.sock)
+        self.arrival_stamps = arrival_stamps and _enable_arrival_stamps(self.sock)
         self._ancbuf = socket.CMSG_SPACE(_TIMESPEC.size) if self.arrival_stamps else 0
         if endpoint.kind is Kind.UDPIN:
             self.sock.bind((endpoint.host, endpoint.port))
@@ -110,6 +97,8 @@ class UdpSocket:
             self.sock.bind(("127.0.0.1" if endpoint.host == "127.0.0.1" else "", 0))
             self.peer = (endpoint.host, endpoint.port)
         self.send_errors = 0
+        self.bytes_sent = 0
+        self.bytes_received = 0
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -125,7 +114,7 @@ class UdpSocket:
 
     def receive(self, max_datagrams: int) -> list[tuple[bytes, float | None]]:
         """Up to ``max_datagrams`` waiting datagrams (no waiting), each with its arrival time
-        [s, time.monotonic] or None where the OS does not stamp it."""
+        [s, the host's monotonic clock] or None where the OS does not stamp it."""
         out = []
         for _ in range(max_datagrams):
             try:
@@ -136,6 +125,7 @@ class UdpSocket:
                 continue
             if self.endpoint.kind is Kind.UDPIN:
                 self.peer = addr
+            self.bytes_received += len(data)
             out.append((data, _arrival(ancdata)))
         return out
 
@@ -149,6 +139,8 @@ class UdpSocket:
             if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN, errno.ENOBUFS):
                 raise
             self.send_errors += 1
+            return
+        self.bytes_sent += len(data)
 
     def close(self) -> None:
         self.sock.close()
@@ -238,14 +230,14 @@ class VehicleLink:
                  tlog: TlogWriter | None, unix_time: Callable[[float], float],
                  signing_key: bytes | None = None,
                  vehicle_time: Callable[[float], float] | None = None) -> None:
-        """``vehicle_time`` maps a ``time.monotonic`` arrival stamp to the vehicle clock (None:
-        arrival stamps are not used, input counts from when it is read)."""
+        """``vehicle_time`` maps an arrival stamp (on the transport's clock) to the vehicle clock
+        (None: arrival stamps are not used, input counts from when it is read)."""
         self.sock = sock
         self._vehicle_time = vehicle_time
         self.mav = mavlink.MAVLink(None, srcSystem=system_id,
                                    srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
         if signing_key is not None:
-            enable_signing(self.mav, signing_key)
+            enable_signing(self.mav, signing_key, unix_time(0.0))
         #: Reads every datagram for the life of the link: from any ground station, signed ones
         #: only (and none replayed) with a key.
         self.reader = FrameReader(None, signing_key)

@@ -2,18 +2,19 @@
 sleeps, so no drift), waiting for input between them.
 
 :class:`DeadlineStats` is pure (times passed in). :class:`RealtimeLoop` owns the waiting: it
-reads ``time.monotonic`` (or the clock given) and blocks in ``select`` on the input sockets
-until the next deadline. A step that starts more than one period after its deadline (after the
-next step's deadline) is a deadline miss; late steps are run, not skipped, so the physics stays
-on its grid.
+reads the host's monotonic clock (:mod:`gcs_hybrid.clock.wall`, or the clock given) and blocks
+in ``select`` on the input sockets until the next deadline. A step that starts more than one
+period after its deadline (after the next step's deadline) is a deadline miss; late steps are
+run, not skipped, so the physics stays on its grid. (Simulated time:
+:class:`sitl_plant.lockstep.LockstepLoop`, with the same interface.)
 """
 
 from __future__ import annotations
 
-import select
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+
+from gcs_hybrid.clock import wall
 
 
 @dataclass
@@ -50,7 +51,7 @@ class RealtimeLoop:
     ``load``: the fraction of wall time spent outside ``select`` (stepping and handling input).
     """
 
-    def __init__(self, rate_hz: float, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, rate_hz: float, clock: Callable[[], float] = wall.monotonic) -> None:
         self.period_s = 1.0 / rate_hz
         self.clock = clock
         self.t0 = clock()
@@ -61,6 +62,14 @@ class RealtimeLoop:
     def now(self) -> float:
         """Seconds since the loop started (the vehicle clock)."""
         return self.clock() - self.t0
+
+    def host_now(self) -> float:
+        """The clock the vehicle's transports stamp arrivals with (the host's)."""
+        return self.clock()
+
+    def to_vehicle(self, host_s: float) -> float:
+        """A host-clock stamp on the vehicle clock [s]."""
+        return host_s - self.t0
 
     @property
     def load(self) -> float:
@@ -86,7 +95,7 @@ class RealtimeLoop:
                 self._next += 1
                 self._busy_s += clock() - now
                 continue
-            readable, _, _ = select.select(inputs, [], [], deadline - now)
+            readable = wall.wait_readable(inputs, deadline - now)
             if readable:
                 start = clock()
                 on_input()

@@ -6,9 +6,11 @@ raw mode) is linked at PATH for the ground station to open as its radio (``link.
 serial:PATH:BAUD``). Bytes the ground station writes are read from the master and go through
 the uplink radio (:mod:`sitl_plant.radio`) before the vehicle reads them, with their arrival
 time; the vehicle's frames go through the downlink radio into the master, written when they are
-due by :meth:`SerialPort.service` (called every physics step). Both radios run on
-``time.monotonic``, the clock of the arrival stamps :class:`~sitl_plant.mavlink_io.VehicleLink`
-takes.
+due by :meth:`SerialPort.service` (called every physics step). Both radios run on the
+``clock`` given: the vehicle loop's host clock (the monotonic clock in real time, the vehicle's
+own time in simulated time), the clock of the arrival stamps
+:class:`~sitl_plant.mavlink_io.VehicleLink` takes. ``bytes_sent`` and ``bytes_received`` count
+what was written to and read from the ground station's side (the lockstep's counts).
 
 It has :class:`~sitl_plant.mavlink_io.UdpSocket`'s interface; ``datagram = False``: what
 ``receive`` returns is a byte stream's chunks (here whole air packets), not datagrams.
@@ -22,13 +24,13 @@ import fcntl
 import os
 import struct
 import termios
-import time
 import tty
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import PlantConfig, RadioConfig
 from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from sitl_plant.mavlink_io import UdpSocket
@@ -56,7 +58,7 @@ class SerialPort:
     datagram = False
 
     def __init__(self, endpoint: Endpoint, cfg: RadioConfig,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = wall.monotonic) -> None:
         self.endpoint, self.clock = endpoint, clock
         #: Where the pseudo-terminal is linked for the ground station.
         self.path = Path(endpoint.device)
@@ -71,6 +73,8 @@ class SerialPort:
         self.uplink, self.downlink = radio_pair(endpoint.baud, cfg)
         self._ready: collections.deque[tuple[float, bytes]] = collections.deque()
         self.send_errors = 0
+        self.bytes_sent = 0
+        self.bytes_received = 0
         self.unwritten_bytes = 0  #: downlink bytes the ground station's side had no room for
 
     @property
@@ -89,7 +93,7 @@ class SerialPort:
 
     def receive(self, max_chunks: int) -> list[tuple[bytes, float | None]]:
         """Up to ``max_chunks`` uplink packets that have come out of the radio, each with the
-        time it did [s, time.monotonic]."""
+        time it did [s, the port's clock]."""
         now = self.clock()
         while True:
             try:
@@ -98,6 +102,7 @@ class SerialPort:
                 break
             if not data:
                 break
+            self.bytes_received += len(data)
             self.uplink.offer(now, data)
         self._ready.extend(self.uplink.due(now))
         out = []
@@ -120,6 +125,7 @@ class SerialPort:
                 if exc.errno not in (errno.EAGAIN, errno.EIO):
                     raise
                 written = 0
+            self.bytes_sent += written
             if written < len(packet):
                 self.send_errors += 1
                 self.unwritten_bytes += len(packet) - written
@@ -139,10 +145,10 @@ class SerialPort:
         autopilot: the last COMMAND_ACK still reaches the ground) and the ground station read
         it, at most DRAIN_S; then close both ends and remove the link at PATH if it is still
         this port's."""
-        end = time.monotonic() + DRAIN_S
+        drain = wall.Stopwatch()
         self.service()
-        while (not self.downlink.empty or self._unread()) and time.monotonic() < end:
-            time.sleep(_DRAIN_POLL_S)
+        while (not self.downlink.empty or self._unread()) and drain.elapsed() < DRAIN_S:
+            wall.blocking_sleep(_DRAIN_POLL_S)
             self.service()
         if self.path.is_symlink() and os.readlink(self.path) == self.device:
             self.path.unlink()
@@ -150,9 +156,11 @@ class SerialPort:
         os.close(self._slave)
 
 
-def open_transport(cfg: PlantConfig) -> UdpSocket | SerialPort:
-    """The vehicle's MAVLink transport for ``cfg.mavlink_url``."""
+def open_transport(cfg: PlantConfig, clock: Callable[[], float] = wall.monotonic,
+                   arrival_stamps: bool = True) -> UdpSocket | SerialPort:
+    """The vehicle's MAVLink transport for ``cfg.mavlink_url``: a radio on ``clock``, or a UDP
+    socket (with the kernel's ``arrival_stamps``, or none)."""
     endpoint = cfg.mavlink_endpoint()
     if endpoint.kind is Kind.SERIAL:
-        return SerialPort(endpoint, cfg.radio)
-    return UdpSocket(endpoint)
+        return SerialPort(endpoint, cfg.radio, clock)
+    return UdpSocket(endpoint, arrival_stamps)

@@ -19,16 +19,19 @@ The parts: :class:`~sitl_plant.vehicle_physics.VehiclePhysics` (plant and comman
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import wall
+from gcs_hybrid.clock.clock import SIM_EPOCH_UNIX_S
+from gcs_hybrid.clock.wire import Wire
 from gcs_hybrid.config import Config, ConfigError
 from gcs_hybrid.flight.heap import frozen_heap
 from gcs_hybrid.flight.priority import raised_priority
 from sitl_plant.input_handler import InputHandler
+from sitl_plant.lockstep import LockstepLoop
 from sitl_plant.px4_state import Px4State
 from sitl_plant.realtime import RealtimeLoop
 from sitl_plant.telemetry import Snapshot, StreamEncoder, statustext
@@ -54,9 +57,14 @@ class SitlVehicle:
     disarmed on the floor and its ground station is gone (:meth:`Px4State.exit_reason`: after an
     offboard-loss failsafe, or no GCS HEARTBEAT for ``plant.gcs_timeout_s``), so a plant started
     by a ground station ends as a real vehicle's flight would, and does not outlive it.
+
+    ``lockstep``: the connection to the ground station's lockstep channel: the vehicle flies in
+    simulated time (:class:`~sitl_plant.lockstep.LockstepLoop`; Unix time from
+    :data:`~gcs_hybrid.clock.clock.SIM_EPOCH_UNIX_S`); None: in real time.
     """
 
-    def __init__(self, cfg: Config, log_dir: Path, exit_when_gcs_gone: bool = False) -> None:
+    def __init__(self, cfg: Config, log_dir: Path, exit_when_gcs_gone: bool = False,
+                 lockstep: Wire | None = None) -> None:
         check_sitl_config(cfg)
         self.cfg = cfg
         self.log_dir = Path(log_dir)
@@ -68,11 +76,15 @@ class SitlVehicle:
                             position_valid_s=cfg.plant.position_valid_s)
         self.encoder = StreamEncoder(cfg, self.px4, 0.0, home=self.physics.state.p)
         self.handler = InputHandler(cfg, self.px4, self.encoder)
-        self.loop = RealtimeLoop(cfg.plant.physics_rate_hz)
-        self._unix0 = time.time()
+        self.simulated = lockstep is not None
+        self._unix0 = SIM_EPOCH_UNIX_S if self.simulated else wall.unix_now()
         self.logs = VehicleLogs(cfg, self.log_dir, self._now)
-        self.ports = VehiclePorts(cfg, self.logs.tlog, self._unix_time, self._vehicle_time)
+        self.ports = VehiclePorts(cfg, self.logs.tlog, self._unix_time, self._vehicle_time,
+                                  self._host_now, arrival_stamps=not self.simulated)
         self.link = self.ports.link
+        self.loop: RealtimeLoop | LockstepLoop = (
+            RealtimeLoop(cfg.plant.physics_rate_hz) if lockstep is None
+            else LockstepLoop(cfg.plant.physics_rate_hz, lockstep, self.ports.lockstep_channels()))
         self._dt = 1.0 / cfg.plant.physics_rate_hz
         self.stop_reason: str | None = None
         self.priority = "not started"
@@ -86,8 +98,11 @@ class SitlVehicle:
         """Vehicle time [s]: that of the last physics step."""
         return self.physics.state.t
 
-    def _vehicle_time(self, monotonic_s: float) -> float:
-        return monotonic_s - self.loop.t0
+    def _vehicle_time(self, host_s: float) -> float:
+        return self.loop.to_vehicle(host_s)
+
+    def _host_now(self) -> float:
+        return self.loop.host_now()
 
     def _snapshot(self) -> Snapshot:
         up = self.link.uplink
@@ -102,8 +117,9 @@ class SitlVehicle:
                 f"mocap ATT_POS_MOCAP {m.rate_hz:g} Hz, frame {m.output_frame}: "
                 f"{self.ports.mocap_sock.describe()}",
                 f"log dir {self.log_dir}",
-                f"physics {self.cfg.plant.physics_rate_hz:g} Hz real time, asking for a "
-                f"raised scheduling priority"]
+                f"physics {self.cfg.plant.physics_rate_hz:g} Hz "
+                + ("in simulated time, in lockstep with the ground station" if self.simulated
+                   else "real time, asking for a raised scheduling priority")]
 
     def step(self, k: int) -> None:
         """Physics step k: advance to t_k and run everything due then."""
@@ -162,7 +178,8 @@ class SitlVehicle:
 
         with raised_priority(PHYSICS_NICE, session_group=True) as self.priority, frozen_heap():
             self.loop.start()
-            self._unix0 = time.time()
+            if not self.simulated:
+                self._unix0 = wall.unix_now()
             self.loop.run(self.step, self.on_input,
                           [self.link.sock.sock, self.ports.mocap_sock.sock], should_stop)
 

@@ -11,6 +11,7 @@ from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
 from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState
+from sitl_plant.lockstep import Channels
 from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
 from sitl_plant.serial_port import SerialPort, open_transport
@@ -19,25 +20,27 @@ from sitl_plant.serial_port import SerialPort, open_transport
 class VehiclePorts:
     """The link (its frames logged to ``tlog``) and the mocap socket, open.
 
-    ``unix_time(t)`` maps vehicle time [s] to Unix time (signing time stamps);
-    ``vehicle_time(monotonic_s)`` maps an arrival's kernel time stamp to vehicle time.
+    ``unix_time(t)`` maps vehicle time [s] to Unix time (signing time stamps); ``host_now()``
+    is the clock arrivals are stamped on and ``vehicle_time(host_s)`` maps such a stamp to
+    vehicle time; ``arrival_stamps``: the kernel's stamps on UDP input (real time only).
     """
 
     def __init__(self, cfg: Config, tlog: TlogWriter, unix_time: Callable[[float], float],
-                 vehicle_time: Callable[[float], float]) -> None:
+                 vehicle_time: Callable[[float], float], host_now: Callable[[], float],
+                 arrival_stamps: bool = True) -> None:
         try:
             key = (read_signing_key(cfg.plant.signing_key_file) if cfg.plant.signing_key_file
                    else None)
         except SigningKeyError as exc:
             raise SigningKeyError(f"plant.signing_key_file: {exc}") from None
-        transport = open_transport(cfg.plant)
+        transport = open_transport(cfg.plant, host_now, arrival_stamps)
         #: The emulated radio when the link is serial (its downlink is released every step).
         self.radio = transport if isinstance(transport, SerialPort) else None
         self.link = VehicleLink(transport, cfg.plant.system_id, cfg.plant.link, tlog,
                                 unix_time, signing_key=key, vehicle_time=vehicle_time)
         self.mocap = MocapStream(cfg.mocap, 0.0)
         self._mocap_frame = cfg.mocap.output_frame
-        self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint())
+        self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint(), arrival_stamps)
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0
@@ -50,6 +53,13 @@ class VehiclePorts:
             self.mocap_sock.send(bytes(msg.pack(self.mocap_mav)))
             self.mocap_mav.seq = (self.mocap_mav.seq + 1) % 256
             self.mocap_sent += 1
+
+    def lockstep_channels(self) -> Channels:
+        """The byte counters of what goes to the ground station and comes from it."""
+        sock = self.link.sock
+        return Channels(out={"link": lambda: sock.bytes_sent,
+                             "mocap": lambda: self.mocap_sock.bytes_sent},
+                        in_={"link": lambda: sock.bytes_received})
 
     def counts(self) -> dict[str, object]:
         """Input and its rejections, link faults, output and mocap, counted."""

@@ -181,8 +181,7 @@ class Sender:
 
     def __init__(self, key: bytes = KEY, system: int = SYSTEM) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=1)
-        enable_signing(self.mav, key)
-        self.mav.signing.timestamp = 0  # its stamps follow the simulated clock alone
+        enable_signing(self.mav, key, 0.0)  # its stamps follow the simulated clock alone
 
     def frame(self, wall_s: float, stamp: int | None = None) -> bytes:
         """A signed HEARTBEAT sent at ``wall_s``, stamped ``stamp`` if given."""

@@ -84,7 +84,7 @@ def signed_plant(tmp_path):
 
 def _sign_outgoing(gcs: GroundStation, key: bytes) -> None:
     """Sign what ``gcs`` sends with ``key``; still read whatever comes back."""
-    enable_signing(gcs.mav, key)
+    enable_signing(gcs.mav, key, time.time())
     gcs.mav.signing.allow_unsigned_callback = lambda *_: True
 
 

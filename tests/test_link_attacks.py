@@ -40,7 +40,7 @@ def _frame(msg: mavlink.MAVLink_message, system: int = 1, key: bytes | None = No
     (or stamped ``stamp``)."""
     mav = mavlink.MAVLink(None, srcSystem=system, srcComponent=1)
     if key is not None:
-        enable_signing(mav, key)
+        enable_signing(mav, key, time.time())
     if stamp is not None:
         mav.signing.timestamp = stamp
         return bytes(msg.pack(mav))
@@ -212,7 +212,7 @@ def _from_the_vehicle(tmp_path: Path, datagrams: list[bytes], done: Callable[[Ma
 def test_a_forged_far_future_stamp_does_not_lock_out_the_vehicle(tmp_path) -> None:  # D4
     forged = _frame(HEARTBEAT, key=bytes(32), stamp=2**48 - 2)
     vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    enable_signing(vehicle, KEY)
+    enable_signing(vehicle, KEY, time.time())
     genuine = [encode_frame(vehicle, HEARTBEAT, time.time()) for _ in range(20)]
     link = _from_the_vehicle(tmp_path, [forged, *genuine],
                              lambda link: link.stats.received["HEARTBEAT"] == 20,
@@ -279,7 +279,7 @@ ATTEMPTS = 20
 @pytest.mark.xdist_group("realtime-b")
 def test_captured_unsigned_and_forged_commands_do_not_move_a_signed_vehicle(tmp_path) -> None:  # D3
     gcs = GroundStation()
-    enable_signing(gcs.mav, KEY)
+    enable_signing(gcs.mav, KEY, time.time())
     third = _socket()
     try:
         with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}",

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from gcs_hybrid.clock import Clock
 from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.commands import Commander
 from gcs_hybrid.mavlink.link import MavlinkLink
@@ -19,10 +20,11 @@ from gcs_hybrid.runlog.flight_log import FlightLog
 
 
 class Context:
-    """``cfg`` (as flown), ``clock()`` [s], the run's start ``t_start`` (clock time [s]), the
-    run directory, its ``log`` and the console ``out``."""
+    """``cfg`` (as flown), ``clock()`` [s] (the flight's :class:`~gcs_hybrid.clock.Clock`, also
+    what it waits on), the run's start ``t_start`` (clock time [s]), the run directory, its
+    ``log`` and the console ``out``."""
 
-    def __init__(self, cfg: Config, clock: Callable[[], float], run_dir: Path, log: FlightLog,
+    def __init__(self, cfg: Config, clock: Clock, run_dir: Path, log: FlightLog,
                  out: TextIO) -> None:
         self.cfg, self.clock, self.run_dir, self.log, self.out = cfg, clock, run_dir, log, out
         self.t_start = clock()
@@ -56,7 +58,7 @@ class Connections:
                                      lambda kind, data: event(kind, **data))
         timesync = TimeSync(link)
         return cls(link, telemetry, Commander(link, telemetry), timesync,
-                   make_mocap_source(cfg, timesync.vehicle_to_local))
+                   make_mocap_source(cfg, timesync.vehicle_to_local, link.clock))
 
     async def close(self) -> None:
         self.mocap.close()
@@ -69,10 +71,10 @@ class Connections:
         return float("inf") if heard is None else now - heard
 
 
-def make_mocap_source(cfg: Config, vehicle_to_local: Callable[[float], float | None]
-                      ) -> MavlinkMocapSource | MotionCaptureSource:
-    """The configured mocap source (``mocap_input.source``)."""
+def make_mocap_source(cfg: Config, vehicle_to_local: Callable[[float], float | None],
+                      clock: Clock) -> MavlinkMocapSource | MotionCaptureSource:
+    """The configured mocap source (``mocap_input.source``) on the flight's ``clock``."""
     if cfg.mocap_input.source == "mavlink":
-        return MavlinkMocapSource(cfg.mocap_input, vehicle_to_local,
+        return MavlinkMocapSource(cfg.mocap_input, vehicle_to_local, clock,
                                   link_target=cfg.link.target_system)
-    return MotionCaptureSource(cfg.mocap_input)
+    return MotionCaptureSource(cfg.mocap_input, clock)

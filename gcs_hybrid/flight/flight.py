@@ -21,7 +21,9 @@ idle, so that the vehicle's land detector says ON_GROUND, and the flight disarms
 While the link is up, the landings of the ground station's failsafes are its own controlled
 landing; the vehicle's LAND is used only without a pose (mocap timeout) or without a link.
 How the flight ended (exit status, one line) is in the summary's ``ending`` (:mod:`.ending`).
-Real vehicle and SITL share this code; only the endpoints differ.
+Real vehicle and SITL share this code; only the endpoints and the clock differ: a real flight
+runs on the host's monotonic clock, a SITL flight by default in the vehicle's simulated time
+(:mod:`gcs_hybrid.clock`): every time read, timeout and wait here is the ``clock``'s.
 
 The parts: :mod:`.phases` (which phase follows which), :mod:`.mocap_intake` (frames to the
 filter), :mod:`.control_step` (a step of the controller), :mod:`.failsafes` (the monitor, pure)
@@ -34,13 +36,13 @@ from __future__ import annotations
 import asyncio
 import math
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
+from gcs_hybrid.clock import Clock, wall_clock
+from gcs_hybrid.clock.wall import Stopwatch
 from gcs_hybrid.config import Config
 from gcs_hybrid.errors import FlightError
 from gcs_hybrid.flight.context import Connections, Context
@@ -76,13 +78,15 @@ def flight_config(cfg: Config) -> Config:
 
 
 class Flight:
-    """One flight of one vehicle. ``run()`` returns the summary (also written to summary.json)."""
+    """One flight of one vehicle on ``clock`` (default: the host's monotonic clock). ``run()``
+    returns the summary (also written to summary.json)."""
 
     def __init__(self, cfg: Config, run_dir: Path, out: TextIO = sys.stdout,
-                 clock: Callable[[], float] = time.monotonic, *, dry_run: bool = False,
+                 clock: Clock | None = None, *, dry_run: bool = False,
                  force: bool = False) -> None:
         self.cfg = flight_config(cfg)
-        self.clock, self.dry_run, self.force = clock, dry_run, force
+        self.clock = clock = clock or wall_clock()
+        self.dry_run, self.force = dry_run, force
         self.log = FlightLog(run_dir, self.cfg, CONTROL.columns, clock)
         self.ctx = Context(self.cfg, clock, run_dir, self.log, out)
         self.phases = Phases(lambda phase: self.ctx.event("phase", phase=phase))
@@ -112,6 +116,7 @@ class Flight:
 
     async def _run(self, priority: str) -> dict[str, Any]:
         self.ctx.t_start = self.clock()
+        watch = Stopwatch()
         try:
             link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock)
         except LinkError:
@@ -142,7 +147,10 @@ class Flight:
             await self._arm()
             await self._fly()
             summary = self.report.summary()
-            summary.update({"checks": [c.to_dict() for c in checks], "overridden": overridden})
+            wall_s = watch.elapsed()
+            summary.update({"checks": [c.to_dict() for c in checks], "overridden": overridden,
+                            "simulated_time": self.clock.simulated, "wall_s": wall_s,
+                            "realtime_factor": self.ctx.t() / wall_s})
             return summary
         except asyncio.CancelledError:
             if self.operator.count == 0:
@@ -177,7 +185,7 @@ class Flight:
         self.control.hold(self.clock())
         self._idle_task = asyncio.get_running_loop().create_task(self.uplink.stream_idle())
         self.phases.enter(Phase.ARMING)
-        await asyncio.sleep(self.cfg.link.setpoint_stream_s)
+        await self.clock.sleep(self.cfg.link.setpoint_stream_s)
         mode = offboard_mode(self.cfg.link.autopilot)
         await self.conn.commander.set_mode(mode)  # PX4 takes OFFBOARD only with setpoints
         await self.conn.commander.arm()

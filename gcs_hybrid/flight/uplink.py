@@ -3,8 +3,6 @@ while a command is awaited, and the mocap pose forwarded to its estimator."""
 
 from __future__ import annotations
 
-import asyncio
-
 import numpy as np
 
 from gcs_hybrid.estimation.kalman import KalmanState
@@ -40,7 +38,7 @@ class Uplink:
         period = 1.0 / self.ctx.cfg.controller.rate_hz
         while True:
             self.idle()
-            await asyncio.sleep(period)
+            await self.ctx.clock.sleep(period)
 
     def forward(self, frame: PoseFrame, kf: KalmanState, w: np.ndarray) -> None:
         """The pose to the vehicle's estimator (``link.forward_mocap``), if configured."""

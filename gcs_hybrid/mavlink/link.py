@@ -13,12 +13,12 @@ type (telemetry, commands, time sync, offboard) the :mod:`~gcs_hybrid.mavlink.in
 from __future__ import annotations
 
 import asyncio
-import time
 from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import Clock, wall_clock
 from gcs_hybrid.config import LinkConfig
 from gcs_hybrid.errors import LinkError
 from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
@@ -40,21 +40,24 @@ def _signing_key(cfg: LinkConfig) -> bytes | None:
 
 
 class MavlinkLink:
-    """One MAVLink connection to one vehicle (``link.target_system``)."""
+    """One MAVLink connection to one vehicle (``link.target_system``), on ``clock`` (default:
+    the host's); its bytes in and out are the lockstep's ``link`` channel."""
 
     def __init__(self, cfg: LinkConfig, tlog: TlogWriter | None = None,
-                 clock: Callable[[], float] = time.monotonic,
-                 wall_clock: Callable[[], float] = time.time) -> None:
+                 clock: Clock | None = None) -> None:
         self.cfg, self.tlog = cfg, tlog
-        self.clock, self.wall_clock = clock, wall_clock
+        self.clock = clock = clock or wall_clock()
+        self.wall_clock = clock.unix
         key = _signing_key(cfg)
         reader = FrameReader({cfg.target_system}, key)
         self.stats = LinkStats(rejected=reader.rejected)
-        self.inbox = Inbox(reader, self.stats, tlog, clock, wall_clock)
+        self.inbox = Inbox(reader, self.stats, tlog, clock, clock.unix)
         self.port = open_port(cfg, self.inbox, self.stats, clock)
         self.mav: mavlink.MAVLink = self.port.conn.mav
         if key is not None:
-            enable_signing(self.mav, key)
+            enable_signing(self.mav, key, clock.unix())
+        clock.watch_input("link", lambda: self.stats.bytes_in)
+        clock.watch_output("link", lambda: self.stats.bytes_out)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._heartbeat: asyncio.Task | None = None
 
@@ -128,4 +131,4 @@ class MavlinkLink:
         period = 1.0 / self.cfg.heartbeat_hz
         while True:
             self.send_heartbeat()
-            await asyncio.sleep(period)
+            await self.clock.sleep(period)

@@ -12,7 +12,6 @@ from __future__ import annotations
 import binascii
 import hashlib
 import hmac
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,15 +51,16 @@ def signing_time(wall_s: float) -> int:
     return int((max(wall_s, _EPOCH_2015) - _EPOCH_2015) * _TICKS_PER_S)
 
 
-def enable_signing(mav: Any, key: bytes, link_id: int = 0) -> None:
-    """Sign everything ``mav`` (a pymavlink MAVLink object) sends, stamped from wall time now on
-    (call :func:`stamp_outgoing` before each frame to keep the stamps on wall time), and make
-    pymavlink's own parser, where one is used, reject unsigned or wrongly signed frames."""
+def enable_signing(mav: Any, key: bytes, wall_s: float, link_id: int = 0) -> None:
+    """Sign everything ``mav`` (a pymavlink MAVLink object) sends, stamped from wall time
+    ``wall_s`` [s since the epoch: the caller's clock's] on (call :func:`stamp_outgoing` before
+    each frame to keep the stamps on that clock), and make pymavlink's own parser, where one is
+    used, reject unsigned or wrongly signed frames."""
     mav.signing.secret_key = key
     mav.signing.sign_outgoing = True
     mav.signing.allow_unsigned_callback = None
     mav.signing.link_id = link_id
-    mav.signing.timestamp = signing_time(time.time())
+    mav.signing.timestamp = signing_time(wall_s)
 
 
 def stamp_outgoing(mav: Any, wall_s: float) -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import asyncio
 import statistics
-import time
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -21,12 +20,13 @@ from gcs_hybrid.mavlink.link import MavlinkLink
 
 
 class TimeSync:
-    """Sends TIMESYNC requests every ``period_s`` and answers the vehicle's own requests."""
+    """Sends TIMESYNC requests every ``period_s`` [s of the link's clock] and answers the
+    vehicle's own requests; ``clock_ns`` [ns]: the link's clock unless given."""
 
     def __init__(self, link: MavlinkLink, period_s: float = 0.2, window: int = 25,
-                 clock_ns: Callable[[], int] = time.monotonic_ns) -> None:
+                 clock_ns: Callable[[], int] | None = None) -> None:
         self.link, self.period_s = link, period_s
-        self.clock_ns = clock_ns
+        self.clock_ns = clock_ns or (lambda: round(link.clock() * 1e9))
         self._samples: deque[tuple[float, float]] = deque(maxlen=window)  # (rtt_s, offset_s)
         self._rtt_s: float | None = None
         self._min_rtt_s: float | None = None
@@ -47,7 +47,7 @@ class TimeSync:
     async def _requests(self) -> None:
         while True:
             self.request()
-            await asyncio.sleep(self.period_s)
+            await self.link.clock.sleep(self.period_s)
 
     def request(self) -> int:
         """Send one request now; its ts1 [ns], which only an answer may echo."""
@@ -97,6 +97,6 @@ class TimeSync:
         return self._offset_s
 
     def vehicle_to_local(self, t_vehicle_s: float) -> float | None:
-        """A vehicle time [s] on the local clock (time.monotonic seconds), or None before sync."""
+        """A vehicle time [s] on the local clock (the link's), or None before sync."""
         off = self.offset_s
         return None if off is None else t_vehicle_s - off

@@ -3,7 +3,8 @@
 Every source converts the pose once from its configured convention to NED/FRD
 (:mod:`gcs_hybrid.mocap.frames`), runs the sanity gate (:mod:`gcs_hybrid.mocap.gate`) and keeps
 :class:`MocapStats`. Times are on the ground station's clock, an injectable callable returning
-seconds (default ``time.monotonic``).
+seconds (default the host's monotonic clock; a flight's :class:`gcs_hybrid.clock.Clock`, which
+also counts the source's bytes for the lockstep).
 
 :class:`MavlinkMocapSource` reads ATT_POS_MOCAP and ODOMETRY (MAVLink 2 or 1) from a UDP
 endpoint through asyncio's datagram endpoint (no threads). :class:`PosePipeline` is the part
@@ -16,13 +17,14 @@ import asyncio
 import collections
 import ipaddress
 import socket
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import Clock as FlightClock
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import LinkConfig, MocapInputConfig
 from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES
@@ -222,7 +224,7 @@ class MavlinkMocapSource:
     """
 
     def __init__(self, cfg: MocapInputConfig, vehicle_to_local: VehicleToLocal | None = None,
-                 clock: Clock = time.monotonic, *,
+                 clock: Clock = wall.monotonic, *,
                  link_target: int = LinkConfig.target_system) -> None:
         self.cfg = cfg
         endpoint = cfg.endpoint()
@@ -235,6 +237,8 @@ class MavlinkMocapSource:
         self._pipeline = PosePipeline(cfg)
         self._queue = _FrameQueue(self._pipeline)
         self._transport: asyncio.DatagramTransport | None = None
+        #: Bytes of every datagram read (from any sender): the lockstep's ``mocap`` channel.
+        self.bytes_in = 0
 
     async def start(self) -> None:
         """Bind the UDP endpoint (once); MocapSourceError if it cannot be bound."""
@@ -251,6 +255,8 @@ class MavlinkMocapSource:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self._transport = transport
         self._port = transport.get_extra_info("sockname")[1]
+        if isinstance(self._clock, FlightClock):
+            self._clock.watch_input("mocap", lambda: self.bytes_in)
 
     @property
     def port(self) -> int:
@@ -284,6 +290,7 @@ class MavlinkMocapSource:
         return await self._queue.get()
 
     def _on_datagram(self, data: bytes, addr: tuple) -> None:
+        self.bytes_in += len(data)
         if addr[0] not in self._hosts:
             self._pipeline.reject("other_source")
             return

@@ -20,11 +20,11 @@ import asyncio
 import importlib.util
 import json
 import sys
-import time
 from collections.abc import Mapping
 
 import numpy as np
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import MocapInputConfig
 from gcs_hybrid.mocap.mavlink_source import (
     Clock,
@@ -43,7 +43,7 @@ class MotionCaptureSource:
     ``"name(x,y,z,qw,qx,qy,qz)"`` and ``frequency`` [Hz]); ``hostname`` comes from ``cfg``.
     """
 
-    def __init__(self, cfg: MocapInputConfig, clock: Clock = time.monotonic,
+    def __init__(self, cfg: MocapInputConfig, clock: Clock = wall.monotonic,
                  options: Mapping[str, str] | None = None) -> None:
         self.cfg = cfg
         self._clock = clock

@@ -12,7 +12,6 @@ downlink is counted from the first HEARTBEAT to the end.
 
 from __future__ import annotations
 
-import asyncio
 from collections import Counter
 from typing import Any
 
@@ -108,7 +107,7 @@ class Observer:
                     self._complete()
                     or now - self._t_heard >= self.window_s + cfg.flight.preflight_wait_s):
                 return
-            await asyncio.sleep(TICK_S)
+            await self.ctx.clock.sleep(TICK_S)
 
     def _complete(self) -> bool:
         """Whether every stream the checks judge has shown enough."""

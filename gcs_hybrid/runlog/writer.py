@@ -3,7 +3,7 @@ or what a SIGKILL leaves, holds every row but those of the last period.
 
 A :class:`PeriodicWriter` flushes once ``flush_s`` has passed since its last flush, checked on
 each write and on :meth:`PeriodicWriter.poll`, and on close. Time is the caller's ``clock``
-(the ground station's ``time.monotonic``, the plant's vehicle time): no hidden clock. Whoever
+(the ground station's clock, the plant's vehicle time): no hidden clock. Whoever
 runs the loop polls: a row written and then no other is on disk within ``flush_s`` plus one
 period of the loop that polls.
 """

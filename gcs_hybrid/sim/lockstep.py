@@ -16,13 +16,13 @@ each flight on its own schedule: flight i is ``simulate(cfgs[i])``, to round-off
 from __future__ import annotations
 
 import multiprocessing
-import time
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from gcs_hybrid.clock.wall import Stopwatch
 from gcs_hybrid.config import Config
 from gcs_hybrid.control.factory import make_batch_controller, make_controller
 from gcs_hybrid.estimation.actuator_model import (
@@ -76,7 +76,7 @@ def _tick_times(rate_hz: float, duration: float) -> np.ndarray:
 
 def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
     """Run the configured scenario for ``sim.duration_s`` seconds of simulated time."""
-    wall0 = time.perf_counter()
+    watch = Stopwatch()
     plant = make_plant(cfg.vehicle, cfg.plant)
     x0 = plant.state
     ref = ref or reference_from_config(cfg, start_position=x0.p)
@@ -134,7 +134,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
     stats = mocap.stats
     events.append({"t": float(ticks[-1]), "event": "phase", "phase": "end"})
     return SimResult(cfg, table[:row], events, ctrl.state.jumps, stats.captured, stats.dropped,
-                     time.perf_counter() - wall0)
+                     watch.elapsed())
 
 
 def _controller_view(cfg: Config, state: PlantState, frame: MocapFrame | None,
@@ -266,7 +266,7 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int
     (:func:`gcs_hybrid.runlog.summary.converged_now`, true state) for that long, for convergence
     studies (its summary then covers the flight until then).
     """
-    wall0 = time.perf_counter()
+    watch = Stopwatch()
     if not cfgs:
         raise ValueError("cfgs: expected at least one config")
     for name in BATCH_KEYS:
@@ -281,7 +281,7 @@ def simulate_batch(cfgs: Sequence[Config], *, tables: bool = False, workers: int
             done = pool.starmap(_fly_batch, [([cfgs[i] for i in p], tables, stop_converged_s)
                                              for p in parts])
         flights = [f for part in done for f in part]
-    wall = (time.perf_counter() - wall0) / len(cfgs)
+    wall = (watch.elapsed()) / len(cfgs)
     for cfg, flight in zip(cfgs, flights, strict=True):
         flight.summary.update({"wall_s": wall, "realtime_factor": cfg.sim.duration_s / wall})
     return flights

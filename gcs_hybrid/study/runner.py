@@ -11,7 +11,6 @@ not flown: its row says ``feasible`` false.
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import Config, config_from_dict
 from gcs_hybrid.reference.feasibility import check_feasibility
 from gcs_hybrid.reference.trajectory import reference_from_config
@@ -124,7 +124,7 @@ class SweepRun:
 
 def run_sweep(spec: SweepSpec, out: Path, execute: Executor, limit: int | None = None,
               progress: Callable[[Progress], None] = lambda p: None,
-              clock: Callable[[], float] = time.monotonic) -> SweepRun:
+              clock: Callable[[], float] = wall.monotonic) -> SweepRun:
     """Fly the first ``limit`` flights of the sweep (all without it) into ``out``, the chunks
     not done yet through ``execute``; write results.csv and summary.json; return the summary.
     ``progress`` is called after each chunk, ``clock`` [s] times the run."""

@@ -1,0 +1,86 @@
+"""The ground station's clock: what its flight runtime reads time from and waits on.
+
+``clock()`` is now [s]; ``await clock.sleep(dt)`` waits ``dt`` seconds of that time. Both go
+through the running asyncio loop, whose ``time()`` is the clock: in a real flight the host's
+monotonic clock (asyncio's own), in simulated time the vehicle's time, advanced by the vehicle
+over the lockstep channel (:class:`~gcs_hybrid.clock.station_loop.StationLoop`). So a
+timeout (``asyncio.timeout``, ``wait_for``) waits in the same time as the clock reads, and the
+same flight code runs on either.
+
+``unix(t)`` is the Unix time [s] of clock time ``t``, for log stamps and signed frames: the
+host's in a real flight, a fixed epoch plus the vehicle's time in simulated time (the same every
+run, so a simulated run's logs are the same every run).
+
+A flight's inputs and outputs are counted for the lockstep (``watch_input``, ``watch_output``:
+bytes read or written so far on a named channel); on the wall clock these do nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+from typing import Protocol
+
+from gcs_hybrid.clock import wall
+
+#: The Unix time of simulated time 0 [s]: 2026-01-01T00:00:00Z (any fixed value would do).
+SIM_EPOCH_UNIX_S = 1767225600.0
+
+
+class Channels(Protocol):
+    """Where a simulated clock's loop counts what its flight reads and writes."""
+
+    def watch_input(self, name: str, count: Callable[[], int]) -> None: ...
+
+    def watch_output(self, name: str, count: Callable[[], int]) -> None: ...
+
+
+class Clock:
+    """Now [s] (``clock()``), waits in that time, and Unix stamps; see the module."""
+
+    def __init__(self, now: Callable[[], float], unix_offset_s: float,
+                 channels: Channels | None = None) -> None:
+        self.now = now
+        self._unix_offset_s = unix_offset_s
+        self._channels = channels
+
+    @property
+    def simulated(self) -> bool:
+        """Whether this is the vehicle's simulated time (else the host's monotonic clock)."""
+        return self._channels is not None
+
+    def __call__(self) -> float:
+        return self.now()
+
+    def unix(self, t: float | None = None) -> float:
+        """The Unix time [s] of clock time ``t`` (now if None)."""
+        return self._unix_offset_s + (self.now() if t is None else t)
+
+    async def sleep(self, seconds: float) -> None:
+        """Wait ``seconds`` [s] of this clock (the running loop's time is this clock's)."""
+        await asyncio.sleep(seconds)
+
+    async def sleep_until(self, t: float) -> None:
+        """Wait until clock time ``t`` [s] (at once if it has passed)."""
+        await asyncio.sleep(max(0.0, t - self.now()))
+
+    def watch_input(self, name: str, count: Callable[[], int]) -> None:
+        """``count()``: the bytes read so far on channel ``name`` (lockstep; else nothing)."""
+        if self._channels is not None:
+            self._channels.watch_input(name, count)
+
+    def watch_output(self, name: str, count: Callable[[], int]) -> None:
+        """``count()``: the bytes written so far on channel ``name`` (lockstep; else nothing)."""
+        if self._channels is not None:
+            self._channels.watch_output(name, count)
+
+
+def wall_clock() -> Clock:
+    """The host's monotonic clock (asyncio's default loop time), for real flights."""
+    return Clock(wall.monotonic, wall.realtime_minus_monotonic())
+
+
+def sim_clock(now: Callable[[], float], channels: Channels) -> Clock:
+    """The vehicle's simulated time ``now()`` (a :class:`StationLoop`'s ``time``), its Unix
+    time from :data:`SIM_EPOCH_UNIX_S`, its channels counted on ``channels``."""
+    return Clock(now, SIM_EPOCH_UNIX_S, channels)
