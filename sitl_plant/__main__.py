@@ -20,9 +20,9 @@ import signal
 import socket
 import sys
 from collections.abc import Sequence
-from datetime import UTC, datetime
 from pathlib import Path
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.wire import Wire
 from gcs_hybrid.config import Config, config_from_dict, load_config, parse_overrides
 from gcs_hybrid.errors import GcsError
@@ -79,7 +79,7 @@ def _config(args: argparse.Namespace) -> Config:
 
 def _run(args: argparse.Namespace) -> int:
     cfg = _config(args)
-    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+    stamp = wall.utc_stamp()
     log_dir = Path(args.log_dir or Path(cfg.sim.logs_dir) / f"sitl-plant-{stamp}")
     stop: list[str] = []
 

@@ -78,6 +78,7 @@ class LockstepLoop:
 
     def __init__(self, rate_hz: float, wire: Wire, channels: Channels,
                  watchdog_s: float = WATCHDOG_S) -> None:
+        self.rate_hz = rate_hz
         self.period_s = 1.0 / rate_hz
         self.wire: Wire | None = wire
         self.channels = channels
@@ -118,7 +119,7 @@ class LockstepLoop:
         try:
             self._sync(on_input, inputs, stop)
             while not stop():
-                t_step = k * self.period_s
+                t_step = k / self.rate_hz
                 if self.wire is not None and self._wake < t_step:
                     self._t = max(self._t, self._wake)
                     self._sync(on_input, inputs, stop)

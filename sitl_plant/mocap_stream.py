@@ -74,8 +74,9 @@ class MocapStream:
                 self._pending.append(frame)
 
     def due(self, t: float) -> list[MocapFrame]:
-        """Frames whose t_available is <= ``t``, oldest first."""
+        """Frames whose t_available is <= ``t`` (to the grid's round-off: a frame due at a step's
+        time goes out at that step, not one step later), oldest first."""
         out = []
-        while self._pending and self._pending[0].t_available <= t:
+        while self._pending and self._pending[0].t_available <= t + _GRID_TOL:
             out.append(self._pending.popleft())
         return out

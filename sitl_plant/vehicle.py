@@ -123,7 +123,7 @@ class SitlVehicle:
 
     def step(self, k: int) -> None:
         """Physics step k: advance to t_k and run everything due then."""
-        t = k * self._dt
+        t = k / self.cfg.plant.physics_rate_hz  # the grid's time, correctly rounded
         state = self.physics.advance(t)
         self.link.poll(t, self._handle, max_datagrams=8)  # what arrived by t (read late if need be)
         on_floor = touching(state)  # the throttle (a thrust-map lookup) matters only there
@@ -152,11 +152,17 @@ class SitlVehicle:
                     self._write_row()
 
     def on_input(self) -> None:
-        """Datagrams are readable: handle them now (vehicle time)."""
+        """Datagrams are readable: handle them now (vehicle time). In simulated time, input
+        answering the step just taken (the station's reply at that step's time) takes effect
+        from that step on, as a setpoint arriving by a step's time does in real time: the
+        command is chosen again (PX4's lockstep: the actuator reply to a sensor frame drives
+        the step that follows it)."""
         t = self.loop.now()
-        self.link.poll(t, self._handle, max_datagrams=8)  # a few at a time: steps stay on time
+        handled = self.link.poll(t, self._handle, max_datagrams=8)  # a few at a time
         self.link.flush(t)
         self.ports.mocap_sock.receive(64)  # udpin mocap: learn the peer; its input is not used
+        if handled and self.simulated and t == self.physics.state.t:
+            self.physics.select_command(t, self.px4)
 
     def _handle(self, t: float, msg: mavlink.MAVLink_message) -> str | None:
         response = self.handler.handle(t, msg, self._snapshot())

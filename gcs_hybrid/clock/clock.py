@@ -12,7 +12,8 @@ host's in a real flight, a fixed epoch plus the vehicle's time in simulated time
 run, so a simulated run's logs are the same every run).
 
 A flight's inputs and outputs are counted for the lockstep (``watch_input``, ``watch_output``:
-bytes read or written so far on a named channel); on the wall clock these do nothing.
+bytes read or written so far on a named channel, and where an input is read from); on the wall
+clock these do nothing.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ SIM_EPOCH_UNIX_S = 1767225600.0
 class Channels(Protocol):
     """Where a simulated clock's loop counts what its flight reads and writes."""
 
-    def watch_input(self, name: str, count: Callable[[], int]) -> None: ...
+    def watch_input(self, name: str, count: Callable[[], int], fd: int,
+                    datagram: bool) -> None: ...
 
     def watch_output(self, name: str, count: Callable[[], int]) -> None: ...
 
@@ -64,10 +66,11 @@ class Clock:
         """Wait until clock time ``t`` [s] (at once if it has passed)."""
         await asyncio.sleep(max(0.0, t - self.now()))
 
-    def watch_input(self, name: str, count: Callable[[], int]) -> None:
-        """``count()``: the bytes read so far on channel ``name`` (lockstep; else nothing)."""
+    def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
+        """``count()``: the bytes read so far on channel ``name``, from the file descriptor
+        ``fd`` (a UDP socket if ``datagram``, else a byte stream) (lockstep; else nothing)."""
         if self._channels is not None:
-            self._channels.watch_input(name, count)
+            self._channels.watch_input(name, count, fd, datagram)
 
     def watch_output(self, name: str, count: Callable[[], int]) -> None:
         """``count()``: the bytes written so far on channel ``name`` (lockstep; else nothing)."""

@@ -9,8 +9,13 @@ and sleep of the flight runtime is then in vehicle time, because asyncio's are.
 While waiting for a TICK the loop watches only the lockstep connection and its own wake-up pipe
 (a signal, the operator's Ctrl-C, is handled at once): the datagrams the vehicle sends for its
 next time wait in the kernel until that TICK, and are then read in the order they arrived.
-A TICK names how many bytes the vehicle wrote on each channel; the loop reads them all before it
-counts itself done, so nothing the vehicle sent at ``t`` is left unread at ``t``.
+A TICK names how many bytes the vehicle wrote on each channel. Before the loop acts on any of
+them (or runs a timer due at ``t``) it waits until they are all in the kernel
+(:mod:`gcs_hybrid.clock.queued`: loopback datagrams are not delivered the instant they are sent,
+nor two sockets' in the order sent); it then hands the channels' sockets to asyncio in the order
+the channels were watched, and counts itself done only once it has read them all. So nothing the
+vehicle sent at ``t`` is left unread at ``t``, and the same input is read in the same order every
+run.
 
 A wall-clock watchdog (``watchdog_s``) only detects a deadlock: a vehicle that neither ticks nor
 closes the channel for that long. It and a vehicle that closes the channel end the lockstep
@@ -23,28 +28,48 @@ from __future__ import annotations
 
 import asyncio
 import selectors
+import socket
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from gcs_hybrid.clock import wall
+from gcs_hybrid.clock.queued import datagram_bytes, stream_bytes
 from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, Step, Wire
 
 #: The longest wall-clock wait for the vehicle before the lockstep is declared dead [s]: a busy
 #: 2-core machine stalls a process for a second or two, never for this long.
 WATCHDOG_S = 60.0
+#: The wait between two looks at the kernel's queues for the bytes of a TICK [s, wall].
+_ARRIVAL_POLL_S = 20e-6
 
 
 @dataclass
 class _Counted:
-    """A channel watched from some moment on: its counter and both sides' counts then."""
+    """A channel watched from some moment on: its counter and both sides' counts then, and
+    (an input's) the descriptor it is read from."""
 
     count: Callable[[], int]
     own_at_start: int
     peer_at_start: int
+    fd: int = -1
+    datagram: bool = False
+    sock: socket.socket | None = field(default=None, repr=False)
 
     def since_start(self) -> int:
         return self.count() - self.own_at_start
+
+    def missing(self, expected: int) -> int:
+        """Bytes of ``expected`` (the peer's count) not read yet."""
+        return expected - self.peer_at_start - self.since_start()
+
+    def waiting(self, at_least: int) -> int:
+        """Bytes waiting in the kernel (counted up to ``at_least``)."""
+        if not self.datagram:
+            return stream_bytes(self.fd)
+        if self.sock is None:  # a duplicate of the descriptor, for the peeks
+            self.sock = socket.fromfd(self.fd, socket.AF_INET, socket.SOCK_DGRAM)
+        return datagram_bytes(self.sock, at_least)
 
 
 class _Sync:
@@ -59,21 +84,55 @@ class _Sync:
         self.expected = dict.fromkeys(hello.out, 0)
         self.inputs: dict[str, _Counted] = {}
         self.outputs: dict[str, _Counted] = {}
-        self.done_sent = False
+        #: The order input descriptors are handed to asyncio in: the order they were watched.
+        self.rank: dict[int, int] = {}
+        #: Whether the DONE for the present time went out (the first TICK is awaited first).
+        self.done_sent = True
 
-    def watch_input(self, name: str, count: Callable[[], int]) -> None:
-        self.inputs[name] = _Counted(count, count(), self.expected.get(name, 0))
+    def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
+        old = self.inputs.pop(name, None)
+        if old is not None and old.sock is not None:
+            old.sock.close()
+        self.inputs[name] = _Counted(count, count(), self.expected.get(name, 0), fd, datagram)
+        self.rank = {ch.fd: i for i, ch in enumerate(self.inputs.values())}
 
     def watch_output(self, name: str, count: Callable[[], int]) -> None:
         previous = self.outputs.get(name)
         reported = 0 if previous is None else previous.peer_at_start + previous.since_start()
         self.outputs[name] = _Counted(count, count(), reported)
 
+    def close(self) -> None:
+        self.wire.close()
+        for ch in self.inputs.values():
+            if ch.sock is not None:
+                ch.sock.close()
+
     def inputs_complete(self) -> bool:
+        """Whether every byte the last TICK named has been read."""
+        return all(ch.missing(self.expected[name]) <= 0 for name, ch in self.inputs.items()
+                   if name in self.expected)
+
+    def inputs_arrived(self) -> bool:
+        """Whether every byte the last TICK named is read or waiting in the kernel."""
         for name, ch in self.inputs.items():
-            if name in self.expected and ch.since_start() < self.expected[name] - ch.peer_at_start:
+            missing = ch.missing(self.expected.get(name, 0))
+            if missing > 0 and ch.waiting(missing) < missing:
                 return False
         return True
+
+    def await_arrival(self) -> None:
+        """Block until :meth:`inputs_arrived` (LockstepError after the watchdog)."""
+        watch = wall.Stopwatch()
+        while not self.inputs_arrived():
+            if watch.elapsed() >= self.watchdog_s:
+                raise LockstepError(f"lockstep: at t = {self.t:.6f} s the vehicle's bytes did "
+                                    f"not arrive within {self.watchdog_s:g} s")
+            wall.blocking_sleep(_ARRIVAL_POLL_S)
+
+    def in_order(self, events: list) -> list:
+        """``events`` with the watched inputs first, in the order they were watched."""
+        last = len(self.rank)
+        return sorted(events, key=lambda ev: self.rank.get(ev[0].fd, last))
 
     def output_counts(self) -> tuple[int, ...]:
         out = []
@@ -85,15 +144,9 @@ class _Sync:
     def select(self, inner: selectors.BaseSelector, timeout: float | None) -> list:
         """asyncio's wait: at once with ``timeout`` 0; else the lockstep's (module doc)."""
         if timeout == 0:
-            return inner.select(0)
-        watch = wall.Stopwatch()
-        while not self.inputs_complete():
-            events = inner.select(self.watchdog_s)
-            if events:
-                return events
-            if watch.elapsed() >= self.watchdog_s:
-                raise LockstepError(f"lockstep: at t = {self.t:.6f} s the vehicle's bytes did "
-                                    f"not arrive within {self.watchdog_s:g} s")
+            return self.in_order(inner.select(0))
+        if not self.inputs_complete():  # all in the kernel (await_arrival): read on
+            return self.in_order(inner.select(self.watchdog_s))
         if not self.done_sent:
             wake = NEVER if timeout is None else self.t + timeout
             self.wire.send(Step(DONE, wake, self.output_counts()).encode())
@@ -105,7 +158,8 @@ class _Sync:
             self.expected = dict(zip(self.hello.out, step.counts, strict=True))
             self.done_sent = False
             self.ticks += 1
-            return inner.select(0)
+            self.await_arrival()
+            return self.in_order(inner.select(0))
         if readable:  # the loop's own wake-up pipe (a signal): handled at the present time
             return [ev for ev in inner.select(0) if ev[0].fd == self.wakeup_fd]
         raise LockstepError(f"lockstep: no TICK from the vehicle for {self.watchdog_s:g} s of "
@@ -133,7 +187,7 @@ class _LockstepSelector(selectors.BaseSelector):
         self.failure = reason
         self._since_failure = wall.Stopwatch()
         if self.sync is not None:
-            self.sync.wire.close()
+            self.sync.close()
         self.sync = None
         print(f"gcs-hybrid: {reason}; the flight goes on at the wall clock's rate",
               file=sys.stderr, flush=True)
@@ -163,7 +217,7 @@ class _LockstepSelector(selectors.BaseSelector):
 
     def close(self) -> None:
         if self.sync is not None:
-            self.sync.wire.close()
+            self.sync.close()
         self._inner.close()
 
 
@@ -174,7 +228,7 @@ class StationLoop(asyncio.SelectorEventLoop):
     def __init__(self) -> None:
         self._lockstep = _LockstepSelector()
         super().__init__(self._lockstep)
-        self._pending_inputs: list[tuple[str, Callable[[], int]]] = []
+        self._pending_inputs: list[tuple[str, Callable[[], int], int, bool]] = []
         self._pending_outputs: list[tuple[str, Callable[[], int]]] = []
 
     def time(self) -> float:
@@ -183,8 +237,8 @@ class StationLoop(asyncio.SelectorEventLoop):
     def attach(self, wire: Wire, hello: Hello, watchdog_s: float = WATCHDOG_S) -> None:
         """From now on the vehicle behind ``wire`` (its HELLO read) sets the time."""
         sync = _Sync(wire, hello, self._ssock.fileno(), watchdog_s)  # asyncio's wake-up pipe
-        for name, count in self._pending_inputs:
-            sync.watch_input(name, count)
+        for name, count, fd, datagram in self._pending_inputs:
+            sync.watch_input(name, count, fd, datagram)
         for name, count in self._pending_outputs:
             sync.watch_output(name, count)
         self._lockstep.sync = sync
@@ -200,11 +254,11 @@ class StationLoop(asyncio.SelectorEventLoop):
         sync = self._lockstep.sync
         return 0 if sync is None else sync.ticks
 
-    def watch_input(self, name: str, count: Callable[[], int]) -> None:
+    def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
         if self._lockstep.sync is None:
-            self._pending_inputs.append((name, count))
+            self._pending_inputs.append((name, count, fd, datagram))
         else:
-            self._lockstep.sync.watch_input(name, count)
+            self._lockstep.sync.watch_input(name, count, fd, datagram)
 
     def watch_output(self, name: str, count: Callable[[], int]) -> None:
         if self._lockstep.sync is None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import select
 import time
 from collections.abc import Sequence
+from datetime import UTC, datetime
 from typing import Protocol
 
 
@@ -25,6 +26,11 @@ def monotonic() -> float:
 def unix_now() -> float:
     """The host's Unix time [s since 1970-01-01 UTC]."""
     return time.time()
+
+
+def utc_stamp(fmt: str = "%Y%m%dT%H%M%S.%fZ") -> str:
+    """Now in UTC as text (``fmt``): names of run directories, never read back as a time."""
+    return datetime.now(UTC).strftime(fmt)
 
 
 def realtime_minus_monotonic(reads: int = 3) -> float:

@@ -25,7 +25,7 @@ from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
 from gcs_hybrid.mavlink.inbox import Handler, Inbox
 from gcs_hybrid.mavlink.signing import SigningKeyError, enable_signing, read_signing_key
 from gcs_hybrid.mavlink.stats import LinkStats
-from gcs_hybrid.mavlink.transport import open_port
+from gcs_hybrid.mavlink.transport import DatagramPort, open_port
 from gcs_hybrid.runlog.tlog import TlogWriter
 
 
@@ -56,7 +56,8 @@ class MavlinkLink:
         self.mav: mavlink.MAVLink = self.port.conn.mav
         if key is not None:
             enable_signing(self.mav, key, clock.unix())
-        clock.watch_input("link", lambda: self.stats.bytes_in)
+        clock.watch_input("link", lambda: self.stats.bytes_in, self.port.conn.fd,
+                          datagram=isinstance(self.port, DatagramPort))
         clock.watch_output("link", lambda: self.stats.bytes_out)
         self._loop: asyncio.AbstractEventLoop | None = None
         self._heartbeat: asyncio.Task | None = None

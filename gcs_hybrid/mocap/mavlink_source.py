@@ -256,7 +256,7 @@ class MavlinkMocapSource:
         self._transport = transport
         self._port = transport.get_extra_info("sockname")[1]
         if isinstance(self._clock, FlightClock):
-            self._clock.watch_input("mocap", lambda: self.bytes_in)
+            self._clock.watch_input("mocap", lambda: self.bytes_in, sock.fileno(), datagram=True)
 
     @property
     def port(self) -> int:

@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from datetime import UTC, datetime
 from pathlib import Path
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.plots import write_plots
 from gcs_hybrid.review.report import format_table, to_json, write_html
@@ -43,7 +43,7 @@ def default_out_dir(runs: list[Run]) -> Path:
         return run.path / "review" if run.path.is_dir() else run.path.with_name(
             f"{run.path.stem}-review")
     parent = Path(os.path.commonpath([r.path.resolve().parent for r in runs]))
-    return parent / f"review-{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
+    return parent / f"review-{wall.utc_stamp('%Y%m%dT%H%M%SZ')}"
 
 
 def review(args: argparse.Namespace) -> int:

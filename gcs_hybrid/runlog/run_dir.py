@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import Config
 from gcs_hybrid.errors import RunDirError
 
@@ -17,7 +17,7 @@ from gcs_hybrid.errors import RunDirError
 def new_run_dir(cfg: Config, out: str | Path | None = None) -> Path:
     """``out`` if given, else ``<sim.logs_dir>/<sim.name>-<UTC time>``; created, must be empty."""
     if out is None:
-        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%S.%fZ")
+        stamp = wall.utc_stamp()
         out = Path(cfg.sim.logs_dir) / f"{cfg.sim.name}-{stamp}"
     path = Path(out)
     path.mkdir(parents=True, exist_ok=True)
