@@ -6,14 +6,13 @@ shortens the flights."""
 from __future__ import annotations
 
 import argparse
-import asyncio
 import io
 import tempfile
 from pathlib import Path
 
 from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import run_sitl
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 
@@ -24,7 +23,7 @@ def run(seconds: float = 60.0) -> list[Row]:
         cfg = load_config(SCENARIO, {"mocap.rate_hz": rate, "flight.duration_s": seconds,
                                      "flight.status_hz": 0.2})
         with tempfile.TemporaryDirectory() as tmp:
-            s = asyncio.run(fly_sitl(cfg, Path(tmp), io.StringIO()))
+            s = run_sitl(cfg, Path(tmp), io.StringIO(), realtime=True)
         tag = f"mocap {rate:g} Hz, {seconds:g} s flight"
         rows += [(f"{tag}: latency p50", s["latency_p50_ms"], "ms", "<= 1"),
                  (f"{tag}: latency p99", s["latency_p99_ms"], "ms", "<= 2"),

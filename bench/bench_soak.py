@@ -13,7 +13,6 @@ minute's RMS error and delay, so that growth of memory, latency or error shows a
 from __future__ import annotations
 
 import argparse
-import asyncio
 import io
 import os
 import tempfile
@@ -24,7 +23,7 @@ import numpy as np
 
 from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
-from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.runlog.schema import CONTROL
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
@@ -114,7 +113,7 @@ def run(minutes: float = 30.0) -> list[Row]:
     with tempfile.TemporaryDirectory() as tmp:
         sampler.start()
         try:
-            asyncio.run(fly_sitl(cfg, Path(tmp), io.StringIO()))
+            run_sitl(cfg, Path(tmp), io.StringIO(), realtime=True)
         finally:
             sampler.stop()
         table = np.loadtxt(Path(tmp) / "control.csv", delimiter=",", skiprows=1, ndmin=2)

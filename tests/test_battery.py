@@ -221,6 +221,10 @@ LOW_BATTERY = {"plant.battery.capacity_mah": 150.0, "plant.battery.charge": 0.06
 #: From the first SYS_STATUS below the limit (sent) to the failsafe [s]: LOW_BATTERY_S plus the
 #: report's way to the ground station and a loop period (20 ms) at most; measured 2-6 ms.
 FAILSAFE_LATE_S = 0.1
+#: The resolution of that measurement [s]: the vehicle's tlog is mapped to run time through
+#: time_boot_ms fields (whole milliseconds); in simulated time the failsafe follows the report by
+#: LOW_BATTERY_S exactly, which the mapping reads to within this.
+MAPPING_RESOLUTION_S = 1e-3
 #: Largest tracking error over the hover [m]: measured 1.4-3.6 cm in 7 flights; about twice.
 HOVER_ERR_M = 0.08
 
@@ -272,7 +276,7 @@ def test_a_battery_running_low_in_the_hover_lands_the_vehicle_under_control(tmp_
     # 3.3 V in hover (4.8 %) less at most a report period's 0.35 %.
     assert 1.0 <= first_low - track <= LOW_BATTERY["flight.duration_s"] - LOW_BATTERY_S - 1.0
     assert fields["battery_remaining"][low] in (4, 5)
-    assert LOW_BATTERY_S <= late <= LOW_BATTERY_S + FAILSAFE_LATE_S
+    assert LOW_BATTERY_S - MAPPING_RESOLUTION_S <= late <= LOW_BATTERY_S + FAILSAFE_LATE_S
     assert 0.0 <= land - fs[0]["t"] < 0.05
     assert err < HOVER_ERR_M
     assert fields["battery_remaining"][-1] >= 1  # landed with charge left

@@ -6,7 +6,6 @@ takeoff blend, the circle of eq. (57), landing, disarm.
 
 from __future__ import annotations
 
-import asyncio
 import io
 import json
 import os
@@ -24,7 +23,7 @@ import pytest
 from gcs_hybrid.config import Config, load_config
 from gcs_hybrid.errors import NoGoError
 from gcs_hybrid.flight.flight import flight_config
-from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.runlog.summary import table_summary
 from gcs_hybrid.sim.lockstep import simulate
@@ -49,7 +48,7 @@ def _cfg(**overrides) -> Config:
 def _fly(cfg: Config, run_dir: Path) -> tuple[dict, str]:
     run_dir.mkdir()
     out = io.StringIO()
-    summary = asyncio.run(fly_sitl(cfg, run_dir, out))
+    summary = run_sitl(cfg, run_dir, out)
     return summary, out.getvalue()
 
 
@@ -222,7 +221,7 @@ def test_leaving_the_geofence_lands_the_vehicle_where_it_is(tmp_path):
                   "trajectory.landing_s": LANDING_S})
     (tmp_path / "run").mkdir()
     out = io.StringIO()
-    summary = asyncio.run(fly_sitl(cfg, tmp_path / "run", out, force=True))
+    summary = run_sitl(cfg, tmp_path / "run", out, force=True)
     out = out.getvalue()
     events = _events(tmp_path / "run")
     names = [e["event"] for e in events]

@@ -5,7 +5,6 @@ point and is handed to the vehicle's own LAND. Short hops: 9-17 s of wall time e
 
 from __future__ import annotations
 
-import asyncio
 import io
 import json
 from pathlib import Path
@@ -14,7 +13,7 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.flight.touchdown import LANDING_OVERTIME_S
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
@@ -32,7 +31,7 @@ PIVOT_M = 0.08
 def _fly(cfg, run: Path, force: bool = False) -> tuple[dict, str]:
     run.mkdir()
     out = io.StringIO()
-    summary = asyncio.run(fly_sitl(cfg, run, out, force=force))
+    summary = run_sitl(cfg, run, out, force=force)
     return summary, out.getvalue()
 
 

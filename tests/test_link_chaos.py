@@ -11,7 +11,6 @@ Vehicle times of the outages are chosen from the schedule of a flight: armed at 
 
 from __future__ import annotations
 
-import asyncio
 import io
 import json
 import math
@@ -27,7 +26,7 @@ import pytest
 from gcs_hybrid.cli import main
 from gcs_hybrid.config import load_config
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE
-from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
 from sitl_plant.mavlink_io import DelayLine
@@ -82,7 +81,7 @@ def _fly(run: Path, force: bool = False, **overrides) -> tuple[dict, str, float]
     run.mkdir()
     out = io.StringIO()
     t0 = time.monotonic()
-    summary = asyncio.run(fly_sitl(_cfg(**overrides), run, out, force=force))
+    summary = run_sitl(_cfg(**overrides), run, out, force=force)
     wall = time.monotonic() - t0
     print(f"{run.name}: {wall:.1f} s wall")
     return summary, out.getvalue(), wall

@@ -11,7 +11,6 @@ One flight (a module fixture, 13 s of trajectory: ~29 s of wall time) and one re
 
 from __future__ import annotations
 
-import asyncio
 import io
 import json
 import re
@@ -26,7 +25,7 @@ from pymavlink import mavutil
 
 from gcs_hybrid.config import load_config
 from gcs_hybrid.errors import NoGoError
-from gcs_hybrid.flight.sitl import fly_sitl
+from gcs_hybrid.flight.sitl import run_sitl
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
 pytestmark = pytest.mark.xdist_group("realtime-b")
@@ -74,7 +73,7 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> dict:
                                  "trajectory.landing_s": 2.5})  # the landing is not under test
     out = io.StringIO()
     start = time.monotonic()
-    summary = asyncio.run(fly_sitl(cfg, run, out))
+    summary = run_sitl(cfg, run, out)
     wall = time.monotonic() - start
     print(f"radio flight: {wall:.1f} s of wall time")
     events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]

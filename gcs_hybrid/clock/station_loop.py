@@ -17,11 +17,14 @@ the channels were watched, and counts itself done only once it has read them all
 vehicle sent at ``t`` is left unread at ``t``, and the same input is read in the same order every
 run.
 
+A vehicle that closes the channel (its process ended: it exits by itself once landed after its
+own failsafe, or it was killed) leaves the station free-running: its time jumps from timer to
+timer, as the vehicle's does when its station is gone, so the flight's own failsafes (the vehicle
+silent) end it, the same every run (:attr:`StationLoop.ended` says when and why).
 A wall-clock watchdog (``watchdog_s``) only detects a deadlock: a vehicle that neither ticks nor
-closes the channel for that long. It and a vehicle that closes the channel end the lockstep
-loudly (:attr:`StationLoop.failure`, a line on stderr): from then on the loop's time runs on at
-the wall clock's rate from where it stood, so the flight's own failsafes (the vehicle silent) end
-it and its logs are written; its caller then reports the failure.
+closes the channel for that long. It, and a channel that breaks, end the lockstep loudly
+(:attr:`StationLoop.failure`, a line on stderr); the station then free-runs likewise, its logs
+are written, and its caller reports the failure.
 """
 
 from __future__ import annotations
@@ -35,7 +38,16 @@ from dataclasses import dataclass, field
 
 from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.queued import datagram_bytes, stream_bytes
-from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, Step, Wire
+from gcs_hybrid.clock.wire import (
+    DONE,
+    NEVER,
+    TICK,
+    Hello,
+    LockstepError,
+    PeerGoneError,
+    Step,
+    Wire,
+)
 
 #: The longest wall-clock wait for the vehicle before the lockstep is declared dead [s]: a busy
 #: 2-core machine stalls a process for a second or two, never for this long.
@@ -172,25 +184,28 @@ class _LockstepSelector(selectors.BaseSelector):
     def __init__(self) -> None:
         self._inner = selectors.DefaultSelector()
         self.sync: _Sync | None = None
+        #: Why the lockstep broke (a deadlock, a broken channel), else None.
         self.failure: str | None = None
-        self._t_failed = 0.0
-        self._since_failure: wall.Stopwatch | None = None
+        #: (time [s], why) the lockstep ended before the loop did, else None.
+        self.ended: tuple[float, str] | None = None
+        self._t = 0.0  #: the time once free-running
 
     def now(self) -> float:
-        if self._since_failure is not None:
-            return self._t_failed + self._since_failure.elapsed()
-        return 0.0 if self.sync is None else self.sync.t
+        if self.sync is not None:
+            return self.sync.t
+        return self._t
 
-    def fail(self, reason: str) -> None:
-        """End the lockstep: time runs on at the wall clock's rate from now."""
-        self._t_failed = self.now()
-        self.failure = reason
-        self._since_failure = wall.Stopwatch()
+    def end(self, reason: str, failed: bool) -> None:
+        """End the lockstep: from now on the time jumps from timer to timer (free-running)."""
+        self._t = self.now()
+        self.ended = (self._t, reason)
+        if failed:
+            self.failure = reason
+            print(f"gcs-hybrid: {reason}; the station free-runs to the end of its flight",
+                  file=sys.stderr, flush=True)
         if self.sync is not None:
             self.sync.close()
         self.sync = None
-        print(f"gcs-hybrid: {reason}; the flight goes on at the wall clock's rate",
-              file=sys.stderr, flush=True)
 
     def register(self, fileobj, events, data=None):  # type: ignore[no-untyped-def]
         return self._inner.register(fileobj, events, data)
@@ -205,15 +220,23 @@ class _LockstepSelector(selectors.BaseSelector):
         return self._inner.get_map()
 
     def select(self, timeout: float | None = None) -> list:
-        if self.sync is None:
-            if self._since_failure is None and timeout != 0:
-                raise LockstepError("lockstep: the station waited before the vehicle connected")
-            return self._inner.select(timeout)
-        try:
-            return self.sync.select(self._inner, timeout)
-        except LockstepError as exc:
-            self.fail(str(exc))
+        if self.sync is not None:
+            try:
+                return self.sync.select(self._inner, timeout)
+            except PeerGoneError as exc:
+                self.end(str(exc), failed=False)
+            except LockstepError as exc:
+                self.end(str(exc), failed=True)
             return self._inner.select(0)
+        if self.ended is None and timeout != 0:
+            raise LockstepError("lockstep: the station waited before the vehicle connected")
+        events = self._inner.select(0)
+        if events or timeout == 0:
+            return events
+        if timeout is None:  # nothing to wait for but input: wait for it on the wall clock
+            return self._inner.select(None)
+        self._t += timeout
+        return []
 
     def close(self) -> None:
         if self.sync is not None:
@@ -245,8 +268,13 @@ class StationLoop(asyncio.SelectorEventLoop):
 
     @property
     def failure(self) -> str | None:
-        """Why the lockstep ended before the flight did (None: it did not)."""
+        """Why the lockstep broke before the loop ended (None: it did not)."""
         return self._lockstep.failure
+
+    @property
+    def ended(self) -> tuple[float, str] | None:
+        """(time [s], why) the lockstep ended before the loop did (None: it did not)."""
+        return self._lockstep.ended
 
     @property
     def ticks(self) -> int:

@@ -38,8 +38,12 @@ NEVER = math.inf
 
 
 class LockstepError(GcsError):
-    """The lockstep channel broke: the peer closed it, sent garbage, or went silent for longer
-    than the watchdog allows (a deadlock, never stepped over silently)."""
+    """The lockstep channel broke: the peer sent garbage, or went silent for longer than the
+    watchdog allows (a deadlock, never stepped over silently)."""
+
+
+class PeerGoneError(LockstepError):
+    """The peer closed the lockstep channel (its process ended): not a fault of the channel."""
 
 
 @dataclass(frozen=True)
@@ -84,16 +88,21 @@ class Wire:
                 chunk = self.sock.recv(n - len(buf))
             except TimeoutError:
                 raise LockstepError(f"lockstep: the peer sent half a {what} and stopped") from None
+            except ConnectionResetError:
+                raise PeerGoneError(f"lockstep: the peer closed the channel (expected a {what})"
+                                    ) from None
             except OSError as exc:
                 raise LockstepError(f"lockstep: reading a {what}: {exc}") from None
             if not chunk:
-                raise LockstepError(f"lockstep: the peer closed the channel (expected a {what})")
+                raise PeerGoneError(f"lockstep: the peer closed the channel (expected a {what})")
             buf += chunk
         return bytes(buf)
 
     def send(self, data: bytes) -> None:
         try:
             self.sock.sendall(data)
+        except (BrokenPipeError, ConnectionResetError):
+            raise PeerGoneError("lockstep: the peer closed the channel") from None
         except OSError as exc:
             raise LockstepError(f"lockstep: sending: {exc}") from None
 

@@ -184,6 +184,11 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
             print(f"sitl: the plant had exited by itself (status {proc.returncode})", file=out,
                   flush=True)
         stop_plant(proc)
-    if isinstance(loop, StationLoop) and loop.failure is not None:
-        raise LockstepError(f"{loop.failure} (the flight's logs are in {run_dir})")
+    if isinstance(loop, StationLoop):
+        if loop.failure is not None:
+            raise LockstepError(f"{loop.failure} (the flight's logs are in {run_dir})")
+        if loop.ended is not None:
+            t, why = loop.ended
+            print(f"sitl: the vehicle left the lockstep at t = {t:.3f} s ({why}); the station "
+                  f"free-ran to its end", file=out, flush=True)
     return summary
