@@ -79,13 +79,13 @@ class SitlVehicle:
         self.simulated = lockstep is not None
         self._unix0 = SIM_EPOCH_UNIX_S if self.simulated else wall.unix_now()
         self.logs = VehicleLogs(cfg, self.log_dir, self._now)
-        self.ports = VehiclePorts(cfg, self.logs.tlog, self._unix_time, self._vehicle_time,
-                                  self._host_now, arrival_stamps=not self.simulated)
+        self.ports = VehiclePorts(cfg, self.logs.tlog, self._unix_time,
+                                  lambda host_s: self.loop.to_vehicle(host_s),
+                                  lambda: self.loop.host_now(), arrival_stamps=not self.simulated)
         self.link = self.ports.link
         self.loop: RealtimeLoop | LockstepLoop = (
             RealtimeLoop(cfg.plant.physics_rate_hz) if lockstep is None
             else LockstepLoop(cfg.plant.physics_rate_hz, lockstep, self.ports.lockstep_channels()))
-        self._dt = 1.0 / cfg.plant.physics_rate_hz
         self.stop_reason: str | None = None
         self.priority = "not started"
 
@@ -97,12 +97,6 @@ class SitlVehicle:
     def _now(self) -> float:
         """Vehicle time [s]: that of the last physics step."""
         return self.physics.state.t
-
-    def _vehicle_time(self, host_s: float) -> float:
-        return self.loop.to_vehicle(host_s)
-
-    def _host_now(self) -> float:
-        return self.loop.host_now()
 
     def _snapshot(self) -> Snapshot:
         up = self.link.uplink
@@ -152,11 +146,9 @@ class SitlVehicle:
                     self._write_row()
 
     def on_input(self) -> None:
-        """Datagrams are readable: handle them now (vehicle time). In simulated time, input
-        answering the step just taken (the station's reply at that step's time) takes effect
-        from that step on, as a setpoint arriving by a step's time does in real time: the
-        command is chosen again (PX4's lockstep: the actuator reply to a sensor frame drives
-        the step that follows it)."""
+        """Datagrams are readable: handle them now (vehicle time). In simulated time, the
+        station's answer to a step drives the step that follows it (the command is chosen
+        again), as in PX4's lockstep and as input arriving by a step's time does in real time."""
         t = self.loop.now()
         handled = self.link.poll(t, self._handle, max_datagrams=8)  # a few at a time
         self.link.flush(t)

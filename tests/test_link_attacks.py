@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import Clock
 from gcs_hybrid.config import LinkConfig, LinkFaultConfig
 from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import encode_frame
@@ -81,7 +82,8 @@ def _gs_link(tmp_path: Path, clock: Callable[[], float] = time.monotonic,
     port = free_udp_port()
     cfg = LinkConfig(url=f"udpin:{LOOPBACK}:{port}", heartbeat_hz=1.0,
                      signing_key_file=str(_key_file(tmp_path)) if signed else None)
-    return MavlinkLink(cfg, TlogWriter(tmp_path / "link.tlog", clock), clock), port
+    return MavlinkLink(cfg, TlogWriter(tmp_path / "link.tlog", clock),
+                       Clock(clock, time.time() - time.monotonic())), port
 
 
 # -- the ground station -------------------------------------------------------------------------

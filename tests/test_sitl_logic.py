@@ -438,7 +438,8 @@ def test_mocap_frames_are_captured_on_the_grid_and_released_after_the_latency() 
         released += [(t, f) for f in stream.due(t)]
     captures = [f.t_capture for _, f in released]
     assert captures == pytest.approx([k / 100 for k in range(1, len(captures) + 1)])
-    assert all(t >= f.t_available and t - f.t_available < 0.003 for t, f in released)
+    # Released at the first step at or after t_available (to the grid's round-off, 1e-9 s).
+    assert all(t >= f.t_available - 1e-9 and t - f.t_available < 0.003 for t, f in released)
     assert all(f.position[0] == pytest.approx(f.t_capture) for _, f in released)
 
 

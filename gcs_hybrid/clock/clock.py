@@ -28,7 +28,7 @@ from gcs_hybrid.clock import wall
 SIM_EPOCH_UNIX_S = 1767225600.0
 
 
-class Channels(Protocol):
+class ChannelWatch(Protocol):
     """Where a simulated clock's loop counts what its flight reads and writes."""
 
     def watch_input(self, name: str, count: Callable[[], int], fd: int,
@@ -41,7 +41,7 @@ class Clock:
     """Now [s] (``clock()``), waits in that time, and Unix stamps; see the module."""
 
     def __init__(self, now: Callable[[], float], unix_offset_s: float,
-                 channels: Channels | None = None) -> None:
+                 channels: ChannelWatch | None = None) -> None:
         self.now = now
         self._unix_offset_s = unix_offset_s
         self._channels = channels
@@ -83,7 +83,7 @@ def wall_clock() -> Clock:
     return Clock(wall.monotonic, wall.realtime_minus_monotonic())
 
 
-def sim_clock(now: Callable[[], float], channels: Channels) -> Clock:
+def sim_clock(now: Callable[[], float], channels: ChannelWatch) -> Clock:
     """The vehicle's simulated time ``now()`` (a :class:`StationLoop`'s ``time``), its Unix
     time from :data:`SIM_EPOCH_UNIX_S`, its channels counted on ``channels``."""
     return Clock(now, SIM_EPOCH_UNIX_S, channels)

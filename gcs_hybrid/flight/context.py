@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from gcs_hybrid.clock import Clock
+from gcs_hybrid.clock.wall import Stopwatch
 from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.commands import Commander
 from gcs_hybrid.mavlink.link import MavlinkLink
@@ -27,7 +28,12 @@ class Context:
     def __init__(self, cfg: Config, clock: Clock, run_dir: Path, log: FlightLog,
                  out: TextIO) -> None:
         self.cfg, self.clock, self.run_dir, self.log, self.out = cfg, clock, run_dir, log, out
-        self.t_start = clock()
+        self.start()
+
+    def start(self) -> None:
+        """The run starts now: run time 0, and the wall clock's stopwatch (``wall``) from 0."""
+        self.t_start = self.clock()
+        self.wall = Stopwatch()
 
     def t(self, now: float | None = None) -> float:
         """Run time [s]: since the flight started (the time of every log line and event)."""

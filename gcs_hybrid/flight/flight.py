@@ -42,7 +42,6 @@ from typing import Any, TextIO
 import numpy as np
 
 from gcs_hybrid.clock import Clock, wall_clock
-from gcs_hybrid.clock.wall import Stopwatch
 from gcs_hybrid.config import Config
 from gcs_hybrid.errors import FlightError
 from gcs_hybrid.flight.context import Connections, Context
@@ -78,15 +77,13 @@ def flight_config(cfg: Config) -> Config:
 
 
 class Flight:
-    """One flight of one vehicle on ``clock`` (default: the host's monotonic clock). ``run()``
-    returns the summary (also written to summary.json)."""
+    """One flight of one vehicle on ``clock`` (default: the host's). ``run()`` returns the
+    summary (also written to summary.json)."""
 
     def __init__(self, cfg: Config, run_dir: Path, out: TextIO = sys.stdout,
-                 clock: Clock | None = None, *, dry_run: bool = False,
-                 force: bool = False) -> None:
+                 clock: Clock | None = None, *, dry_run: bool = False, force: bool = False) -> None:
         self.cfg = flight_config(cfg)
-        self.clock = clock = clock or wall_clock()
-        self.dry_run, self.force = dry_run, force
+        self.clock, self.dry_run, self.force = (clock := clock or wall_clock()), dry_run, force
         self.log = FlightLog(run_dir, self.cfg, CONTROL.columns, clock)
         self.ctx = Context(self.cfg, clock, run_dir, self.log, out)
         self.phases = Phases(lambda phase: self.ctx.event("phase", phase=phase))
@@ -115,8 +112,7 @@ class Flight:
             return await self._run(priority)
 
     async def _run(self, priority: str) -> dict[str, Any]:
-        self.ctx.t_start = self.clock()
-        watch = Stopwatch()
+        self.ctx.start()
         try:
             link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock)
         except LinkError:
@@ -147,10 +143,7 @@ class Flight:
             await self._arm()
             await self._fly()
             summary = self.report.summary()
-            wall_s = watch.elapsed()
-            summary.update({"checks": [c.to_dict() for c in checks], "overridden": overridden,
-                            "simulated_time": self.clock.simulated, "wall_s": wall_s,
-                            "realtime_factor": self.ctx.t() / wall_s})
+            summary.update({"checks": [c.to_dict() for c in checks], "overridden": overridden})
             return summary
         except asyncio.CancelledError:
             if self.operator.count == 0:

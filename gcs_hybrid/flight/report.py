@@ -85,7 +85,8 @@ class Report:
             "timesync_rtt_ms": (1e3 * conn.timesync.rtt_s if conn.timesync.rtt_s is not None
                                 else math.nan),
             "level": ctx.cfg.controller.level, "h0": ctx.cfg.controller.h0,
-            "wall_s": ctx.clock() - ctx.t_start,
+            "simulated_time": ctx.clock.simulated, "wall_s": (wall_s := ctx.wall.elapsed()),
+            "realtime_factor": ctx.t() / wall_s,
         })
         ending = flight_ending(self.response.failsafes, self._vehicle_at_end(),
                                self.operator.first, self.response.error)
