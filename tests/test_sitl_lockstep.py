@@ -57,7 +57,13 @@ def test_two_simulated_flights_of_one_seed_log_the_same_values(tmp_path: Path) -
     same = [{k: v for k, v in json.loads(_masked((run / "summary.json").read_text())).items()
              if k not in WALL_KEYS} for run in runs]
     assert same[0] == same[1]
-    assert (a / "plant" / "state.csv").read_bytes() == (b / "plant" / "state.csv").read_bytes()
+    # The vehicle's own log too, to the flight's end (after it, the vehicle runs on by itself
+    # until the ground station's SIGTERM reaches it, a moment of wall time later).
+    end = (a / "events.jsonl").read_text().splitlines()[-1]
+    t_end = json.loads(end)["t"]
+    rows = [[line for line in (run / "plant" / "state.csv").read_text().splitlines()
+             if line[0].isalpha() or float(line.split(",", 1)[0]) <= t_end] for run in runs]
+    assert len(rows[0]) > 100 * t_end and rows[0] == rows[1]
     assert all(s["realtime_factor"] > 0 for s in summaries)
 
 
