@@ -19,6 +19,7 @@ from bench import (
     bench_soak,
     bench_startup,
     bench_sweep,
+    bench_vehicle_step,
 )
 from bench.table import Row, print_table
 
@@ -37,6 +38,7 @@ def main() -> None:
                          ("plant", bench_plant.run),
                          ("frame reader", bench_link.run),
                          ("cold start", bench_startup.run),
+                         ("SITL vehicle step", bench_vehicle_step.run),
                          ("SITL vehicle", lambda: bench_sitl.run(seconds)),
                          ("ground station", lambda: bench_ground_station.run(seconds)),
                          ("fuzz", bench_fuzz.run),
