@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -57,8 +58,9 @@ class Setpoint:
     thrust_normalized: float
     thrust_N: float
 
-    @property
+    @cached_property
     def command(self) -> RateCommand:
+        """The plant command (one object per setpoint: the vehicle tells a held command by it)."""
         return RateCommand(self.thrust_N, self.body_rates)
 
 

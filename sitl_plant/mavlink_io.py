@@ -19,6 +19,7 @@ from __future__ import annotations
 import collections
 import errno
 import platform
+import select
 import socket
 import struct
 import sys
@@ -110,6 +111,8 @@ class UdpSocket:
             self.sock.bind(("127.0.0.1" if endpoint.host == "127.0.0.1" else "", 0))
             self.peer = (endpoint.host, endpoint.port)
         self.send_errors = 0
+        self._readable = select.poll()  # a poll(0) costs less than a recvmsg that finds nothing
+        self._readable.register(self.sock, select.POLLIN)
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -126,6 +129,8 @@ class UdpSocket:
     def receive(self, max_datagrams: int) -> list[tuple[bytes, float | None]]:
         """Up to ``max_datagrams`` waiting datagrams (no waiting), each with its arrival time
         [s, time.monotonic] or None where the OS does not stamp it."""
+        if not self._readable.poll(0):  # nothing waiting (an error would be POLLERR)
+            return []
         out = []
         for _ in range(max_datagrams):
             try:

@@ -54,17 +54,24 @@ class MocapStream:
     def __init__(self, cfg: MocapConfig, t0: float = 0.0) -> None:
         self.cfg = cfg
         self.emulator = MocapEmulator(cfg)
-        self._t = float(t0)
+        self._next_k = math.floor(t0 * cfg.rate_hz + _GRID_TOL) + 1  # the next grid capture
         self._pending: collections.deque[MocapFrame] = collections.deque()
 
+    def busy(self, t: float) -> bool:
+        """Whether a step at ``t`` [s] captures (:meth:`on_step`) or releases (:meth:`due`)
+        anything; steps that do not may skip both."""
+        return (math.floor(t * self.cfg.rate_hz + _GRID_TOL) >= self._next_k
+                or (bool(self._pending) and self._pending[0].t_available <= t))
+
     def on_step(self, state: PlantState) -> None:
-        """Capture every grid time in (previous step, state.t] from the state at ``state.t``."""
+        """Capture every grid time in (previous step, state.t] from the state at ``state.t``
+        (the previous step: the last one passed here)."""
         rate = self.cfg.rate_hz
-        k0 = math.floor(self._t * rate + _GRID_TOL) + 1
+        k0 = self._next_k
         k1 = math.floor(state.t * rate + _GRID_TOL)
-        self._t = state.t
         if k1 < k0:
             return  # no capture in this step (most physics steps)
+        self._next_k = k1 + 1
         r = state.R
         for tc in (np.arange(k0, k1 + 1) / rate).tolist():
             dt = state.t - tc

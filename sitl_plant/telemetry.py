@@ -14,6 +14,7 @@ MAV_CMD_SET_MESSAGE_INTERVAL.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,12 +79,21 @@ class StreamSchedule:
     def __init__(self, rates_hz: dict[str, float], t0: float) -> None:
         self.rates_hz = dict(rates_hz)
         self._next = {name: t0 for name in rates_hz}
+        #: The earliest time [s] a stream is due (infinite: none on).
+        self.next_due = self._earliest()
+
+    def _earliest(self) -> float:
+        return min((self._next[name] for name, rate in self.rates_hz.items() if rate > 0),
+                   default=math.inf)
 
     def set_rate(self, name: str, rate_hz: float, t: float) -> None:
         self.rates_hz[name] = rate_hz
         self._next[name] = t
+        self.next_due = self._earliest()
 
     def due(self, t: float) -> list[str]:
+        if t < self.next_due:
+            return []
         out = []
         for name, rate in self.rates_hz.items():
             if rate <= 0 or t < self._next[name]:
@@ -92,6 +102,7 @@ class StreamSchedule:
             period = 1.0 / rate
             nxt = self._next[name] + period
             self._next[name] = nxt if nxt > t else t + period
+        self.next_due = self._earliest()
         return out
 
 
@@ -124,6 +135,10 @@ class StreamEncoder:
         self.home = np.asarray(home, dtype=float)
         self._map_x = np.asarray(cfg.vehicle.thrust_map_normalized)
         self._map_y = np.asarray(cfg.vehicle.thrust_map_fraction)
+
+    def any_due(self, t: float) -> bool:
+        """Whether a stream is due at ``t`` (:meth:`streams` would send something)."""
+        return t >= self.schedule.next_due
 
     def streams(self, t: float, snap: Snapshot) -> list[mavlink.MAVLink_message]:
         """The stream messages due at ``t``."""

@@ -84,7 +84,7 @@ class SitlVehicle:
 
     def _now(self) -> float:
         """Vehicle time [s]: that of the last physics step."""
-        return self.physics.state.t
+        return self.physics.t
 
     def _vehicle_time(self, monotonic_s: float) -> float:
         return monotonic_s - self.loop.t0
@@ -106,19 +106,28 @@ class SitlVehicle:
                 f"raised scheduling priority"]
 
     def step(self, k: int) -> None:
-        """Physics step k: advance to t_k and run everything due then."""
+        """Physics step k: advance to t_k and run everything due then.
+
+        The plant is integrated only when something reads its state (the link's input, the
+        land detector near the floor, AUTO.LAND's law, mocap, telemetry, the state row: see
+        :class:`~sitl_plant.vehicle_physics.VehiclePhysics`); steps at which none of them is
+        due cost a few checks.
+        """
         t = k * self._dt
-        state = self.physics.advance(t)
+        physics = self.physics
+        physics.advance(t)
         self.link.poll(t, self._handle, max_datagrams=8)  # what arrived by t (read late if need be)
-        on_floor = touching(state)  # the throttle (a thrust-map lookup) matters only there
-        self.px4.update(t, on_floor, self.physics.throttle if on_floor else 1.0)
+        on_floor = physics.on_floor()  # the throttle (a thrust-map lookup) matters only there
+        self.px4.update(t, on_floor, physics.throttle if on_floor else 1.0)
         for text in self.px4.pop_texts():
             self.link.send(t, statustext(text, mavlink.MAV_SEVERITY_WARNING))
-        self.physics.select_command(t, self.px4)
-        self.ports.send_mocap(t, state)
-        snap = self._snapshot()
-        for msg in self.encoder.streams(t, snap):
-            self.link.send(t, msg)
+        physics.select_command(t, self.px4)
+        if self.ports.mocap_due(t):
+            self.ports.send_mocap(t, physics.state)
+        if self.encoder.any_due(t):
+            snap = self._snapshot()
+            for msg in self.encoder.streams(t, snap):
+                self.link.send(t, msg)
         self.link.flush(t)
         if self.ports.radio is not None:
             self.ports.radio.service()
@@ -130,7 +139,7 @@ class SitlVehicle:
             if self.stop_reason is not None:
                 # A last HEARTBEAT (a ground station that hears the vehicle again sees the
                 # disarm) and a last state row (the log ends with the state it stopped in).
-                self.link.send(t, self.encoder.message("HEARTBEAT", t, snap))
+                self.link.send(t, self.encoder.message("HEARTBEAT", t, self._snapshot()))
                 self.link.flush(t)
                 if not self.logs.row_due(k):
                     self._write_row()

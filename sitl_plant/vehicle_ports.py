@@ -42,8 +42,13 @@ class VehiclePorts:
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0
 
+    def mocap_due(self, t: float) -> bool:
+        """Whether the mocap captures or sends anything at the step at ``t`` [s]."""
+        return self.mocap.busy(t)
+
     def send_mocap(self, t: float, state: PlantState) -> None:
-        """The mocap captures of ``state`` due by vehicle time ``t`` [s], sent."""
+        """The mocap captures of ``state`` due by vehicle time ``t`` [s], sent (steps at which
+        :meth:`mocap_due` is False may skip this)."""
         self.mocap.on_step(state)
         for frame in self.mocap.due(t):
             msg = att_pos_mocap(frame, self._mocap_frame)

@@ -81,3 +81,15 @@ def discharge(cfg: BatteryConfig, state: BatteryState, t: float, current_a: floa
         raise ValueError(f"t: {t!r} s is earlier than the battery's time {state.t!r} s")
     used = state.current_a * (t - state.t) / (cfg.capacity_mah * COULOMB_PER_MAH)
     return battery_at(cfg, t, max(state.charge - used, 0.0), current_a)
+
+
+def discharge_steps(cfg: BatteryConfig, state: BatteryState, t: float,
+                    currents_a: list[float]) -> BatteryState:
+    """The battery at ``t`` [s] after ``len(currents_a)`` (>= 1) equal steps from ``state.t``,
+    ``currents_a[i]`` [A] drawn from the end of step i: :func:`discharge` step by step, in one
+    sum (equal to round-off; the charge stops at 0 alike, as no step adds charge)."""
+    if t < state.t:
+        raise ValueError(f"t: {t!r} s is earlier than the battery's time {state.t!r} s")
+    drawn_a = state.current_a + sum(currents_a[:-1])
+    used = drawn_a * (t - state.t) / len(currents_a) / (cfg.capacity_mah * COULOMB_PER_MAH)
+    return battery_at(cfg, t, max(state.charge - used, 0.0), currents_a[-1])

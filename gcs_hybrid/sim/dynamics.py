@@ -278,9 +278,7 @@ class _PlantBase:
         if t_end < t:
             raise ValueError(f"t_end: {t_end!r} s is earlier than the plant's time {t!r} s")
         vec = _check_command(command, self._command_type, self._command_field)
-        thrust = float(command.thrust_N)
-        if self.plant.saturate:
-            thrust = min(max(thrust, 0.0), self.vehicle.max_thrust_N)
+        thrust = self._held_thrust(command)
         for key, hs, t_next in self._grid.pieces(t, float(t_end)):
             if len(hs):
                 self._integrate(key, hs, thrust, vec, t_next)
@@ -290,6 +288,19 @@ class _PlantBase:
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, vec: list[float],
                    t_end: float) -> None:
         raise NotImplementedError
+
+    def _held_thrust(self, command: RateCommand | TorqueCommand) -> float:
+        """The thrust [N] the plant executes for ``command`` (clipped with ``plant.saturate``)."""
+        thrust = float(command.thrust_N)
+        if self.plant.saturate:
+            thrust = min(max(thrust, 0.0), self.vehicle.max_thrust_N)
+        return thrust
+
+    def thrust_path(self, command: RateCommand | TorqueCommand, steps: int) -> list[float]:
+        """The actual thrust [N] at the end of each of the next ``steps`` grid steps with
+        ``command`` held, without advancing (what ``advance`` step by step would leave in
+        ``state.thrust_N``): here the thrust acts at once."""
+        return [self._held_thrust(command)] * steps
 
 
 @dataclass(frozen=True)
@@ -474,6 +485,19 @@ class RatePlant(_PlantBase):
         self._lam = vehicle.lag_rad_s
         self._max_rate = vehicle.max_rate_rad_s
         self._cache: dict[object, _ChunkCoefficients] = {}
+
+    def thrust_path(self, command: RateCommand | TorqueCommand, steps: int) -> list[float]:
+        """As :meth:`_PlantBase.thrust_path`, through the thrust lag (with ``plant.lag``)."""
+        thrust = self._held_thrust(command)
+        if not self.plant.lag:
+            return [thrust] * steps
+        decay = math.exp(-self._lam * self._grid.h)
+        d = self._state.thrust_N - thrust
+        out = []
+        for _ in range(steps):
+            d *= decay
+            out.append(thrust + d)
+        return out
 
     def _coefficients(self, key: object, hs: np.ndarray) -> _ChunkCoefficients:
         coef = self._cache.get(key)
