@@ -36,6 +36,14 @@ FLOOR_S = 3.0
 OFFBOARD_AT_S = FLOOR_S + 1.3
 CLIMB_S = 3.0
 HOVER_S = 10.0
+#: The hover must stay this high [m] (well off the floor).
+MIN_HEIGHT_M = 0.3
+#: The GCS's height hold: target [m], normalised thrust per m of height error and per m/s of
+#: climb rate, the hover thrust (m g / max thrust).
+HEIGHT_M = 1.0
+HEIGHT_GAIN = 0.05
+SPEED_GAIN = 0.08
+HOVER_THRUST = 0.5728
 
 
 def _socket() -> socket.socket:
@@ -53,20 +61,32 @@ def _drain(sock: socket.socket) -> None:
             return
 
 
-def _thrust(t: float) -> float:
-    """Normalised thrust ``t`` [s] after OFFBOARD: climb, brake, hover (hover is 0.573)."""
-    if t < 1.0:
-        return 0.65
-    return 0.5 if t < 2.0 else 0.575
-
-
 class _Gcs:
-    """The ground station: sends to the vehicle's link port, drains what comes back."""
+    """The ground station: sends to the vehicle's link port; holds the height HEIGHT_M with a
+    PD law on the LOCAL_POSITION_NED it hears."""
 
     def __init__(self, sock: socket.socket, vehicle_addr: tuple[str, int]) -> None:
         self.sock = sock
         self.addr = vehicle_addr
         self.mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.reader = mavlink.MAVLink(None)
+        self.z, self.vz = 0.0, 0.0  # the last LOCAL_POSITION_NED [m, m/s, NED]
+
+    def listen(self) -> None:
+        """Read what the vehicle sent (keeping its last position)."""
+        while True:
+            try:
+                data = self.sock.recv(65535)
+            except BlockingIOError:
+                return
+            for msg in self.reader.parse_buffer(data) or []:
+                if msg.get_type() == "LOCAL_POSITION_NED":
+                    self.z, self.vz = msg.z, msg.vz
+
+    def thrust(self) -> float:
+        """Normalised thrust: hover plus the PD law's correction towards HEIGHT_M."""
+        correction = HEIGHT_GAIN * (self.z + HEIGHT_M) + SPEED_GAIN * self.vz
+        return min(max(HOVER_THRUST + correction, 0.3), 0.8)
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
         self.sock.sendto(bytes(msg.pack(self.mav)), self.addr)
@@ -81,22 +101,25 @@ class _Gcs:
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
         if setpoints and k % 20 == 0:
             t = k / 1000.0
-            thrust = _thrust(t - OFFBOARD_AT_S)
+            thrust = self.thrust()
             self.send(mavlink.MAVLink_set_attitude_target_message(
                 k, 1, 1, 128, [1.0, 0.0, 0.0, 0.0], 0.1 * math.sin(2.0 * t),
                 -0.1 * math.sin(3.0 * t), 0.3, thrust))
 
 
-def _run_phase(vehicle: SitlVehicle, gcs: _Gcs, sinks: list[socket.socket], k0: int, k1: int,
-               setpoints: bool) -> float:
-    """Step k0..k1-1 with the GCS's input; the mean wall time of ``step`` [s]."""
+def _run_phase(vehicle: SitlVehicle, gcs: _Gcs, mocap: socket.socket, k0: int, k1: int,
+               setpoints: bool, heights: list[float] | None = None) -> float:
+    """Step k0..k1-1 with the GCS's input; the mean wall time of ``step`` [s]. ``heights``
+    collects the height [m] every 0.5 s (read between steps, untimed)."""
     busy = 0.0
     clock = time.perf_counter
     for k in range(k0, k1):
+        if k % 20 == 0:
+            gcs.listen()
+            _drain(mocap)
         gcs.input_at(k, setpoints)
-        if k % 100 == 0:
-            for s in sinks:
-                _drain(s)
+        if heights is not None and k % 500 == 0:
+            heights.append(-float(vehicle.physics.state.p[2]))
         start = clock()
         vehicle.step(k)
         busy += clock() - start
@@ -122,33 +145,35 @@ def run() -> list[Row]:
     with tempfile.TemporaryDirectory() as log_dir:
         vehicle = SitlVehicle(cfg, Path(log_dir))
         gcs = _Gcs(gcs_sock, vehicle.link.sock.local_address)
-        sinks = [gcs_sock, mocap_sock]
         vehicle.loop.start()  # arrivals are stamped on its clock; the vehicle outruns it
         k_arm = round(FLOOR_S * 1000)
-        floor = _run_phase(vehicle, gcs, sinks, 1, k_arm, False)
+        floor = _run_phase(vehicle, gcs, mocap_sock, 1, k_arm, False)
         gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
         k_offboard = round(OFFBOARD_AT_S * 1000)
-        _run_phase(vehicle, gcs, sinks, k_arm, k_offboard, True)
+        _run_phase(vehicle, gcs, mocap_sock, k_arm, k_offboard, True)
         gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1.0, 6.0)  # PX4 custom main mode OFFBOARD
         k_hover = k_offboard + round(CLIMB_S * 1000)
-        _run_phase(vehicle, gcs, sinks, k_offboard, k_hover, True)
+        _run_phase(vehicle, gcs, mocap_sock, k_offboard, k_hover, True)
         k_stop = k_hover + round(HOVER_S * 1000)
-        airborne_z = -vehicle.physics.state.p[2]
-        hover = _run_phase(vehicle, gcs, sinks, k_hover, k_stop, True)
-        airborne = (vehicle.px4.mode.name == "OFFBOARD"
-                    and min(airborne_z, -vehicle.physics.state.p[2]) > 0.1)
+        heights: list[float] = []
+        hover = _run_phase(vehicle, gcs, mocap_sock, k_hover, k_stop, True, heights)
+        airborne = vehicle.px4.mode.name == "OFFBOARD" and min(heights) > MIN_HEIGHT_M
         k = k_stop
         descent_steps, descent = 0, 0.0
         while vehicle.px4.armed and k < k_stop + 20000:
-            descent += _run_phase(vehicle, gcs, sinks, k, k + 1, False)
+            descent += _run_phase(vehicle, gcs, mocap_sock, k, k + 1, False)
             descent_steps += 1
             k += 1
-        landed = _run_phase(vehicle, gcs, sinks, k, k + 3000, False)
+        disarmed = not vehicle.px4.armed
+        landed = _run_phase(vehicle, gcs, mocap_sock, k, k + 3000, False)
         vehicle.close()
     gcs_sock.close()
     mocap_sock.close()
     if not airborne:
-        raise RuntimeError("bench_vehicle_step: the vehicle did not fly the hover in OFFBOARD")
+        raise RuntimeError("bench_vehicle_step: the vehicle did not hover in OFFBOARD "
+                           f"(heights {min(heights):.2f}..{max(heights):.2f} m)")
+    if not disarmed:
+        raise RuntimeError("bench_vehicle_step: the vehicle did not land and disarm")
     plant_step = _plant_step_s()
     return [
         ("step, on the floor disarmed", floor * 1e6, "us"),
