@@ -9,7 +9,8 @@ forward, y left, z up: p_zup = T p, q_zup = (w, x, -y, -z) with T = diag(1, -1, 
 as OptiTrack Motive gives by default.
 
 Pure: times are arguments. Captures between two physics steps use the state at the later step,
-moved back to the capture time to first order (p - v dt, R exp(-S(w) dt), dt < one step).
+moved back to the capture time to first order (p - v dt, R exp(-S(w) dt), dt < one step); a
+plant state is a valid pose, so it is captured without the emulator's input checks.
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import MocapConfig
-from gcs_hybrid.mocap.frames import frame_conversion
-from gcs_hybrid.rotations import quat_from_axis_angle, quat_to_matrix
+from gcs_hybrid.mocap.frames import FrameConversion, frame_conversion
+from gcs_hybrid.rotations import quat_from_axis_angle, quat_from_rotation, quat_to_matrix
 from gcs_hybrid.sim.dynamics import PlantState
 from gcs_hybrid.sim.mocap import MocapEmulator, MocapFrame
 
@@ -32,14 +33,25 @@ _GRID_TOL = 1e-9
 _NO_COVARIANCE = [math.nan] + [0.0] * 20
 
 
-def to_output_frame(frame: MocapFrame, output_frame: str) -> tuple[np.ndarray, np.ndarray]:
-    """(position [m], unit quaternion (w, x, y, z)) of a frame in the output frame: the ground
-    station's input conversion (:mod:`gcs_hybrid.mocap.frames`) inverted."""
-    conversion = frame_conversion(output_frame).inverse()
-    return conversion.position(frame.position), conversion.attitude(frame.quaternion)
+def output_conversion(output_frame: str) -> FrameConversion:
+    """The conversion from NED/FRD to ``output_frame``: the ground station's input conversion
+    (:mod:`gcs_hybrid.mocap.frames`) inverted."""
+    return frame_conversion(output_frame).inverse()
 
 
-def att_pos_mocap(frame: MocapFrame, output_frame: str) -> mavlink.MAVLink_att_pos_mocap_message:
+def to_output_frame(frame: MocapFrame, output_frame: str | FrameConversion
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(position [m], unit quaternion (w, x, y, z)) of a frame in the output frame (its name, or
+    its :func:`output_conversion`)."""
+    conversion = (output_conversion(output_frame) if isinstance(output_frame, str)
+                  else output_frame)
+    # The emulator's rotations are rotations (R exp(S(dtheta))): no check needed.
+    return conversion.position(frame.position), conversion.attitude(
+        quat_from_rotation(frame.rotation))
+
+
+def att_pos_mocap(frame: MocapFrame, output_frame: str | FrameConversion
+                  ) -> mavlink.MAVLink_att_pos_mocap_message:
     """The ATT_POS_MOCAP message of a frame (time_usec: its capture time)."""
     p, q = to_output_frame(frame, output_frame)
     return mavlink.MAVLink_att_pos_mocap_message(
@@ -73,10 +85,10 @@ class MocapStream:
             return  # no capture in this step (most physics steps)
         self._next_k = k1 + 1
         r = state.R
-        for tc in (np.arange(k0, k1 + 1) / rate).tolist():
+        for tc in [k / rate for k in range(k0, k1 + 1)]:
             dt = state.t - tc
             r_c = r @ quat_to_matrix(quat_from_axis_angle(-state.w * dt)) if dt > 0 else r
-            frame = self.emulator.capture(tc, state.p - state.v * dt, r_c)
+            frame = self.emulator.capture_pose(tc, state.p - state.v * dt, r_c)
             if frame is not None:
                 self._pending.append(frame)
 

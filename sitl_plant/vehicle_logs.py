@@ -35,6 +35,7 @@ class VehicleLogs:
         self.tlog = TlogWriter(self.log_dir / "link.tlog", clock)
         self.state_log = CsvWriter(self.log_dir / "state.csv", STATE.columns, clock)
         self._every = max(1, round(cfg.plant.physics_rate_hz / cfg.plant.state_log_hz))
+        self._clipped: tuple[RateCommand | None, tuple] = (None, ())  # (command, as clipped)
 
     def row_due(self, k: int) -> bool:
         """Physics step ``k`` writes a state row (one every ``physics_rate_hz / state_log_hz``)."""
@@ -42,8 +43,10 @@ class VehicleLogs:
 
     def write_row(self, state: PlantState, command: RateCommand, px4: Px4State) -> None:
         """One state.csv row: the true state, the command as executed (clipped), PX4's status."""
-        thrust_c, rates_c = clip_command(self._vehicle, command.thrust_N,
-                                         np.asarray(command.body_rates))
+        if self._clipped[0] is not command:  # a command is held over many rows
+            self._clipped = (command, clip_command(self._vehicle, command.thrust_N,
+                                                   np.asarray(command.body_rates)))
+        thrust_c, rates_c = self._clipped[1]
         self.state_log.row(STATE.row(
             t=state.t, p=state.p, v=state.v, q=state.q, w=state.w, thrust=state.thrust_N,
             cmd_thrust=thrust_c, cmd_w=rates_c, armed=px4.armed, main_mode=px4.mode.main,

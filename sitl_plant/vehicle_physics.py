@@ -18,7 +18,7 @@ import numpy as np
 from gcs_hybrid.config import Config, PlantConfig, VehicleConfig
 from gcs_hybrid.mavlink.setpoints import normalise_thrust
 from gcs_hybrid.sim.battery import BatteryState, battery_at, current_draw, discharge_steps
-from gcs_hybrid.sim.dynamics import PlantState, RateCommand, make_plant
+from gcs_hybrid.sim.dynamics import PlantPath, PlantState, RateCommand, make_plant
 from gcs_hybrid.sim.wind import Wind
 from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
 from sitl_plant.px4_state import Motors, Px4State
@@ -29,10 +29,18 @@ TOUCH_HEIGHT_M = 0.005
 TOUCH_SPEED_M_S = 0.05
 
 
+#: How many steps the plant is integrated ahead at most (the plant's longest chunk).
+LOOKAHEAD_STEPS = 50
+
+
 def touching(state: PlantState) -> bool:
     """The land detector's input: ``state`` rests on the floor (NED: z = 0 is the floor)."""
-    vx, vy, vz = state.v.tolist()
-    return state.p[2] >= -TOUCH_HEIGHT_M and math.hypot(vx, vy, vz) < TOUCH_SPEED_M_S
+    return _touching(state.p[2], *state.v.tolist())
+
+
+def _touching(z: float, vx: float, vy: float, vz: float) -> bool:
+    """:func:`touching` of a height ``z`` [m, NED] and a velocity [m/s]."""
+    return z >= -TOUCH_HEIGHT_M and math.hypot(vx, vy, vz) < TOUCH_SPEED_M_S
 
 
 class ContactBounds:
@@ -94,12 +102,16 @@ class VehiclePhysics:
     """The plant and its battery, their states at the last step, and the command it executes
     until the next.
 
-    The plant is advanced lazily: :meth:`advance` only notes the step's time ``t``; the plant
-    and battery are integrated up to it (in one vectorised call over the steps since, the
-    command being held over them: equal to stepping them one by one to round-off) when something
-    reads :attr:`state` or :attr:`battery`, when the command changes, or when the land detector's
-    input (:meth:`on_floor`) cannot be told without the state. ``defer`` False integrates every
-    step at once, as gusty wind needs (its acceleration is sampled at every step).
+    The plant is integrated ahead and read lazily: :meth:`advance` only notes the step's time
+    ``t``. When something needs the state (:attr:`state`, :attr:`battery`, :meth:`on_floor`
+    where :class:`ContactBounds` cannot tell) beyond the states already integrated, the plant
+    integrates the held command over the next steps in one vectorised call
+    (:meth:`~gcs_hybrid.sim.dynamics.RatePlant.advance_path`: equal to stepping it one step at
+    a time, to round-off), as many as the previous command was held (a setpoint stream's
+    period; at most :data:`LOOKAHEAD_STEPS`, at least up to ``t``); later reads take their
+    step's row. A command change at step k restarts the plant from the state at k, so the
+    steps integrated past k are dropped. ``defer`` False integrates each step as it comes (and
+    samples the wind at every step, as gusts need).
     """
 
     def __init__(self, cfg: Config) -> None:
@@ -112,22 +124,28 @@ class VehiclePhysics:
                                 initial_rates_deg_s=(0.0, 0.0, 0.0))
         self.plant = make_plant(cfg.vehicle, plant_cfg, 0.0)
         self._state = self.plant.state
-        #: Vehicle time [s] of the last step (the plant may not have been integrated to it yet).
+        #: Vehicle time [s] of the last step (the plant may not have been read at it yet).
         self.t = self._state.t
         wind = cfg.plant.wind
         self.wind = Wind(wind) if wind.enabled else None
+        #: Integrate ahead (False: step by step, the wind sampled at every step).
         self.defer = self.wind is None or wind.gust_m_s == 0.0
+        self._rate_hz = cfg.plant.physics_rate_hz
         self._battery_cfg = cfg.plant.battery
         self._hover_N = cfg.vehicle.mass_kg * cfg.vehicle.gravity_m_s2
         self._battery: BatteryState = battery_at(
-            self._battery_cfg, self.state.t, self._battery_cfg.charge, self._current())
+            self._battery_cfg, self._state.t, self._battery_cfg.charge,
+            self._current_at(self._state.thrust_N))
         #: The last valid setpoint received (None: none yet).
         self.setpoint: Setpoint | None = None
         #: Where AUTO.LAND holds the vehicle [m, NED] (None: not landing with a position).
         self.land_hold: np.ndarray | None = None
         self._command: RateCommand = MOTORS_OFF
         self._throttle = (MOTORS_OFF, 0.0)  # (command, its normalised thrust)
-        self._rate_hz = cfg.plant.physics_rate_hz
+        self._path: PlantPath | None = None  # the states integrated ahead ...
+        self._path_t0 = 0.0  # ... after the one at this time [s]
+        self._command_t = 0.0  # when the command began [s]
+        self._last_hold_s = 0.0  # how long the one before was held [s]
         self._contact = ContactBounds(
             self.vehicle, plant_cfg,
             tuple(wind.drag_per_mass_1_s * np.asarray(wind.velocity_m_s)) if self.wind
@@ -137,15 +155,15 @@ class VehiclePhysics:
 
     def advance(self, t: float) -> None:
         """Physics step to vehicle time ``t`` [s]: the plant under the command held since the
-        last step (and the wind at ``t``), its battery by the current drawn since. Deferred
-        until read (see the class), unless ``defer`` is False."""
+        last step (and the wind at ``t``), its battery by the current drawn since. Integrated
+        when read (see the class), at once if ``defer`` is False."""
         self.t = t
         if not self.defer:
             self._catch_up()
 
     @property
     def state(self) -> PlantState:
-        """The plant's state at the last step (integrated up to it now if need be)."""
+        """The plant's state at the last step."""
         if self._state.t != self.t:
             self._catch_up()
         return self._state
@@ -153,8 +171,10 @@ class VehiclePhysics:
     @property
     def battery(self) -> BatteryState:
         """The battery at the last step."""
-        if self._state.t != self.t:
-            self._catch_up()
+        if self._battery.t != self.t:
+            if self._state.t != self.t:
+                self._catch_up()
+            self._battery = self._discharged(self.t)
         return self._battery
 
     @property
@@ -168,20 +188,59 @@ class VehiclePhysics:
             return
         if self._state.t != self.t:
             self._catch_up()  # the old command up to now
+        if self._path is not None:  # drop the steps integrated past now
+            self._battery = self._discharged(self.t)
+            self.plant.set_state(self._state)
+            self._path = None
+        self._last_hold_s, self._command_t = self.t - self._command_t, self.t
         self._command = command
         self._bound_contact()
 
+    def _row(self, t: float) -> int | None:
+        """The path's row of the step at ``t`` [s] (None: not integrated yet)."""
+        if self._path is None:
+            return None
+        i = round((t - self._path_t0) * self._rate_hz) - 1
+        return i if i < len(self._path) else None
+
     def _catch_up(self) -> None:
-        """Integrate the plant and the battery from the plant's time to the last step's."""
+        """The plant's and the battery's states at the last step, integrating ahead if need be."""
         t = self.t
-        steps = max(round((t - self._state.t) * self._rate_hz), 1)
-        thrusts = self.plant.thrust_path(self._command, steps)
+        i = self._row(t)
+        if i is None:
+            self._integrate_ahead(t)
+            i = self._row(t)
+        self._state = self._path.state(i, t)
+        if t > self._free_until and t > self._resting_until:
+            self._bound_contact()  # the last bounds ran out
+
+    def _integrate_ahead(self, t: float) -> None:
+        """A new path from the end of the current one (or from the state read last, where the
+        plant is), through ``t`` [s] at least and as long as the command is expected to last."""
+        if self._path is None:
+            start = self._state.t
+        else:
+            start = self._path_t0 + len(self._path) / self._rate_hz
+            self._battery = self._discharged(start)
+        needed = round((t - start) * self._rate_hz)
+        expected = round((self._command_t + self._last_hold_s - start) * self._rate_hz)
+        ahead = min(expected, LOOKAHEAD_STEPS) if expected > 0 else LOOKAHEAD_STEPS
+        steps = max(needed, ahead) if self.defer else needed
         if self.wind is not None:
             self.plant.set_external_acceleration(self.wind.acceleration(t))
-        self._state = self.plant.advance(t, self._command)
-        self._battery = discharge_steps(self._battery_cfg, self._battery, t,
-                                        [self._current_at(f) for f in thrusts])
-        self._bound_contact()
+        self._path = self.plant.advance_path(start + steps / self._rate_hz, self._command)
+        self._path_t0 = start
+
+    def _discharged(self, t: float) -> BatteryState:
+        """The battery at ``t`` [s] (in the path's span), drawn by the path's thrusts."""
+        if self._path is None:
+            return self._battery
+        j0 = round((self._battery.t - self._path_t0) * self._rate_hz)
+        j1 = round((t - self._path_t0) * self._rate_hz)
+        if j1 <= j0:
+            return self._battery
+        currents = [self._current_at(f) for f in self._path.thrust_N[j0:j1].tolist()]
+        return discharge_steps(self._battery_cfg, self._battery, t, currents)
 
     def _bound_contact(self) -> None:
         """From the state now and the command held: until when the vehicle surely is off the
@@ -199,6 +258,9 @@ class VehiclePhysics:
                 return False
             if t <= self._resting_until:
                 return True
+            i = self._row(t)
+            if i is not None:  # integrated already: its row says it
+                return _touching(self._path.p[i, 2], *self._path.v[i].tolist())
         return touching(self.state)
 
     @property
@@ -210,11 +272,8 @@ class VehiclePhysics:
             self._throttle = (self._command, throttle)
         return throttle
 
-    def _current(self) -> float:
-        """The current [A] the battery gives at the plant's actual thrust."""
-        return self._current_at(self._state.thrust_N)
-
     def _current_at(self, thrust_N: float) -> float:
+        """The current [A] the battery gives at the actual thrust ``thrust_N`` [N]."""
         return current_draw(self._battery_cfg, thrust_N, self._hover_N)
 
     def select_command(self, t: float, px4: Px4State) -> None:

@@ -12,7 +12,7 @@ from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
 from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState
 from sitl_plant.mavlink_io import UdpSocket, VehicleLink
-from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
+from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, output_conversion
 from sitl_plant.serial_port import SerialPort, open_transport
 
 
@@ -36,7 +36,7 @@ class VehiclePorts:
         self.link = VehicleLink(transport, cfg.plant.system_id, cfg.plant.link, tlog,
                                 unix_time, signing_key=key, vehicle_time=vehicle_time)
         self.mocap = MocapStream(cfg.mocap, 0.0)
-        self._mocap_frame = cfg.mocap.output_frame
+        self._mocap_frame = output_conversion(cfg.mocap.output_frame)
         self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint())
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)

@@ -203,10 +203,11 @@ class BatchRatePlant(_BatchPlantBase):
         (c0, c1, c2), (d0, d1, d2) = rates.T, d.T
         basis[:, 0, 2], basis[:, 1, 2], basis[:, 2, 2] = (c1 * d2 - c2 * d1, c2 * d0 - c0 * d2,
                                                           c0 * d1 - c1 * d0)
-        q_end, v_nodes, p_nodes = _rate_chunk_nodes(
+        q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
             magnus, decay, weights, n, st.q[idx], basis, thrust[:, None], dthrust[:, None],
             self._accel_per_N[idx, None], st.v[idx], st.p[idx],
             self._gravity_and_disturbance(idx, t))
+        q_end = q_nodes[..., -1, :]
         self._finish_translation(idx, t, t_end, hs, offsets, v_nodes, p_nodes)
         st.q[idx] = q_end / np.sqrt(np.sum(q_end * q_end, axis=1, keepdims=True))
         e_end = decay[:, n]

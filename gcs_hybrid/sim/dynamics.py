@@ -65,6 +65,35 @@ class PlantState:
 
 
 @dataclass(frozen=True)
+class PlantPath:
+    """The states after each grid step of one :meth:`~_PlantBase.advance_path`, row i after
+    step i + 1: ``p``, ``v`` (n, 3) [m, m/s, NED], ``q`` (n, 4) (unit, body FRD -> NED), ``w``
+    (n, 3) [rad/s, FRD], ``thrust_N`` (n,) [N]."""
+
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    w: np.ndarray
+    thrust_N: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.thrust_N)
+
+    def state(self, i: int, t: float) -> PlantState:
+        """Row ``i`` as a state at ``t`` [s] (the caller's time of that grid step)."""
+        return PlantState(t=t, p=self.p[i].copy(), v=self.v[i].copy(), q=self.q[i].copy(),
+                          w=self.w[i].copy(), thrust_N=float(self.thrust_N[i]))
+
+    @staticmethod
+    def joined(parts: list[PlantPath]) -> PlantPath:
+        """Consecutive paths as one."""
+        if len(parts) == 1:
+            return parts[0]
+        return PlantPath(*(np.concatenate(rows) for rows in
+                           zip(*((x.p, x.v, x.q, x.w, x.thrust_N) for x in parts), strict=True)))
+
+
+@dataclass(frozen=True)
 class RateCommand:
     """Collective thrust [N] and body-rate set point [rad/s, FRD]: the mQX's input."""
 
@@ -175,15 +204,25 @@ def _translation(floor: bool, p: np.ndarray, v: np.ndarray, hs: np.ndarray,
     node values, or, if the floor matters this chunk (the vehicle starts on it or would go
     through it), the steps walked with the floor."""
     if floor and p_nodes[:, 2].max() >= 0.0:
+        p_after, v_after = _translation_nodes(floor, p, v, hs, v_nodes, p_nodes)
+        return p_after[-1], v_after[-1]
+    return p_nodes[-1].copy(), v_nodes[-1].copy()
+
+
+def _translation_nodes(floor: bool, p: np.ndarray, v: np.ndarray, hs: np.ndarray,
+                       v_nodes: np.ndarray, p_nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """As :func:`_translation`, the positions and velocities after each step (n, 3)."""
+    if floor and p_nodes[:, 2].max() >= 0.0:
         dv = np.diff(v_nodes, axis=0)
         dp = np.diff(p_nodes, axis=0) - v_nodes[:-1] * hs[:, None]
         return _walk_with_floor(p, v, hs, dv, dp)
-    return p_nodes[-1].copy(), v_nodes[-1].copy()
+    return p_nodes[1:], v_nodes[1:]
 
 
 def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarray,
                      dp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Step p, v through free-flight increments with the floor at z = 0 (NED, z > 0 is below).
+    """Step p, v through free-flight increments with the floor at z = 0 (NED, z > 0 is below):
+    the positions and velocities after each step (n, 3).
 
     Step n: v += dv[n], p += v h[n] + dp[n]. A step that would end below the floor ends on it
     with zero velocity (no bounce, no sliding); one that starts resting on the floor keeps its
@@ -192,6 +231,7 @@ def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarra
     """
     px, py, pz = p.tolist()
     vx, vy, vz = v.tolist()
+    p_after, v_after = [], []
     for h, (dvx, dvy, dvz), (dpx, dpy, dpz) in zip(hs.tolist(), dv.tolist(), dp.tolist(),
                                                    strict=True):
         resting = pz >= 0.0 and vx == vy == vz == 0.0
@@ -203,7 +243,15 @@ def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarra
             nz = 0.0
             vx = vy = vz = 0.0
         px, py, pz = nx, ny, nz
-    return np.array((px, py, pz)), np.array((vx, vy, vz))
+        p_after.append((px, py, pz))
+        v_after.append((vx, vy, vz))
+    return np.array(p_after), np.array(v_after)
+
+
+def _one_row(state: PlantState) -> PlantPath:
+    """A path of one step ending in ``state``."""
+    return PlantPath(state.p[None].copy(), state.v[None].copy(), state.q[None].copy(),
+                     state.w[None].copy(), np.array([state.thrust_N]))
 
 
 def _initial_state(vehicle: VehicleConfig, plant: PlantConfig, t0: float) -> PlantState:
@@ -266,12 +314,30 @@ class _PlantBase:
         """A copy of the current state."""
         return self._state.copy()
 
+    def set_state(self, state: PlantState) -> None:
+        """Continue from ``state`` (copied; at a time on the grid), e.g. a row of a
+        :class:`PlantPath` when the command changed before its end."""
+        self._state = state.copy()
+
     def advance(self, t_end: float, command: RateCommand | TorqueCommand) -> PlantState:
         """Integrate to ``t_end`` [s] holding ``command``; return (a copy of) the new state.
 
         Raises ValueError if ``t_end`` is not finite or earlier than the current time, or if the
         command is of the wrong type or not finite (the message names the field).
         """
+        self._advance(t_end, command, False)
+        return self._state.copy()
+
+    def advance_path(self, t_end: float, command: RateCommand | TorqueCommand) -> PlantPath:
+        """As :meth:`advance`, keeping the state after every grid step passed (at least one;
+        the last is the new state)."""
+        if not t_end > self._state.t:
+            raise ValueError(f"t_end: {t_end!r} s is not later than the plant's time "
+                             f"{self._state.t!r} s")
+        return PlantPath.joined(self._advance(t_end, command, True))
+
+    def _advance(self, t_end: float, command: RateCommand | TorqueCommand,
+                 nodes: bool) -> list[PlantPath]:
         t = self._state.t
         if not isinstance(t_end, (int, float, np.floating, np.integer)) or not math.isfinite(t_end):
             raise ValueError(f"t_end: expected a finite time [s], got {t_end!r}")
@@ -279,14 +345,16 @@ class _PlantBase:
             raise ValueError(f"t_end: {t_end!r} s is earlier than the plant's time {t!r} s")
         vec = _check_command(command, self._command_type, self._command_field)
         thrust = self._held_thrust(command)
+        parts = []
         for key, hs, t_next in self._grid.pieces(t, float(t_end)):
             if len(hs):
-                self._integrate(key, hs, thrust, vec, t_next)
+                parts.append(self._integrate(key, hs, thrust, vec, t_next, nodes))
             self._state.t = t_next
-        return self._state.copy()
+        return parts
 
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, vec: list[float],
-                   t_end: float) -> None:
+                   t_end: float, nodes: bool) -> PlantPath | None:
+        """Integrate the steps ``hs`` [s] ending at ``t_end``; with ``nodes``, their states."""
         raise NotImplementedError
 
     def _held_thrust(self, command: RateCommand | TorqueCommand) -> float:
@@ -405,8 +473,8 @@ _THIRD_COLUMN_FLAT = _THIRD_COLUMN.reshape(4, 12)
 
 def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
                      n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(R e3 at the chunk's points (..., 2n + 1, 3), end quaternion (..., 4)) from the start
-    quaternion ``q0`` (..., 4) and the four components (..., 2n) of the step quaternions: the
+    """(R e3 at the chunk's points (..., 2n + 1, 3), node quaternions (..., n + 1, 4)) from the
+    start quaternion ``q0`` (..., 4) and the four components (..., 2n) of the step quaternions: the
     first n the full steps, chained from q0 to the nodes; the last n the half steps, applied to
     each node but the last for the midpoints.
 
@@ -425,7 +493,7 @@ def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
         left = (q_nodes[:n] @ _HAMILTON_FLAT).reshape(n, 4, 4)
         q_pts = np.concatenate((q_nodes, np.einsum("nik,nk->ni", left, dq[n:])))
         third = (q_pts @ _THIRD_COLUMN_FLAT).reshape(-1, 3, 4)
-        return np.einsum("nij,nj->ni", third, q_pts), q_nodes[-1]
+        return np.einsum("nij,nj->ni", third, q_pts), q_nodes
     per_step = np.ascontiguousarray(np.moveaxis(np.array(steps)[..., :n], -1, 0))  # (n, 4, ...)
     nodes = [tuple(np.moveaxis(q0, -1, 0))]
     for d in per_step:
@@ -434,7 +502,7 @@ def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
     mids = _quat_times(tuple(q_nodes[..., :n]), tuple(x[..., n:] for x in steps))
     r_e3 = np.empty((3,) + q0.shape[:-1] + (2 * n + 1,))
     r_e3[..., :n + 1], r_e3[..., n + 1:] = _thrust_axis(*q_nodes), _thrust_axis(*mids)
-    return np.moveaxis(r_e3, 0, -1), np.moveaxis(q_nodes[..., -1], 0, -1)
+    return np.moveaxis(r_e3, 0, -1), np.moveaxis(q_nodes, 0, -1)
 
 
 def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray, n: int,
@@ -442,7 +510,7 @@ def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray
                       accel_per_N: Any, v0: np.ndarray, p0: np.ndarray,
                       g: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The rate plant's free flight over a chunk of n steps (no floor, no disturbance step):
-    the end quaternion (..., 4) (not normalised), node velocities and positions
+    the node quaternions (..., n + 1, 4) (not normalised), velocities and positions
     (..., n + 1, 3).
 
     The lags' exact solution for the constant command: w(s) = w_cmd + d e^(-lam s) [rad/s] with
@@ -458,13 +526,13 @@ def _rate_chunk_nodes(magnus: np.ndarray, decay: np.ndarray, weights: np.ndarray
     theta = np.sqrt(ox * ox + oy * oy + oz * oz)
     half = 0.5 * theta
     k = np.sin(half) / np.maximum(theta, 1e-300)
-    r_e3, q_end = _rotation_points(q0, (np.cos(half), ox * k, oy * k, oz * k), n)
+    r_e3, q_nodes = _rotation_points(q0, (np.cos(half), ox * k, oy * k, oz * k), n)
     # eq. (4b): thrust along -R e3, lagged, times the efficiency; then the known terms.
     terms = np.empty(r_e3.shape[:-2] + (2 * n + 4, 3))
     terms[..., :2 * n + 1, :] = r_e3 * ((-accel_per_N) * (thrust + dthrust * decay))[..., None]
     terms[..., 2 * n + 1, :], terms[..., 2 * n + 2, :], terms[..., 2 * n + 3, :] = v0, p0, g
     nodes_vp = weights @ terms  # eqs. (4a), (4b)
-    return q_end, nodes_vp[..., :n + 1, :], nodes_vp[..., n + 1:, :]
+    return q_nodes, nodes_vp[..., :n + 1, :], nodes_vp[..., n + 1:, :]
 
 
 class RatePlant(_PlantBase):
@@ -508,7 +576,7 @@ class RatePlant(_PlantBase):
         return coef
 
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, rates: list[float],
-                   t_end: float) -> None:
+                   t_end: float, nodes: bool) -> PlantPath | None:
         st = self._state
         if self.plant.saturate:
             rates = [min(max(r, -m), m) for r, m in zip(rates, self._max_rate, strict=True)]
@@ -518,7 +586,7 @@ class RatePlant(_PlantBase):
         if len(hs) == 1 and not (self._disturbance.times
                                  and self._disturbance.jumps_in(st.t, t_end)):
             self._one_step(float(hs[0]), thrust, rates)
-            return
+            return _one_row(st) if nodes else None
         coef = self._coefficients(key, hs)
         n = coef.n
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
@@ -527,16 +595,29 @@ class RatePlant(_PlantBase):
         dthrust = st.thrust_N - thrust
         basis = np.array(((cx, dx, cy * dz - cz * dy), (cy, dy, cz * dx - cx * dz),
                           (cz, dz, cx * dy - cy * dx)))
-        q_end, v_nodes, p_nodes = _rate_chunk_nodes(
+        q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
             coef.magnus, coef.decay, coef.weights, n, st.q, basis, thrust, dthrust,
             self._accel_per_N, st.v, st.p, self._gravity_and_disturbance(st.t))
         if self._disturbance.times:
             self._disturbance.add_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
-        st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+        path = None
+        if nodes:
+            p_after, v_after = _translation_nodes(self.plant.floor, st.p, st.v, hs, v_nodes,
+                                                  p_nodes)
+            q_after = q_nodes[1:] / np.sqrt(np.sum(q_nodes[1:] * q_nodes[1:], axis=1))[:, None]
+            decay = coef.decay[1:n + 1]
+            path = PlantPath(p_after, v_after, q_after,
+                             np.array(rates) + np.outer(decay, (dx, dy, dz)),
+                             thrust + dthrust * decay)
+            st.p, st.v = p_after[-1].copy(), v_after[-1].copy()
+        else:
+            st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+        q_end = q_nodes[-1]
         st.q = q_end / math.sqrt(sum(qi * qi for qi in q_end.tolist()))
         e_end = float(coef.decay[n])
         st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
         st.thrust_N = thrust + dthrust * e_end
+        return path
 
     def _one_step(self, h: float, thrust: float, rates: list[float]) -> None:
         """A chunk of one step (the SITL vehicle's physics grid): the formulas of
@@ -573,7 +654,8 @@ class RatePlant(_PlantBase):
         if self.plant.floor and max(p0[2], p1[2]) >= 0.0:
             dv = np.array([v1]) - np.array([v0])
             dp = np.array([p1]) - np.array([p0]) - np.array([v0]) * h
-            st.p, st.v = _walk_with_floor(st.p, st.v, np.array([h]), dv, dp)
+            p_after, v_after = _walk_with_floor(st.p, st.v, np.array([h]), dv, dp)
+            st.p, st.v = p_after[0], v_after[0]
         else:
             st.p, st.v = np.array(p1), np.array(v1)
         q_end = points[0]
@@ -599,7 +681,7 @@ class TorquePlant(_PlantBase):
         self._J = tuple(float(j) for j in vehicle.inertia_kg_m2)
 
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, torque: list[float],
-                   t_end: float) -> None:
+                   t_end: float, nodes: bool) -> PlantPath | None:
         st = self._state
         st.thrust_N = thrust
         k = -self._accel_per_N * thrust
@@ -607,18 +689,22 @@ class TorquePlant(_PlantBase):
         n = len(hs)
         v_nodes = np.empty((n + 1, 3))
         p_nodes = np.empty((n + 1, 3))
+        q_after, w_after = np.empty((n, 4)), np.empty((n, 3))
         v_nodes[0], p_nodes[0] = st.v, st.p
         for i, h in enumerate(hs.tolist()):
             q, w, v, p = _torque_step(q, w, v, p, h, self._J, torque, k, math.sqrt)
             v_nodes[i + 1], p_nodes[i + 1] = v, p
+            q_after[i], w_after[i] = q, w
         offsets = np.concatenate(([0.0], np.cumsum(hs)))
         g = self._gravity_and_disturbance(st.t)
         v_nodes += np.outer(offsets, g)
         p_nodes += np.outer(0.5 * offsets**2, g)
         self._disturbance.add_jumps(st.t, t_end, offsets, v_nodes, p_nodes)
-        st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+        p_after, v_after = _translation_nodes(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+        st.p, st.v = p_after[-1].copy(), v_after[-1].copy()
         st.q = np.array(q)
         st.w = np.array(w)
+        return PlantPath(p_after, v_after, q_after, w_after, np.full(n, thrust)) if nodes else None
 
 
 def _torque_rates(q: Sequence[Any], w: Sequence[Any], inertia: Sequence[Any],

@@ -135,6 +135,11 @@ class MocapEmulator:
         if r.shape != (3, 3) or not np.all(np.isfinite(r)) or _det3(r.tolist()) <= 0.0 or float(
                 np.abs(r.T @ r - _I3).max()) > _ROTATION_TOL:
             check_rotation(r, "R_true")  # raises, naming the argument and what is wrong
+        return self.capture_pose(float(t), p, r)
+
+    def capture_pose(self, t: float, p: np.ndarray, r: np.ndarray) -> MocapFrame | None:
+        """:meth:`capture` of a pose known to be valid (a finite time [s], a finite position
+        (3,) [m, NED], a rotation matrix): a simulator's true state, without the checks."""
         u = self._dropout_rng.random()
         noise = self._noise_rng.standard_normal(6)
         st = self._stats
