@@ -192,6 +192,10 @@ class DelayLine:
             return
         self._queue.append((deliver, data))
 
+    def pending(self, t: float) -> bool:
+        """Whether a datagram is due at ``t`` [s] (:meth:`due` would return one)."""
+        return bool(self._queue) and self._queue[0][0] <= t
+
     def due(self, t: float) -> list[bytes]:
         """Datagrams whose delivery time is <= ``t``, in order."""
         out = []
@@ -270,6 +274,8 @@ class VehicleLink:
         for data, arrival in self.sock.receive(max_datagrams):
             stamped = arrival is not None and self._vehicle_time is not None
             self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
+        if not self.uplink.pending(t):
+            return 0
         due = self.uplink.due(t)
         for data in due:
             datagram = self.reader.feed(data, datagram=self.sock.datagram,
@@ -297,5 +303,7 @@ class VehicleLink:
 
     def flush(self, t: float) -> None:
         """Send the downlink datagrams due at ``t``."""
+        if not self.downlink.pending(t):
+            return
         for frame in self.downlink.due(t):
             self.sock.send(frame)

@@ -33,6 +33,15 @@ _GRID_TOL = 1e-9
 _NO_COVARIANCE = [math.nan] + [0.0] * 20
 
 
+def rotation_of(q: np.ndarray) -> np.ndarray:
+    """R(q) (body -> NED) of a unit quaternion (w, x, y, z), on plain floats: the matrix of
+    :func:`gcs_hybrid.rotations.quat_to_matrix` (to round-off) at a fraction of its cost."""
+    w, x, y, z = q.tolist()
+    return np.array(((1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+                     (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+                     (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))))
+
+
 def output_conversion(output_frame: str) -> FrameConversion:
     """The conversion from NED/FRD to ``output_frame``: the ground station's input conversion
     (:mod:`gcs_hybrid.mocap.frames`) inverted."""
@@ -84,7 +93,7 @@ class MocapStream:
         if k1 < k0:
             return  # no capture in this step (most physics steps)
         self._next_k = k1 + 1
-        r = state.R
+        r = rotation_of(state.q)
         for tc in [k / rate for k in range(k0, k1 + 1)]:
             dt = state.t - tc
             r_c = r @ quat_to_matrix(quat_from_axis_angle(-state.w * dt)) if dt > 0 else r

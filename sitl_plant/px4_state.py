@@ -170,6 +170,17 @@ class Px4State:
         self._resting_since: float | None = t0 - LANDED_HOLD_S if landed else None
         self._texts: list[str] = []
 
+    @property
+    def mode(self) -> FlightMode:
+        """The flight mode."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, mode: FlightMode) -> None:
+        self._mode = mode
+        self._offboard = mode == OFFBOARD  # asked at every physics step
+        self._auto_land = mode == AUTO_LAND
+
     def pop_texts(self) -> list[str]:
         texts, self._texts = self._texts, []
         return texts
@@ -228,7 +239,7 @@ class Px4State:
             self._resting_since = None
             self.landed = False
         # Failsafes act on an armed vehicle only: after a disarm the setpoints may stop.
-        if (self.armed and self.mode == OFFBOARD
+        if (self.armed and self._offboard
                 and self.setpoints.age(t) > self.offboard_loss_timeout_s):
             self.mode = AUTO_LAND
             self.offboard_losses.append(t)
@@ -238,10 +249,10 @@ class Px4State:
             self._gcs_lost = True
             self.gcs_losses.append(t)
             self._texts.append("Connection to ground station lost")
-            if self.armed and self.mode != AUTO_LAND:
+            if self.armed and not self._auto_land:
                 self.mode = AUTO_LAND
                 self._texts.append("Failsafe activated: no GCS connection, landing")
-        if self.armed and self.landed and self.mode == AUTO_LAND:
+        if self.armed and self.landed and self._auto_land:
             self.armed = False
             self._texts.append("Landing detected, disarmed")
 
@@ -262,7 +273,7 @@ class Px4State:
         """What drives the motors now."""
         if not self.armed:
             return Motors.OFF
-        if self.mode == OFFBOARD:
+        if self._offboard:
             return Motors.OFFBOARD
         if self.landed:
             return Motors.IDLE
@@ -272,6 +283,6 @@ class Px4State:
     def landed_state(self) -> LandedState:
         if self.landed:
             return LandedState.ON_GROUND
-        if self.armed and self.mode != OFFBOARD:
+        if self.armed and not self._offboard:
             return LandedState.LANDING
         return LandedState.IN_AIR
