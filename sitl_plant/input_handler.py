@@ -9,6 +9,7 @@ replies to send; nothing here reads a clock or a socket.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -52,8 +53,11 @@ class InputHandler:
     def _for_us(self, target_system: int) -> bool:
         return target_system in (0, self.system_id)
 
-    def handle(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
-        """Answer one decoded message received at ``t``."""
+    def handle(self, t: float, msg: mavlink.MAVLink_message,
+               snap: Snapshot | Callable[[], Snapshot]) -> Response:
+        """Answer one decoded message received at ``t``; ``snap`` describes the vehicle for a
+        reply that reports it (or gives that description when called: only such a reply
+        needs it)."""
         kind = msg.get_type()
         if kind == "SET_ATTITUDE_TARGET":
             try:
@@ -100,7 +104,8 @@ class InputHandler:
         self.px4.position.on_position(t)
         return Response()
 
-    def _command(self, t: float, msg: mavlink.MAVLink_message, snap: Snapshot) -> Response:
+    def _command(self, t: float, msg: mavlink.MAVLink_message,
+                 snap: Snapshot | Callable[[], Snapshot]) -> Response:
         cmd = msg.command
         params = (msg.param1, msg.param2, msg.param3, msg.param4)  # unused ones may be NaN
 
@@ -139,6 +144,8 @@ class InputHandler:
             name = self.encoder.requestable(int(msg_id))
             if name is None:
                 return ack(mavlink.MAV_RESULT_UNSUPPORTED, "unsupported_command")
+            if callable(snap):
+                snap = snap()
             return ack(mavlink.MAV_RESULT_ACCEPTED, extra=[self.encoder.message(name, t, snap)])
         if cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             if not _finite(params[0], params[1]):

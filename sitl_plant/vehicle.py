@@ -152,7 +152,7 @@ class SitlVehicle:
         self.ports.mocap_sock.receive(64)  # udpin mocap: learn the peer; its input is not used
 
     def _handle(self, t: float, msg: mavlink.MAVLink_message) -> str | None:
-        response = self.handler.handle(t, msg, self._snapshot())
+        response = self.handler.handle(t, msg, self._snapshot)  # built if a reply needs it
         for reply in response.replies:
             self.link.send(t, reply)
         if response.setpoint is not None:
