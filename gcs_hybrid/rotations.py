@@ -30,8 +30,12 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 
 def vee(m: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`skew` on the skew-symmetric part of ``m`` (``(..., 3, 3)``)."""
+    """Inverse of :func:`skew` on the skew-symmetric part of ``m`` (``(..., 3, 3)``; one matrix
+    on plain floats, the same arithmetic)."""
     m = np.asarray(m)
+    if m.shape == (3, 3):
+        (_, m01, m02), (m10, _, m12), (m20, m21, _) = m.tolist()
+        return np.array((0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)))
     return 0.5 * np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
                            m[..., 1, 0] - m[..., 0, 1]], axis=-1)
 

@@ -400,6 +400,15 @@ def _lag_magnus(dur: Any, lam: float) -> tuple[Any, Any]:
     return one_minus / lam, -0.5 * double
 
 
+def _step_coefficients(h: float, lam: float) -> tuple[tuple[tuple[float, float], ...],
+                                                      tuple[float, float]]:
+    """What one step of ``h`` [s] of :meth:`RatePlant._one_step` needs of the lag ``lam``
+    [rad/s] only: the Magnus coefficients of the full and the half step, and e^(-lam h),
+    e^(-lam h / 2)."""
+    magnus = tuple(tuple(float(m) for m in _lag_magnus(dur, lam)) for dur in (h, 0.5 * h))
+    return magnus, (math.exp(-lam * h), math.exp(-0.5 * lam * h))
+
+
 def _quat_times(q: tuple[float, ...], d: tuple[float, ...]) -> tuple[float, ...]:
     """The Hamilton product q (x) d of two quaternions (w, x, y, z) given as plain floats."""
     w0, x0, y0, z0 = q
@@ -553,6 +562,8 @@ class RatePlant(_PlantBase):
         self._lam = vehicle.lag_rad_s
         self._max_rate = vehicle.max_rate_rad_s
         self._cache: dict[object, _ChunkCoefficients] = {}
+        self._step_coefficients: dict[float, tuple[tuple[tuple[float, float], ...],
+                                                   tuple[float, float]]] = {}
 
     def thrust_path(self, command: RateCommand | TorqueCommand, steps: int) -> list[float]:
         """As :meth:`_PlantBase.thrust_path`, through the thrust lag (with ``plant.lag``)."""
@@ -630,15 +641,17 @@ class RatePlant(_PlantBase):
         dthrust = st.thrust_N - thrust
         q0 = tuple(st.q.tolist())
         points = []  # the quaternions at the end of the step, then at its middle
-        for dur in (h, 0.5 * h):
+        step = self._step_coefficients.get(h)
+        if step is None:
+            step = self._step_coefficients[h] = _step_coefficients(h, lam)
+        (m_end, m_mid), (e_end, e_mid) = step
+        for dur, (m1, m2) in ((h, m_end), (0.5 * h, m_mid)):
             # eq. (4c): the step's rotation vector, two-term Magnus.
-            m1, m2 = (float(m) for m in _lag_magnus(dur, lam))
             ox, oy, oz = dur * cx + m1 * dx + m2 * ex, dur * cy + m1 * dy + m2 * ey, \
                 dur * cz + m1 * dz + m2 * ez
             theta = math.sqrt(ox * ox + oy * oy + oz * oz)
             k = math.sin(0.5 * theta) / max(theta, 1e-300)
             points.append(_quat_times(q0, (math.cos(0.5 * theta), ox * k, oy * k, oz * k)))
-        e_end, e_mid = math.exp(-lam * h), math.exp(-0.5 * lam * h)
         # eq. (4b): thrust along -R e3, lagged, at the start, end and middle of the step.
         acc = []
         for q, decay in zip((q0, *points), (1.0, e_end, e_mid), strict=True):
