@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -220,6 +221,44 @@ def test_one_step_at_a_time_as_the_sitl_vehicle_steps_matches_the_chunked_result
     for name in ("p", "v", "q", "w"):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), atol=1e-9, err_msg=name)
     assert b.thrust_N == pytest.approx(a.thrust_N, abs=1e-12)
+
+
+@pytest.mark.parametrize("model", ["rate", "torque"])
+@pytest.mark.parametrize("start", ["airborne", "on the floor", "falling onto the floor"])
+def test_a_path_holds_every_step_s_state_as_stepping_one_step_at_a_time_would(
+        model: str, start: str) -> None:
+    """``advance_path`` (the SITL vehicle's look-ahead) over 73 steps, across a disturbance
+    step and with the floor, row by row against one 1 ms ``advance`` at a time; a plant set
+    back to a row (a command changed there) goes on as the stepped one."""
+    step = DisturbanceStep(t_s=0.0405, accel_m_s2=(0.3, 0.0, -0.2))
+    at = {"airborne": (0.0, 0.0, -1.0), "on the floor": (0.0, 0.0, 0.0),
+          "falling onto the floor": (0.0, 0.0, -0.01)}[start]
+    cfg = PlantConfig(model=model, initial_position_m=at, initial_velocity_m_s=(0.3, 0.0, 1.0)
+                      if start.startswith("falling") else (0.0, 0.0, 0.0),
+                      disturbance_steps=(step,))
+    cmd = (RateCommand(0.9 * HOVER_N, np.array([0.3, -0.2, 0.5])) if model == "rate"
+           else TorqueCommand(0.9 * HOVER_N, np.array([1e-6, 0.0, -1e-6])))
+    ahead, stepped = make_plant(VEHICLE, cfg), make_plant(VEHICLE, cfg)
+    path = ahead.advance_path(0.073, cmd)
+    assert len(path) == 73
+    for k in range(1, 74):
+        b, a = stepped.advance(k / 1000.0, cmd), path.state(k - 1, k / 1000.0)
+        for name in ("p", "v", "q", "w"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0.0, atol=1e-12,
+                                       err_msg=f"{name} at step {k}")
+        assert a.thrust_N == pytest.approx(b.thrust_N, abs=1e-12)
+    other = replace(cmd, thrust_N=1.2 * HOVER_N)
+    restarted, reference = make_plant(VEHICLE, cfg), make_plant(VEHICLE, cfg)
+    restarted.set_state(path.state(29, 0.03))
+    for k in range(1, 51):
+        expected = reference.advance(k / 1000.0, cmd if k <= 30 else other)
+    np.testing.assert_allclose(restarted.advance(0.05, other).p, expected.p, atol=1e-12)
+
+
+def test_a_path_must_go_forward() -> None:
+    plant = RatePlant(VEHICLE, airborne())
+    with pytest.raises(ValueError, match="not later"):
+        plant.advance_path(0.0, RateCommand(HOVER_N, ZERO))
 
 
 # --- disturbance ---------------------------------------------------------------------------
