@@ -199,11 +199,8 @@ def euler_zyx_to_matrix(yaw: float, pitch: float, roll: float) -> np.ndarray:
 
 def matrix_to_euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
     """(yaw, pitch, roll) [rad] of R = Rz Ry Rx; for display only (singular at pitch = +-90 deg)."""
-    r = np.asarray(r, dtype=float)
-    yaw = float(np.arctan2(r[1, 0], r[0, 0]))
-    pitch = float(-np.arcsin(np.clip(r[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(r[2, 1], r[2, 2]))
-    return yaw, pitch, roll
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = np.asarray(r, dtype=float).tolist()
+    return math.atan2(r10, r00), -math.asin(min(max(r20, -1.0), 1.0)), math.atan2(r21, r22)
 
 
 def quat_to_euler_zyx(q: np.ndarray) -> tuple[float, float, float]:

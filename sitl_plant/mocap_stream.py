@@ -94,9 +94,11 @@ class MocapStream:
             return  # no capture in this step (most physics steps)
         self._next_k = k1 + 1
         r = rotation_of(state.q)
+        on_step = _GRID_TOL / rate  # [s] a capture this close to the step is on it
         for tc in [k / rate for k in range(k0, k1 + 1)]:
             dt = state.t - tc
-            r_c = r @ quat_to_matrix(quat_from_axis_angle(-state.w * dt)) if dt > 0 else r
+            r_c = (r @ quat_to_matrix(quat_from_axis_angle(-state.w * dt)) if dt > on_step
+                   else r)
             frame = self.emulator.capture_pose(tc, state.p - state.v * dt, r_c)
             if frame is not None:
                 self._pending.append(frame)

@@ -53,6 +53,8 @@ def measure(p: np.ndarray, R: np.ndarray, noise: np.ndarray, pos_sigma: float | 
     """The measured (position [m, NED], rotation body -> NED) of true poses ``p`` (..., 3),
     ``R`` (..., 3, 3) from their six normals ``noise`` (..., 6): position noise sigma_p n[:3] per
     NED axis, attitude noise the body rotation vector sigma_a n[3:], R_meas = R exp(S(dtheta))."""
+    if noise.ndim == 1 and isinstance(pos_sigma, float) and isinstance(att_sigma, float):
+        return p + pos_sigma * noise[:3], R @ rotation_from_vector(att_sigma * noise[3:])
     pos_sigma = np.asarray(pos_sigma)[..., None]
     att_sigma = np.asarray(att_sigma)[..., None]
     return p + pos_sigma * noise[..., :3], R @ rotation_from_vector(att_sigma * noise[..., 3:])
