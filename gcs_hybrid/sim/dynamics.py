@@ -229,6 +229,10 @@ def _walk_with_floor(p: np.ndarray, v: np.ndarray, hs: np.ndarray, dv: np.ndarra
     horizontal position. A vehicle lifts off as soon as a free step takes it upwards, i.e.
     when the vertical thrust exceeds its weight (minus any disturbance).
     """
+    n = len(hs)
+    if p[2] >= 0.0 and not v.any() and bool((dp[:, 2] > 0.0).all()):
+        # Resting, and every free step from rest would end below the floor: it stays put.
+        return np.tile((float(p[0]), float(p[1]), 0.0), (n, 1)), np.zeros((n, 3))
     px, py, pz = p.tolist()
     vx, vy, vz = v.tolist()
     p_after, v_after = [], []
