@@ -24,8 +24,13 @@ VEHICLE = VehicleConfig()
 HOVER_N = VEHICLE.mass_kg * VEHICLE.gravity_m_s2
 
 
-def _flight(tmp_path, name: str, defer: bool) -> FlightRecord:
-    vehicle, link, mocap = scripted_vehicle(tmp_path / name)
+#: A steady wind and a disturbance step between two physics steps, for the second pair.
+WINDY = {"plant.wind.velocity_m_s": [0.5, -0.3, 0.0],
+         "plant.disturbance_steps": [{"t_s": 5.0005, "accel_m_s2": [0.2, 0.0, 0.05]}]}
+
+
+def _flight(tmp_path, name: str, defer: bool, settings=None) -> FlightRecord:
+    vehicle, link, mocap = scripted_vehicle(tmp_path / name, settings)
     vehicle.physics.defer = defer
     return fly(vehicle, link, mocap)
 
@@ -34,10 +39,13 @@ def _rows(text: str) -> list[list[str]]:
     return list(csv.reader(io.StringIO(text)))
 
 
-@pytest.fixture(scope="module")
-def flights(tmp_path_factory) -> tuple[FlightRecord, FlightRecord]:
-    tmp = tmp_path_factory.mktemp("flights")
-    return _flight(tmp, "stepped", defer=False), _flight(tmp, "deferred", defer=True)
+@pytest.fixture(scope="module", params=["calm", "windy"])
+def flights(request, tmp_path_factory) -> tuple[FlightRecord, FlightRecord]:
+    """The scripted flight with the plant stepped at every step (as before the look-ahead) and
+    integrated ahead; in calm air, and in a steady wind with a disturbance step."""
+    tmp = tmp_path_factory.mktemp(request.param)
+    settings = WINDY if request.param == "windy" else None
+    return (_flight(tmp, "stepped", False, settings), _flight(tmp, "deferred", True, settings))
 
 
 def test_the_scripted_flight_takes_off_flies_offboard_loses_it_lands_and_disarms(flights):

@@ -105,9 +105,11 @@ def _gcs_input(gcs: mavlink.MAVLink, k: int, setpoints_until_s: float) -> list[b
     return [bytes(m.pack(gcs)) for m in out]
 
 
-def scripted_vehicle(log_dir: Path) -> tuple[SitlVehicle, ScriptedSocket, ScriptedSocket]:
-    """A vehicle of the paper's SITL scenario on scripted link and mocap sockets."""
-    vehicle = SitlVehicle(load_config(CONFIG).replace(_URLS), log_dir)
+def scripted_vehicle(log_dir: Path, settings: dict[str, object] | None = None
+                     ) -> tuple[SitlVehicle, ScriptedSocket, ScriptedSocket]:
+    """A vehicle of the paper's SITL scenario (with ``settings``, dotted keys) on scripted link
+    and mocap sockets."""
+    vehicle = SitlVehicle(load_config(CONFIG).replace({**_URLS, **(settings or {})}), log_dir)
     link, mocap = ScriptedSocket(), ScriptedSocket()
     vehicle.link.sock.close()
     vehicle.ports.mocap_sock.close()
