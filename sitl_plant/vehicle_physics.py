@@ -72,7 +72,7 @@ class ContactBounds:
         a_z = external_m_s2[2]
         self._floor = plant.floor
         self._accel_per_N = plant.thrust_efficiency / vehicle.mass_kg
-        self._a_free = g + max(abs(b) for b in b_z) + abs(a_z)  # [m/s^2] but the thrust's
+        self._a_free = g + max(abs(b) for b in b_z) + abs(a_z)  # the most |z"| bar thrust
         self._a_weight = g + min(b_z) + a_z  # the least downward pull [m/s^2]
         self._h = 1.0 / plant.physics_rate_hz
 
