@@ -30,8 +30,12 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 
 def vee(m: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`skew` on the skew-symmetric part of ``m`` (``(..., 3, 3)``)."""
+    """Inverse of :func:`skew` on the skew-symmetric part of ``m`` (``(..., 3, 3)``; one matrix
+    on plain floats, the same arithmetic)."""
     m = np.asarray(m)
+    if m.shape == (3, 3):
+        (_, m01, m02), (m10, _, m12), (m20, m21, _) = m.tolist()
+        return np.array((0.5 * (m21 - m12), 0.5 * (m02 - m20), 0.5 * (m10 - m01)))
     return 0.5 * np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0],
                            m[..., 1, 0] - m[..., 0, 1]], axis=-1)
 
@@ -195,11 +199,8 @@ def euler_zyx_to_matrix(yaw: float, pitch: float, roll: float) -> np.ndarray:
 
 def matrix_to_euler_zyx(r: np.ndarray) -> tuple[float, float, float]:
     """(yaw, pitch, roll) [rad] of R = Rz Ry Rx; for display only (singular at pitch = +-90 deg)."""
-    r = np.asarray(r, dtype=float)
-    yaw = float(np.arctan2(r[1, 0], r[0, 0]))
-    pitch = float(-np.arcsin(np.clip(r[2, 0], -1.0, 1.0)))
-    roll = float(np.arctan2(r[2, 1], r[2, 2]))
-    return yaw, pitch, roll
+    (r00, _, _), (r10, _, _), (r20, r21, r22) = np.asarray(r, dtype=float).tolist()
+    return math.atan2(r10, r00), -math.asin(min(max(r20, -1.0), 1.0)), math.atan2(r21, r22)
 
 
 def quat_to_euler_zyx(q: np.ndarray) -> tuple[float, float, float]:

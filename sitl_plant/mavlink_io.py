@@ -19,6 +19,7 @@ from __future__ import annotations
 import collections
 import errno
 import platform
+import select
 import socket
 import struct
 import sys
@@ -99,6 +100,8 @@ class UdpSocket:
         self.send_errors = 0
         self.bytes_sent = 0
         self.bytes_received = 0
+        self._readable = select.poll()  # a poll(0) costs less than a recvmsg that finds nothing
+        self._readable.register(self.sock, select.POLLIN)
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -115,6 +118,8 @@ class UdpSocket:
     def receive(self, max_datagrams: int) -> list[tuple[bytes, float | None]]:
         """Up to ``max_datagrams`` waiting datagrams (no waiting), each with its arrival time
         [s, the host's monotonic clock] or None where the OS does not stamp it."""
+        if not self._readable.poll(0):  # nothing waiting (an error would be POLLERR)
+            return []
         out = []
         for _ in range(max_datagrams):
             try:
@@ -178,6 +183,10 @@ class DelayLine:
             self.lost += 1
             return
         self._queue.append((deliver, data))
+
+    def pending(self, t: float) -> bool:
+        """Whether a datagram is due at ``t`` [s] (:meth:`due` would return one)."""
+        return bool(self._queue) and self._queue[0][0] <= t
 
     def due(self, t: float) -> list[bytes]:
         """Datagrams whose delivery time is <= ``t``, in order."""
@@ -257,6 +266,8 @@ class VehicleLink:
         for data, arrival in self.sock.receive(max_datagrams):
             stamped = arrival is not None and self._vehicle_time is not None
             self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
+        if not self.uplink.pending(t):
+            return 0
         due = self.uplink.due(t)
         for data in due:
             datagram = self.reader.feed(data, datagram=self.sock.datagram,
@@ -284,5 +295,7 @@ class VehicleLink:
 
     def flush(self, t: float) -> None:
         """Send the downlink datagrams due at ``t``."""
+        if not self.downlink.pending(t):
+            return
         for frame in self.downlink.due(t):
             self.sock.send(frame)

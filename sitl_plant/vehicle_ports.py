@@ -13,7 +13,7 @@ from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState
 from sitl_plant.lockstep import Channels
 from sitl_plant.mavlink_io import UdpSocket, VehicleLink
-from sitl_plant.mocap_stream import MocapStream, att_pos_mocap
+from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, output_conversion
 from sitl_plant.serial_port import SerialPort, open_transport
 
 
@@ -39,14 +39,19 @@ class VehiclePorts:
         self.link = VehicleLink(transport, cfg.plant.system_id, cfg.plant.link, tlog,
                                 unix_time, signing_key=key, vehicle_time=vehicle_time)
         self.mocap = MocapStream(cfg.mocap, 0.0)
-        self._mocap_frame = cfg.mocap.output_frame
+        self._mocap_frame = output_conversion(cfg.mocap.output_frame)
         self.mocap_sock = UdpSocket(cfg.plant.mocap_endpoint(), arrival_stamps)
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0
 
+    def mocap_due(self, t: float) -> bool:
+        """Whether the mocap captures or sends anything at the step at ``t`` [s]."""
+        return self.mocap.busy(t)
+
     def send_mocap(self, t: float, state: PlantState) -> None:
-        """The mocap captures of ``state`` due by vehicle time ``t`` [s], sent."""
+        """The mocap captures of ``state`` due by vehicle time ``t`` [s], sent (steps at which
+        :meth:`mocap_due` is False may skip this)."""
         self.mocap.on_step(state)
         for frame in self.mocap.due(t):
             msg = att_pos_mocap(frame, self._mocap_frame)

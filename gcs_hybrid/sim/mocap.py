@@ -53,6 +53,8 @@ def measure(p: np.ndarray, R: np.ndarray, noise: np.ndarray, pos_sigma: float | 
     """The measured (position [m, NED], rotation body -> NED) of true poses ``p`` (..., 3),
     ``R`` (..., 3, 3) from their six normals ``noise`` (..., 6): position noise sigma_p n[:3] per
     NED axis, attitude noise the body rotation vector sigma_a n[3:], R_meas = R exp(S(dtheta))."""
+    if noise.ndim == 1 and isinstance(pos_sigma, float) and isinstance(att_sigma, float):
+        return p + pos_sigma * noise[:3], R @ rotation_from_vector(att_sigma * noise[3:])
     pos_sigma = np.asarray(pos_sigma)[..., None]
     att_sigma = np.asarray(att_sigma)[..., None]
     return p + pos_sigma * noise[..., :3], R @ rotation_from_vector(att_sigma * noise[..., 3:])
@@ -135,6 +137,11 @@ class MocapEmulator:
         if r.shape != (3, 3) or not np.all(np.isfinite(r)) or _det3(r.tolist()) <= 0.0 or float(
                 np.abs(r.T @ r - _I3).max()) > _ROTATION_TOL:
             check_rotation(r, "R_true")  # raises, naming the argument and what is wrong
+        return self.capture_pose(float(t), p, r)
+
+    def capture_pose(self, t: float, p: np.ndarray, r: np.ndarray) -> MocapFrame | None:
+        """:meth:`capture` of a pose known to be valid (a finite time [s], a finite position
+        (3,) [m, NED], a rotation matrix): a simulator's true state, without the checks."""
         u = self._dropout_rng.random()
         noise = self._noise_rng.standard_normal(6)
         st = self._stats
