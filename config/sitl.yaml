@@ -110,6 +110,7 @@ mocap:
   latency_s: 0.02
   dropout_probability: 0.0
   dropouts_s: []
+  freezes_s: []          # [[start, end], ...] [s]: the tracker repeats its last pose (a frozen solution)
   seed: 0
   output_frame: ned      # sitl-plant's ATT_POS_MOCAP: ned, zup (x north, y west, z up: Vicon) or yup (OptiTrack)
 estimator:

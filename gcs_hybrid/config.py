@@ -553,7 +553,9 @@ class PlantConfig:
 
 @dataclass(frozen=True)
 class MocapConfig:
-    """Emulated motion capture: rate, noise, latency, dropouts (random and scheduled)."""
+    """Emulated motion capture: rate, noise, latency, dropouts (random and scheduled), freezes
+    (``freezes_s``: ``[start, end]`` windows [s] in which the tracker repeats its last pose, noise
+    and all, with its stamps advancing: a frozen tracking solution)."""
 
     rate_hz: float = 100.0
     position_noise_m: float = 0.0005
@@ -561,6 +563,7 @@ class MocapConfig:
     latency_s: float = 0.02
     dropout_probability: float = 0.0
     dropouts_s: tuple[tuple[float, float], ...] = ()
+    freezes_s: tuple[tuple[float, float], ...] = ()
     seed: int = 0
     #: Frame of the ATT_POS_MOCAP stream (``sitl-plant``), a ``mocap_input.frame`` convention:
     #: ``ned`` (NED world, FRD body), ``zup`` (as a Vicon gives: x north, y west, z up; body x
@@ -585,9 +588,10 @@ class MocapConfig:
         ensure(self.latency_s >= 0, f"{key}.latency_s", "a latency >= 0 s", self.latency_s)
         ensure(0 <= self.dropout_probability < 1, f"{key}.dropout_probability",
                "a probability in [0, 1)", self.dropout_probability)
-        for i, window in enumerate(self.dropouts_s):
-            ensure(len(window) == 2 and window[0] < window[1], f"{key}.dropouts_s[{i}]",
-                   "a [start, end] pair with start < end", window)
+        for name in ("dropouts_s", "freezes_s"):
+            for i, window in enumerate(getattr(self, name)):
+                ensure(len(window) == 2 and window[0] < window[1], f"{key}.{name}[{i}]",
+                       "a [start, end] pair with start < end", window)
 
     @property
     def attitude_noise_rad(self) -> float:

@@ -114,6 +114,27 @@ def test_scheduled_dropouts_drop_exactly_the_frames_inside_the_window() -> None:
     assert mocap.stats.dropped == 35
 
 
+def test_a_freeze_repeats_the_last_pose_delivered_and_leaves_later_noise_as_it_was() -> None:
+    cfg = MocapConfig(freezes_s=((0.5, 0.8),), dropouts_s=((0.45, 0.5),))
+    frozen, plain = MocapEmulator(cfg), MocapEmulator(MocapConfig(dropouts_s=cfg.dropouts_s))
+    times = frozen.capture_times(0.0, 1.0)
+    moving = [np.array([t, 0.0, -1.0]) for t in times]  # the vehicle moves 1 m/s north
+    got = [frozen.capture(float(t), p, R_TRUE) for t, p in zip(times, moving, strict=True)]
+    ref = [plain.capture(float(t), p, R_TRUE) for t, p in zip(times, moving, strict=True)]
+    inside = (times >= 0.5) & (times < 0.8)
+    last_before = ref[44]  # the frame at 0.44 s: the dropout takes 0.45-0.49
+    for frame, t, is_frozen, r in zip(got, times, inside, ref, strict=True):
+        if is_frozen:
+            assert frame.t_capture == t and frame.t_available == t + cfg.latency_s
+            np.testing.assert_array_equal(frame.position, last_before.position)
+            np.testing.assert_array_equal(frame.rotation, last_before.rotation)
+        elif r is None:
+            assert frame is None
+        else:  # the same noise as without the freeze: every capture drew its numbers
+            np.testing.assert_array_equal(frame.position, r.position)
+    assert frozen.stats == plain.stats  # a frozen frame is delivered, not dropped
+
+
 def test_random_dropout_rate_matches_the_probability() -> None:
     cfg = MocapConfig(dropout_probability=0.1, seed=11)
     mocap = MocapEmulator(cfg)
@@ -167,16 +188,18 @@ def test_bad_inputs_are_rejected_naming_the_argument() -> None:
 def test_a_batch_captures_exactly_what_each_emulator_captures() -> None:
     cfgs = [MocapConfig(seed=3), MocapConfig(seed=4, dropout_probability=0.3),
             MocapConfig(seed=3, position_noise_m=0.01, attitude_noise_deg=20.0,
-                        dropouts_s=((0.5, 1.5),), pivot_height_m=0.05)]
+                        dropouts_s=((0.5, 1.5),), pivot_height_m=0.05),
+            MocapConfig(seed=5, dropouts_s=((0.3, 0.4),), freezes_s=((0.35, 0.6), (2.0, 2.5)))]
     times = np.arange(700) / 100.0  # more than two blocks of draws
     batch = MocapBatch(cfgs)
     idx = np.arange(len(cfgs))
-    got = [batch.capture(idx, np.full(3, t), np.tile(P_TRUE, (3, 1)), np.tile(R_TRUE, (3, 1, 1)))
-           for t in times]
+    n = len(cfgs)
+    got = [batch.capture(idx, np.full(n, t), np.tile(P_TRUE, (n, 1)) + t,
+                         np.tile(R_TRUE, (n, 1, 1))) for t in times]
     for i, cfg in enumerate(cfgs):
         single = MocapEmulator(cfg)
         for (delivered, position, rotation), t in zip(got, times, strict=True):
-            frame = single.capture(float(t), P_TRUE, R_TRUE)
+            frame = single.capture(float(t), P_TRUE + t, R_TRUE)
             assert delivered[i] == (frame is not None)
             if frame is not None:
                 np.testing.assert_array_equal(position[i], frame.position)

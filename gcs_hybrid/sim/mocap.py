@@ -1,4 +1,6 @@
-"""Emulated motion capture: periodic frames of the true pose with noise, latency and dropouts.
+"""Emulated motion capture: periodic frames of the true pose with noise, latency, dropouts and
+freezes (in a ``freezes_s`` window a frame repeats the last pose delivered before it exactly,
+its stamp advancing, as a tracker whose solution froze: nothing dropped, nothing moving).
 
 Frames: position in NED [m], rotation body (FRD) -> NED. The random numbers come from two
 independent streams spawned from the seed (:func:`noise_streams`): every capture draws one uniform
@@ -102,6 +104,8 @@ class MocapEmulator:
         self._pos_sigma = cfg.position_noise_m
         self._att_sigma = cfg.attitude_noise_rad
         self._stats = CaptureCounts()
+        #: The last pose delivered (position, rotation), which a freeze repeats.
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def stats(self) -> CaptureCounts:
@@ -118,6 +122,10 @@ class MocapEmulator:
     def is_scheduled_dropout(self, t: float) -> bool:
         """Whether ``t`` [s] lies in a scheduled dropout window [start, end)."""
         return any(start <= t < end for start, end in self.cfg.dropouts_s)
+
+    def is_frozen(self, t: float) -> bool:
+        """Whether ``t`` [s] lies in a freeze window [start, end)."""
+        return any(start <= t < end for start, end in self.cfg.freezes_s)
 
     def capture(self, t: float, p_true: np.ndarray, R_true: np.ndarray) -> MocapFrame | None:
         """Measure the true pose at time ``t`` [s]: position ``p_true`` [m, NED], attitude
@@ -152,10 +160,12 @@ class MocapEmulator:
             self._stats = CaptureCounts(st.captured, st.dropped_random + 1, st.dropped_scheduled)
             return None
         self._stats = CaptureCounts(st.captured + 1, st.dropped_random, st.dropped_scheduled)
-        pivot = p - self.cfg.pivot_height_m * r[:, 2]
-        position, rotation = measure(pivot, r, noise, self._pos_sigma, self._att_sigma)
+        if self._last is None or not self.is_frozen(t):
+            pivot = p - self.cfg.pivot_height_m * r[:, 2]
+            self._last = measure(pivot, r, noise, self._pos_sigma, self._att_sigma)
+        position, rotation = self._last
         return MocapFrame(t_capture=float(t), t_available=float(t) + self.cfg.latency_s,
-                          position=position, rotation=rotation)
+                          position=position.copy(), rotation=rotation.copy())
 
 
 class MocapBatch:
@@ -171,6 +181,9 @@ class MocapBatch:
         self._att_sigma = np.array([c.attitude_noise_rad for c in cfgs])
         self._p_drop = np.array([c.dropout_probability for c in cfgs])
         self._pivot = np.array([c.pivot_height_m for c in cfgs])
+        self._freezes = [c.freezes_s for c in cfgs]
+        self._last_position = np.full((n, 3), np.nan)
+        self._last_rotation = np.full((n, 3, 3), np.nan)
         width = max(len(c.dropouts_s) for c in cfgs)
         self._window_start = np.full((n, width), np.inf)  # padding: never inside
         self._window_end = np.full((n, width), -np.inf)
@@ -206,4 +219,12 @@ class MocapBatch:
         pivot = p_true - self._pivot[idx, None] * R_true[:, :, 2]
         position, rotation = measure(pivot, R_true, self._normal[idx, slot],
                                      self._pos_sigma[idx], self._att_sigma[idx])
+        if any(self._freezes):  # the last pose delivered, repeated in a freeze window
+            frozen = np.array([any(a <= tk < b for a, b in self._freezes[i]) for i, tk in
+                               zip(idx.tolist(), t.tolist(), strict=True)], dtype=bool)
+            frozen &= ~np.isnan(self._last_position[idx, 0])
+            position[frozen] = self._last_position[idx[frozen]]
+            rotation[frozen] = self._last_rotation[idx[frozen]]
+            self._last_position[idx[delivered]] = position[delivered]
+            self._last_rotation[idx[delivered]] = rotation[delivered]
         return delivered, position, rotation
