@@ -81,6 +81,7 @@ plant:
     uplink_latency_s: 0.0               # extra latency
     downlink_latency_s: 0.0
     outages_s: []                       # [[start, end], ...] [s, vehicle time]: all lost
+    uplink_outages_s: []                # the same, ground station -> vehicle only (a silent station)
     seed: 0
   wind:                                 # NED; pushes with drag_per_mass_1_s * wind [m/s^2]
     velocity_m_s: [0.0, 0.0, 0.0]       # constant part

@@ -344,14 +344,17 @@ class LinkFaultConfig:
     """Faults injected on the MAVLink link. Uplink: ground station -> vehicle; downlink: vehicle ->
     ground station. Each datagram is lost with the given probability, else delivered after the
     extra latency [s]. ``outages_s``: ``[start, end]`` windows [s, vehicle time] in which both
-    directions lose everything (a radio out of range). The mocap endpoint is not affected (its
-    latency is ``mocap.latency_s``)."""
+    directions lose everything (a radio out of range); ``uplink_outages_s``: windows in which the
+    vehicle hears nothing from its ground station while it still hears the vehicle (a station
+    gone silent: stalled, or its sender dead). The mocap endpoint is not affected (its latency is
+    ``mocap.latency_s``)."""
 
     uplink_loss: float = 0.0
     downlink_loss: float = 0.0
     uplink_latency_s: float = 0.0
     downlink_latency_s: float = 0.0
     outages_s: tuple[tuple[float, float], ...] = ()
+    uplink_outages_s: tuple[tuple[float, float], ...] = ()
     seed: int = 0
 
     def validate(self, key: str) -> None:
@@ -361,9 +364,10 @@ class LinkFaultConfig:
         for name in ("uplink_latency_s", "downlink_latency_s"):
             value = getattr(self, name)
             ensure(0 <= value <= 10, f"{key}.{name}", "a latency in [0, 10] s", value)
-        for i, window in enumerate(self.outages_s):
-            ensure(len(window) == 2 and 0 <= window[0] < window[1], f"{key}.outages_s[{i}]",
-                   "a [start, end] pair of times with 0 <= start < end s", window)
+        for name in ("outages_s", "uplink_outages_s"):
+            for i, window in enumerate(getattr(self, name)):
+                ensure(len(window) == 2 and 0 <= window[0] < window[1], f"{key}.{name}[{i}]",
+                       "a [start, end] pair of times with 0 <= start < end s", window)
 
 
 @dataclass(frozen=True)

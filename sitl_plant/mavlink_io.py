@@ -251,7 +251,8 @@ class VehicleLink:
         #: only (and none replayed) with a key.
         self.reader = FrameReader(None, signing_key)
         rng = np.random.default_rng(faults.seed)
-        self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng, faults.outages_s)
+        self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng,
+                                faults.outages_s + faults.uplink_outages_s)
         self.downlink = DelayLine(faults.downlink_loss, faults.downlink_latency_s, rng,
                                   faults.outages_s)
         self.counts = InputCounts()

@@ -254,6 +254,30 @@ def test_a_long_outage_is_the_vehicles_failsafe_and_the_ground_station_sees_it_e
     assert drift < VEHICLE_LANDING_DRIFT_M
 
 
+def test_a_station_gone_silent_is_the_vehicles_offboard_loss_at_its_timeout_exactly(tmp_path):
+    """2 s in which the vehicle hears nothing from its ground station (``uplink_outages_s``: a
+    stalled station; the vehicle is still heard): the vehicle's offboard-loss failsafe switches to
+    AUTO.LAND COM_OF_LOSS_T after the last setpoint it received, to the physics step, in vehicle
+    time; the flight ends on the floor, disarmed, under a failsafe."""
+    run = tmp_path / "silent"
+    summary, out, _ = _fly(run, **{"plant.link.uplink_outages_s": [[10.0, 12.0]],
+                                   "flight.duration_s": 8.0})
+    counts = json.loads((run / "plant" / "counts.json").read_text())
+    timeout = load_config(SCENARIO).plant.offboard_loss_timeout_s
+    period = 1.0 / load_config(SCENARIO).controller.rate_hz
+    assert counts["downlink_lost"] == 0 and counts["uplink_lost"] > 0
+    [loss] = counts["offboard_losses_s"]
+    # The last setpoint came at most a control period before the silence; the loss is seen at
+    # the physics step after its timeout ran out.
+    assert 10.0 - period + timeout < loss <= 10.0 + timeout + 0.002, counts
+    events = _events(run)
+    # The station sees the mode in the vehicle's next HEARTBEAT (1 Hz) at the latest.
+    assert any(e["event"] == "mode" and e["mode"] == "AUTO.LAND" and
+               loss <= e["t"] <= loss + 1.0 + period for e in events), out
+    assert any(e["event"] == "armed" and not e["armed"] for e in events), out
+    assert summary["failsafes"], out
+
+
 def test_the_plant_killed_in_flight_is_link_lost_with_one_line_and_a_reviewable_run(tmp_path):
     run = tmp_path / "killed"
     t0 = time.monotonic()
