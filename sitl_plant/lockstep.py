@@ -27,8 +27,8 @@ from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.station_loop import WATCHDOG_S
 from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, Step, Wire
 
-#: How often a wait for the station looks at ``stop()`` [s, wall].
-_STOP_POLL_S = 0.25
+#: How often a wait for the station looks at ``stop()`` [s, wall] (a signal's flag).
+_STOP_POLL_S = 0.05
 
 
 @dataclass

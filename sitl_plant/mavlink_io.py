@@ -77,8 +77,9 @@ class UdpSocket:
     that port (PX4 SITL's offboard link). ``udpin``: binds HOST:PORT and replies to the last
     sender (nothing is sent before someone has sent to it). ``arrival_stamps``: ask the kernel
     for each datagram's arrival time (real time; in simulated time input counts from when it is
-    read). ``bytes_sent`` and ``bytes_received`` count the datagrams' bytes (the lockstep's
-    counts).
+    read). ``bytes_sent`` and ``bytes_received`` count the datagrams' bytes to and from the peer
+    (for ``udpin``, whoever sent last): the lockstep's counts, which other senders' datagrams do
+    not fill.
     """
 
     datagram = True  #: what ``receive`` returns are datagrams (a frame never spans two)
@@ -130,7 +131,8 @@ class UdpSocket:
                 continue
             if self.endpoint.kind is Kind.UDPIN:
                 self.peer = addr
-            self.bytes_received += len(data)
+            if addr == self.peer:
+                self.bytes_received += len(data)
             out.append((data, _arrival(ancdata)))
         return out
 

@@ -75,6 +75,7 @@ def _assert_refused(done: subprocess.CompletedProcess, names: list[str]) -> None
     assert f"NO-GO: {', '.join(names)}" in done.stdout
 
 
+# On the wall clock: `gcs-hybrid fly` is a real flight's ground station, with no lockstep.
 def test_a_dry_run_against_the_sitl_vehicle_started_on_its_own_is_all_go(tmp_path):
     link_port, mocap_port = free_udp_port(), free_udp_port()
     run, plant_dir = tmp_path / "run", tmp_path / "plant"

@@ -1,11 +1,12 @@
 """The ground station's link: a flight through a MAVProxy relay, and MAVLink 2 signing (setpoints
-from an unsigned or wrongly keyed sender do not move the plant)."""
+from an unsigned or wrongly keyed sender do not move the plant: in simulated time, a pymavlink
+ground station in lockstep with the plant)."""
 
 from __future__ import annotations
 
 import asyncio
 import io
-import time
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -26,14 +27,17 @@ from tests.sitl_support import (
 )
 from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
 
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
+#: The MAVProxy flight runs on the wall clock: one at a time in each of two lanes (see
+#: pyproject.toml, [tool.pytest]).
 pytestmark = pytest.mark.xdist_group("realtime-b")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
-#: Deadline for a running plant's state.csv to reach a vehicle time (flushed every 0.1 s) [s].
-STATE_WAIT_S = 10.0
+#: Deadline for a running plant's state.csv to reach a vehicle time (flushed every 0.1 s of it)
+#: [s, vehicle time].
+STATE_WAIT_S = 0.5
 
 
+# On the wall clock: MAVProxy runs on it.
 @pytest.mark.skipif(not MAVPROXY.is_file(),
                     reason=f"{MAVPROXY} missing: make installs it (pip install --no-deps mavproxy)")
 def test_the_paper_flight_through_a_mavproxy_relay(tmp_path):
@@ -73,18 +77,21 @@ def signed_plant(tmp_path):
                                  "plant.start_on_floor": True})
     port = free_udp_port()
     gcs = GroundStation(port)
-    plant = start_plant(cfg, tmp_path / "plant", port, free_udp_port())
-    try:
-        gcs.wait_heartbeat()
-        yield gcs, key, tmp_path / "plant"
-    finally:
-        stop_plant(plant)
-        gcs.close()
+    plant_dir = tmp_path / "plant"
+    with socket.create_server((LOOPBACK, 0)) as listener:
+        plant = start_plant(cfg, plant_dir, port, free_udp_port(), listener.getsockname()[1])
+        try:
+            gcs.attach(listener, plant, plant_dir)
+            gcs.wait_heartbeat()
+            yield gcs, key, plant_dir
+        finally:
+            stop_plant(plant)
+            gcs.close()
 
 
 def _sign_outgoing(gcs: GroundStation, key: bytes) -> None:
     """Sign what ``gcs`` sends with ``key``; still read whatever comes back."""
-    enable_signing(gcs.mav, key, time.time())
+    enable_signing(gcs.mav, key, gcs.unix())
     gcs.mav.signing.allow_unsigned_callback = lambda *_: True
 
 
@@ -98,9 +105,9 @@ def _try_to_fly(gcs: GroundStation, seconds: float) -> float:
     """Stream climb setpoints, from 1.2 s on ask for OFFBOARD and arming (again every 0.5 s
     until the vehicle says it is flying: a request the vehicle took for early is not the end),
     keep streaming; the vehicle time [s] of the last ATTITUDE heard (when the attempt ended)."""
-    start = time.monotonic()
+    start = gcs.now()
     end, ask_at = start + seconds, start + 1.2
-    while (now := time.monotonic()) < end:
+    while (now := gcs.now()) < end:
         gcs.setpoint((0.0, 0.0, 0.0), min(1.0, 1.5 * HOVER_THRUST))
         if now >= ask_at and not _flying(gcs):
             for cmd, params in ((mavlink.MAV_CMD_DO_SET_MODE, (1.0, 6.0)),
@@ -112,10 +119,10 @@ def _try_to_fly(gcs: GroundStation, seconds: float) -> float:
     return gcs.latest["ATTITUDE"].time_boot_ms * 1e-3
 
 
-def _state_until(plant_dir: Path, t_s: float, timeout_s: float = STATE_WAIT_S) -> np.ndarray:
+def _state_until(gcs: GroundStation, plant_dir: Path, t_s: float) -> np.ndarray:
     """The running plant's state.csv (complete rows; it is flushed every 100 ms) once it holds
-    the row of vehicle time ``t_s``."""
-    end = time.monotonic() + timeout_s
+    the row of vehicle time ``t_s`` (``gcs`` keeping the time going meanwhile)."""
+    end = gcs.now() + STATE_WAIT_S
     while True:
         text = (plant_dir / "state.csv").read_text()
         rows = text[:text.rfind("\n") + 1]
@@ -123,8 +130,8 @@ def _state_until(plant_dir: Path, t_s: float, timeout_s: float = STATE_WAIT_S) -
             table = np.atleast_1d(np.genfromtxt(io.StringIO(rows), delimiter=",", names=True))
             if table["t_s"][-1] >= t_s:
                 return table
-        assert time.monotonic() < end, f"state.csv has no row of t = {t_s} s after {timeout_s} s"
-        time.sleep(0.02)
+        assert gcs.now() < end, f"state.csv has no row of t = {t_s} s after {STATE_WAIT_S} s"
+        gcs.pump(0.02)
 
 
 @pytest.mark.parametrize("sender_key", [None, bytes(32)], ids=["unsigned", "wrong key"])
@@ -133,7 +140,7 @@ def test_unsigned_or_wrongly_signed_setpoints_do_not_move_the_plant(signed_plant
     if sender_key is not None:
         _sign_outgoing(gcs, sender_key)
     t_end = _try_to_fly(gcs, 2.5)
-    state = _state_until(plant_dir, t_end)
+    state = _state_until(gcs, plant_dir, t_end)
     assert np.all(state["armed"] == 0)
     assert np.all(state["z_m"] == 0.0)
     heartbeat = gcs.latest["HEARTBEAT"]
@@ -144,6 +151,6 @@ def test_correctly_signed_setpoints_fly_it(signed_plant):
     gcs, key, plant_dir = signed_plant
     _sign_outgoing(gcs, key)
     t_end = _try_to_fly(gcs, 3.0)
-    state = _state_until(plant_dir, t_end)
+    state = _state_until(gcs, plant_dir, t_end)
     flown = state[state["t_s"] <= t_end]
     assert flown["armed"][-1] == 1 and flown["z_m"][-1] < -0.05  # armed and climbing

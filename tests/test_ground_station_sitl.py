@@ -76,9 +76,9 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     assert summary["converged"], out
     # h0 = -1 from 175 deg of yaw: the long way round, +185 deg, as in the lockstep run.
     assert summary["yaw_travel_deg"] == pytest.approx(185.0, abs=5.0)
-    # The tracking error: the RMS of the error norm after 10 s (the maximum is set by the rare
-    # 10-50 ms stalls of a real-time Python process on a shared machine), against an absolute
-    # bound; the lockstep run's figure is printed beside it.
+    # The tracking error: the RMS of the error norm after 10 s against an absolute bound; the
+    # in-process simulation's figure is printed beside it (their agreement flown noise-free is
+    # tests/test_sitl_lockstep.py's).
     sitl_err = summary["rms_err_after_10s_m"]
     lock_cfg = flight_config(cfg).replace({"sim.duration_s": cfg.trajectory.takeoff_s + 20.0})
     res = simulate(lock_cfg)
@@ -91,8 +91,21 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     for name in ("config.yaml", "control.csv", "events.jsonl", "link.tlog", "summary.json"):
         assert (run / name).stat().st_size > 0
     assert (run / "plant" / "link.tlog").stat().st_size > 0
-    assert summary["latency_p99_ms"] < 20.0
-    assert 95.0 < summary["mocap_rate_hz"] < 105.0
+    assert summary["simulated_time"] and summary["mocap_rate_hz"] == pytest.approx(100.0, abs=1.0)
+
+
+def test_the_realtime_flight_flies_on_the_wall_clock(tmp_path):
+    """A smoke test on the wall clock (``--realtime``, as a real flight runs): it flies the
+    whole flight and lands. Outcomes only: its timing is the bench's (python -m bench)."""
+    run = tmp_path / "run"
+    done = subprocess.run([*GCS, "sitl", SCENARIO, "--realtime", "--out", str(run),
+                           "--set", "flight.duration_s=3", "--set",
+                           f"trajectory.landing_s={LANDING_S}", "--set", "flight.status_hz=0.5"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    summary = json.loads((run / "summary.json").read_text())
+    assert not summary["simulated_time"] and summary["failsafes"] == []
+    assert _phases(run)[-1] == "disarmed"
 
 
 def test_a_short_mocap_dropout_is_flown_through_on_prediction(tmp_path):

@@ -1,8 +1,9 @@
 """Hostile peers at both ends of the MAVLink link, on real loopback sockets: a flood of foreign
 frames does not stall the ground station's loop (D1); spoofed source ports get no answer (D2);
-captured, unsigned and forged frames do not command the vehicle (D3); a forged far-future stamp
-does not lock out the vehicle (D4); cut-short datagrams do not swallow genuine ones (D6); bad
-data costs the vehicle no decoding (D9); unknown message ids are not foreign (D11)."""
+captured, unsigned and forged frames do not command the vehicle (D3, the SITL vehicle in
+simulated time); a forged far-future stamp does not lock out the vehicle (D4); cut-short
+datagrams do not swallow genuine ones (D6); bad data costs the vehicle no decoding (D9); unknown
+message ids are not foreign (D11)."""
 
 from __future__ import annotations
 
@@ -108,6 +109,7 @@ FLOOD_RATE_HZ, FLOOD_S = 100_000, 2.0
 TICK_S, MAX_GAP_S = 0.02, 0.1
 
 
+# On the wall clock: what it measures is the loop's wall-time gaps under a real-time flood.
 @pytest.mark.xdist_group("realtime-b")
 def test_a_flood_of_foreign_heartbeats_does_not_stall_the_loop(tmp_path) -> None:  # D1
     async def scenario() -> tuple[MavlinkLink, list[float], int, int, int]:
@@ -278,15 +280,16 @@ def test_random_datagrams_cost_the_vehicle_no_message_objects(monkeypatch) -> No
 ATTEMPTS = 20
 
 
-@pytest.mark.xdist_group("realtime-b")
 def test_captured_unsigned_and_forged_commands_do_not_move_a_signed_vehicle(tmp_path) -> None:  # D3
+    """In simulated time. The third party's datagrams are not the ground station's: the vehicle
+    reads them as they come (its lockstep waits for the ground station's bytes only)."""
     gcs = GroundStation()
-    enable_signing(gcs.mav, KEY, time.time())
     third = _socket()
     try:
         with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}",
                            f"plant.signing_key_file={_key_file(tmp_path)}",
-                           "plant.start_on_floor=true") as plant:
+                           "plant.start_on_floor=true", lockstep=gcs) as plant:
+            enable_signing(gcs.mav, KEY, gcs.unix())
             gcs.wait_heartbeat()
             arm_msg = mavlink.MAVLink_command_long_message(
                 1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0)

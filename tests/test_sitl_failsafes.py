@@ -1,22 +1,20 @@
-"""The real-time vehicle's own failsafes, against a pymavlink ground station over loopback UDP.
+"""The vehicle's own failsafes, against a pymavlink ground station over loopback UDP, in
+simulated time (in lockstep: every time here is the vehicle's, exact).
 
 D8: a plant started by a ground station (``--exit-when-gcs-gone``) does not outlive it: disarmed
 on the floor, it exits ``plant.gcs_timeout_s`` after the last GCS HEARTBEAT, or after its start
 if none ever came. D12: cut off in flight while it was fed forwarded mocap (ODOMETRY), the vehicle
 brakes and lands near where it could stop, slowly, instead of skidding on.
 
-Each test runs one short plant process (wall time: ~3 s, ~2 s, ~10 s).
+Each test runs one short plant process (vehicle time: ~3 s, ~1.5 s, ~10 s).
 """
 
 from __future__ import annotations
 
 import math
-import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.mocap.forward import odometry
@@ -25,24 +23,19 @@ from tests.sitl_support import (
     LOOPBACK,
     PX4_AUTO_LAND,
     PX4_OFFBOARD,
+    STOP_TIMEOUT_S,
     AltitudeHold,
     GroundStation,
     Streamer,
-    free_udp_port,
     plant_process,
 )
-
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-b")
 
 EXIT = ("--exit-when-gcs-gone",)
 #: The data-link timeout these plants run with [s].
 GCS_TIMEOUT_S = 1.5
-#: From the moment it should stop to the process's exit: the physics step that sees it, closing
-#: the logs, the interpreter's teardown, on a loaded 2-core machine [s].
-EXIT_LATE_S = 2.0
-#: From Popen to the plant's physics loop running: the interpreter, numpy, pymavlink [s].
-STARTUP_S = 5.0
+#: From the moment it should stop to its exit: the 1 ms physics step that sees it, and the
+#: counts' rounding to the ms [s].
+EXIT_LATE_S = 0.0015
 #: The flight of the D12 test: hover height [m] and the pitch manoeuvre that sets it moving:
 #: (pitch rate [rad/s], duration [s]) steps, tilting nose down by 0.24 rad, holding it, levelling
 #: (the last setpoint, level, is what the vehicle flies for COM_OF_LOSS_T after the cut).
@@ -70,36 +63,41 @@ def test_a_plant_whose_ground_station_went_silent_exits_by_itself(tmp_path: Path
     gcs = GroundStation()
     try:
         with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}",
-                           f"plant.gcs_timeout_s={GCS_TIMEOUT_S}", extra_args=EXIT) as plant:
+                           f"plant.gcs_timeout_s={GCS_TIMEOUT_S}", extra_args=EXIT,
+                           lockstep=gcs) as plant:
             gcs.wait_heartbeat()
             for _ in range(5):
                 gcs.send(gcs_heartbeat())
-                last = time.monotonic()
+                last = gcs.now()
                 gcs.wait_for(lambda _m: False, 0.2)
-            try:
-                rc = plant.proc.wait(GCS_TIMEOUT_S + EXIT_LATE_S)
-            except subprocess.TimeoutExpired:
-                pytest.fail("the plant still runs with its ground station silent")
-            gone = time.monotonic() - last
+            exited = gcs.wait_vehicle_gone(2 * GCS_TIMEOUT_S)
+            assert exited is not None, "the plant still runs with its ground station silent"
+            rc = plant.proc.wait(STOP_TIMEOUT_S)
     finally:
         gcs.close()
-    print(f"exited {gone:.2f} s after the last GCS HEARTBEAT (timeout {GCS_TIMEOUT_S} s)")
+    gone = exited - last
+    print(f"exited {gone:.4f} s after the last GCS HEARTBEAT (timeout {GCS_TIMEOUT_S} s)")
     assert rc == 0 and GCS_TIMEOUT_S <= gone <= GCS_TIMEOUT_S + EXIT_LATE_S
+    assert plant.counts["vehicle_time_s"] == round(exited, 3)
     assert "stopped (no ground station: no GCS HEARTBEAT for 1.5 s" in plant.output
     assert len(plant.counts["gcs_losses_s"]) == 1
 
 
 def test_a_plant_whose_ground_station_never_came_exits_by_itself(tmp_path: Path) -> None:
-    start = time.monotonic()
-    with plant_process(tmp_path, f"udpout:{LOOPBACK}:{free_udp_port()}",
-                       f"plant.gcs_timeout_s={GCS_TIMEOUT_S}", extra_args=EXIT) as plant:
-        try:
-            rc = plant.proc.wait(GCS_TIMEOUT_S + STARTUP_S + EXIT_LATE_S)
-        except subprocess.TimeoutExpired:
-            pytest.fail("the plant still runs with no ground station")
-        ran = time.monotonic() - start
-    print(f"exited {ran:.2f} s after it was started (timeout {GCS_TIMEOUT_S} s)")
-    assert rc == 0 and ran >= GCS_TIMEOUT_S
+    """No GCS HEARTBEAT ever: the ground station only keeps the time, and listens."""
+    gcs = GroundStation()
+    try:
+        with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}",
+                           f"plant.gcs_timeout_s={GCS_TIMEOUT_S}", extra_args=EXIT,
+                           lockstep=gcs) as plant:
+            exited = gcs.wait_vehicle_gone(2 * GCS_TIMEOUT_S)
+            assert exited is not None, "the plant still runs with no ground station"
+            rc = plant.proc.wait(STOP_TIMEOUT_S)
+    finally:
+        gcs.close()
+    print(f"exited at t = {exited:.4f} s (timeout {GCS_TIMEOUT_S} s)")
+    assert rc == 0 and GCS_TIMEOUT_S <= exited <= GCS_TIMEOUT_S + EXIT_LATE_S
+    assert gcs.bytes_sent == 0
     assert "stopped (no ground station" in plant.output
 
 
@@ -121,7 +119,8 @@ def test_cut_off_in_flight_with_forwarded_mocap_it_brakes_and_lands_near_its_sto
     HEARTBEATs at once; the offboard-loss failsafe lands it with the position it still has."""
     gcs = GroundStation()
     try:
-        with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}", extra_args=EXIT) as plant:
+        with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}", extra_args=EXIT,
+                           lockstep=gcs) as plant:
             gcs.wait_heartbeat()
             for msg_id in (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
                            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION):
@@ -131,9 +130,9 @@ def test_cut_off_in_flight_with_forwarded_mocap_it_brakes_and_lands_near_its_sto
 
             def source() -> tuple[tuple, float]:
                 _forward(gcs)
-                if time.monotonic() - beat[0] >= 1.0:
+                if gcs.now() - beat[0] >= 1.0:
                     gcs.send(gcs_heartbeat())
-                    beat[0] = time.monotonic()
+                    beat[0] = gcs.now()
                 return hold.rates, hold.thrust()
 
             stream = Streamer(gcs, source)
@@ -145,10 +144,10 @@ def test_cut_off_in_flight_with_forwarded_mocap_it_brakes_and_lands_near_its_sto
             for rate, duration in MANOEUVRE:
                 hold.rates = (0.0, rate, 0.0)
                 stream.run_for(duration)
-            try:
-                plant.proc.wait(15.0)  # landed and disarmed after the offboard loss: it exits
-            except subprocess.TimeoutExpired:
-                pytest.fail("not landed and disarmed within 15 s of the cut")
+            # Landed and disarmed after the offboard loss, it exits.
+            assert gcs.wait_vehicle_gone(15.0) is not None, (
+                "not landed and disarmed within 15 s of the cut")
+            plant.proc.wait(STOP_TIMEOUT_S)
     finally:
         gcs.close()
     assert "stopped (landed and disarmed after offboard loss)" in plant.output

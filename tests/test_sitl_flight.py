@@ -1,10 +1,12 @@
-"""A pymavlink ground station flies the real-time vehicle over real UDP sockets: OFFBOARD is
-refused before a setpoint stream, accepted after one; a hover holds altitude; body-rate steps
-follow the identified first-order response (1.5 Hz pole) and the rate limits; SYS_STATUS reports
-the battery the thrust drew down; losing the setpoint stream lands and disarms the vehicle; its
-tlog and state CSV are readable.
+"""A pymavlink ground station flies the vehicle over real UDP sockets in simulated time (in
+lockstep with it: every time here is the vehicle's, exact): OFFBOARD is refused before a setpoint
+stream, accepted after one; a hover holds altitude; body-rate steps follow the identified
+first-order response (1.5 Hz pole) and the rate limits; SYS_STATUS reports the battery the thrust
+drew down; losing the setpoint stream lands and disarms the vehicle; its tlog and state CSV are
+readable.
 
-One flight (a module fixture, ~17 s) is recorded; each test checks one part of it.
+One flight (a module fixture, ~17 s of vehicle time) is recorded; each test checks one part of
+it.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -38,20 +39,15 @@ from tests.sitl_support import (
     plant_process,
 )
 
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-a")
-
 HOVER_Z_M = -0.5
 HOLD_S = 5.0
 #: LOCAL_POSITION_NED rate asked for [Hz].
 POSITION_HZ = 50.0
-#: The offboard-loss failsafe on the vehicle's clock, from the last setpoint sent: no earlier than
-#: COM_OF_LOSS_T (1 s) less the TIMESYNC offset's error and the counts' rounding to the ms ...
-LOSS_EARLY_S = 0.002
-#: ... and no later than it plus the uplink, the 1 ms physics step, the rounding and that error.
-LOSS_LATE_S = 0.005
-#: How long after the vehicle acts its STATUSTEXT may reach this ground station [s].
-TEXT_LATE_S = 0.1
+#: The vehicle's physics step [s] and the counts' rounding of its times (to the ms) [s]: the
+#: offboard-loss failsafe acts COM_OF_LOSS_T (1 s) after the last setpoint sent (read by the
+#: vehicle at the time it was sent), at the first step from then on, and says so at that step.
+STEP_S = 0.001
+ROUND_S = 0.0005
 LAM = VEHICLE.lag_rad_s
 MAX_RATE = VEHICLE.max_rate_rad_s
 #: (axis, commanded rate [rad/s], duration [s]) of the rate steps flown after the hold.
@@ -80,7 +76,7 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> Flight:
     log_dir = tmp_path_factory.mktemp("sitl-flight")
     gcs = GroundStation()
     try:
-        with plant_process(log_dir, f"udpout:{LOOPBACK}:{gcs.port}") as plant:
+        with plant_process(log_dir, f"udpout:{LOOPBACK}:{gcs.port}", lockstep=gcs) as plant:
             record = _fly(gcs, plant)
         return record
     finally:
@@ -89,7 +85,7 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> Flight:
 
 def _fly(gcs: GroundStation, plant: PlantProcess) -> Flight:
     gcs.wait_heartbeat()
-    gcs.sync_clock()
+    assert gcs.sync_clock() == 0.0  # in lockstep the two clocks are one
     assert gcs.set_rate(mavlink.MAVLINK_MSG_ID_ATTITUDE, 200.0) == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.set_rate(mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, POSITION_HZ) == 0
     early = gcs.set_mode(PX4_OFFBOARD)
@@ -99,35 +95,35 @@ def _fly(gcs: GroundStation, plant: PlantProcess) -> Flight:
     stream.run_for(1.2)
     offboard = gcs.set_mode(PX4_OFFBOARD, tick=stream.tick)
     # Climb along a smooth ramp to HOVER_Z_M, settle, hold.
-    start = time.monotonic()
+    start = gcs.now()
     ramp_s = 2.0
 
     def climb() -> None:
-        s = min((time.monotonic() - start) / ramp_s, 1.0)
+        s = min((gcs.now() - start) / ramp_s, 1.0)
         hold.z_ref = HOVER_Z_M * s * s * (3.0 - 2.0 * s)
         stream.tick()
 
     end = start + ramp_s + 1.5
-    while time.monotonic() < end:
+    while gcs.now() < end:
         gcs.pump(0.005)
         climb()
-    hold_start = time.monotonic()
+    hold_start = gcs.now()
     stream.run_for(HOLD_S)
-    record = Flight(gcs, plant, early, offboard, (hold_start, time.monotonic()))
+    record = Flight(gcs, plant, early, offboard, (hold_start, gcs.now()))
     for axis, rate, duration in RATE_STEPS:
         rates = [0.0, 0.0, 0.0]
         rates[axis] = rate
         hold.rates = tuple(rates)
-        stream.next = time.monotonic()
+        stream.next = gcs.now()
         stream.tick()
         record.steps.append((stream.sent[-1][0], axis, rate))
         stream.run_for(duration)
     hold.rates = (0.0, 0.0, 0.0)
     stream.run_for(0.5)
-    record.stop_time = time.monotonic()
+    record.stop_time = gcs.now()
     record.last_setpoint, record.setpoints_sent = stream.sent[-1][0], len(stream.sent)
     disarmed = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and not is_armed(m), 8.0)
-    record.landed_and_disarmed = None if disarmed is None else time.monotonic()
+    record.landed_and_disarmed = None if disarmed is None else gcs.now()
     # What the vehicle reports after it disarmed: the next landed state and position.
     for name in ("EXTENDED_SYS_STATE", "LOCAL_POSITION_NED"):
         gcs.wait_for(lambda m, name=name: m.get_type() == name, 5.0)
@@ -148,7 +144,7 @@ def test_offboard_is_accepted_after_a_second_of_setpoints(flight: Flight) -> Non
 
 
 def test_hover_holds_altitude_within_5_cm_for_5_s(flight: Flight) -> None:
-    """Every LOCAL_POSITION_NED the vehicle stamped inside the hold (its own clock: TIMESYNC)."""
+    """Every LOCAL_POSITION_NED the vehicle stamped inside the hold (by its own stamps)."""
     gcs = flight.gcs
     t0, t1 = (gcs.vehicle_time(t) for t in flight.hold_window)
     z = np.array([m.z for _, m in gcs.messages("LOCAL_POSITION_NED")
@@ -172,7 +168,7 @@ def _rate_samples(flight: Flight, axis: int, t0: float, t1: float) -> tuple[np.n
 
 def test_body_rate_steps_follow_the_first_order_model_and_the_limits(flight: Flight) -> None:
     """Each step: w(t) = c + (w0 - c) exp(-lam (t - ts)), c the command clipped to the limit,
-    ts the vehicle time the setpoint arrived (TIMESYNC), lam = 2 pi 1.5 Hz."""
+    ts the vehicle time the setpoint arrived (the time it was sent), lam = 2 pi 1.5 Hz."""
     gcs = flight.gcs
     bounds = [gcs.vehicle_time(s[0]) for s in flight.steps] + [
         gcs.vehicle_time(flight.steps[-1][0]) + RATE_STEPS[-1][2]]
@@ -249,8 +245,8 @@ def _first_text(flight: Flight, part: str) -> float:
 
 
 def test_stopping_the_setpoints_lands_and_disarms(flight: Flight) -> None:
-    """On the vehicle's clock: the failsafe acts COM_OF_LOSS_T = 1 s after the last setpoint
-    arrived (to its 1 ms physics step) and says so at once; its 1 Hz HEARTBEAT shows AUTO.LAND
+    """The failsafe acts COM_OF_LOSS_T = 1 s after the last setpoint arrived (to its 1 ms
+    physics step) and says so at once; its 1 Hz HEARTBEAT shows AUTO.LAND
     within a period; the descent is at 0.5 m/s; touchdown disarms."""
     gcs = flight.gcs
     assert flight.landed_and_disarmed is not None, "not disarmed within 8 s of the last setpoint"
@@ -262,9 +258,9 @@ def test_stopping_the_setpoints_lands_and_disarms(flight: Flight) -> None:
     print(f"offboard loss {1e3 * delay:.2f} ms after the last setpoint; STATUSTEXT "
           f"{1e3 * (said_t - loss_t):.1f} ms, AUTO.LAND HEARTBEAT {1e3 * (land_t - loss_t):.0f} ms "
           f"after it")
-    assert 1.0 - LOSS_EARLY_S <= delay <= 1.0 + LOSS_LATE_S, delay
-    assert -LOSS_EARLY_S <= said_t - loss_t <= TEXT_LATE_S, said_t - loss_t
-    assert -LOSS_EARLY_S <= land_t - loss_t <= 1.0 + TEXT_LATE_S, land_t - loss_t
+    assert 1.0 - ROUND_S <= delay <= 1.0 + STEP_S + ROUND_S, delay
+    assert abs(said_t - loss_t) <= ROUND_S, said_t - loss_t
+    assert -ROUND_S <= land_t - loss_t <= 1.0 + ROUND_S, land_t - loss_t
     last = gcs.latest["LOCAL_POSITION_NED"]  # one sent after the disarm
     assert last.z == pytest.approx(0.0, abs=0.01) and abs(last.vz) < 0.05
     states = [m.landed_state for t, m in gcs.messages("EXTENDED_SYS_STATE")

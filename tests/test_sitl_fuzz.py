@@ -1,6 +1,7 @@
 """10,000 random and mutated datagrams sent at an armed vehicle in OFFBOARD (resting on the floor
 under zero-thrust, zero-rate setpoints): no crash, every one counted as rejected, and the
-vehicle neither moves nor changes its arming or mode."""
+vehicle neither moves nor changes its arming or mode. In simulated time (in lockstep: the vehicle
+reads each burst at the time it was sent)."""
 
 from __future__ import annotations
 
@@ -19,21 +20,17 @@ from tests.sitl_support import (
     plant_process,
 )
 
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-b")
-
 N_FRAMES = 10_000
 BURST = 200  # datagrams between PING barriers: well inside the vehicle's socket buffer
-#: Deadline of each wait for the vehicle's answer (a PING, a 1 Hz HEARTBEAT) [s].
-WAIT_S = 10.0
+#: Deadline of each wait for the vehicle's answer (a PING, a 1 Hz HEARTBEAT) [s, vehicle time].
+WAIT_S = 2.0
 
 
 def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_path) -> None:
-    # Made first: making them takes longer than the vehicle's 1 s offboard-loss timeout.
     frames = bad_datagrams(np.random.default_rng(3), N_FRAMES)
     gcs = GroundStation()
     try:
-        with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}") as plant:
+        with plant_process(tmp_path, f"udpout:{LOOPBACK}:{gcs.port}", lockstep=gcs) as plant:
             gcs.wait_heartbeat()
             stream = Streamer(gcs, lambda: ((0.0, 0.0, 0.0), 0.0))
             assert gcs.arm(tick=stream.tick) == mavlink.MAV_RESULT_ACCEPTED
@@ -47,9 +44,11 @@ def test_random_and_mutated_frames_are_counted_and_never_move_the_vehicle(tmp_pa
                 stream.tick()
                 gcs.send(mavlink.MAVLink_ping_message(start, pings, 0, 0))
                 pings += 1
+                sent_at = gcs.now()
                 reply = gcs.wait_for(lambda m, s=start: m.get_type() == "PING" and m.time_usec == s,
                                      WAIT_S, stream.tick)
                 assert reply is not None, f"the vehicle stopped answering after {start} frames"
+                assert gcs.now() == sent_at  # the burst read and answered at once
             stream.run_for(0.3)
             heartbeat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", WAIT_S, stream.tick)
             assert heartbeat is not None, f"no HEARTBEAT within {WAIT_S} s"
