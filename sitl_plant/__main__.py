@@ -26,7 +26,7 @@ from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.wire import Wire
 from gcs_hybrid.config import Config, config_from_dict, load_config, parse_overrides
 from gcs_hybrid.errors import GcsError
-from sitl_plant.vehicle import SitlVehicle, check_sitl_config
+from sitl_plant.vehicle import SitlVehicle, check_sitl_config, describe
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sitl.yaml"
 
@@ -94,7 +94,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"sitl-plant: cannot open its sockets, its log dir or the lockstep channel: {exc}",
               file=sys.stderr)
         return 1
-    for line in vehicle.describe():
+    for line in describe(vehicle):
         print(f"sitl-plant: {line}", flush=True)
     try:
         vehicle.run(lambda: bool(stop))

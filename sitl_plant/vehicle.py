@@ -104,17 +104,6 @@ class SitlVehicle:
                         up.lost / up.offered if up.offered else 0.0,
                         self.link.counts.datagrams_rejected, self.physics.battery)
 
-    def describe(self) -> list[str]:
-        """Where it talks and logs, one line each."""
-        m = self.cfg.mocap
-        return [f"MAVLink {self.link.sock.describe()}, system {self.cfg.plant.system_id}",
-                f"mocap ATT_POS_MOCAP {m.rate_hz:g} Hz, frame {m.output_frame}: "
-                f"{self.ports.mocap_sock.describe()}",
-                f"log dir {self.log_dir}",
-                f"physics {self.cfg.plant.physics_rate_hz:g} Hz "
-                + ("in simulated time, in lockstep with the ground station" if self.simulated
-                   else "real time, asking for a raised scheduling priority")]
-
     def step(self, k: int) -> None:
         """Physics step k: advance to t_k and run everything due then.
 
@@ -208,3 +197,15 @@ class SitlVehicle:
         self.logs.close(counts)
         self.ports.close()
         return counts
+
+
+def describe(vehicle: SitlVehicle) -> list[str]:
+    """Where ``vehicle`` talks and logs, and on which clock, one line each."""
+    cfg = vehicle.cfg
+    return [f"MAVLink {vehicle.link.sock.describe()}, system {cfg.plant.system_id}",
+            f"mocap ATT_POS_MOCAP {cfg.mocap.rate_hz:g} Hz, frame {cfg.mocap.output_frame}: "
+            f"{vehicle.ports.mocap_sock.describe()}",
+            f"log dir {vehicle.log_dir}",
+            f"physics {cfg.plant.physics_rate_hz:g} Hz "
+            + ("in simulated time, in lockstep with the ground station" if vehicle.simulated
+               else "real time, asking for a raised scheduling priority")]

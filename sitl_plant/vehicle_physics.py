@@ -17,20 +17,16 @@ import numpy as np
 
 from gcs_hybrid.config import Config, PlantConfig, VehicleConfig
 from gcs_hybrid.mavlink.setpoints import normalise_thrust
-from gcs_hybrid.sim.battery import BatteryState, battery_at, current_draw, discharge_steps
-from gcs_hybrid.sim.dynamics import PlantPath, PlantState, RateCommand, make_plant
-from gcs_hybrid.sim.wind import Wind
+from gcs_hybrid.sim.battery import BatteryState
+from gcs_hybrid.sim.dynamics import PlantState, RateCommand
 from sitl_plant.commands import MOTORS_OFF, Setpoint, land_command, stopping_point
+from sitl_plant.plant_ahead import PlantAhead
 from sitl_plant.px4_state import Motors, Px4State
 
 #: The land detector's input: resting on the floor means within this height [m] of it ...
 TOUCH_HEIGHT_M = 0.005
 #: ... and slower than this [m/s].
 TOUCH_SPEED_M_S = 0.05
-
-
-#: How many steps the plant is integrated ahead at most (the plant's longest chunk).
-LOOKAHEAD_STEPS = 50
 
 
 def touching(state: PlantState) -> bool:
@@ -100,19 +96,9 @@ class ContactBounds:
 
 class VehiclePhysics:
     """The plant and its battery, their states at the last step, and the command it executes
-    until the next.
-
-    The plant is integrated ahead and read lazily: :meth:`advance` only notes the step's time
-    ``t``. When something needs the state (:attr:`state`, :attr:`battery`, :meth:`on_floor`
-    where :class:`ContactBounds` cannot tell) beyond the states already integrated, the plant
-    integrates the held command over the next steps in one vectorised call
-    (:meth:`~gcs_hybrid.sim.dynamics.RatePlant.advance_path`: equal to stepping it one step at
-    a time, to round-off), as many as the previous command was held (a setpoint stream's
-    period; at most :data:`LOOKAHEAD_STEPS`, at least up to ``t``); later reads take their
-    step's row. A command change at step k restarts the plant from the state at k, so the
-    steps integrated past k are dropped. ``defer`` False integrates each step as it comes (and
-    samples the wind at every step, as gusts need).
-    """
+    until the next: :class:`~sitl_plant.plant_ahead.PlantAhead` integrates them lazily, and
+    :class:`ContactBounds` tells the land detector where the vehicle surely is off the floor or
+    resting on it without reading the state."""
 
     def __init__(self, cfg: Config) -> None:
         self.vehicle = cfg.vehicle
@@ -122,159 +108,94 @@ class VehiclePhysics:
             plant_cfg = replace(plant_cfg, initial_position_m=(x, y, 0.0),
                                 initial_velocity_m_s=(0.0, 0.0, 0.0),
                                 initial_rates_deg_s=(0.0, 0.0, 0.0))
-        self.plant = make_plant(cfg.vehicle, plant_cfg, 0.0)
-        self._state = self.plant.state
-        #: Vehicle time [s] of the last step (the plant may not have been read at it yet).
-        self.t = self._state.t
-        wind = cfg.plant.wind
-        self.wind = Wind(wind) if wind.enabled else None
-        #: Integrate ahead (False: step by step, the wind sampled at every step).
-        self.defer = self.wind is None or wind.gust_m_s == 0.0
-        self._rate_hz = cfg.plant.physics_rate_hz
-        self._battery_cfg = cfg.plant.battery
-        self._hover_N = cfg.vehicle.mass_kg * cfg.vehicle.gravity_m_s2
-        self._battery: BatteryState = battery_at(
-            self._battery_cfg, self._state.t, self._battery_cfg.charge,
-            self._current_at(self._state.thrust_N))
+        self._free_until = self._resting_until = -math.inf
+        self.ahead = PlantAhead(cfg, plant_cfg, self._refresh_bounds)
+        self.plant, self.wind = self.ahead.plant, self.ahead.wind
         #: The last valid setpoint received (None: none yet).
         self.setpoint: Setpoint | None = None
         #: Where AUTO.LAND holds the vehicle [m, NED] (None: not landing with a position).
         self.land_hold: np.ndarray | None = None
-        self._command: RateCommand = MOTORS_OFF
         self._throttle = (MOTORS_OFF, 0.0)  # (command, its normalised thrust)
-        self._path: PlantPath | None = None  # the states integrated ahead ...
-        self._path_t0 = 0.0  # ... after the one at this time [s]
-        self._command_t = 0.0  # when the command began [s]
-        self._last_hold_s = 0.0  # how long the one before was held [s]
+        wind = cfg.plant.wind
         self._contact = ContactBounds(
             self.vehicle, plant_cfg,
             tuple(wind.drag_per_mass_1_s * np.asarray(wind.velocity_m_s)) if self.wind
             else (0.0, 0.0, 0.0))
-        self._free_until = self._resting_until = -math.inf
         self._bound_contact()
 
+    @property
+    def t(self) -> float:
+        """Vehicle time [s] of the last step."""
+        return self.ahead.t
+
+    @property
+    def defer(self) -> bool:
+        """Whether the plant is integrated ahead (:class:`PlantAhead`)."""
+        return self.ahead.defer
+
+    @defer.setter
+    def defer(self, defer: bool) -> None:
+        self.ahead.defer = defer
+
     def advance(self, t: float) -> None:
-        """Physics step to vehicle time ``t`` [s]: the plant under the command held since the
-        last step (and the wind at ``t``), its battery by the current drawn since. Integrated
-        when read (see the class), at once if ``defer`` is False."""
-        self.t = t
-        if not self.defer:
-            self._catch_up()
+        """Physics step to vehicle time ``t`` [s] (see :meth:`PlantAhead.advance`)."""
+        self.ahead.advance(t)
 
     @property
     def state(self) -> PlantState:
         """The plant's state at the last step."""
-        if self._state.t != self.t:
-            self._catch_up()
-        return self._state
+        return self.ahead.state
 
     @property
     def battery(self) -> BatteryState:
         """The battery at the last step."""
-        if self._battery.t != self.t:
-            if self._state.t != self.t:
-                self._catch_up()
-            self._battery = self._discharged(self.t)
-        return self._battery
+        return self.ahead.battery
 
     @property
     def command(self) -> RateCommand:
         """What the motors execute from the last step on."""
-        return self._command
+        return self.ahead.command
 
     @command.setter
     def command(self, command: RateCommand) -> None:
-        if command is self._command:
-            return
-        if self._state.t != self.t:
-            self._catch_up()  # the old command up to now
-        if self._path is not None:  # drop the steps integrated past now
-            self._battery = self._discharged(self.t)
-            self.plant.set_state(self._state)
-            self._path = None
-        self._last_hold_s, self._command_t = self.t - self._command_t, self.t
-        self._command = command
-        self._bound_contact()
+        self.ahead.command = command
 
-    def _row(self, t: float) -> int | None:
-        """The path's row of the step at ``t`` [s] (None: not integrated yet)."""
-        if self._path is None:
-            return None
-        i = round((t - self._path_t0) * self._rate_hz) - 1
-        return i if i < len(self._path) else None
-
-    def _catch_up(self) -> None:
-        """The plant's and the battery's states at the last step, integrating ahead if need be."""
-        t = self.t
-        i = self._row(t)
-        if i is None:
-            self._integrate_ahead(t)
-            i = self._row(t)
-        self._state = self._path.state(i, t)
-        if t > self._free_until and t > self._resting_until:
-            self._bound_contact()  # the last bounds ran out
-
-    def _integrate_ahead(self, t: float) -> None:
-        """A new path from the end of the current one (or from the state read last, where the
-        plant is), through ``t`` [s] at least and as long as the command is expected to last."""
-        if self._path is None:
-            start = self._state.t
-        else:
-            start = self._path_t0 + len(self._path) / self._rate_hz
-            self._battery = self._discharged(start)
-        needed = round((t - start) * self._rate_hz)
-        expected = round((self._command_t + self._last_hold_s - start) * self._rate_hz)
-        ahead = min(expected, LOOKAHEAD_STEPS) if expected > 0 else LOOKAHEAD_STEPS
-        steps = max(needed, ahead) if self.defer else needed
-        if self.wind is not None:
-            self.plant.set_external_acceleration(self.wind.acceleration(t))
-        self._path = self.plant.advance_path(start + steps / self._rate_hz, self._command)
-        self._path_t0 = start
-
-    def _discharged(self, t: float) -> BatteryState:
-        """The battery at ``t`` [s] (in the path's span), drawn by the path's thrusts."""
-        if self._path is None:
-            return self._battery
-        j0 = round((self._battery.t - self._path_t0) * self._rate_hz)
-        j1 = round((t - self._path_t0) * self._rate_hz)
-        if j1 <= j0:
-            return self._battery
-        currents = [self._current_at(f) for f in self._path.thrust_N[j0:j1].tolist()]
-        return discharge_steps(self._battery_cfg, self._battery, t, currents)
+    def _refresh_bounds(self, command_changed: bool) -> None:
+        """After the state came up to a step: new contact bounds once the last ran out (or for a
+        new command)."""
+        t = self.ahead.t
+        if command_changed or (t > self._free_until and t > self._resting_until):
+            self._bound_contact()
 
     def _bound_contact(self) -> None:
         """From the state now and the command held: until when the vehicle surely is off the
         floor, or surely rests on it (:class:`ContactBounds`)."""
-        st, cmd = self._state, self._command
+        st, cmd = self.ahead.read_state, self.ahead.command
         self._free_until = st.t + self._contact.free_for(st, cmd)
         self._resting_until = math.inf if self._contact.stays_resting(st, cmd) else -math.inf
 
     def on_floor(self) -> bool:
         """The land detector's input at the last step: the vehicle rests on the floor
         (:func:`touching`), from the bounds where they tell it, else from the state."""
-        t = self.t
-        if self._state.t != t:
+        ahead, t = self.ahead, self.ahead.t
+        if ahead.read_state.t != t:
             if t <= self._free_until:
                 return False
             if t <= self._resting_until:
                 return True
-            i = self._row(t)
+            i = ahead.row(t)
             if i is not None:  # integrated already: its row says it
-                return _touching(self._path.p[i, 2], *self._path.v[i].tolist())
+                return _touching(ahead.path.p[i, 2], *ahead.path.v[i].tolist())
         return touching(self.state)
 
     @property
     def throttle(self) -> float:
         """The normalised thrust 0..1 the motors are commanded (the land detector's input)."""
         command, throttle = self._throttle
-        if command is not self._command:
-            throttle = normalise_thrust(self.vehicle, self._command.thrust_N)
-            self._throttle = (self._command, throttle)
+        if command is not self.command:
+            throttle = normalise_thrust(self.vehicle, self.command.thrust_N)
+            self._throttle = (self.command, throttle)
         return throttle
-
-    def _current_at(self, thrust_N: float) -> float:
-        """The current [A] the battery gives at the actual thrust ``thrust_N`` [N]."""
-        return current_draw(self._battery_cfg, thrust_N, self._hover_N)
 
     def select_command(self, t: float, px4: Px4State) -> None:
         """The command for the steps after ``t``, from what ``px4`` lets the motors do."""
