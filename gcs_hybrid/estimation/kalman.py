@@ -67,6 +67,8 @@ def kf_init(t: float | np.ndarray, position: np.ndarray, cfg: EstimatorParams) -
 def transition(dt: float | np.ndarray,
                q: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """F and Q of the white-jerk model over ``dt`` [s] for jerk density ``q`` (per axis)."""
+    if isinstance(dt, float) and isinstance(q, float):
+        return _transition_one(dt, q)
     dt = np.asarray(dt, dtype=float)
     d2 = dt * dt
     d3, d4, d5 = d2 * dt, d2 * d2, d2 * d2 * dt
@@ -82,39 +84,62 @@ def transition(dt: float | np.ndarray,
     return F, np.asarray(q)[..., None, None] * Q
 
 
+def _transition_one(dt: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`transition` of one filter, its entries computed on floats (the same operations, so
+    the same values, without the array indexing)."""
+    d2 = dt * dt
+    d3, d4, d5 = d2 * dt, d2 * d2, d2 * d2 * dt
+    q01, q02, q12 = q * (d4 / 8), q * (d3 / 6), q * (d2 / 2)
+    F = np.array([[1.0, dt, 0.5 * d2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    Q = np.array([[q * (d5 / 20), q01, q02], [q01, q * (d3 / 3), q12], [q02, q12, q * dt]])
+    return F, Q
+
+
 def kf_predict(s: KalmanState, t: float | np.ndarray, cfg: EstimatorParams) -> KalmanState:
     """The estimate propagated to time ``t`` >= s.t."""
     dt = t - s.t
-    if np.any(dt < 0):
+    if dt < 0 if isinstance(dt, float) else np.any(dt < 0):
         raise ValueError(f"t: expected a time >= {s.t!r} s, got {t!r}")
     F, Q = transition(dt, cfg.jerk_psd)
     return KalmanState(t, F @ s.x, F @ s.cov @ np.swapaxes(F, -1, -2) + Q)
 
 
 def prediction_gate(s: KalmanState, t: float, position: np.ndarray, unseen_s: float,
-                    cfg: EstimatorConfig) -> tuple[float, float]:
+                    cfg: EstimatorConfig,
+                    predicted: KalmanState | None = None) -> tuple[float, float]:
     """``(error, bound)`` [m] of a position measured at time ``t`` >= s.t (one filter): the
     error |position - p_predicted(t)| and the largest one accepted,
     ``cfg.gate_m + cfg.gate_sigmas * sigma_p``. sigma_p is the position's standard deviation
     (per axis) predicted over min(t - s.t, ``unseen_s``), ``unseen_s`` [s] the time since the
     previous measurement arrived, fused or not: the bound widens after frames went missing,
-    not while frames keep arriving and are rejected."""
-    predicted = kf_predict(s, t, cfg).position
-    error = float(np.linalg.norm(np.asarray(position, dtype=float) - predicted))
+    not while frames keep arriving and are rejected. ``predicted``: ``kf_predict(s, t, cfg)``
+    if the caller has it (it is computed otherwise), also used for sigma_p when the horizon is
+    all of t - s.t."""
+    if predicted is None:
+        predicted = kf_predict(s, t, cfg)
+    error = float(np.linalg.norm(np.asarray(position, dtype=float) - predicted.position))
     horizon = min(t - s.t, max(unseen_s, 0.0))
-    sigma_p = math.sqrt(kf_predict(s, s.t + horizon, cfg).cov[0, 0])
+    t_horizon = s.t + horizon
+    at_horizon = (predicted if t_horizon - s.t == t - s.t
+                  else kf_predict(s, t_horizon, cfg))
+    sigma_p = math.sqrt(at_horizon.cov[0, 0])
     return error, cfg.gate_m + cfg.gate_sigmas * sigma_p
 
 
 def kf_update(s: KalmanState, t: float | np.ndarray, position: np.ndarray,
               cfg: EstimatorParams) -> KalmanState:
     """Predict to the capture time ``t`` and fuse the measured position [m, NED]."""
-    s = kf_predict(s, t, cfg)
+    return kf_fuse(kf_predict(s, t, cfg), position, cfg)
+
+
+def kf_fuse(s: KalmanState, position: np.ndarray, cfg: EstimatorParams) -> KalmanState:
+    """Fuse the position [m, NED] measured at ``s.t`` into the estimate ``s`` (predicted there:
+    ``kf_update`` is ``kf_fuse(kf_predict(...))``)."""
     r = np.asarray(cfg.position_noise_m, dtype=float)[..., None]
     gain = s.cov[..., :, 0] / (s.cov[..., :1, 0] + r * r)
     x = s.x + gain[..., :, None] * (position - s.x[..., 0, :])[..., None, :]
     cov = s.cov - gain[..., :, None] * s.cov[..., None, 0, :]
-    return KalmanState(t, x, 0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    return KalmanState(s.t, x, 0.5 * (cov + np.swapaxes(cov, -1, -2)))
 
 
 @dataclass(frozen=True)

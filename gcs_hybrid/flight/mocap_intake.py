@@ -11,7 +11,13 @@ from typing import Any
 
 from gcs_hybrid.config import EstimatorConfig
 from gcs_hybrid.errors import FlightError
-from gcs_hybrid.estimation.kalman import KalmanState, kf_init, kf_update, prediction_gate
+from gcs_hybrid.estimation.kalman import (
+    KalmanState,
+    kf_fuse,
+    kf_init,
+    kf_predict,
+    prediction_gate,
+)
 from gcs_hybrid.mocap.gate import HISTORY_REASONS
 from gcs_hybrid.mocap.mavlink_source import PoseFrame
 
@@ -81,12 +87,13 @@ class MocapIntake:
         if self.kf is None or self.frame is None or frame.anchor != self.frame.anchor:
             self.kf = kf_init(frame.t_capture, frame.position, self.est)
         else:
+            predicted = kf_predict(self.kf, frame.t_capture, self.est)
             error, bound = prediction_gate(self.kf, frame.t_capture, frame.position, unseen,
-                                           self.est)
+                                           self.est, predicted)
             if error > bound:
                 self.mismatches += 1
                 return False
-            self.kf = kf_update(self.kf, frame.t_capture, frame.position, self.est)
+            self.kf = kf_fuse(predicted, frame.position, self.est)
         self.frame = frame
         return True
 
