@@ -135,11 +135,34 @@ def kf_update(s: KalmanState, t: float | np.ndarray, position: np.ndarray,
 def kf_fuse(s: KalmanState, position: np.ndarray, cfg: EstimatorParams) -> KalmanState:
     """Fuse the position [m, NED] measured at ``s.t`` into the estimate ``s`` (predicted there:
     ``kf_update`` is ``kf_fuse(kf_predict(...))``)."""
+    if isinstance(cfg.position_noise_m, float) and s.x.ndim == 2:
+        return _fuse_one(s, position, cfg.position_noise_m)
     r = np.asarray(cfg.position_noise_m, dtype=float)[..., None]
     gain = s.cov[..., :, 0] / (s.cov[..., :1, 0] + r * r)
     x = s.x + gain[..., :, None] * (position - s.x[..., 0, :])[..., None, :]
     cov = s.cov - gain[..., :, None] * s.cov[..., None, 0, :]
     return KalmanState(s.t, x, 0.5 * (cov + np.swapaxes(cov, -1, -2)))
+
+
+def _fuse_one(s: KalmanState, position: np.ndarray, r: float) -> KalmanState:
+    """:func:`kf_fuse` of one filter (noise ``r`` [m]) on floats: the same elementwise operations
+    in the same order, so the same values."""
+    (p0, p1, p2), (v0, v1, v2), (a0, a1, a2) = s.x.tolist()
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = s.cov.tolist()
+    m0, m1, m2 = np.asarray(position, dtype=float).tolist()
+    den = c00 + r * r
+    g0, g1, g2 = c00 / den, c10 / den, c20 / den
+    e0, e1, e2 = m0 - p0, m1 - p1, m2 - p2
+    x = np.array([[p0 + g0 * e0, p1 + g0 * e1, p2 + g0 * e2],
+                  [v0 + g1 * e0, v1 + g1 * e1, v2 + g1 * e2],
+                  [a0 + g2 * e0, a1 + g2 * e1, a2 + g2 * e2]])
+    k00, k01, k02 = c00 - g0 * c00, c01 - g0 * c01, c02 - g0 * c02
+    k10, k11, k12 = c10 - g1 * c00, c11 - g1 * c01, c12 - g1 * c02
+    k20, k21, k22 = c20 - g2 * c00, c21 - g2 * c01, c22 - g2 * c02
+    s01, s02, s12 = 0.5 * (k01 + k10), 0.5 * (k02 + k20), 0.5 * (k12 + k21)
+    cov = np.array([[0.5 * (k00 + k00), s01, s02], [s01, 0.5 * (k11 + k11), s12],
+                    [s02, s12, 0.5 * (k22 + k22)]])
+    return KalmanState(s.t, x, cov)
 
 
 @dataclass(frozen=True)
