@@ -11,9 +11,12 @@ period of the loop that polls.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
+
+import numpy as np
 
 #: How often a log is flushed [s]: a reader is at most this far behind (plus one poll period).
 FLUSH_S = 0.1
@@ -61,6 +64,8 @@ class CsvWriter(PeriodicWriter):
         super().__init__(path, clock, flush_s)
         self.columns = tuple(columns)
         self.rows = 0
+        #: The line of a row, ``%.9g`` per value (the same text as ``format(v, ".9g")``).
+        self._line = ",".join(["%.9g"] * len(self.columns)) + "\n"
         self.write(",".join(self.columns) + "\n")
         self.flush()
 
@@ -69,7 +74,9 @@ class CsvWriter(PeriodicWriter):
         if len(values) != len(self.columns):
             raise ValueError(f"{self.path.name}: a row of {len(values)} values, expected "
                              f"{len(self.columns)} ({','.join(self.columns)})")
-        self.write(",".join("nan" if v is None else f"{v:.9g}" for v in values) + "\n")
+        items = (values.tolist() if isinstance(values, np.ndarray)
+                 else [math.nan if v is None else v for v in values])
+        self.write(self._line % tuple(items))
         self.rows += 1
 
 
