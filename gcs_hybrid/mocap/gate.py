@@ -39,7 +39,7 @@ and a position within the allowed jump of the last accepted frame; the flight's 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -98,6 +98,12 @@ class GateState:
     reanchors: int = 0
 
 
+def _norm(v: np.ndarray) -> float:
+    """|v| of a float vector: what ``np.linalg.norm`` computes (sqrt(v . v)), without its
+    argument handling."""
+    return math.sqrt(v.dot(v))
+
+
 def _stamp_reason(params: GateParams, state: GateState, frame: Candidate) -> str | None:
     """``stamp_future`` / ``stamp_stale`` if the stamp does not fit the receive time."""
     if frame.t_capture is not None:
@@ -120,11 +126,11 @@ def gate(params: GateParams, state: GateState,
     quaternion normalised, or ``(state, None, reason)`` with a reason of :data:`GATE_REASONS`."""
     p = np.asarray(frame.position, dtype=float)
     q = np.asarray(frame.quaternion, dtype=float)
-    times = (frame.stamp, frame.t_receive, 0.0 if frame.t_capture is None else frame.t_capture)
-    if (p.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(p))
-            or not np.all(np.isfinite(q)) or not all(math.isfinite(t) for t in times)):
+    if p.shape != (3,) or q.shape != (4,) or not all(map(math.isfinite, (
+            *p.tolist(), *q.tolist(), frame.stamp, frame.t_receive,
+            0.0 if frame.t_capture is None else frame.t_capture))):
         return state, None, "non_finite"
-    norm = float(np.linalg.norm(q))
+    norm = _norm(q)
     if abs(norm - 1.0) > params.quaternion_tolerance:
         return state, None, "non_unit_quaternion"
     if state.last_receive is not None and (
@@ -140,11 +146,11 @@ def gate(params: GateParams, state: GateState,
         if dt < 0.0:
             return state, None, "backwards_timestamp"
         dt = min(dt, frame.t_receive - state.last_receive + params.stamp_tolerance_s)
-        step = float(np.linalg.norm(p - state.last_position))
+        step = _norm(p - state.last_position)
         if step > params.noise_floor_m + params.max_speed_m_s * max(dt, 0.0):
             return state, None, "position_jump"
     offset = (frame.stamp - frame.t_receive if state.anchor_offset is None
               else state.anchor_offset)
-    accepted = replace(frame, position=p, quaternion=q / norm)
+    accepted = Candidate(frame.stamp, frame.t_receive, p, q / norm, frame.t_capture)
     new_state = GateState(frame.stamp, frame.t_receive, p, offset, state.reanchors)
     return new_state, accepted, None

@@ -16,6 +16,7 @@ from __future__ import annotations
 import asyncio
 import collections
 import ipaddress
+import math
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ from gcs_hybrid.clock import wall
 from gcs_hybrid.config import LinkConfig, MocapInputConfig
 from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES
-from gcs_hybrid.mavlink.frames import decode_datagram
+from gcs_hybrid.mavlink.frames import FrameReader
 from gcs_hybrid.mocap.frames import frame_conversion
 from gcs_hybrid.mocap.gate import Candidate, GateParams, GateState, gate
 from gcs_hybrid.rotations import quat_to_matrix
@@ -135,7 +136,7 @@ class PosePipeline:
         candidate = Candidate(stamp, t_receive, self.conversion.position(position),
                               self.conversion.attitude(quaternion),
                               None if time_fallback else t_capture)
-        if not np.isfinite(t_capture):
+        if not math.isfinite(t_capture):
             self.reject("non_finite")
             return None
         reanchors = self.state.reanchors
@@ -237,6 +238,8 @@ class MavlinkMocapSource:
         self._pipeline = PosePipeline(cfg)
         self._queue = _FrameQueue(self._pipeline)
         self._transport: asyncio.DatagramTransport | None = None
+        #: Reads every datagram (unsigned, any system: it keeps no state between datagrams).
+        self._reader = FrameReader()
         #: Bytes of every datagram read (from any sender): the lockstep's ``mocap`` channel.
         self.bytes_in = 0
 
@@ -295,7 +298,7 @@ class MavlinkMocapSource:
             self._pipeline.reject("other_source")
             return
         t_receive = self._clock()
-        datagram = decode_datagram(data)
+        datagram = self._reader.feed(data, datagram=True)
         messages, bad = datagram.messages, datagram.bad_reason
         if bad is not None:
             self._pipeline.reject(bad)
