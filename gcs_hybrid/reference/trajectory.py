@@ -234,10 +234,16 @@ def _sampled_acceleration_sup(ref: Reference, t0: float, t1: float, dt: float) -
     n = max(2, math.ceil((t1 - t0) / dt) + 1)
     ts = np.linspace(t0, t1, n)
     accel = jerk = 0.0
-    for t in ts:
-        sample = ref(float(t))
-        accel = max(accel, float(np.linalg.norm(sample.a)))
-        jerk = max(jerk, float(np.linalg.norm(sample.j)))
+    for t in ts.tolist():
+        if isinstance(ref, _JetSampler):  # p_d'' and p_d''' without the rest of the sample
+            jet = ref.jet(t)
+            a, j = jet[2, :3], jet[3, :3]
+        else:
+            sample = ref(t)
+            a, j = np.asarray(sample.a, dtype=float), np.asarray(sample.j, dtype=float)
+        # |x| as np.linalg.norm computes it, sqrt(x . x), without its argument handling.
+        accel = max(accel, math.sqrt(a.dot(a)))
+        jerk = max(jerk, math.sqrt(j.dot(j)))
     return accel + 0.5 * (ts[1] - ts[0]) * jerk
 
 
