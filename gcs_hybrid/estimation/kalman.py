@@ -117,7 +117,8 @@ def prediction_gate(s: KalmanState, t: float, position: np.ndarray, unseen_s: fl
     all of t - s.t."""
     if predicted is None:
         predicted = kf_predict(s, t, cfg)
-    error = float(np.linalg.norm(np.asarray(position, dtype=float) - predicted.position))
+    miss = np.asarray(position, dtype=float) - predicted.position
+    error = math.sqrt(miss.dot(miss))  # np.linalg.norm's arithmetic, without its checks
     horizon = min(t - s.t, max(unseen_s, 0.0))
     t_horizon = s.t + horizon
     at_horizon = (predicted if t_horizon - s.t == t - s.t
