@@ -1,8 +1,8 @@
-"""The real-time test modules (xdist groups ``realtime-a`` and ``realtime-b``: two lanes, each
-flying one flight at a time) run their own peers in the test process:
-pymavlink ground stations streaming setpoints, MAVSDK, the flight itself. They get the raised
-scheduling priority the product's loops ask for (gcs_hybrid.flight.priority), for the whole module,
-so that the computing tests on the other worker do not starve them; it is given back after."""
+"""The wall-clock tests (xdist group ``wallclock``: one lane, one at a time: the few smoke tests
+that fly on the host's clock, with MAVSDK, MAVProxy, ``gcs-hybrid sitl --realtime`` and
+``fly``) get the raised scheduling priority the product's real-time loops ask for
+(gcs_hybrid.flight.priority), so that the computing tests on the other workers do not starve
+them; it is given back after. Every other SITL test flies in simulated time and needs none."""
 
 from __future__ import annotations
 
@@ -12,21 +12,15 @@ import pytest
 
 from gcs_hybrid.flight.priority import raised_priority
 
-#: Nice decrement of a real-time test module's process (the ground station's own, _LOOP_NICE).
-REALTIME_NICE = 5
+#: Nice decrement of a wall-clock test's process (the ground station's own, _LOOP_NICE).
+WALLCLOCK_NICE = 5
 
 
-def _realtime(module: object) -> bool:
-    marks = getattr(module, "pytestmark", [])
-    marks = marks if isinstance(marks, list) else [marks]
-    return any(m.name == "xdist_group" and str(m.args[0]).startswith("realtime")
-               for m in marks)
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _realtime_priority(request: pytest.FixtureRequest) -> Iterator[None]:
-    if not _realtime(request.module):
+@pytest.fixture(autouse=True)
+def _wallclock_priority(request: pytest.FixtureRequest) -> Iterator[None]:
+    group = request.node.get_closest_marker("xdist_group")
+    if group is None or group.args[0] != "wallclock":
         yield
         return
-    with raised_priority(REALTIME_NICE):
+    with raised_priority(WALLCLOCK_NICE):
         yield

@@ -5,11 +5,7 @@ does (the short hover of tests/test_link_chaos.py: a real-time flight of 9-20 s 
 
 from __future__ import annotations
 
-import pytest
-
 from tests.test_link_chaos import _assert_flown_as_planned, _fly, _hover_error
-
-pytestmark = pytest.mark.xdist_group("realtime-a")
 
 #: Lee's geometric law after the 1.2 s takeoff: the largest tracking error over the hover [m],
 #: set by its vertical overshoot at the end of the takeoff (measured 4.4-5.9 cm in 13 flights and

@@ -242,7 +242,6 @@ def _vehicle_tlog_in_run_time(run: Path) -> dict[str, tuple[np.ndarray, dict]]:
     return {name: (m.t + stamp_to_vehicle - offset, m.fields) for name, m in tlog.items()}
 
 
-@pytest.mark.xdist_group("realtime-a")
 def test_a_battery_running_low_in_the_hover_lands_the_vehicle_under_control(tmp_path):
     """The SITL vehicle's battery crosses flight.min_battery_v (3.3 V) in the hover by its own
     discharge (no report below it before the hover); LOW_BATTERY_S after its first report below

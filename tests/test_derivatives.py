@@ -29,6 +29,9 @@ from gcs_hybrid.control.position_loop import grad_p0_vbar0, grad_v0_vbar0, vbar0
 from gcs_hybrid.rotations import E3, rotation_from_vector, skew, vee
 from tests.randomstates import random_reference, random_state
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_derivatives")
+
 N_STATES = 100
 H = 1e-6
 

@@ -21,10 +21,6 @@ from gcs_hybrid.config import load_config
 from gcs_hybrid.errors import NoGoError
 from tests.sitl_support import LOOPBACK, free_udp_port, plant_process
 
-#: A real-time lane: with ``mocap_input.time_base: receive`` (the fly configs) the mocap rate and
-#: jitter rows judge the ground station's receive times, which a starved process spreads.
-pytestmark = pytest.mark.xdist_group("realtime-a")
-
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 #: Every row of the table, in its order.
@@ -75,7 +71,7 @@ def _assert_refused(done: subprocess.CompletedProcess, names: list[str]) -> None
     assert f"NO-GO: {', '.join(names)}" in done.stdout
 
 
-# On the wall clock: `gcs-hybrid fly` is a real flight's ground station, with no lockstep.
+@pytest.mark.xdist_group("wallclock")  # `gcs-hybrid fly`: a real flight's station, no lockstep
 def test_a_dry_run_against_the_sitl_vehicle_started_on_its_own_is_all_go(tmp_path):
     link_port, mocap_port = free_udp_port(), free_udp_port()
     run, plant_dir = tmp_path / "run", tmp_path / "plant"

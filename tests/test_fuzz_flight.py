@@ -12,7 +12,7 @@ import pytest
 from gcs_hybrid.config import load_config
 from tests.fuzz import fly_fuzzed
 
-pytestmark = pytest.mark.xdist_group("realtime-b")
+pytestmark = pytest.mark.xdist_group("wallclock")
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 N_FRAMES = 10_000

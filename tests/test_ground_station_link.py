@@ -27,10 +27,6 @@ from tests.sitl_support import (
 )
 from tests.test_sitl_mavproxy import MAVPROXY, mavproxy
 
-#: The MAVProxy flight runs on the wall clock: one at a time in each of two lanes (see
-#: pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-b")
-
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 #: Deadline for a running plant's state.csv to reach a vehicle time (flushed every 0.1 s of it)
 #: [s, vehicle time].
@@ -38,6 +34,7 @@ STATE_WAIT_S = 0.5
 
 
 # On the wall clock: MAVProxy runs on it.
+@pytest.mark.xdist_group("wallclock")  # MAVProxy relays on the wall clock
 @pytest.mark.skipif(not MAVPROXY.is_file(),
                     reason=f"{MAVPROXY} missing: make installs it (pip install --no-deps mavproxy)")
 def test_the_paper_flight_through_a_mavproxy_relay(tmp_path):

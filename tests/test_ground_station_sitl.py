@@ -28,9 +28,6 @@ from gcs_hybrid.runlog.schema import CONTROL
 from gcs_hybrid.runlog.summary import table_summary
 from gcs_hybrid.sim.lockstep import simulate
 
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-a")
-
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 #: RMS of the tracking-error norm after 10 s that the real-time flight must reach [m]: the
@@ -94,12 +91,14 @@ def test_it_flies_the_papers_experiment_as_the_lockstep_simulation_does(tmp_path
     assert summary["simulated_time"] and summary["mocap_rate_hz"] == pytest.approx(100.0, abs=1.0)
 
 
+@pytest.mark.xdist_group("wallclock")
 def test_the_realtime_flight_flies_on_the_wall_clock(tmp_path):
     """A smoke test on the wall clock (``--realtime``, as a real flight runs): it flies the
     whole flight and lands. Outcomes only: its timing is the bench's (python -m bench)."""
     run = tmp_path / "run"
     done = subprocess.run([*GCS, "sitl", SCENARIO, "--realtime", "--out", str(run),
-                           "--set", "flight.duration_s=3", "--set",
+                           "--set", "flight.duration_s=3", "--set", "trajectory.takeoff_s=3",
+                           "--set",
                            f"trajectory.landing_s={LANDING_S}", "--set", "flight.status_hz=0.5"],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr

@@ -16,9 +16,6 @@ from gcs_hybrid.config import load_config
 from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.flight.touchdown import LANDING_OVERTIME_S
 
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-b")
-
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 #: A hop: 1.2 s up to 0.5 m, 1 s of hover, 1.2 s down.
 HOP = {"trajectory.kind": "hover", "trajectory.center_m": [0.0, 1.0],

@@ -110,7 +110,7 @@ TICK_S, MAX_GAP_S = 0.02, 0.1
 
 
 # On the wall clock: what it measures is the loop's wall-time gaps under a real-time flood.
-@pytest.mark.xdist_group("realtime-b")
+@pytest.mark.xdist_group("wallclock")
 def test_a_flood_of_foreign_heartbeats_does_not_stall_the_loop(tmp_path) -> None:  # D1
     async def scenario() -> tuple[MavlinkLink, list[float], int, int, int]:
         link, port = _gs_link(tmp_path)

@@ -32,8 +32,6 @@ from gcs_hybrid.review.run_reader import read_run
 from sitl_plant.mavlink_io import DelayLine
 from tests.test_ground_station_sitl import _events, _phases, _plant_pid, _wait_for
 
-pytestmark = pytest.mark.xdist_group("realtime-b")
-
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
 #: The shortest flight that still takes off, holds and lands (`gcs-hybrid check` passes).

@@ -14,6 +14,9 @@ from gcs_hybrid.review.report import format_table
 from gcs_hybrid.review.run_reader import read_run
 from tests import review_synthetic as syn
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_review_cli")
+
 
 @pytest.fixture(scope="module")
 def sim_run(tmp_path_factory):

@@ -22,6 +22,9 @@ from gcs_hybrid.flight.sitl import free_udp_port
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_review_mavproxy")
+
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 #: Frames of the reviewed flight, one every PERIOD_S [s] of its own time (a HEARTBEAT every 10th).
 N_FRAMES = 50

@@ -21,6 +21,9 @@ from gcs_hybrid.review.metrics import (
 from gcs_hybrid.review.run_reader import read_run
 from tests import review_synthetic as syn
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_review_metrics")
+
 EXACT = {"rel": 1e-12, "abs": 1e-15}
 
 

@@ -11,6 +11,9 @@ from gcs_hybrid.review.plots import PLOTS, fig_attitude, fig_position, write_plo
 from gcs_hybrid.review.run_reader import read_run
 from tests import review_synthetic as syn
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_review_plots")
+
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):

@@ -13,6 +13,9 @@ from gcs_hybrid.review.run_reader import ReviewError, read_run
 from gcs_hybrid.review.tlog import read_tlog
 from tests import review_synthetic as syn
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_review_reader")
+
 
 @pytest.fixture(scope="module")
 def source(tmp_path_factory):

@@ -24,6 +24,9 @@ from gcs_hybrid.study.runner import identity, run_sweep, spec_from_identity
 from gcs_hybrid.study.spec import load_spec
 from tests import review_synthetic as syn
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_review_sweep")
+
 ROOT = Path(__file__).resolve().parent.parent
 HOVER = str(ROOT / "config" / "scenarios" / "upside_down.yaml")
 

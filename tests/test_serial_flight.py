@@ -27,8 +27,9 @@ from gcs_hybrid.config import load_config
 from gcs_hybrid.errors import NoGoError
 from gcs_hybrid.flight.sitl import run_sitl
 
-#: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-b")
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_serial_flight")
+
 
 SCENARIO = "config/scenarios/sitl_radio.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]

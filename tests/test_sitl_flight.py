@@ -39,6 +39,9 @@ from tests.sitl_support import (
     plant_process,
 )
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_sitl_flight")
+
 HOVER_Z_M = -0.5
 HOLD_S = 5.0
 #: LOCAL_POSITION_NED rate asked for [Hz].

@@ -27,7 +27,7 @@ from tests.sitl_support import (
 )
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-a")
+pytestmark = pytest.mark.xdist_group("wallclock")
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 #: Collective thrust flown (normalised; above hover) and the climb it must give in its first

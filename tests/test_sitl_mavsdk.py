@@ -31,7 +31,7 @@ from mavsdk.asyncio.plugins.offboard import (  # noqa: E402
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync  # noqa: E402
 
 #: Real-time flights run one at a time in each of two lanes (see pyproject.toml, [tool.pytest]).
-pytestmark = pytest.mark.xdist_group("realtime-a")
+pytestmark = pytest.mark.xdist_group("wallclock")
 
 #: Collective thrust flown in OFFBOARD (normalised; above hover) and the climb it must give in
 #: its first second, on the vehicle's clock [m].

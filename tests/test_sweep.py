@@ -29,6 +29,9 @@ from gcs_hybrid.study.report import Progress, progress_line
 from gcs_hybrid.study.runner import run_sweep
 from gcs_hybrid.study.spec import load_spec
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_sweep")
+
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "config" / "scenarios" / "paper_yaw175_hpos.yaml")
 HOVER = str(ROOT / "config" / "scenarios" / "upside_down.yaml")

@@ -20,6 +20,9 @@ from sitl_plant.telemetry import StreamSchedule
 from sitl_plant.vehicle_physics import TOUCH_HEIGHT_M, ContactBounds, touching
 from tests.vehicle_flight import FlightRecord, fly, scripted_vehicle
 
+#: Its module-scoped fixtures are computed once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_vehicle_step")
+
 VEHICLE = VehicleConfig()
 HOVER_N = VEHICLE.mass_kg * VEHICLE.gravity_m_s2
 
