@@ -31,7 +31,8 @@ SETPOINT_PERIOD_S = 0.02
 THRUST = 0.3
 
 
-def _socket() -> socket.socket:
+def loopback_socket() -> socket.socket:
+    """A non-blocking UDP socket on a free loopback port."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind((LOOPBACK, 0))
     s.setblocking(False)
@@ -41,7 +42,7 @@ def _socket() -> socket.socket:
 def _fly(rate_hz: float, seconds: float) -> tuple[dict, np.ndarray, np.ndarray]:
     """Run the plant for ``seconds``; (its counts, mocap arrival times [s, monotonic],
     their time_usec [s])."""
-    gcs, mocap = _socket(), _socket()
+    gcs, mocap = loopback_socket(), loopback_socket()
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     parser = mavlink.MAVLink(None)
     with tempfile.TemporaryDirectory() as log_dir:

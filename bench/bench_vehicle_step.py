@@ -23,13 +23,13 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from bench.bench_sitl import LOOPBACK, loopback_socket
 from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
 from gcs_hybrid.sim.dynamics import RateCommand, RatePlant
 from sitl_plant.vehicle import SitlVehicle
 
 CONFIG = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "sitl_paper.yaml"
-LOOPBACK = "127.0.0.1"
 #: Phases [s of vehicle time]: floor until ARM, climb, hover (timed), descent after the
 #: setpoints stop, floor after the disarm.
 FLOOR_S = 3.0
@@ -44,13 +44,6 @@ HEIGHT_M = 1.0
 HEIGHT_GAIN = 0.05
 SPEED_GAIN = 0.08
 HOVER_THRUST = 0.5728
-
-
-def _socket() -> socket.socket:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind((LOOPBACK, 0))
-    s.setblocking(False)
-    return s
 
 
 def _drain(sock: socket.socket) -> None:
@@ -138,7 +131,7 @@ def _plant_step_s(n: int = 20000) -> float:
 
 
 def run() -> list[Row]:
-    gcs_sock, mocap_sock = _socket(), _socket()
+    gcs_sock, mocap_sock = loopback_socket(), loopback_socket()
     cfg = load_config(CONFIG).replace({
         "plant.mavlink_url": f"udpout:{LOOPBACK}:{gcs_sock.getsockname()[1]}",
         "plant.mocap_url": f"udpout:{LOOPBACK}:{mocap_sock.getsockname()[1]}"})
