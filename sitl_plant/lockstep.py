@@ -63,6 +63,10 @@ class Channels:
     def written(self) -> tuple[int, ...]:
         return tuple(count() for count in self.out.values())
 
+    def total_written(self) -> int:
+        """All the bytes written to the station (a cheap test for "anything new")."""
+        return sum(count() for count in self.out.values())
+
     def read(self) -> tuple[int, ...]:
         return tuple(count() for count in self.in_.values())
 
@@ -86,7 +90,7 @@ class LockstepLoop:
         self.stats = LockstepStats()
         self._t = 0.0
         self._wake = 0.0  #: the station's next wake-up [s, vehicle time]
-        self._written_at_tick: tuple[int, ...] = ()
+        self._written_at_tick = -1  #: total bytes written by the last TICK
         self._watch = wall.Stopwatch()
         wire.send(channels.hello().encode())
 
@@ -115,7 +119,7 @@ class LockstepLoop:
     def run(self, step: Callable[[int], None], on_input: Callable[[], None],
             inputs: Sequence[object], stop: Callable[[], bool]) -> None:
         """Step from time 0 (``inputs``, the sockets, are read by ``on_input``)."""
-        k = 1
+        k, written = 1, self.channels.total_written
         try:
             self._sync(on_input, inputs, stop)
             while not stop():
@@ -128,7 +132,7 @@ class LockstepLoop:
                 step(k)
                 k += 1
                 self.stats.steps += 1
-                if self.wire is not None and (self.channels.written() != self._written_at_tick
+                if self.wire is not None and (written() != self._written_at_tick
                                               or self._wake <= t_step):
                     self._sync(on_input, inputs, stop)
         except _StoppedError:
@@ -154,7 +158,7 @@ class LockstepLoop:
             except LockstepError as exc:
                 self._free_run(str(exc))
                 return
-            self._written_at_tick = written
+            self._written_at_tick = sum(written)
             on_input()
             if self.channels.written() == written:
                 return

@@ -262,11 +262,12 @@ class VehicleLink:
         self._tlog = tlog
         self._unix_time = unix_time
 
-    def poll(self, t: float, handler: Handler, max_datagrams: int = 64) -> int:
+    def poll(self, t: float, handler: Handler, max_datagrams: int = 64,
+             read: bool = True) -> int:
         """Read waiting datagrams into the uplink (offered at their arrival time on the vehicle
-        clock, or at ``t`` if unstamped), then decode and handle those due at ``t``.
-        Returns the number of datagrams handled."""
-        for data, arrival in self.sock.receive(max_datagrams):
+        clock, or at ``t`` if unstamped; not if ``read`` is False), then decode and handle those
+        due at ``t``. Returns the number of datagrams handled."""
+        for data, arrival in self.sock.receive(max_datagrams) if read else ():
             stamped = arrival is not None and self._vehicle_time is not None
             self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
         if not self.uplink.pending(t):

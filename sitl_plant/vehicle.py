@@ -83,6 +83,8 @@ class SitlVehicle:
                                   lambda host_s: self.loop.to_vehicle(host_s),
                                   lambda: self.loop.host_now(), arrival_stamps=not self.simulated)
         self.link = self.ports.link
+        #: Whether each step reads the link (a radio's packets come out of it at any step).
+        self._read_each_step = not (self.simulated and self.link.sock.datagram)
         self.loop: RealtimeLoop | LockstepLoop = (
             RealtimeLoop(cfg.plant.physics_rate_hz) if lockstep is None
             else LockstepLoop(cfg.plant.physics_rate_hz, lockstep, self.ports.lockstep_channels()))
@@ -115,7 +117,9 @@ class SitlVehicle:
         t = k / self.cfg.plant.physics_rate_hz  # the grid's time, correctly rounded
         physics = self.physics
         physics.advance(t)
-        self.link.poll(t, self._handle, max_datagrams=8)  # what arrived by t (read late if need be)
+        # What arrived by t (read late if need be); in lockstep over UDP the station writes only
+        # when ticked, and that is read in on_input: here only the uplink's delayed datagrams.
+        self.link.poll(t, self._handle, max_datagrams=8, read=self._read_each_step)
         on_floor = physics.on_floor()  # the throttle (a thrust-map lookup) matters only there
         self.px4.update(t, on_floor, physics.throttle if on_floor else 1.0)
         for text in self.px4.pop_texts():
