@@ -58,16 +58,14 @@ class SitlVehicle:
     offboard-loss failsafe, or no GCS HEARTBEAT for ``plant.gcs_timeout_s``), so a plant started
     by a ground station ends as a real vehicle's flight would, and does not outlive it.
 
-    ``lockstep``: the connection to the ground station's lockstep channel: the vehicle flies in
-    simulated time (:class:`~sitl_plant.lockstep.LockstepLoop`; Unix time from
-    :data:`~gcs_hybrid.clock.clock.SIM_EPOCH_UNIX_S`); None: in real time.
+    ``lockstep``: the connection to its station's lockstep channel, to fly in simulated time
+    (:class:`~sitl_plant.lockstep.LockstepLoop`, Unix time from ``SIM_EPOCH_UNIX_S``).
     """
 
     def __init__(self, cfg: Config, log_dir: Path, exit_when_gcs_gone: bool = False,
                  lockstep: Wire | None = None) -> None:
         check_sitl_config(cfg)
-        self.cfg = cfg
-        self.log_dir = Path(log_dir)
+        self.cfg, self.log_dir = cfg, Path(log_dir)
         self.exit_when_gcs_gone = exit_when_gcs_gone
         self.physics = VehiclePhysics(cfg)
         self.px4 = Px4State(cfg.plant.offboard_loss_timeout_s,
@@ -83,8 +81,7 @@ class SitlVehicle:
                                   lambda host_s: self.loop.to_vehicle(host_s),
                                   lambda: self.loop.host_now(), arrival_stamps=not self.simulated)
         self.link = self.ports.link
-        #: Whether each step reads the link (a radio's packets come out of it at any step).
-        self._read_each_step = not (self.simulated and self.link.sock.datagram)
+        self._read_each_step = not (self.simulated and self.link.sock.datagram)  # see step()
         self.loop: RealtimeLoop | LockstepLoop = (
             RealtimeLoop(cfg.plant.physics_rate_hz) if lockstep is None
             else LockstepLoop(cfg.plant.physics_rate_hz, lockstep, self.ports.lockstep_channels()))
@@ -117,8 +114,9 @@ class SitlVehicle:
         t = k / self.cfg.plant.physics_rate_hz  # the grid's time, correctly rounded
         physics = self.physics
         physics.advance(t)
-        # What arrived by t (read late if need be); in lockstep over UDP the station writes only
-        # when ticked, and that is read in on_input: here only the uplink's delayed datagrams.
+        # What arrived by t (read late if need be); in lockstep over UDP only the uplink's
+        # delayed datagrams (the station writes when ticked, read in on_input; a radio's
+        # packets come out of it at any step).
         self.link.poll(t, self._handle, max_datagrams=8, read=self._read_each_step)
         on_floor = physics.on_floor()  # the throttle (a thrust-map lookup) matters only there
         self.px4.update(t, on_floor, physics.throttle if on_floor else 1.0)
