@@ -189,6 +189,11 @@ class _LockstepSelector(selectors.BaseSelector):
         #: (time [s], why) the lockstep ended before the loop did, else None.
         self.ended: tuple[float, str] | None = None
         self._t = 0.0  #: the time once free-running
+        self._ticks_before = 0  #: the TICKs of an ended lockstep
+
+    @property
+    def ticks(self) -> int:
+        return self._ticks_before + (0 if self.sync is None else self.sync.ticks)
 
     def now(self) -> float:
         if self.sync is not None:
@@ -204,6 +209,7 @@ class _LockstepSelector(selectors.BaseSelector):
             print(f"gcs-hybrid: {reason}; the station free-runs to the end of its flight",
                   file=sys.stderr, flush=True)
         if self.sync is not None:
+            self._ticks_before += self.sync.ticks
             self.sync.close()
         self.sync = None
 
@@ -279,8 +285,7 @@ class StationLoop(asyncio.SelectorEventLoop):
     @property
     def ticks(self) -> int:
         """The vehicle's TICKs handled so far."""
-        sync = self._lockstep.sync
-        return 0 if sync is None else sync.ticks
+        return self._lockstep.ticks
 
     def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
         if self._lockstep.sync is None:

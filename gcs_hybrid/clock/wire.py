@@ -14,7 +14,8 @@ The vehicle owns simulated time. After its HELLO (the channels it counts), the t
 
 So every MAVLink byte either side sends at ``t`` is read and acted on by the other at ``t``,
 whatever the host's load. Counts are cumulative (bytes since the connection began); a channel
-the station watches only from some moment on is counted from there (:class:`Counters`).
+the station watches only from some moment on is counted from there
+(:class:`~gcs_hybrid.clock.station_loop.StationLoop`).
 """
 
 from __future__ import annotations
