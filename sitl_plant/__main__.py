@@ -9,7 +9,8 @@ no GCS HEARTBEAT for ``plant.gcs_timeout_s``), then prints the counts as one JSO
 (``sitl-plant: counts {...}``), also written to ``counts.json`` in the log directory.
 
 In real time by default; with ``--lockstep HOST:PORT`` (a ground station's lockstep listener on
-the loopback, :mod:`gcs_hybrid.clock.wire`) in simulated time, in lockstep with that station.
+the loopback, :mod:`gcs_hybrid.clock.wire`) in simulated time, in lockstep with that station
+(exit status 1 if the lockstep broke: a deadlock, or garbage on its channel).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.wire import Wire
 from gcs_hybrid.config import Config, config_from_dict, load_config, parse_overrides
 from gcs_hybrid.errors import GcsError
+from sitl_plant.lockstep import LockstepLoop
 from sitl_plant.vehicle import SitlVehicle, check_sitl_config, describe
 
 DEFAULT_CONFIG = Path(__file__).resolve().parent.parent / "config" / "sitl.yaml"
@@ -104,7 +106,9 @@ def _run(args: argparse.Namespace) -> int:
     reason = vehicle.stop_reason or (stop[0] if stop else "stopped")
     print(f"sitl-plant: stopped ({reason})", flush=True)
     print(f"sitl-plant: counts {json.dumps(counts)}", flush=True)
-    return 0
+    # A lockstep that broke (a deadlock, garbage on its channel) fails the run, after the logs.
+    broke = isinstance(vehicle.loop, LockstepLoop) and vehicle.loop.stats.failed
+    return 1 if broke else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

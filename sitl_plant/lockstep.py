@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.station_loop import WATCHDOG_S
-from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, Step, Wire
+from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, PeerGoneError, Step, Wire
 
 #: How often a wait for the station looks at ``stop()`` [s, wall] (a signal's flag).
 _STOP_POLL_S = 0.05
@@ -40,13 +40,14 @@ class LockstepStats:
     vehicle_s: float = 0.0
     wall_s: float = 0.0
     ended: str | None = None
+    failed: bool = False  #: ended by a deadlock or a broken channel, not by the station leaving
 
     def as_dict(self) -> dict[str, object]:
         factor = self.vehicle_s / self.wall_s if self.wall_s > 0 else None
         return {"mode": "lockstep", "ticks": self.ticks, "steps": self.steps,
                 "vehicle_s": round(self.vehicle_s, 6), "wall_s": round(self.wall_s, 3),
                 "realtime_factor": None if factor is None else round(factor, 2),
-                "ended": self.ended}
+                "ended": self.ended, "failed": self.failed}
 
 
 @dataclass(frozen=True)
@@ -155,7 +156,11 @@ class LockstepLoop:
                 while any(r < d for r, d in zip(self.channels.read(), done.counts, strict=True)):
                     self._await_readable(inputs, stop, "the bytes it wrote")
                     on_input()
-            except LockstepError as exc:
+            except PeerGoneError as exc:
+                self._free_run(str(exc))
+                return
+            except LockstepError as exc:  # a deadlock or a broken channel: loudly, exit 1
+                self.stats.failed = True
                 self._free_run(str(exc))
                 return
             self._written_at_tick = sum(written)
