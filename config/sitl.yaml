@@ -63,6 +63,7 @@ plant:
   mavlink_url: udpout:127.0.0.1:14540   # PX4 SITL's offboard link: sends there, takes commands on that socket (or serial:PATH:BAUD)
   mocap_url: udpout:127.0.0.1:14541     # ATT_POS_MOCAP goes here
   system_id: 1
+  inject_file: null                     # datagrams to inject at vehicle times (JSON lines: t, to: link|mocap|vehicle, hex)
   offboard_loss_timeout_s: 1.0          # PX4's COM_OF_LOSS_T: then AUTO.LAND
   gcs_timeout_s: 10.0                   # PX4's COM_DL_LOSS_T: no GCS HEARTBEAT -> AUTO.LAND; or exit if disarmed
   position_valid_s: 5.0                 # PX4's EKF2_NOAID_TOUT: a forwarded mocap pose keeps the position

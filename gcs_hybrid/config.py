@@ -497,6 +497,9 @@ class PlantConfig:
     #: MAVLink 2 signing key file (32 bytes or 64 hex characters): when set, the vehicle signs
     #: what it sends and ignores unsigned or wrongly signed input.
     signing_key_file: str | None = None
+    #: Datagrams to inject at vehicle times (a bad radio, a hostile peer): a JSON-lines file of
+    #: ``{"t": s, "to": "link" | "mocap" | "vehicle", "hex": bytes}`` (:mod:`sitl_plant.injection`).
+    inject_file: str | None = None
     #: PX4's COM_OF_LOSS_T: no valid setpoint for this long in OFFBOARD -> AUTO.LAND [s].
     offboard_loss_timeout_s: float = 1.0
     #: PX4's COM_DL_LOSS_T (its default): no ground-station HEARTBEAT for this long -> AUTO.LAND

@@ -114,9 +114,10 @@ class SitlVehicle:
         t = k / self.cfg.plant.physics_rate_hz  # the grid's time, correctly rounded
         physics = self.physics
         physics.advance(t)
+        self.ports.inject(t)  # plant.inject_file's datagrams due by t
         # What arrived by t (read late if need be); in lockstep over UDP only the uplink's
-        # delayed datagrams (the station writes when ticked, read in on_input; a radio's
-        # packets come out of it at any step).
+        # delayed ones (the station writes when ticked, read in on_input; a radio's come out
+        # of it at any step).
         self.link.poll(t, self._handle, max_datagrams=8, read=self._read_each_step)
         on_floor = physics.on_floor()  # the throttle (a thrust-map lookup) matters only there
         self.px4.update(t, on_floor, physics.throttle if on_floor else 1.0)

@@ -11,6 +11,7 @@ from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
 from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState
+from sitl_plant.injection import Injection
 from sitl_plant.lockstep import Channels
 from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from sitl_plant.mocap_stream import MocapStream, att_pos_mocap, output_conversion
@@ -44,10 +45,22 @@ class VehiclePorts:
         self.mocap_mav = mavlink.MAVLink(None, srcSystem=cfg.plant.system_id,
                                          srcComponent=mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY)
         self.mocap_sent = 0
+        self.injection = Injection(cfg.plant.inject_file)
 
     def mocap_due(self, t: float) -> bool:
         """Whether the mocap captures or sends anything at the step at ``t`` [s]."""
         return self.mocap.busy(t)
+
+    def inject(self, t: float) -> None:
+        """The datagrams of ``plant.inject_file`` due by vehicle time ``t`` [s]: sent to the
+        ground station's link or mocap port, or taken into the vehicle's own input."""
+        for item in self.injection.due(t):
+            if item.to == "link":
+                self.link.sock.send(item.data)
+            elif item.to == "mocap":
+                self.mocap_sock.send(item.data)
+            else:
+                self.link.uplink.offer(t, item.data)
 
     def send_mocap(self, t: float, state: PlantState) -> None:
         """The mocap captures of ``state`` due by vehicle time ``t`` [s], sent (steps at which
@@ -77,6 +90,7 @@ class VehiclePorts:
             "send_errors": self.link.sock.send_errors + self.mocap_sock.send_errors,
             "mocap": {"sent": self.mocap_sent, "dropped_random": mocap.dropped_random,
                       "dropped_scheduled": mocap.dropped_scheduled},
+            "injected": dict(self.injection.injected),
         }
 
     def close(self) -> None:

@@ -7,13 +7,17 @@ that nothing may act on: :func:`bad_datagrams` for the vehicle (what a ground st
 short, frames with flipped bits (bad CRC), unknown message ids and well-formed messages whose
 fields are non-finite or out of range.
 
-:class:`FuzzRelay` sits between the ground station and the vehicle on the loopback, forwards
-every genuine datagram both ways, and sends fuzz into each direction (from the relay's own
-addresses, which both ends take for their peer's) and into the mocap port.
+:func:`fly_fuzzed_simulated` flies it in simulated time: the fuzz is a fault of the vehicle's
+(``plant.inject_file``, :mod:`sitl_plant.injection`), sent at vehicle times from its own
+sockets, so the flight is the same every run. :class:`FuzzRelay` (the real-time bench's) sits
+between the ground station and the vehicle on the loopback, forwards every genuine datagram both
+ways, and sends fuzz into each direction (from the relay's own addresses, which both ends take
+for their peer's) and into the mocap port, on the wall clock.
 """
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import select
@@ -32,7 +36,7 @@ import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.flight.sitl import free_udp_port, start_plant, stop_plant
+from gcs_hybrid.flight.sitl import free_udp_port, run_sitl, start_plant, stop_plant
 
 LOOPBACK = "127.0.0.1"
 NASTY = (math.nan, math.inf, -math.inf, 1e38, -1e38)
@@ -354,3 +358,40 @@ def fly_fuzzed(cfg: Config, run: Path, n_frames: int, spread_s: float, seed: int
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
     counts = json.loads((run / "plant" / "counts.json").read_text())
     return FuzzedFlight(gcs.returncode, out, summary, counts, relay.counts, relay.fuzz_done)
+
+
+@dataclass
+class SimulatedFuzz:
+    """The outcome of :func:`fly_fuzzed_simulated`: the flight's summary and the vehicle's
+    counts.json (its ``injected``: the fuzz datagrams sent, per target)."""
+
+    summary: dict
+    vehicle_counts: dict
+
+
+def write_injection(path: Path, fuzz: dict[str, list[bytes]], start_s: float,
+                    spread_s: float) -> None:
+    """``plant.inject_file`` sending each target's datagrams (``fuzz``: ``link``, ``mocap``,
+    ``vehicle``) evenly over ``spread_s`` from vehicle time ``start_s`` [s]."""
+    lines = []
+    for to, datagrams in fuzz.items():
+        times = start_s + spread_s * np.arange(len(datagrams)) / max(len(datagrams), 1)
+        lines += [json.dumps({"t": float(t), "to": to, "hex": d.hex()})
+                  for t, d in zip(times, datagrams, strict=True)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def fly_fuzzed_simulated(cfg: Config, run: Path, n_frames: int, start_s: float,
+                         spread_s: float, seed: int = 7) -> SimulatedFuzz:
+    """Fly ``cfg`` with ``gcs-hybrid sitl`` in simulated time while the vehicle injects
+    ``n_frames`` bad datagrams into each of the ground station's link and mocap port and its
+    own input, spread over ``spread_s`` from vehicle time ``start_s`` [s]."""
+    rng = np.random.default_rng(seed)
+    fuzz = {"link": bad_telemetry(rng, n_frames), "vehicle": bad_datagrams(rng, n_frames),
+            "mocap": bad_mocap(rng, n_frames)}
+    run.mkdir(parents=True)
+    inject = run.parent / f"{run.name}-fuzz.jsonl"
+    write_injection(inject, fuzz, start_s, spread_s)
+    summary = run_sitl(cfg.replace({"plant.inject_file": str(inject)}), run, io.StringIO())
+    counts = json.loads((run / "plant" / "counts.json").read_text())
+    return SimulatedFuzz(summary, counts)

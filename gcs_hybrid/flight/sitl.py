@@ -72,12 +72,13 @@ def start_plant(cfg: Config, plant_dir: Path, link: int | str, mocap_port: int,
                              "plant.signing_key_file": (cfg.plant.signing_key_file
                                                         or cfg.link.signing_key_file)})
     write_config(plant_dir, plant_cfg)
-    out = (plant_dir / "stdout.log").open("w")
     lockstep = [] if lockstep_port is None else ["--lockstep", f"127.0.0.1:{lockstep_port}"]
-    return subprocess.Popen(
-        [sys.executable, "-m", "sitl_plant", "--config", str(plant_dir / "config.yaml"),
-         "--log-dir", str(plant_dir), "--exit-when-gcs-gone", *lockstep],
-        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+    with (plant_dir / "stdout.log").open("w") as out:  # the child writes its own copy of it
+        return subprocess.Popen(
+            [sys.executable, "-m", "sitl_plant", "--config", str(plant_dir / "config.yaml"),
+             "--log-dir", str(plant_dir), "--exit-when-gcs-gone", *lockstep],
+            stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
 
 
 def stop_plant(proc: subprocess.Popen) -> int:

@@ -133,9 +133,10 @@ class PosePipeline:
         accepted one (the clock mapping appeared or stepped back) is ``capture_time_backwards``;
         a re-anchoring of the gate forgets the last capture time.
         """
-        candidate = Candidate(stamp, t_receive, self.conversion.position(position),
-                              self.conversion.attitude(quaternion),
-                              None if time_fallback else t_capture)
+        with np.errstate(invalid="ignore", over="ignore"):  # garbage in: the gate rejects it
+            candidate = Candidate(stamp, t_receive, self.conversion.position(position),
+                                  self.conversion.attitude(quaternion),
+                                  None if time_fallback else t_capture)
         if not math.isfinite(t_capture):
             self.reject("non_finite")
             return None
