@@ -1,7 +1,7 @@
 """A baseline controller flies the SITL vehicle over MAVLink: the flight's control step builds
 the law ``controller.kind`` names with the factory the lockstep simulator uses, so
 ``gcs-hybrid sitl --set controller.kind=geometric`` takes off, holds and lands as the hybrid law
-does (the short hover of tests/test_link_chaos.py: a real-time flight of 9-20 s wall)."""
+does (the short hover of tests/test_link_chaos.py, in simulated time)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,8 @@
 """The ground station flies the SITL vehicle (a real process) over real UDP MAVLink.
 
-Each flight is a real-time run of the paper's experiment, shortened where the check allows:
-takeoff blend, the circle of eq. (57), landing, disarm.
+Each flight is the paper's experiment in simulated time (one smoke test on the wall clock:
+``--realtime``), shortened where the check allows: takeoff blend, the circle of eq. (57),
+landing, disarm.
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ from gcs_hybrid.sim.lockstep import simulate
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
-#: RMS of the tracking-error norm after 10 s that the real-time flight must reach [m]: the
-#: paper's experiment flown in lockstep reaches 2.3 mm; 1 cm is a physical bound, not a ratio.
+#: RMS of the tracking-error norm after 10 s that the SITL flight must reach [m]: the paper's
+#: experiment flown in lockstep reaches 2.3 mm; 1 cm is a physical bound, not a ratio.
 RMS_ERR_AFTER_10S_M = 0.01
 #: The controlled landing of the flights whose landing is not under test: 1 m in 2.5 s (the
 #: scenario's is 5 s), a C4 descent that touches the floor at rest as the longer one does [s].

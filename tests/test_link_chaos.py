@@ -3,10 +3,9 @@ injected link faults (``plant.link``): loss and latency each way, outages, and t
 Each flight ends with the vehicle on the floor and disarmed, and its logs readable by the review.
 
 The flights are short (a hover at 0.5 m: 1.2 s takeoff, the shortest `gcs-hybrid check` passes,
-2 s held, 1.2 s landing), but each is a real-time flight of 9-20 s wall (the 1 Hz HEARTBEATs that
-confirm OFFBOARD, the arm and the disarm take most of it); the wall time of each is printed.
-Vehicle times of the outages are chosen from the schedule of a flight: armed at ~3 s, takeoff at
-~4-5 s, hover ~5.2-7.2 s: an outage at 6 s is in flight even one HEARTBEAT late.
+2 s held, 1.2 s landing) and fly in simulated time, so each fault acts at its vehicle time the
+same every run. Vehicle times of the outages are chosen from the schedule of a flight: armed at
+~3 s, takeoff at ~4 s, hover ~5.2-7.2 s: an outage at 6 s is in flight.
 """
 
 from __future__ import annotations
