@@ -3,9 +3,9 @@
 MAVProxy runs headless on loopback with ``--master udpin`` on a free port; the test plays the
 vehicle through a pymavlink ``udpout`` for a fixed count of 50 Hz frames (HEARTBEAT, ATTITUDE,
 LOCAL_POSITION_NED, ATTITUDE_TARGET; their times and values from the frame's index, not from a
-clock), waits until MAVProxy has read all of them from its socket (on a busy machine it reads
-late; the kernel's queue for its port, /proc/net/udp, says when it is empty), then stops it
-and reviews the tlog it wrote.
+clock), waits until MAVProxy's tlog holds the last of them (MAVProxy flushes its log only with
+``flushlogs`` set, and loses what it has not written when stopped), then stops it and reviews
+the tlog it wrote.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from pymavlink import mavutil
 from gcs_hybrid.flight.sitl import free_udp_port
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
+from gcs_hybrid.review.tlog import read_tlog
 
 #: MAVProxy relays on the wall clock: in the wall-clock lane (one at a time, raised priority).
 pytestmark = pytest.mark.xdist_group("wallclock")
@@ -31,17 +32,14 @@ MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 #: Frames of the reviewed flight, one every PERIOD_S [s] of its own time (a HEARTBEAT every 10th).
 N_FRAMES = 50
 PERIOD_S = 0.02
-#: The longest wait for MAVProxy to read what was sent to it [s, wall].
-DRAIN_WAIT_S = 30.0
+#: The longest wait for MAVProxy to log the flight's last frame [s, wall].
+LOGGED_WAIT_S = 30.0
 
 
-def _unread(port: int) -> int:
-    """Bytes queued unread on the loopback UDP port ``port`` (/proc/net/udp's rx_queue)."""
-    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
-        local, queues = line.split()[1], line.split()[4]
-        if int(local.split(":")[1], 16) == port:
-            return int(queues.split(":")[1], 16)
-    return 0
+def _logged_to(tlog: Path, ms: int) -> bool:
+    """Whether ``tlog`` holds a LOCAL_POSITION_NED stamped ``ms`` [ms] or later."""
+    pos = read_tlog(tlog).messages.get("LOCAL_POSITION_NED") if tlog.exists() else None
+    return pos is not None and bool((pos.fields["time_boot_ms"] >= ms).any())
 
 
 def _stop(proc: subprocess.Popen) -> str:
@@ -82,7 +80,7 @@ def mavproxy_tlog(tmp_path_factory):
     proc = subprocess.Popen(
         [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}",
          f"--logfile={tlog}", f"--state-basedir={work}", "--daemon", "--non-interactive",
-         "--default-modules=link"],
+         "--default-modules=link", "--cmd=set flushlogs 1"],
         cwd=work, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
         text=True)
     vehicle = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
@@ -94,15 +92,12 @@ def mavproxy_tlog(tmp_path_factory):
                 pytest.fail(f"MAVProxy did not start logging: {_stop(proc)[-500:]}")
             _fly(vehicle, 5)
         _fly(vehicle, N_FRAMES)
-        deadline = time.monotonic() + DRAIN_WAIT_S
-        sizes = [-1]
-        # Bounded waits for outcomes, not races: MAVProxy has read its socket, and its log
-        # writer has stopped growing the tlog (three looks 0.2 s apart).
-        while _unread(port) or len(set(sizes[-3:])) > 1 or len(sizes) < 3:
+        last_ms = round(1e3 * (N_FRAMES - 1) * PERIOD_S)
+        deadline = time.monotonic() + LOGGED_WAIT_S
+        while not _logged_to(tlog, last_ms):  # a bounded wait for an outcome, not a race
             if proc.poll() is not None or time.monotonic() > deadline:
-                pytest.fail(f"MAVProxy did not read and log it all: {_stop(proc)[-500:]}")
-            time.sleep(0.2)
-            sizes.append(tlog.stat().st_size)
+                pytest.fail(f"MAVProxy did not log the last frame: {_stop(proc)[-500:]}")
+            time.sleep(0.1)
     finally:
         vehicle.close()
         _stop(proc)
