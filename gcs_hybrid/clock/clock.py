@@ -62,10 +62,6 @@ class Clock:
         """Wait ``seconds`` [s] of this clock (the running loop's time is this clock's)."""
         await asyncio.sleep(seconds)
 
-    async def sleep_until(self, t: float) -> None:
-        """Wait until clock time ``t`` [s] (at once if it has passed)."""
-        await asyncio.sleep(max(0.0, t - self.now()))
-
     def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
         """``count()``: the bytes read so far on channel ``name``, from the file descriptor
         ``fd`` (a UDP socket if ``datagram``, else a byte stream) (lockstep; else nothing)."""

@@ -168,8 +168,8 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
     try:
         if listener is not None:
             assert isinstance(loop, StationLoop)
-            wire = accept_plant(listener, proc, plant_dir)
-            listener.close()
+            with listener:
+                wire = accept_plant(listener, proc, plant_dir)
             loop.attach(wire, wire.read_hello())
             clock = sim_clock(loop.time, loop)
         else:
