@@ -69,6 +69,7 @@ plant:
   position_valid_s: 5.0                 # PX4's EKF2_NOAID_TOUT: a forwarded mocap pose keeps the position
   start_on_floor: true                  # at rest on the floor below initial_position_m
   state_log_hz: 100.0                   # true-state CSV in the log directory
+  pass_idle_steps: true                 # simulated time: skip physics steps where nothing is due (same logs); false: run each
   telemetry:                            # stream rates [Hz], 0 = off (HEARTBEAT is always 1 Hz)
     sys_status_hz: 1.0
     extended_sys_state_hz: 2.0

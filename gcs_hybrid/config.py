@@ -515,6 +515,9 @@ class PlantConfig:
     start_on_floor: bool = True
     #: Rate [Hz] of the true-state CSV in the log directory.
     state_log_hz: float = 100.0
+    #: In simulated time, go straight past physics steps at which nothing is due
+    #: (:mod:`sitl_plant.idle_steps`: the same logs, byte for byte); false: run every step.
+    pass_idle_steps: bool = True
     telemetry: TelemetryConfig = field(default_factory=TelemetryConfig)
     link: LinkFaultConfig = field(default_factory=LinkFaultConfig)
     wind: WindConfig = field(default_factory=WindConfig)

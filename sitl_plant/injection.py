@@ -10,6 +10,7 @@ mocap socket) and ``vehicle`` (into the vehicle's own input, as if it had arrive
 from __future__ import annotations
 
 import json
+import math
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -59,6 +60,10 @@ class Injection:
     def __init__(self, path: str | Path | None) -> None:
         self._queue = deque() if path is None else load_injection(path)
         self.injected = dict.fromkeys(TARGETS, 0)
+
+    def next_due(self) -> float:
+        """The vehicle time [s] of the next datagram to inject (infinite: none left)."""
+        return self._queue[0].t if self._queue else math.inf
 
     def due(self, t: float) -> list[Injected]:
         """Those due by vehicle time ``t`` [s] (counted in ``injected``), oldest first."""

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.station_loop import WATCHDOG_S
 from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, PeerGoneError, Step, Wire
+from sitl_plant.idle_steps import step_at_or_before
 
 #: How often a wait for the station looks at ``stop()`` [s, wall] (a signal's flag).
 _STOP_POLL_S = 0.05
@@ -37,6 +38,7 @@ class LockstepStats:
 
     ticks: int = 0
     steps: int = 0
+    passed: int = 0  #: steps passed without running them (:mod:`sitl_plant.idle_steps`)
     vehicle_s: float = 0.0
     wall_s: float = 0.0
     ended: str | None = None
@@ -45,6 +47,7 @@ class LockstepStats:
     def as_dict(self) -> dict[str, object]:
         factor = self.vehicle_s / self.wall_s if self.wall_s > 0 else None
         return {"mode": "lockstep", "ticks": self.ticks, "steps": self.steps,
+                "steps_passed": self.passed,
                 "vehicle_s": round(self.vehicle_s, 6), "wall_s": round(self.wall_s, 3),
                 "realtime_factor": None if factor is None else round(factor, 2),
                 "ended": self.ended, "failed": self.failed}
@@ -82,8 +85,12 @@ class LockstepLoop:
     at the other end of ``wire`` (module doc), until ``stop()``."""
 
     def __init__(self, rate_hz: float, wire: Wire, channels: Channels,
-                 watchdog_s: float = WATCHDOG_S) -> None:
+                 watchdog_s: float = WATCHDOG_S,
+                 first_busy: Callable[[int], int] | None = None) -> None:
+        """``first_busy(k)``: the first step >= k that may do anything but note its time (the
+        steps before it are passed; None: every step runs)."""
         self.rate_hz = rate_hz
+        self.first_busy = first_busy
         self.period_s = 1.0 / rate_hz
         self.wire: Wire | None = wire
         self.channels = channels
@@ -124,6 +131,8 @@ class LockstepLoop:
         try:
             self._sync(on_input, inputs, stop)
             while not stop():
+                if self.first_busy is not None:
+                    k = self._pass_idle(k)
                 t_step = k / self.rate_hz
                 if self.wire is not None and self._wake < t_step:
                     self._t = max(self._t, self._wake)
@@ -141,6 +150,15 @@ class LockstepLoop:
         finally:
             self.stats.vehicle_s = self._t
             self.stats.wall_s = self._watch.elapsed()
+
+    def _pass_idle(self, k: int) -> int:
+        """The step to run next from ``k``: the first busy one, or the first at or after the
+        station's next wake-up if that comes before."""
+        busy = self.first_busy(k)
+        if busy > k and self._wake < NEVER:
+            busy = max(k, min(busy, step_at_or_before(self._wake, self.rate_hz)))
+        self.stats.passed += busy - k
+        return busy
 
     def _sync(self, on_input: Callable[[], None], inputs: Sequence[object],
               stop: Callable[[], bool]) -> None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import collections
 import errno
+import math
 import platform
 import select
 import socket
@@ -189,6 +190,10 @@ class DelayLine:
     def pending(self, t: float) -> bool:
         """Whether a datagram is due at ``t`` [s] (:meth:`due` would return one)."""
         return bool(self._queue) and self._queue[0][0] <= t
+
+    def next_due(self) -> float:
+        """The delivery time [s] of the next datagram (infinite: none queued)."""
+        return self._queue[0][0] if self._queue else math.inf
 
     def due(self, t: float) -> list[bytes]:
         """Datagrams whose delivery time is <= ``t``, in order."""

@@ -84,6 +84,12 @@ class MocapStream:
         return (math.floor(t * self.cfg.rate_hz + _GRID_TOL) >= self._next_k
                 or (bool(self._pending) and self._pending[0].t_available <= t))
 
+    def next_busy(self) -> float:
+        """The earliest time [s] a step may be :meth:`busy`: the next grid capture's, or the
+        next pending frame's release."""
+        capture = (self._next_k - _GRID_TOL) / self.cfg.rate_hz
+        return min(capture, self._pending[0].t_available) if self._pending else capture
+
     def on_step(self, state: PlantState) -> None:
         """Capture every grid time in (previous step, state.t] from the state at ``state.t``
         (the previous step: the last one passed here)."""

@@ -256,6 +256,25 @@ class Px4State:
             self.armed = False
             self._texts.append("Landing detected, disarmed")
 
+    def quiet_until(self, contact_until: float) -> float:
+        """Until when [s] :meth:`update` changes nothing and the motors keep their law, while
+        the land detector's input stays what it was at the last update until
+        ``contact_until`` [s] (-inf: the motors follow the autoland law, which reads the state
+        at every step). The timers' own comparisons are strict, so this is on the early side."""
+        if self.motors() == Motors.LAND:
+            return -math.inf
+        until = contact_until
+        if self._resting_since is not None and not self.landed:
+            until = min(until, self._resting_since + LANDED_HOLD_S)
+        if self.armed and self._offboard:
+            last = self.setpoints.last
+            until = min(until, -math.inf if last is None
+                        else last + self.offboard_loss_timeout_s)
+        if not self._gcs_lost:
+            last = self._t0 if self.gcs_last is None else self.gcs_last
+            until = min(until, last + self.gcs_timeout_s)
+        return until
+
     def exit_reason(self, t: float) -> str | None:
         """Why a plant started by a ground station should end now (None: it should not): its
         ground station is gone and the vehicle is disarmed on the floor, after an offboard-loss

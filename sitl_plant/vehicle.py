@@ -30,6 +30,7 @@ from gcs_hybrid.clock.wire import Wire
 from gcs_hybrid.config import Config, ConfigError
 from gcs_hybrid.flight.heap import frozen_heap
 from gcs_hybrid.flight.priority import raised_priority
+from sitl_plant.idle_steps import IdleSteps
 from sitl_plant.input_handler import InputHandler
 from sitl_plant.lockstep import LockstepLoop
 from sitl_plant.px4_state import Px4State
@@ -82,9 +83,12 @@ class SitlVehicle:
                                   lambda: self.loop.host_now(), arrival_stamps=not self.simulated)
         self.link = self.ports.link
         self._read_each_step = not (self.simulated and self.link.sock.datagram)  # see step()
+        self.idle = IdleSteps(self, cfg.plant.pass_idle_steps and not self._read_each_step
+                              and self.ports.radio is None)
         self.loop: RealtimeLoop | LockstepLoop = (
             RealtimeLoop(cfg.plant.physics_rate_hz) if lockstep is None
-            else LockstepLoop(cfg.plant.physics_rate_hz, lockstep, self.ports.lockstep_channels()))
+            else LockstepLoop(cfg.plant.physics_rate_hz, lockstep, self.ports.lockstep_channels(),
+                              first_busy=self.idle.first_busy))
         self.stop_reason: str | None = None
         self.priority = "not started"
 
@@ -121,6 +125,7 @@ class SitlVehicle:
         self.link.poll(t, self._handle, max_datagrams=8, read=self._read_each_step)
         on_floor = physics.on_floor()  # the throttle (a thrust-map lookup) matters only there
         self.px4.update(t, on_floor, physics.throttle if on_floor else 1.0)
+        self.idle.ran(on_floor)
         for text in self.px4.pop_texts():
             self.link.send(t, statustext(text, mavlink.MAV_SEVERITY_WARNING))
         physics.select_command(t, self.px4)
@@ -154,8 +159,10 @@ class SitlVehicle:
         handled = self.link.poll(t, self._handle, max_datagrams=8)  # a few at a time
         self.link.flush(t)
         self.ports.mocap_sock.receive(64)  # udpin mocap: learn the peer; its input is not used
-        if handled and self.simulated and t == self.physics.t:
-            self.physics.select_command(t, self.px4)
+        if handled:
+            self.idle.input_handled()
+            if self.simulated and t == self.physics.t:
+                self.physics.select_command(t, self.px4)
 
     def _handle(self, t: float, msg: mavlink.MAVLink_message) -> str | None:
         response = self.handler.handle(t, msg, self._snapshot)  # built if a reply needs it
@@ -182,24 +189,26 @@ class SitlVehicle:
             self.loop.run(self.step, self.on_input,
                           [self.link.sock.sock, self.ports.mocap_sock.sock], should_stop)
 
-    def counts(self) -> dict[str, object]:
-        """Everything counted: input and its rejections, link faults, output, mocap, real time."""
-        radio = self.ports.radio
-        return {
-            **self.ports.counts(),
-            "realtime": self.loop.stats.as_dict(),
-            "offboard_losses_s": [round(t, 3) for t in self.px4.offboard_losses],
-            "gcs_losses_s": [round(t, 3) for t in self.px4.gcs_losses],
-            "vehicle_time_s": round(self.physics.state.t, 3),
-            **({"radio": radio.counts()} if radio is not None else {}),
-        }
-
     def close(self) -> dict[str, object]:
         """Close sockets and logs; write and return the counts (``counts.json``)."""
-        counts = self.counts()
+        counts = vehicle_counts(self)
         self.logs.close(counts)
         self.ports.close()
         return counts
+
+
+def vehicle_counts(vehicle: SitlVehicle) -> dict[str, object]:
+    """Everything ``vehicle`` counted: input and its rejections, link faults, output, mocap, its
+    loop (real or simulated time)."""
+    radio = vehicle.ports.radio
+    return {
+        **vehicle.ports.counts(),
+        "realtime": vehicle.loop.stats.as_dict(),
+        "offboard_losses_s": [round(t, 3) for t in vehicle.px4.offboard_losses],
+        "gcs_losses_s": [round(t, 3) for t in vehicle.px4.gcs_losses],
+        "vehicle_time_s": round(vehicle.physics.state.t, 3),
+        **({"radio": radio.counts()} if radio is not None else {}),
+    }
 
 
 def describe(vehicle: SitlVehicle) -> list[str]:

@@ -41,6 +41,10 @@ class VehicleLogs:
         """Physics step ``k`` writes a state row (one every ``physics_rate_hz / state_log_hz``)."""
         return k % self._every == 0
 
+    def next_row_step(self, k: int) -> int:
+        """The first step >= ``k`` that writes a state row."""
+        return -(-k // self._every) * self._every
+
     def write_row(self, state: PlantState, command: RateCommand, px4: Px4State) -> None:
         """One state.csv row: the true state, the command as executed (clipped), PX4's status."""
         if self._clipped[0] is not command:  # a command is held over many rows

@@ -188,6 +188,11 @@ class VehiclePhysics:
                 return _touching(ahead.path.p[i, 2], *ahead.path.v[i].tolist())
         return touching(self.state)
 
+    def contact_fixed_until(self, on_floor: bool) -> float:
+        """Until when [s] :meth:`on_floor` surely keeps the value ``on_floor`` it had at the last
+        step, the command held (-inf: it may change at the next step)."""
+        return self._resting_until if on_floor else self._free_until
+
     @property
     def throttle(self) -> float:
         """The normalised thrust 0..1 the motors are commanded (the land detector's input)."""

@@ -1,0 +1,70 @@
+"""Which physics steps the SITL vehicle passes without running them, in simulated time.
+
+A step at which nothing is due only notes its time: the plant is integrated lazily either way
+(:class:`~sitl_plant.plant_ahead.PlantAhead`). Nothing is due when no mocap frame is captured or
+released, no telemetry stream and no state row is due, no injected or delayed datagram is due, no
+input waits to be acted on, the commander's timers (offboard loss, data-link loss, the land
+detector's hold) have not run out, its land detector's input cannot change
+(:meth:`~sitl_plant.vehicle_physics.VehiclePhysics.contact_fixed_until`), and the motors do not
+follow the autoland law (it reads the state at every step). In lockstep the loop goes straight
+to the first step that may do something (:meth:`IdleSteps.first_busy`), so the vehicle's logs
+and messages, and the station's, are those of running every step, byte for byte (tested).
+
+Each time here is a bound taken on the early side: a step run with nothing to do changes nothing.
+Passing steps is off where the vehicle must look at every step: over the emulated radio (its
+serial link is serviced per step), where the link is read at every step, and under gusts (the
+wind is sampled at every step).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from sitl_plant.vehicle import SitlVehicle
+
+#: A time this close below a step's time [s * rate] counts as on it (round-off of k / rate).
+_ON_STEP = 1e-9
+
+
+class IdleSteps:
+    """The steps ``vehicle`` may pass (module doc); ``enabled`` False: none."""
+
+    def __init__(self, vehicle: SitlVehicle, enabled: bool) -> None:
+        self._vehicle = vehicle
+        self._rate_hz = vehicle.cfg.plant.physics_rate_hz
+        self.enabled = enabled and vehicle.physics.defer
+        self._input = True  # input handled since the last step (acted on at the next)
+        self._on_floor = True  # the land detector's input at the last step run
+
+    def ran(self, on_floor: bool) -> None:
+        """A step ran; the land detector's input at it was ``on_floor``."""
+        self._input = False
+        self._on_floor = on_floor
+
+    def input_handled(self) -> None:
+        """Input was handled between steps: the next step acts on it."""
+        self._input = True
+
+    def first_busy(self, k: int) -> int:
+        """The first step >= ``k`` that may do anything but note its time."""
+        if not self.enabled or self._input:
+            return k
+        v = self._vehicle
+        ports = v.ports
+        until = min(ports.mocap.next_busy(), v.encoder.schedule.next_due,
+                    ports.link.uplink.next_due(), ports.link.downlink.next_due(),
+                    ports.injection.next_due(),
+                    v.px4.quiet_until(v.physics.contact_fixed_until(self._on_floor)))
+        if until == math.inf:
+            return max(k, v.logs.next_row_step(k))
+        if until <= k / self._rate_hz:
+            return k
+        return max(k, min(step_at_or_before(until, self._rate_hz), v.logs.next_row_step(k)))
+
+
+def step_at_or_before(t: float, rate_hz: float) -> int:
+    """A step index no later than the first step at or after time ``t`` [s] on the grid
+    k / ``rate_hz`` (the same, bar round-off)."""
+    return math.floor(t * rate_hz + _ON_STEP)
