@@ -200,13 +200,19 @@ def test_the_kernels_w1_derivatives_match_central_differences_along_the_flow(see
 
 
 @pytest.mark.parametrize("level", ["kinematic", "full"])
-def test_without_a_c_compiler_casadis_own_evaluation_gives_the_same_numbers(level, monkeypatch):
+def test_without_a_c_compiler_casadis_own_evaluation_gives_the_same_numbers(level, monkeypatch,
+                                                                             tmp_path, capsys):
+    """No $CC and no cc or gcc on the PATH: the virtual machine, after one warning line."""
     from gcs_hybrid.control import kernel as kmod
 
     compiled = load_kernel(level)
-    monkeypatch.setattr(kmod, "_compiler", lambda: None)
+    capsys.readouterr()
+    monkeypatch.delenv("CC", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
     vm = kmod.load_kernel.__wrapped__(level)
     assert compiled.compiled and not vm.compiled
+    warning = capsys.readouterr().err.splitlines()
+    assert len(warning) == 1 and "no C compiler" in warning[0], warning
     rng = np.random.default_rng(8)
     x = rng.normal(size=(5, NX))
     for row in x:
@@ -231,7 +237,8 @@ def test_a_c_compiler_that_fails_gives_one_line_naming_it(tmp_path, monkeypatch)
                       "echo 'compilation terminated.' >&2\nexit 4\n")
     broken.chmod(0o755)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(broken))
     with pytest.raises(KernelBuildError, match=r"broken-cc failed \(status 4\): cc: fatal error"
                                                r": no input files; set CC") as err:
-        kmod._build_library("kinematic", "atan", str(broken))
+        kmod.load_kernel.__wrapped__("kinematic")
     assert isinstance(err.value, GcsError) and "\n" not in str(err.value)

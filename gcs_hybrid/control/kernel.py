@@ -10,29 +10,27 @@ row-major). The full level's w1dot_{1,2} (the derivative of w1 along the flow wi
 eq. 42) and D_v0(w1) (R held fixed) are CasADi's forward-mode AD of ``kinematic_w1``, with q1 as
 a function of R and R0 through q1' = 1/2 Pi(q1) R0 (w - w0) (eq. 24).
 
-The compiled library is cached under the user's cache directory (``$XDG_CACHE_HOME`` or
-``~/.cache``, then ``gcs-hybrid/kernels``), keyed by a hash of the law's source and the CasADi
-version: a later start loads it without importing CasADi. Without a C compiler the same
-functions run on CasADi's own virtual machine (slower, same numbers).
+Every process traces the law from the modules it imported and generates the C; the compiled
+library is cached (:mod:`gcs_hybrid.control.kernel_cache`) under the user's cache directory
+(``$XDG_CACHE_HOME`` or ``~/.cache``, then ``gcs-hybrid/kernels``), keyed by that C text, the
+compiler and its version, the flags and the CPU architecture, and verified (size and SHA-256)
+before it is loaded: a later start imports CasADi and generates the C (about 50 ms), then loads
+the library it names, so the law that runs is always the law this process imported. Without a
+C compiler, or with nowhere to compile, the same functions run on CasADi's own virtual machine
+(slower, same numbers), after one warning line.
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from dataclasses import dataclass
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from gcs_hybrid.control import flow_map as fm
-from gcs_hybrid.errors import KernelBuildError
+from gcs_hybrid.control.kernel_cache import compiled_library
 
 #: The kernel's input vector x: (name, size). R and R_d are row-major 3x3.
 INPUTS = (("p0", 3), ("v0", 3), ("z", 3), ("b1", 3), ("b2", 3), ("R", 9), ("w", 3),
@@ -179,68 +177,9 @@ int NAME##_batch(int n, const casadi_real* x, int sx, const casadi_real* g, int 
 """
 
 
-def _source_hash(level: str, saturation: str) -> str:
-    import importlib.metadata
-
-    h = hashlib.sha256()
-    for mod in (fm.__file__, __file__):
-        h.update(Path(mod).read_bytes())
-    try:
-        h.update(importlib.metadata.version("casadi").encode())
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    h.update(f"{level}/{saturation}".encode())
-    return h.hexdigest()[:16]
-
-
-def cache_dir() -> Path:
-    """Where compiled kernels are kept: $XDG_CACHE_HOME (or ~/.cache)/gcs-hybrid/kernels."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "gcs-hybrid" / "kernels"
-
-
-def _compiler() -> str | None:
-    """The C compiler: $CC if it names one, else cc or gcc; None if there is none."""
-    cc = os.environ.get("CC")
-    return (shutil.which(cc) if cc else None) or shutil.which("cc") or shutil.which("gcc")
-
-
-def _generate_c(level: str, saturation: str, path: Path) -> None:
-    import casadi as ca
-
-    att, flow = build_functions(level, saturation)
-    gen = ca.CodeGenerator(path.name, {"with_header": False, "casadi_real": "double"})
-    gen.add(att)
-    gen.add(flow)
-    src = gen.dump()
-    src += _WRAPPER
-    for f in (att, flow):
-        src += f"BATCH({f.name()}, {f.sz_iw()}, {f.sz_w()})\n"
-    path.write_text(src)
-
-
-def _build_library(level: str, saturation: str, cc: str) -> Path:
-    """Compile the kernel into the cache (atomically: concurrent builders do not clash)."""
-    key = _source_hash(level, saturation)
-    lib = cache_dir() / f"hybrid_{level}_{saturation}_{key}.so"
-    if lib.exists():
-        return lib
-    lib.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=lib.parent) as tmp:
-        src = Path(tmp) / "kernel.c"
-        _generate_c(level, saturation, src)
-        out = Path(tmp) / lib.name
-        proc = subprocess.run([cc, "-O2", "-fPIC", "-shared", "-o", str(out), str(src), "-lm"],
-                              capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            first = (proc.stderr.strip().splitlines() or ["no message"])[0][:200]
-            raise KernelBuildError(f"compiling the control kernel with {cc} failed "
-                                   f"(status {proc.returncode}): {first}; set CC to a working C "
-                                   f"compiler")
-        os.replace(out, lib)
-    return lib
-
-
+def _batch_entries(functions: tuple[Any, ...]) -> str:
+    """The C of the batched entry points ``<name>_batch`` of ``functions``."""
+    return _WRAPPER + "".join(f"BATCH({f.name()}, {f.sz_iw()}, {f.sz_w()})\n" for f in functions)
 
 
 Call = Any  #: a function (x, g, out) -> None on float64 buffers
@@ -316,17 +255,19 @@ def _casadi_entry(f: Any) -> tuple[Call, Any]:
 
 @cache
 def load_kernel(level: str, saturation: str = "atan") -> Kernel:
-    """The kernel for ``level`` (kinematic or full) and ``saturation`` (atan or tanh): compiled
-    and cached on first use, loaded from the cache afterwards."""
+    """The kernel for ``level`` (kinematic or full) and ``saturation`` (atan or tanh): traced
+    and generated as C at every first use in a process, compiled when the cache holds no
+    verified library of that C (:func:`~gcs_hybrid.control.kernel_cache.compiled_library`),
+    on CasADi's virtual machine where nothing can be compiled."""
     if level not in LEVELS:
         raise ValueError(f"controller.level: expected one of {LEVELS}, got {level!r}")
     if saturation not in SATURATIONS:
         raise ValueError(f"gains.saturation: expected one of {SATURATIONS}, got {saturation!r}")
-    cc = _compiler()
-    if cc is None:
-        att, flow = build_functions(level, saturation)
+    att, flow = build_functions(level, saturation)
+    lib = compiled_library(f"hybrid_{level}_{saturation}", [att, flow],
+                           _batch_entries((att, flow)))
+    if lib is None:
         return Kernel(level, saturation, False, *_pair(_casadi_entry(att), _casadi_entry(flow)))
-    lib = ctypes.CDLL(str(_build_library(level, saturation, cc)))
     return Kernel(level, saturation, True,
                   *_pair(_ctypes_entry(lib.attitude_batch, NX, NG, NR1),
                          _ctypes_entry(lib.flow_batch, NX, NG, NY)))
