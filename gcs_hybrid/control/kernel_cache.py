@@ -18,7 +18,8 @@ law 12-21 ms, generate the C 10-20 ms, against 0.5 ms to load a cached library. 
 law's Python source was rejected as not honest: ``inspect.getsource`` reads the file on disk
 when first asked (not the text that was imported), the bytecode that runs may come from a
 ``.pyc`` that Python judged fresh by an mtime in whole seconds and a size, and CasADi itself
-shapes the code. About 50 ms per library is the cost of a key that is the compiled text.
+shapes the code. About 50 ms per library (a fresh process's first full-level evaluation: median
+0.33 s, was 0.28 s) is the cost of a key that is the compiled text.
 
 **An entry** is ``<name>-<key>.so`` with ``<name>-<key>.json`` beside it (the full key, the
 library's size and SHA-256). A library is loaded only when its bytes match its record; a
@@ -26,7 +27,9 @@ truncated, garbage or unrecorded one (a crash, a full disk, a hand edit) is rebu
 warning line. Builders compile in a private temporary directory inside the cache, load their
 own output from there, and publish it by ``os.replace`` (the library, then its record, each
 synced first), so concurrent builders never see each other's half-written files, and a file at
-an entry's path is only ever replaced by a complete build of the same key.
+an entry's path is only ever replaced by a complete build of the same key. (With a compiler
+whose output varies from run to run, two racing builders can leave one's record beside the
+other's library: the next start finds them apart and rebuilds; it never loads the mismatch.)
 
 **Where it is built**: in the cache directory (``$XDG_CACHE_HOME`` or ``~/.cache``, then
 ``gcs-hybrid/kernels``); if that cannot be written or loaded from (read-only, a file where the
