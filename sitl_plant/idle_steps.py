@@ -21,6 +21,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from sitl_plant.px4_state import OFFBOARD, Motors, Px4State
+
 if TYPE_CHECKING:
     from sitl_plant.vehicle import SitlVehicle
 
@@ -56,12 +58,26 @@ class IdleSteps:
         until = min(ports.mocap.next_busy(), v.encoder.schedule.next_due,
                     ports.link.uplink.next_due(), ports.link.downlink.next_due(),
                     ports.injection.next_due(),
-                    v.px4.quiet_until(v.physics.contact_fixed_until(self._on_floor)))
+                    commander_quiet_until(v.px4, v.physics.contact_fixed_until(self._on_floor)))
         if until == math.inf:
             return max(k, v.logs.next_row_step(k))
         if until <= k / self._rate_hz:
             return k
         return max(k, min(step_at_or_before(until, self._rate_hz), v.logs.next_row_step(k)))
+
+
+def commander_quiet_until(px4: Px4State, contact_until: float) -> float:
+    """Until when [s] ``px4``'s :meth:`~sitl_plant.px4_state.Px4State.update` changes nothing
+    and its motors keep their law, while the land detector's input stays what it was at the last
+    update until ``contact_until`` [s] (-inf: the motors follow the autoland law, which reads the
+    state at every step). The timers' own comparisons are strict: this is on the early side."""
+    if px4.motors() == Motors.LAND:
+        return -math.inf
+    until = min(px4.land_detector.quiet_until(contact_until), px4.gcs_deadline())
+    if px4.armed and px4.mode == OFFBOARD:
+        last = px4.setpoints.last
+        until = min(until, -math.inf if last is None else last + px4.offboard_loss_timeout_s)
+    return until
 
 
 def step_at_or_before(t: float, rate_hz: float) -> int:

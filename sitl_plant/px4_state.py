@@ -141,6 +141,34 @@ class PositionAiding:
         return self.last is not None and t - self.last <= self.valid_s
 
 
+class LandDetector:
+    """PX4's ``MulticopterLandDetector`` without climb-rate control: ``landed`` once the vehicle
+    has rested on the floor at low throttle for ``LANDED_HOLD_S``; ``landed`` at the start: the
+    state at ``t0`` [s] (True for a vehicle switched on on the floor)."""
+
+    def __init__(self, landed: bool, t0: float) -> None:
+        self.landed = landed
+        self._resting_since: float | None = t0 - LANDED_HOLD_S if landed else None
+
+    def update(self, t: float, touching_floor: bool, throttle: float) -> None:
+        """At ``t`` [s]: ``touching_floor``, the vehicle rests on the floor; ``throttle``, the
+        normalised thrust 0..1 the motors are commanded."""
+        if touching_floor and throttle <= LANDED_MAX_THROTTLE:
+            if self._resting_since is None:
+                self._resting_since = t
+            self.landed = t - self._resting_since >= LANDED_HOLD_S
+        else:
+            self._resting_since = None
+            self.landed = False
+
+    def quiet_until(self, contact_until: float) -> float:
+        """Until when [s] :meth:`update` changes nothing, its inputs held until
+        ``contact_until`` [s]."""
+        if self._resting_since is not None and not self.landed:
+            return min(contact_until, self._resting_since + LANDED_HOLD_S)
+        return contact_until
+
+
 class Px4State:
     """Arming, flight mode, offboard stream and loss, land detector.
 
@@ -158,7 +186,7 @@ class Px4State:
         self.position = PositionAiding(position_valid_s)
         self.armed = False
         self.mode = POSCTL
-        self.landed = landed
+        self.land_detector = LandDetector(landed, t0)
         self.setpoints = SetpointStream()
         #: Vehicle time [s] of each offboard-loss failsafe.
         self.offboard_losses: list[float] = []
@@ -167,8 +195,12 @@ class Px4State:
         self.gcs_last: float | None = None
         self._t0 = t0
         self._gcs_lost = False
-        self._resting_since: float | None = t0 - LANDED_HOLD_S if landed else None
         self._texts: list[str] = []
+
+    @property
+    def landed(self) -> bool:
+        """The land detector's state (:class:`LandDetector`)."""
+        return self.land_detector.landed
 
     @property
     def mode(self) -> FlightMode:
@@ -225,19 +257,9 @@ class Px4State:
         return Decision(Result.ACCEPTED)
 
     def update(self, t: float, touching_floor: bool, throttle: float) -> None:
-        """Advance the commander to ``t``: land detector, offboard loss, data-link loss, disarm
-        on touchdown.
-
-        The land detector's inputs: ``touching_floor``, the vehicle rests on the floor;
-        ``throttle``, the normalised thrust 0..1 the motors are commanded.
-        """
-        if touching_floor and throttle <= LANDED_MAX_THROTTLE:
-            if self._resting_since is None:
-                self._resting_since = t
-            self.landed = t - self._resting_since >= LANDED_HOLD_S
-        else:
-            self._resting_since = None
-            self.landed = False
+        """Advance the commander to ``t``: land detector (its inputs: :meth:`LandDetector.update`),
+        offboard loss, data-link loss, disarm on touchdown."""
+        self.land_detector.update(t, touching_floor, throttle)
         # Failsafes act on an armed vehicle only: after a disarm the setpoints may stop.
         if (self.armed and self._offboard
                 and self.setpoints.age(t) > self.offboard_loss_timeout_s):
@@ -256,24 +278,11 @@ class Px4State:
             self.armed = False
             self._texts.append("Landing detected, disarmed")
 
-    def quiet_until(self, contact_until: float) -> float:
-        """Until when [s] :meth:`update` changes nothing and the motors keep their law, while
-        the land detector's input stays what it was at the last update until
-        ``contact_until`` [s] (-inf: the motors follow the autoland law, which reads the state
-        at every step). The timers' own comparisons are strict, so this is on the early side."""
-        if self.motors() == Motors.LAND:
-            return -math.inf
-        until = contact_until
-        if self._resting_since is not None and not self.landed:
-            until = min(until, self._resting_since + LANDED_HOLD_S)
-        if self.armed and self._offboard:
-            last = self.setpoints.last
-            until = min(until, -math.inf if last is None
-                        else last + self.offboard_loss_timeout_s)
-        if not self._gcs_lost:
-            last = self._t0 if self.gcs_last is None else self.gcs_last
-            until = min(until, last + self.gcs_timeout_s)
-        return until
+    def gcs_deadline(self) -> float:
+        """When [s] the data-link loss fires unless a GCS HEARTBEAT comes (infinite: it has)."""
+        if self._gcs_lost:
+            return math.inf
+        return (self._t0 if self.gcs_last is None else self.gcs_last) + self.gcs_timeout_s
 
     def exit_reason(self, t: float) -> str | None:
         """Why a plant started by a ground station should end now (None: it should not): its
