@@ -177,7 +177,7 @@ int NAME##_batch(int n, const casadi_real* x, int sx, const casadi_real* g, int 
 """
 
 
-def _batch_entries(functions: tuple[Any, ...]) -> str:
+def batch_entries(functions: tuple[Any, ...]) -> str:
     """The C of the batched entry points ``<name>_batch`` of ``functions``."""
     return _WRAPPER + "".join(f"BATCH({f.name()}, {f.sz_iw()}, {f.sz_w()})\n" for f in functions)
 
@@ -205,7 +205,9 @@ class Kernel:
     bind_flow: Any
 
 
-def _ctypes_entry(fn: Any, nx: int, ng: int, nout: int) -> tuple[Call, Any]:
+def ctypes_entry(fn: Any, nx: int, ng: int, nout: int) -> tuple[Call, Any]:
+    """``(call, bind)`` of a batched entry point ``fn`` of :func:`batch_entries` taking inputs
+    of width ``nx`` and ``ng`` and giving outputs of width ``nout`` (see :class:`Kernel`)."""
     fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int,
                    ctypes.c_void_p, ctypes.c_int]
     fn.restype = ctypes.c_int
@@ -265,12 +267,12 @@ def load_kernel(level: str, saturation: str = "atan") -> Kernel:
         raise ValueError(f"gains.saturation: expected one of {SATURATIONS}, got {saturation!r}")
     att, flow = build_functions(level, saturation)
     lib = compiled_library(f"hybrid_{level}_{saturation}", [att, flow],
-                           _batch_entries((att, flow)))
+                           batch_entries((att, flow)))
     if lib is None:
         return Kernel(level, saturation, False, *_pair(_casadi_entry(att), _casadi_entry(flow)))
     return Kernel(level, saturation, True,
-                  *_pair(_ctypes_entry(lib.attitude_batch, NX, NG, NR1),
-                         _ctypes_entry(lib.flow_batch, NX, NG, NY)))
+                  *_pair(ctypes_entry(lib.attitude_batch, NX, NG, NR1),
+                         ctypes_entry(lib.flow_batch, NX, NG, NY)))
 
 
 def _pair(att: tuple[Call, Any], flow: tuple[Call, Any]) -> tuple[Any, ...]:

@@ -21,6 +21,7 @@ import numpy as np
 
 from gcs_hybrid.config import PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import E3, quat_to_matrix
+from gcs_hybrid.sim.compiled_torque import NG, Bind, load_torque_step
 from gcs_hybrid.sim.dynamics import (
     _CACHE_SIZE,
     _chunk_coefficients,
@@ -229,22 +230,55 @@ class BatchTorquePlant(_BatchPlantBase):
         st = self._state
         st.thrust_N[idx] = thrust
         k = -self._accel_per_N[idx] * thrust
-        inertia, moment = tuple(self._J[idx].T), tuple(torque.T)
-        q, w, v, p = (list(x[idx].T) for x in (st.q, st.w, st.v, st.p))
         n = len(hs)
         v_nodes = np.empty((len(idx), n + 1, 3))
         p_nodes = np.empty((len(idx), n + 1, 3))
         v_nodes[:, 0], p_nodes[:, 0] = st.v[idx], st.p[idx]
-        for i, h in enumerate(hs.tolist()):
-            q, w, v, p = _torque_step(q, w, v, p, h, inertia, moment, k, np.sqrt)
-            v_nodes[:, i + 1], p_nodes[:, i + 1] = np.stack(v, axis=1), np.stack(p, axis=1)
+        compiled = load_torque_step()
+        if compiled is None:
+            q, w = self._numpy_steps(idx, hs, torque, k, v_nodes, p_nodes)
+        else:
+            q, w = self._compiled_steps(compiled[1], idx, hs, torque, k, v_nodes, p_nodes)
         offsets = np.concatenate(([0.0], np.cumsum(hs)))
         g = self._gravity_and_disturbance(idx, t)
         v_nodes += offsets[None, :, None] * g[:, None, :]
         p_nodes += (0.5 * offsets**2)[None, :, None] * g[:, None, :]
         self._finish_translation(idx, t, t_end, hs, offsets, v_nodes, p_nodes)
-        st.q[idx] = np.stack(q, axis=1)
-        st.w[idx] = np.stack(w, axis=1)
+        st.q[idx], st.w[idx] = q, w
+
+    def _compiled_steps(self, bind: Bind, idx: np.ndarray, hs: np.ndarray, torque: np.ndarray,
+                        k: np.ndarray, v_nodes: np.ndarray, p_nodes: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """The RK4 steps ``hs`` of flights ``idx`` on the compiled step: the nodes of v and p
+        (without g + b) filled in, the final (q, w) returned."""
+        st = self._state
+        x = np.concatenate((st.q[idx], st.w[idx], st.v[idx], st.p[idx]), axis=1)
+        g = np.empty((len(idx), NG))
+        g[:, 0:3], g[:, 3:6], g[:, 6] = self._J[idx], torque, k
+        y = np.empty_like(x)
+        forward, back = bind(x, g, y), bind(y, g, x)
+        out = x
+        for i, h in enumerate(hs.tolist()):  # x -> y -> x ...
+            g[:, 7] = h
+            if out is x:
+                forward()
+                out = y
+            else:
+                back()
+                out = x
+            v_nodes[:, i + 1], p_nodes[:, i + 1] = out[:, 7:10], out[:, 10:13]
+        return out[:, 0:4].copy(), out[:, 4:7].copy()
+
+    def _numpy_steps(self, idx: np.ndarray, hs: np.ndarray, torque: np.ndarray, k: np.ndarray,
+                     v_nodes: np.ndarray, p_nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_compiled_steps` on NumPy arrays over the flights (no compiler here)."""
+        st = self._state
+        inertia, moment = tuple(self._J[idx].T), tuple(torque.T)
+        q, w, v, p = (list(x[idx].T) for x in (st.q, st.w, st.v, st.p))
+        for i, h in enumerate(hs.tolist()):
+            q, w, v, p = _torque_step(q, w, v, p, h, inertia, moment, k, np.sqrt)
+            v_nodes[:, i + 1], p_nodes[:, i + 1] = np.stack(v, axis=1), np.stack(p, axis=1)
+        return np.stack(q, axis=1), np.stack(w, axis=1)
 
 
 def make_batch_plant(vehicles: Sequence[VehicleConfig], plants: Sequence[PlantConfig],
