@@ -15,7 +15,8 @@ refuses the flight with 1 and one line naming the checks, unless ``--force`` (th
 the checks it overrode; an infeasible configuration stays bad input, 2). A flight that
 did not go as planned prints one line on stderr naming why and exits with 3 (a failsafe, or the
 vehicle not answering its disarm) or 128 + the signal's number (the operator's SIGINT / SIGTERM:
-130 / 143); see gcs_hybrid.flight.ending.
+130 / 143); see gcs_hybrid.flight.ending. A run directory (``--out``) that cannot be one is bad
+input (2, one line).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         write_events,
         write_summary,
         write_table,
+        writing,
     )
     from gcs_hybrid.runlog.schema import CONTROL
     from gcs_hybrid.sim.lockstep import sim_summary, simulate
@@ -59,9 +61,10 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     res = simulate(cfg)
     summary = sim_summary(cfg, CONTROL, res.table, res.jumps, res.mocap_captured,
                           res.mocap_dropped, res.wall_s)
-    write_table(out, CONTROL.columns, res.table)
-    write_events(out, res.events)
-    write_summary(out, summary)
+    with writing(out, "the results (control.csv, events.jsonl, summary.json)"):
+        write_table(out, CONTROL.columns, res.table)
+        write_events(out, res.events)
+        write_summary(out, summary)
     _print_summary(summary, out)
     return 0
 
