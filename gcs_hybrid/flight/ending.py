@@ -10,15 +10,20 @@
   script tells it from a failsafe, from 2 (bad input, or a vehicle not heard: nothing flown) and
   from 1 (a GO / NO-GO check said NO-GO: not armed, :class:`gcs_hybrid.errors.NoGoError`). A
   failsafe during an operator's landing makes it 3.
+- ``EXIT_LOG_LOST`` (4): flown as planned, but a file of the run log could not be written to
+  the end (a full disk, a file size limit: :mod:`gcs_hybrid.runlog.writer`); the line names each
+  with its error. With a failsafe or the operator's signal their status stays, and their line
+  says the log was lost too.
 """
 
 from __future__ import annotations
 
 import signal
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 EXIT_FAILSAFE = 3
+EXIT_LOG_LOST = 4
 OPERATOR = "operator"
 
 
@@ -53,3 +58,15 @@ def flight_ending(failsafes: Sequence[Failsafe], vehicle: str, operator_signal: 
         return Ending(128 + signal.Signals[operator_signal].value,
                       f"flight ended by the operator ({operator_signal}: {actions}), {vehicle}")
     return Ending(0, None)
+
+
+def log_lost_ending(ending: Ending, lost: Mapping[str, str]) -> Ending:
+    """``ending`` once the run log's files ``lost`` (name: error) could not be written: its
+    status, or EXIT_LOG_LOST for a flight flown as planned; its line, saying so."""
+    if not lost:
+        return ending
+    files = ", ".join(f"{name} ({error})" for name, error in lost.items())
+    if ending.text is None:
+        return Ending(EXIT_LOG_LOST, f"the run log was lost: {files}")
+    return Ending(ending.exit_status or EXIT_LOG_LOST,
+                  f"{ending.text}; and the run log was lost: {files}")

@@ -53,7 +53,7 @@ from gcs_hybrid.flight.operator import OperatorSignals
 from gcs_hybrid.flight.phases import Phase, Phases, advance
 from gcs_hybrid.flight.preflight import dry_run_summary, go_or_refuse, preflight_checks
 from gcs_hybrid.flight.priority import raised_priority
-from gcs_hybrid.flight.report import Report
+from gcs_hybrid.flight.report import Report, with_lost_logs
 from gcs_hybrid.flight.response import FailsafeResponse
 from gcs_hybrid.flight.touchdown import Touchdown
 from gcs_hybrid.flight.uplink import Uplink
@@ -162,7 +162,7 @@ class Flight:
         if pump is not None:
             await asyncio.gather(pump, return_exceptions=True)
         await self.conn.close()
-        self.log.close(summary)
+        self.log.close(summary, with_lost_logs)
 
     async def _pump(self) -> None:
         async for frame in self.conn.mocap:

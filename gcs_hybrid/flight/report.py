@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -13,7 +13,7 @@ from gcs_hybrid.flight.console import Status, status_line
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.course import Course
-from gcs_hybrid.flight.ending import flight_ending
+from gcs_hybrid.flight.ending import Ending, flight_ending, log_lost_ending
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.operator import OperatorSignals
 from gcs_hybrid.flight.phases import Phase
@@ -95,7 +95,7 @@ class Report:
 
     def _tracking(self) -> dict[str, Any]:
         """The tracking figures of control.csv (none without a control step)."""
-        table = read_table(self.ctx.run_dir / "control.csv", self.ctx.log)
+        table = read_table(self.ctx.log)
         if not len(table):
             return {}
         tr = self.ctx.cfg.trajectory
@@ -109,10 +109,21 @@ class Report:
         return summary
 
 
-def read_table(path: Path, log: FlightLog) -> np.ndarray:
-    """The control table written so far (flushed first): (N, CONTROL.width)."""
-    log.flush()
-    rows = path.read_text().splitlines()[1:]
+def read_table(log: FlightLog) -> np.ndarray:
+    """The control table written so far (:meth:`FlightLog.table_rows`): (N, CONTROL.width)."""
+    rows = log.table_rows()
     if not rows:  # no control step was flown
         return np.zeros((0, CONTROL.width))
     return np.genfromtxt(rows, delimiter=",").reshape(-1, CONTROL.width)
+
+
+def with_lost_logs(summary: dict[str, Any], lost: Mapping[str, str]) -> None:
+    """Name in ``summary`` the run log's files ``lost`` (``log_lost``: name -> error) and make
+    its ``ending`` say so (:func:`~gcs_hybrid.flight.ending.log_lost_ending`); nothing lost,
+    nothing changed."""
+    if not lost:
+        return
+    summary["log_lost"] = dict(lost)
+    before = summary["ending"]
+    ending = log_lost_ending(Ending(before["exit_status"], before["text"]), lost)
+    summary["ending"] = {"exit_status": ending.exit_status, "text": ending.text}

@@ -8,21 +8,32 @@ import struct
 from collections.abc import Callable
 from pathlib import Path
 
-from gcs_hybrid.runlog.writer import FLUSH_S, PeriodicWriter
+from gcs_hybrid.runlog.writer import FLUSH_S, TAIL_BYTES, OnLost, PeriodicWriter, Tail, warn_lost
 
 _STAMP = struct.Struct(">Q")
 
 
 class TlogWriter:
     """Append frames to a tlog file, flushed every ``flush_s`` [s of ``clock``] while written or
-    polled (:class:`gcs_hybrid.runlog.writer.PeriodicWriter`). The caller passes each frame's
-    wall time [s since the epoch]."""
+    polled (:class:`gcs_hybrid.runlog.writer.PeriodicWriter`: a write error loses the file, not
+    the flight; ``lost``, ``tail``: a chunk per frame). The caller passes each frame's wall time
+    [s since the epoch]."""
 
     def __init__(self, path: str | Path, clock: Callable[[], float],
-                 flush_s: float = FLUSH_S) -> None:
-        self._out = PeriodicWriter(path, clock, flush_s, binary=True)
+                 flush_s: float = FLUSH_S, on_lost: OnLost = warn_lost,
+                 tail_bytes: int = TAIL_BYTES) -> None:
+        self._out = PeriodicWriter(path, clock, flush_s, binary=True, on_lost=on_lost,
+                                   tail_bytes=tail_bytes)
         self.path = self._out.path
         self.frames = 0
+
+    @property
+    def lost(self) -> OSError | None:
+        return self._out.lost
+
+    @property
+    def tail(self) -> Tail:
+        return self._out.tail
 
     def write(self, unix_time_s: float, frame: bytes) -> None:
         self._out.write(_STAMP.pack(int(unix_time_s * 1e6)) + frame)
