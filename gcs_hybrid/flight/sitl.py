@@ -11,7 +11,9 @@ The plant (``python -m sitl_plant``) runs as a child process on loopback, in its
 Ctrl-C at the terminal reaches the ground station only, which then lands the vehicle), with its
 logs under ``RUN_DIR/plant/``. It is started with ``--exit-when-gcs-gone``: if the ground station
 dies, the plant behaves as a real vehicle would (offboard loss or data-link loss -> land ->
-disarm) and then exits by itself. After a normal flight the ground station stops it with SIGTERM.
+disarm) and then exits by itself. After a normal flight the ground station stops it with SIGTERM;
+after one that may have left it in the air (an error, a landing no longer watched) it first lets
+it land itself that way (:func:`let_vehicle_land`): the station's cleanup never stops it flying.
 
 With a serial ``link.url`` (``serial:PATH:BAUD``, a radio) the link is a pseudo-terminal the
 plant opens at ``RUN_DIR/radio.tty`` (PATH is not used) behind its emulated SiK-class radio
@@ -37,10 +39,18 @@ from gcs_hybrid.clock.wire import LockstepError, Wire
 from gcs_hybrid.config import Config
 from gcs_hybrid.errors import LinkError
 from gcs_hybrid.flight.flight import Flight
+from gcs_hybrid.flight.phases import Phase
 from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.runlog.run_dir import write_config
 
 PLANT_STOP_TIMEOUT_S = 10.0
+#: The longest wait for the plant to land its vehicle and exit by itself after a flight that may
+#: have left it in the air [s, wall]: its offboard-loss failsafe after 1 s (data-link loss:
+#: ``plant.gcs_timeout_s``, 10 s), AUTO.LAND at 0.7 m/s, its land detector; in simulated time
+#: it free-runs, faster than real time.
+PLANT_LAND_TIMEOUT_S = 60.0
+#: The phases a flight ends in with the vehicle on the floor: never armed, or its disarm seen.
+ON_THE_FLOOR = frozenset((Phase.PREFLIGHT, Phase.DISARMED))
 #: The longest wait for the plant to open its end of a serial link, or to connect to the lockstep
 #: listener [s, wall].
 PLANT_OPEN_TIMEOUT_S = 20.0
@@ -79,6 +89,22 @@ def start_plant(cfg: Config, plant_dir: Path, link: int | str, mocap_port: int,
              "--log-dir", str(plant_dir), "--exit-when-gcs-gone", *lockstep],
             stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
+
+
+def let_vehicle_land(proc: subprocess.Popen, phase: Phase, out: TextIO) -> None:
+    """Let the vehicle of a flight that ended in ``phase`` (it may be in the air: an error, or
+    its landing no longer watched) land itself before it is stopped: its station gone, its own
+    failsafe (offboard loss, data-link loss) lands and disarms it, and the plant
+    (``--exit-when-gcs-gone``) then exits by itself. Waits for that at most
+    PLANT_LAND_TIMEOUT_S; the caller stops a plant still running then."""
+    print(f"sitl: the flight ended in its {phase} phase: the vehicle lands itself before the "
+          f"plant is stopped (at most {PLANT_LAND_TIMEOUT_S:g} s)", file=out, flush=True)
+    try:
+        status = proc.wait(PLANT_LAND_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        print("sitl: the plant did not exit by itself: stopped", file=out, flush=True)
+        return
+    print(f"sitl: the plant exited by itself (status {status})", file=out, flush=True)
 
 
 def stop_plant(proc: subprocess.Popen) -> int:
@@ -164,7 +190,7 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
     timing = "real time" if realtime else "simulated time"
     print(f"sitl: plant pid {proc.pid}, {where}, {mocap}, {timing}, logs in {plant_dir}",
           file=out, flush=True)
-    wire = None
+    wire, flight = None, None
     try:
         if listener is not None:
             assert isinstance(loop, StationLoop)
@@ -184,6 +210,8 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
         if proc.poll() is not None:
             print(f"sitl: the plant had exited by itself (status {proc.returncode})", file=out,
                   flush=True)
+        elif flight is not None and flight.phases.phase not in ON_THE_FLOOR:
+            let_vehicle_land(proc, flight.phases.phase, out)
         stop_plant(proc)
     if isinstance(loop, StationLoop):
         if loop.failure is not None:
