@@ -37,7 +37,8 @@ def test_a_flight_that_ends_with_an_error_in_the_air_lets_the_vehicle_land_first
     out = io.StringIO()
     with pytest.raises(RuntimeError, match="a bug in the flight"):
         run_sitl(load_config(SCENARIO, SHORT), run, out)
-    assert "sitl: the flight ended in its track phase: the vehicle lands itself" in out.getvalue()
+    assert ("sitl: the flight ended in its track phase, the vehicle last heard armed: it lands "
+            "itself") in out.getvalue()
     assert "sitl: the plant exited by itself (status 0)" in out.getvalue()
     plant_out = (run / "plant" / "stdout.log").read_text()
     assert "stopped (landed and disarmed after offboard loss)" in plant_out, plant_out

@@ -91,14 +91,21 @@ def start_plant(cfg: Config, plant_dir: Path, link: int | str, mocap_port: int,
             start_new_session=True)
 
 
+def may_be_flying(flight: Flight) -> bool:
+    """Whether the vehicle of ``flight``, over, may be in the air: it went past the pre-flight
+    phase, its disarm was not seen, and it was last heard armed."""
+    return flight.phases.phase not in ON_THE_FLOOR and flight.conn.telemetry.state.armed
+
+
 def let_vehicle_land(proc: subprocess.Popen, phase: Phase, out: TextIO) -> None:
-    """Let the vehicle of a flight that ended in ``phase`` (it may be in the air: an error, or
-    its landing no longer watched) land itself before it is stopped: its station gone, its own
-    failsafe (offboard loss, data-link loss) lands and disarms it, and the plant
+    """Let the vehicle of a flight that ended in ``phase`` in the air (:func:`may_be_flying`:
+    an error, or its landing no longer watched) land itself before it is stopped: its station
+    gone, its own failsafe (offboard loss, data-link loss) lands and disarms it, and the plant
     (``--exit-when-gcs-gone``) then exits by itself. Waits for that at most
     PLANT_LAND_TIMEOUT_S; the caller stops a plant still running then."""
-    print(f"sitl: the flight ended in its {phase} phase: the vehicle lands itself before the "
-          f"plant is stopped (at most {PLANT_LAND_TIMEOUT_S:g} s)", file=out, flush=True)
+    print(f"sitl: the flight ended in its {phase} phase, the vehicle last heard armed: it lands "
+          f"itself before the plant is stopped (at most {PLANT_LAND_TIMEOUT_S:g} s)", file=out,
+          flush=True)
     try:
         status = proc.wait(PLANT_LAND_TIMEOUT_S)
     except subprocess.TimeoutExpired:
@@ -210,7 +217,7 @@ async def fly_sitl(cfg: Config, run_dir: Path, out: TextIO = sys.stdout, *,
         if proc.poll() is not None:
             print(f"sitl: the plant had exited by itself (status {proc.returncode})", file=out,
                   flush=True)
-        elif flight is not None and flight.phases.phase not in ON_THE_FLOOR:
+        elif flight is not None and may_be_flying(flight):
             let_vehicle_land(proc, flight.phases.phase, out)
         stop_plant(proc)
     if isinstance(loop, StationLoop):
