@@ -42,8 +42,8 @@ OnLost = Callable[[Path, OSError], None]
 def warn_lost(path: Path, error: OSError) -> None:
     """The warning line of a lost log, on stderr (unless stderr is on the same failed disk)."""
     try:
-        print(f"warning: {path}: {error}: not written any more; its last "
-              f"{TAIL_BYTES // 2**20} MiB are kept in memory", file=sys.stderr, flush=True)
+        print(f"warning: {path}: {error}: not written any more (the run goes on; what it "
+              f"writes last is kept in memory)", file=sys.stderr, flush=True)
     except OSError:
         pass  # stderr is a file on the same full disk: there is nowhere left to say it
 
