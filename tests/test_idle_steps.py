@@ -55,13 +55,9 @@ def _same_flight(tmp_path: Path, extra: dict) -> dict:
     return counts[0]
 
 
-def test_a_faulty_flight_logs_the_same_with_idle_steps_passed(tmp_path: Path) -> None:
-    counts = _same_flight(tmp_path, {})
-    assert counts["uplink_lost"] > 0 and counts["downlink_lost"] > 0
-    assert counts["mocap"]["dropped_scheduled"] > 0
-
-
-def test_an_offboard_loss_and_its_autoland_log_the_same_with_idle_steps_passed(
+def test_a_faulty_flight_and_its_autoland_log_the_same_with_idle_steps_passed(
         tmp_path: Path) -> None:
     counts = _same_flight(tmp_path, {"plant.link.uplink_outages_s": [[8.0, 9.5]]})
+    assert counts["uplink_lost"] > 0 and counts["downlink_lost"] > 0
+    assert counts["mocap"]["dropped_scheduled"] > 0
     assert counts["offboard_losses_s"]  # AUTO.LAND flew it down
