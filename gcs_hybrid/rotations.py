@@ -165,7 +165,11 @@ def quat_from_rotation_batch(r: np.ndarray) -> np.ndarray:
     return q * (sign / np.sqrt(np.einsum("ij,ij->i", q, q)))[:, None]
 
 
-def check_rotation(r: np.ndarray, name: str, tol: float = 1e-6) -> None:
+#: How far a matrix may be from a rotation: the largest entry of |R^T R - I|.
+ROTATION_TOL = 1e-6
+
+
+def check_rotation(r: np.ndarray, name: str, tol: float = ROTATION_TOL) -> None:
     """Raise ValueError naming ``name`` unless ``r`` is a finite rotation matrix within ``tol``."""
     if r.shape != (3, 3):
         raise ValueError(f"{name}: expected a 3x3 matrix, got shape {r.shape}")

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.control.compiled_update import UO, CompiledUpdate
 from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump, sign_jump
 from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
@@ -173,9 +174,14 @@ def checked_inputs(t: float, p: Any, v: Any, R: Any,
 
 class HybridController:
     """Sampled-data hybrid controller. ``update`` integrates z, b1, b2 from the previous call's
-    flow (zero-order hold over the timestamps it is given) and evaluates the control law."""
+    flow (zero-order hold over the timestamps it is given) and evaluates the control law.
 
-    def __init__(self, cfg: Config, h0: int | None = None) -> None:
+    Each update is one compiled call (:mod:`gcs_hybrid.control.compiled_update`) on buffers of
+    its own; ``compiled=False``, or where nothing compiles, the Python shell around the kernel
+    (:class:`LawEvaluator`) runs it instead: the reference the compiled update is tested
+    against."""
+
+    def __init__(self, cfg: Config, h0: int | None = None, compiled: bool = True) -> None:
         self.params = ControlParams.from_config(cfg)
         h = cfg.controller.h0 if h0 is None else h0
         if h not in (-1, 1):
@@ -183,18 +189,69 @@ class HybridController:
         self._state = ControllerState(h=h)
         self._law = LawEvaluator(self.params)
         self._last: Evaluation | None = None
+        self._fast = CompiledUpdate.create(self.params, h) if compiled else None
+        self._fresh = False  # the compiled update ran since state / last were built
+        self._jumps = 0
+        self._full = self.params.level == "full"
+        self._command: Command | None = None
+
+    @property
+    def compiled(self) -> bool:
+        """Whether updates run as one compiled call."""
+        return self._fast is not None
 
     @property
     def state(self) -> ControllerState:
+        if self._fresh:
+            self._catch_up()
         return self._state
 
     @property
     def last(self) -> Evaluation | None:
         """The last evaluation (command, flow of the states, mu, R0, w1), or None."""
+        if self._fresh:
+            self._catch_up()
         return self._last
 
     def update(self, t: float, p: Any, v: Any, R: Any, w: Any, ref: Any) -> Command:
         """The command for time ``t`` [s] from the state (p, v, R, w) and the reference sample."""
+        fast = self._fast
+        if fast is None:
+            return self._update_shell(t, p, v, R, w, ref)
+        if not (_plain(p, 3) and _plain(v, 3) and _plain(w, 3) and _plain(R, (3, 3))
+                and math.isfinite(t)):
+            p, v, R, w = checked_inputs(t, p, v, R, w)
+        last_t = fast.t
+        if last_t is not None and not t > last_t:
+            raise ValueError(f"t: expected a time after the previous update ({last_t!r} s), "
+                             f"got {t!r}")
+        if not fast.evaluate(0.0 if last_t is None else t - last_t, p, v, R, w, ref):
+            checked_inputs(t, p, v, R, w)  # raises, naming the input and what is wrong
+        if fast.commit(t):
+            self._jumps += 1
+        y = fast.out
+        self._command = Command(t, float(y[0]), y[_RATES].copy(),
+                                y[_TORQUE].copy() if self._full else None)
+        self._fresh = True
+        return self._command
+
+    def _catch_up(self) -> None:
+        """state and last from the compiled update's outputs."""
+        y = self._fast.out
+        q1 = y[UO["q1"]].copy()
+        zb = y[UO["zb"]].copy()
+        jumped = bool(y[UO["jumped"].start])
+        self._state = ControllerState(
+            int(y[UO["h"].start]), zb[0:3], zb[3:6], zb[6:9], y[UO["q_hat"]].copy(), q1,
+            float(q1[0]), float(y[Y["lyapunov"].start]), self._jumps)
+        self._last = Evaluation(self._command, self._state, y[Y["z_dot"]].copy(),
+                                y[Y["b1_dot"]].copy(), y[Y["b2_dot"]].copy(), jumped,
+                                y[Y["mu"]].copy(), y[Y["R0"]].reshape(3, 3).copy(),
+                                y[Y["w1"]].copy())
+        self._fresh = False
+
+    def _update_shell(self, t: float, p: Any, v: Any, R: Any, w: Any, ref: Any) -> Command:
+        """:meth:`update` on the Python shell (:class:`LawEvaluator`)."""
         p, v, R, w = checked_inputs(t, p, v, R, w)
         st, last = self._state, self._last
         if last is None:
@@ -208,3 +265,12 @@ class HybridController:
         ev = self._law.evaluate_states(t, p, v, R, w, ref, st.h, zb, st.q_hat, st.jumps)
         self._state, self._last = ev.state, ev
         return ev.command
+
+
+_RATES, _TORQUE = Y["rates"], Y["torque"]
+
+
+def _plain(a: Any, shape: int | tuple[int, int]) -> bool:
+    """``a`` is a float64 array of ``shape`` (what the compiled update takes as it is)."""
+    return (type(a) is np.ndarray and a.dtype == np.float64
+            and a.shape == (shape if isinstance(shape, tuple) else (shape,)))

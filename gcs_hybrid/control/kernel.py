@@ -49,7 +49,7 @@ LEVELS = ("kinematic", "full")
 SATURATIONS = ("atan", "tanh")
 
 
-def _slices(fields: tuple[tuple[str, int], ...]) -> dict[str, slice]:
+def field_slices(fields: tuple[tuple[str, int], ...]) -> dict[str, slice]:
     out, i = {}, 0
     for name, n in fields:
         out[name] = slice(i, i + n)
@@ -57,9 +57,9 @@ def _slices(fields: tuple[tuple[str, int], ...]) -> dict[str, slice]:
     return out
 
 
-X = _slices(INPUTS)
-G = _slices(GAINS)
-Y = _slices(OUTPUTS)
+X = field_slices(INPUTS)
+G = field_slices(GAINS)
+Y = field_slices(OUTPUTS)
 NX, NG, NY = X["h"].stop, G["lag"].stop, Y["lyapunov"].stop
 NR1 = 9
 

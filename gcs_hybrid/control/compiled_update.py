@@ -1,0 +1,206 @@
+"""The whole sampled-data update of the hybrid law as one compiled call.
+
+What :class:`~gcs_hybrid.control.controller.HybridController` does per step, in the order its
+Python shell does it (:class:`~gcs_hybrid.control.controller.LawEvaluator` and the zero-order
+hold), traced with CasADi and generated as C with the kernel's own functions inlined:
+
+1. the zero-order hold of z, b1, b2 over the time since the last update, from the last flow;
+2. the errors p0 = p - p_d, v0 = v - v_d (eq. 11) and R1 = R R0^T (eq. 21, the kernel's
+   ``attitude``);
+3. the quaternion of R1 (Shepperd's method, as :func:`gcs_hybrid.rotations.quat_from_rotation`:
+   the largest of tr, r00, r11, r22, the first on a tie; eta >= 0) and its lifting with memory
+   (eq. 55, as :func:`gcs_hybrid.control.path_lifting.lift`);
+4. the jump of h: eq. (26) at the kinematic level, the full level's rule
+   (:func:`gcs_hybrid.control.hybrid_logic.full_level_jump`, from the flow at h), or h =
+   sign(eta1) for the discontinuous baseline;
+5. the flow at the new h (the kernel's ``flow``);
+6. what the input checks need: |R^T R - I| (largest entry), det R, and the sum of the measured
+   inputs (not finite if one of them is not).
+
+Inputs ``u`` (:data:`UPDATE_INPUTS`): the measurement, the reference sample, and the controller's
+state laid out as the update's own output :data:`STATE_OUT` after ``dt`` [s], so one copy carries
+the state to the next call. Gains ``g``: the kernel's (:data:`~gcs_hybrid.control.kernel.GAINS`)
+then :data:`LOGIC_GAINS`. Output: the kernel's flow outputs at the new h
+(:data:`~gcs_hybrid.control.kernel.OUTPUTS`), then :data:`UPDATE_OUTPUTS`.
+
+The Python shell stays as the reference the tests hold this to (``tests/test_compiled_update.py``)
+and as the path where nothing compiles.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from typing import Any
+
+import numpy as np
+
+from gcs_hybrid.control.kernel import (
+    GAINS,
+    INPUTS,
+    NG,
+    NY,
+    Y,
+    batch_entries,
+    build_functions,
+    ctypes_entry,
+    field_slices,
+)
+from gcs_hybrid.control.kernel_cache import compiled_library
+from gcs_hybrid.control.params import ControlParams, gain_vector
+from gcs_hybrid.rotations import ROTATION_TOL
+
+#: The measurement: position [m], velocity [m/s] (NED), R row-major (body -> NED), w [rad/s FRD].
+MEASUREMENT = (("p", 3), ("v", 3), ("R", 9), ("w", 3))
+#: The reference sample (:class:`~gcs_hybrid.reference.trajectory.ReferenceSample`).
+REFERENCE = (("p_d", 3), ("v_d", 3), ("a_d", 3), ("j_d", 3), ("s_d", 3), ("R_d", 9),
+             ("w_d", 3), ("wdot_d", 3))
+#: The controller's state after an update: (z, b1, b2) at it, their flow there, h, the lifting's
+#: memory q_hat and whether it has one (1.0 / 0.0).
+STATE_OUT = (("zb", 9), ("zb_dot", 9), ("h", 1), ("q_hat", 4), ("memory", 1))
+UPDATE_INPUTS = MEASUREMENT + REFERENCE + (("dt", 1),) + STATE_OUT
+#: The jump logic's gains after the kernel's: alpha (eq. 55), delta (eq. 26), the full level's
+#: rule (use_v2 1.0 / 0.0, rise_bound), the sign switch of the discontinuous baseline (1.0 / 0.0).
+LOGIC_GAINS = (("alpha", 1), ("delta", 1), ("use_v2", 1), ("rise_bound", 1), ("sign_switch", 1))
+UPDATE_OUTPUTS = STATE_OUT + (("q1", 4), ("jumped", 1), ("orthogonality", 1), ("det", 1),
+                              ("measured_sum", 1))
+
+
+def _shifted(fields: tuple[tuple[str, int], ...], start: int) -> dict[str, slice]:
+    return {name: slice(sl.start + start, sl.stop + start)
+            for name, sl in field_slices(fields).items()}
+
+
+U = field_slices(UPDATE_INPUTS)
+GU = _shifted(LOGIC_GAINS, NG)
+#: The update's outputs beyond the flow's NY (indices into the whole output vector).
+UO = _shifted(UPDATE_OUTPUTS, NY)
+NU, NGU, NO = U["memory"].stop, GU["sign_switch"].stop, UO["measured_sum"].stop
+_K = field_slices(GAINS)["k"].start
+_ORTHOGONALITY, _DET = UO["orthogonality"].start, UO["det"].start
+_SUM, _JUMPED = UO["measured_sum"].start, UO["jumped"].start
+
+
+def _shepperd(ca: Any, r: Any) -> Any:
+    """A unit quaternion of the rotation ``r`` (3x3 SX), as ``quat_from_rotation``."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (r[i, j] for i in range(3) for j in range(3))
+    tr = r00 + r11 + r22
+    c1 = r00 > tr
+    best = ca.if_else(c1, r00, tr)
+    c2 = r11 > best
+    best = ca.if_else(c2, r11, best)
+    c3 = r22 > best
+    s0 = 2.0 * ca.sqrt(1.0 + tr)
+    s1 = 2.0 * ca.sqrt(1.0 + r00 - r11 - r22)
+    s2 = 2.0 * ca.sqrt(1.0 - r00 + r11 - r22)
+    s3 = 2.0 * ca.sqrt(1.0 - r00 - r11 + r22)
+    branches = (
+        [0.25 * s0, (r21 - r12) / s0, (r02 - r20) / s0, (r10 - r01) / s0],
+        [(r21 - r12) / s1, 0.25 * s1, (r01 + r10) / s1, (r02 + r20) / s1],
+        [(r02 - r20) / s2, (r01 + r10) / s2, 0.25 * s2, (r12 + r21) / s2],
+        [(r10 - r01) / s3, (r02 + r20) / s3, (r12 + r21) / s3, 0.25 * s3])
+    q = [ca.if_else(c3, d, ca.if_else(c2, c, ca.if_else(c1, b, a)))
+         for a, b, c, d in zip(*branches, strict=True)]
+    a, b, c, d = q
+    scale = ca.if_else(a >= 0, 1.0, -1.0) / ca.sqrt(a * a + b * b + c * c + d * d)
+    return ca.vertcat(*(x * scale for x in q))
+
+
+def build_update(level: str, saturation: str) -> Any:
+    """The CasADi function ``update(u, g) -> out`` of the module doc."""
+    import casadi as ca
+
+    attitude, flow = build_functions(level, saturation)
+    u, g = ca.SX.sym("u", NU), ca.SX.sym("g", NGU)
+    s = {name: u[sl] for name, sl in U.items()}
+    kg = g[:NG]
+    alpha, delta, use_v2, rise_bound, sign_switch = (g[sl] for sl in GU.values())
+    zb = s["zb"] + s["dt"] * s["zb_dot"]  # zero-order hold of z', b1', b2'
+    head = ca.vertcat(s["p"] - s["p_d"], s["v"] - s["v_d"], zb, s["R"], s["w"],  # eq. (11)
+                      s["a_d"], s["j_d"], s["s_d"], s["R_d"], s["w_d"], s["wdot_d"])
+    assert head.numel() == sum(n for name, n in INPUTS if name not in ("q1", "h"))
+    h, q_hat, memory = s["h"], s["q_hat"], s["memory"]
+    R1 = ca.reshape(attitude(ca.vertcat(head, ca.DM.zeros(5)), kg), 3, 3).T  # eq. (21)
+    q = _shepperd(ca, R1)
+    q = ca.if_else(ca.logic_and(memory, ca.dot(q_hat, q) < 0.0), -q, q)  # Phi(q_hat, R1)
+    d = q_hat - q
+    anchor = ca.logic_or(ca.logic_not(memory), ca.sqrt(ca.dot(d, d)) >= alpha)  # eq. (55)
+    q_hat_new = ca.if_else(anchor, q, q_hat)
+    eta1 = q[0]
+    y_h = flow(ca.vertcat(head, q, h), kg)
+    y_flip = flow(ca.vertcat(head, q, -h), kg)
+    paper = h * eta1 <= -delta  # eqs. (26), (44b)
+    if level == "full":
+        w_tilde, dw1 = y_h[Y["w_tilde"]], y_h[Y["dw1"]]
+        k = kg[_K]
+        dv2 = 4.0 * k * h * eta1 - ca.dot(w_tilde, dw1) + 0.5 * ca.dot(dw1, dw1)
+        rule = ca.logic_or(ca.logic_and(use_v2, dv2 <= -4.0 * k * delta),
+                           ca.logic_and(paper, dv2 <= rise_bound))
+    else:
+        rule = paper
+    jump = ca.if_else(sign_switch, h * eta1 < 0, rule)
+    y = ca.if_else(jump, y_flip, y_h)
+    R = ca.reshape(s["R"], 3, 3).T
+    orthogonality = ca.mmax(ca.fabs(R.T @ R - ca.DM.eye(3)))
+    out = ca.vertcat(y, zb, y[Y["z_dot"].start:Y["b2_dot"].stop], ca.if_else(jump, -h, h),
+                     q_hat_new, 1.0, q, jump, orthogonality, ca.det(R),
+                     ca.sum1(u[:U["w"].stop]))
+    return ca.Function("update", [u, g], [out])
+
+
+@cache
+def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
+    """``(call, bind)`` of the compiled update for ``level`` and ``saturation`` (as
+    :func:`~gcs_hybrid.control.kernel.ctypes_entry`'s), or None where nothing compiles (the
+    Python shell then runs)."""
+    f = build_update(level, saturation)
+    lib = compiled_library(f"update_{level}_{saturation}", [f], batch_entries((f,)))
+    if lib is None:
+        return None
+    return ctypes_entry(lib.update_batch, NU, NGU, NO)
+
+
+class CompiledUpdate:
+    """The compiled update of one controller on buffers of its own: the gains ``P`` fixed, the
+    state carried from call to call inside the input buffer (h from ``h0``, z = b1 = b2 = 0,
+    no lifting memory yet)."""
+
+    def __init__(self, bind: Any, P: ControlParams, h0: int) -> None:
+        self._u, self._g, self.out = np.zeros(NU), np.zeros(NGU), np.zeros(NO)
+        self._g[:NG] = gain_vector(P)
+        self._g[GU["alpha"]], self._g[GU["delta"]] = P.alpha, P.delta
+        self._g[GU["use_v2"]], self._g[GU["rise_bound"]] = float(P.use_v2), P.rise_bound
+        self._g[GU["sign_switch"]] = float(P.sign_switch)
+        self._u[U["h"]] = h0
+        self._measured = self._u[:U["dt"].start]  # the measurement and the reference, in order
+        self._state_in = self._u[U["zb"].start:]
+        self._state_out = self.out[UO["zb"].start:UO["memory"].stop]
+        self._run = bind(self._u, self._g, self.out)
+        #: The time [s] of the last update committed (None: none yet).
+        self.t: float | None = None
+
+    @classmethod
+    def create(cls, P: ControlParams, h0: int) -> CompiledUpdate | None:
+        """The compiled update of ``P``'s law, or None where nothing compiles."""
+        entry = load_update(P.level, P.pos.sat.name)
+        return None if entry is None else cls(entry[1], P, h0)
+
+    def evaluate(self, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
+                 ref: Any) -> bool:
+        """Evaluate at ``dt`` [s] after the last update (0 for the first) on float64 inputs of
+        the right shapes, into :attr:`out`, the state unchanged; False if the inputs may be bad
+        (R further than 1e-6 from a rotation, or something not finite: the caller checks)."""
+        np.concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
+                        ref.w, ref.wdot), out=self._measured)
+        self._u[U["dt"].start] = dt
+        self._run()
+        out = self.out
+        return bool(out[_ORTHOGONALITY] <= ROTATION_TOL and out[_DET] >= 0.0
+                    and math.isfinite(out[_SUM]))
+
+    def commit(self, t: float) -> bool:
+        """Take the state :meth:`evaluate` computed, as the update at time ``t`` [s]; whether h
+        jumped in it."""
+        self._state_in[:] = self._state_out
+        self.t = t
+        return bool(self.out[_JUMPED])
