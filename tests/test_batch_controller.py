@@ -28,11 +28,14 @@ def _configs(level: str) -> list:
         "controller.compensate_lag": bool(i % 2)}) for i in range(N)]
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("level", ["kinematic", "full"])
-def test_each_flight_of_a_batch_is_the_single_controller(level):
+def test_each_flight_of_a_batch_is_the_single_controller(level, compiled):
+    """Compiled (one call for the batch, one per single update), and on the Python paths."""
     cfgs = _configs(level)
-    batch = BatchHybridController(cfgs)
-    singles = [HybridController(c) for c in cfgs]
+    batch = BatchHybridController(cfgs, compiled=compiled)
+    singles = [HybridController(c, compiled=compiled) for c in cfgs]
+    assert all(s.compiled == compiled for s in singles)
     rng = np.random.default_rng(6)
     t = np.zeros(N)
     jumps = 0

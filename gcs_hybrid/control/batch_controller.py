@@ -1,6 +1,6 @@
-"""The hybrid controller for many flights at once: the compiled kernel called on n rows per step,
-the discrete logic (path lifting, jumps of h, the sampled-data integration of z, b1, b2) on
-numpy arrays over the flights.
+"""The hybrid controller for many flights at once: the compiled update called on n rows per step
+(or the kernel's two functions with the discrete logic, the path lifting, the jumps of h and the
+sampled-data integration of z, b1, b2, on numpy arrays over the flights).
 
 Flight i of a :class:`BatchHybridController` gives the commands a
 :class:`.controller.HybridController` of the same config would give (to round-off),
@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.control.compiled_update import NO, NU, UO, U, load_update, update_gains
 from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump, sign_jump
 from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
@@ -66,9 +67,12 @@ class BatchHybridController:
     All configs share ``controller.kind`` (hybrid or discontinuous: the jump rule),
     ``controller.level`` and ``gains.saturation`` (one kernel); every numeric
     gain and vehicle constant may differ. ``update`` evaluates the flights marked ``active``;
-    the others keep their state and last command."""
+    the others keep their state and last command. Each update is one compiled call over the
+    active flights (:mod:`gcs_hybrid.control.compiled_update`); ``compiled=False``, or where
+    nothing compiles, the kernel's two functions with the discrete logic on NumPy."""
 
-    def __init__(self, cfgs: Sequence[Config], h0: Sequence[int] | None = None) -> None:
+    def __init__(self, cfgs: Sequence[Config], h0: Sequence[int] | None = None,
+                 compiled: bool = True) -> None:
         if not cfgs:
             raise ValueError("cfgs: expected at least one config")
         level = _common(cfgs, "controller.level", lambda c: c.controller.level)
@@ -81,6 +85,9 @@ class BatchHybridController:
         if h.shape != (n,) or not np.all(np.abs(h) == 1):
             raise ValueError(f"h0: expected {n} values of +1 or -1, got {h0!r}")
         self._kernel = load_kernel(level, saturation)
+        entry = load_update(level, saturation) if compiled else None
+        self._compiled = None if entry is None else entry[0]
+        self._gu = np.array([update_gains(P) for P in params])
         self._full = level == "full"
         self._g = np.array([gain_vector(P) for P in params])
         self._delta = np.array([P.delta for P in params])
@@ -130,8 +137,51 @@ class BatchHybridController:
 
     def _update_rows(self, idx: np.ndarray, t: np.ndarray, p: np.ndarray, v: np.ndarray,
                      R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> None:
-        m = len(idx)
         dt = elapsed(self._t, idx, t)
+        if self._compiled is None:
+            jump = self._numpy_rows(idx, dt, p, v, R, w, ref)
+        else:
+            jump = self._compiled_rows(idx, dt, p, v, R, w, ref)
+        self.jumps[idx] += jump
+        self.jumped[idx] = jump
+        self._t[idx] = t
+
+    def _compiled_rows(self, idx: np.ndarray, dt: np.ndarray, p: np.ndarray, v: np.ndarray,
+                       R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> np.ndarray:
+        """The update of flights ``idx`` as one compiled call over them
+        (:mod:`gcs_hybrid.control.compiled_update`); whether each jumped."""
+        m = len(idx)
+        u = np.empty((m, NU))
+        for name, value in (("p", p), ("v", v), ("w", w), ("p_d", ref.p[idx]),
+                            ("v_d", ref.v[idx]), ("a_d", ref.a[idx]), ("j_d", ref.j[idx]),
+                            ("s_d", ref.s[idx]), ("w_d", ref.w[idx]),
+                            ("wdot_d", ref.wdot[idx]), ("zb", self.zb[idx]),
+                            ("zb_dot", self.zb_dot[idx]), ("q_hat", self.q_hat[idx])):
+            u[:, U[name]] = value
+        u[:, U["R"]], u[:, U["R_d"]] = R.reshape(m, 9), ref.R[idx].reshape(m, 9)
+        u[:, U["dt"].start], u[:, U["h"].start] = dt, self.h[idx]
+        u[:, U["memory"].start] = self._has_memory[idx]
+        y = np.empty((m, NO))
+        self._compiled(u, np.ascontiguousarray(self._gu[idx]), y)
+        self.h[idx] = y[:, UO["h"].start].astype(int)
+        self.zb[idx], self.zb_dot[idx] = y[:, UO["zb"]], y[:, UO["zb_dot"]]
+        self.q_hat[idx], self._has_memory[idx] = y[:, UO["q_hat"]], True
+        self._outputs(idx, y, y[:, UO["q1"].start])
+        return y[:, UO["jumped"].start] != 0.0
+
+    def _outputs(self, idx: np.ndarray, y: np.ndarray, eta1: np.ndarray) -> None:
+        """The commands, eta1 and V of flights ``idx`` from their flow outputs ``y``."""
+        self.eta1[idx], self.lyapunov[idx] = eta1, y[:, Y["lyapunov"]].ravel()
+        self.thrust[idx] = y[:, 0]
+        self.body_rates[idx] = y[:, Y["rates"]]
+        if self.torque is not None:
+            self.torque[idx] = y[:, Y["torque"]]
+
+    def _numpy_rows(self, idx: np.ndarray, dt: np.ndarray, p: np.ndarray, v: np.ndarray,
+                    R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> np.ndarray:
+        """:meth:`_compiled_rows` on the kernel's two functions, the discrete logic on NumPy
+        (where the update cannot be compiled)."""
+        m = len(idx)
         zb = self.zb[idx] + dt[:, None] * self.zb_dot[idx]  # zero-order hold of z', b1', b2'
         x = np.empty((m, NX))
         x[:, X["p0"]] = p - ref.p[idx]  # eq. (11)
@@ -170,11 +220,5 @@ class BatchHybridController:
             self._kernel.flow(x, g, y)
         self.h[idx], self.zb[idx], self.zb_dot[idx] = h, zb, y[:, _ZB_DOT]
         self.q_hat[idx], self._has_memory[idx] = q_hat, True
-        self.eta1[idx], self.lyapunov[idx] = eta1, y[:, Y["lyapunov"]].ravel()
-        self.jumps[idx] += jump
-        self.jumped[idx] = jump
-        self._t[idx] = t
-        self.thrust[idx] = y[:, 0]
-        self.body_rates[idx] = y[:, Y["rates"]]
-        if self.torque is not None:
-            self.torque[idx] = y[:, Y["torque"]]
+        self._outputs(idx, y, eta1)
+        return jump

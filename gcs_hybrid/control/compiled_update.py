@@ -160,17 +160,23 @@ def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
     return ctypes_entry(lib.update_batch, NU, NGU, NO)
 
 
+def update_gains(P: ControlParams) -> np.ndarray:
+    """The update's gain vector (NGU,) of ``P``: the kernel's, then :data:`LOGIC_GAINS`."""
+    g = np.zeros(NGU)
+    g[:NG] = gain_vector(P)
+    g[GU["alpha"]], g[GU["delta"]] = P.alpha, P.delta
+    g[GU["use_v2"]], g[GU["rise_bound"]] = float(P.use_v2), P.rise_bound
+    g[GU["sign_switch"]] = float(P.sign_switch)
+    return g
+
+
 class CompiledUpdate:
     """The compiled update of one controller on buffers of its own: the gains ``P`` fixed, the
     state carried from call to call inside the input buffer (h from ``h0``, z = b1 = b2 = 0,
     no lifting memory yet)."""
 
     def __init__(self, bind: Any, P: ControlParams, h0: int) -> None:
-        self._u, self._g, self.out = np.zeros(NU), np.zeros(NGU), np.zeros(NO)
-        self._g[:NG] = gain_vector(P)
-        self._g[GU["alpha"]], self._g[GU["delta"]] = P.alpha, P.delta
-        self._g[GU["use_v2"]], self._g[GU["rise_bound"]] = float(P.use_v2), P.rise_bound
-        self._g[GU["sign_switch"]] = float(P.sign_switch)
+        self._u, self._g, self.out = np.zeros(NU), update_gains(P), np.zeros(NO)
         self._u[U["h"]] = h0
         self._measured = self._u[:U["dt"].start]  # the measurement and the reference, in order
         self._state_in = self._u[U["zb"].start:]
