@@ -250,7 +250,7 @@ def run() -> list[Row]:
     for label, packages in LIBRARIES.items():
         found, mb = _installed_mb(packages)
         rows.append((f"installed size, {label}: {found}", mb, "MB"))
-    rows += [(f"CasADi kernel, {name}", value, unit) for name, value, unit
+    rows += [(f"CasADi kernel, {name}", value, unit) for name, value, unit, *_
              in bench_controller.run() if name.endswith("median")]
     return rows
 
