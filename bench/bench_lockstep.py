@@ -4,6 +4,8 @@ error after 10 s (with and without the latency/lag compensation) and the simulat
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 from bench.table import Row, print_table
 from gcs_hybrid.config import load_config
 from gcs_hybrid.runlog.schema import CONTROL
@@ -20,8 +22,7 @@ def _flight(name: str, overrides: dict) -> tuple[dict, float]:
     return s, cfg.sim.duration_s / res.wall_s
 
 
-def run() -> list[Row]:
-    rows: list[Row] = []
+def run() -> Iterator[Row]:
     for level in ("full", "kinematic"):
         for comp in (True, False):
             worst, speed = 0.0, []
@@ -32,11 +33,9 @@ def run() -> list[Row]:
                 worst = max(worst, max(s["max_abs_err_after_10s_m"]))
                 speed.append(rt)
             tag = f"{level}, compensation {'on' if comp else 'off'}"
-            rows.append((f"max |error| after 10 s ({tag})", 100.0 * worst, "cm"))
+            yield (f"max |error| after 10 s ({tag})", 100.0 * worst, "cm")
             if comp:
-                rows.append((f"speed, 60 s flight ({level})", min(speed), "x real time",
-                             ">= 100"))
-    return rows
+                yield (f"speed, 60 s flight ({level})", min(speed), "x real time", ">= 100")
 
 
 if __name__ == "__main__":

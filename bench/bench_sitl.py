@@ -22,9 +22,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
+
+from bench.table import Row, print_table
 
 LOOPBACK = "127.0.0.1"
 SETPOINT_PERIOD_S = 0.02
@@ -101,34 +104,31 @@ def _fly(rate_hz: float, seconds: float) -> tuple[dict, np.ndarray, np.ndarray]:
         np.array(stamps)
 
 
-def run(seconds: float = 60.0) -> list[tuple[str, float, str]]:
-    rows: list[tuple[str, float, str]] = []
+def run(seconds: float = 60.0) -> Iterator[Row]:
     for rate in (100.0, 500.0):
         counts, arrivals, stamps = _fly(rate, seconds)
         rt = counts["realtime"]
         tag = f"mocap {rate:g} Hz run, {seconds:g} s"
-        rows += [(f"{tag}: physics steps", float(rt["steps"]), ""),
-                 (f"{tag}: physics deadline misses", float(rt["deadline_misses"]), ""),
-                 (f"{tag}: physics worst lateness", float(rt["worst_lateness_ms"]), "ms"),
-                 (f"{tag}: physics mean lateness", float(rt["mean_lateness_ms"]), "ms")]
+        yield from [(f"{tag}: physics steps", float(rt["steps"]), ""),
+                    (f"{tag}: physics deadline misses", float(rt["deadline_misses"]), ""),
+                    (f"{tag}: physics worst lateness", float(rt["worst_lateness_ms"]), "ms"),
+                    (f"{tag}: physics mean lateness", float(rt["mean_lateness_ms"]), "ms")]
         intervals = np.diff(arrivals)
         delay = (arrivals - stamps) - np.min(arrivals - stamps)
-        rows += [(f"{tag}: mocap rate", (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]), "Hz"),
-                 (f"{tag}: mocap inter-arrival std", float(np.std(intervals)) * 1e3, "ms"),
-                 (f"{tag}: mocap worst |interval - period|",
-                  float(np.max(np.abs(intervals - 1.0 / rate))) * 1e3, "ms"),
-                 (f"{tag}: mocap extra delay p99", float(np.percentile(delay, 99)) * 1e3, "ms"),
-                 (f"{tag}: mocap extra delay max", float(np.max(delay)) * 1e3, "ms")]
-    return rows
+        yield from [(f"{tag}: mocap rate", (len(arrivals) - 1) / (arrivals[-1] - arrivals[0]),
+                     "Hz"),
+                    (f"{tag}: mocap inter-arrival std", float(np.std(intervals)) * 1e3, "ms"),
+                    (f"{tag}: mocap worst |interval - period|",
+                     float(np.max(np.abs(intervals - 1.0 / rate))) * 1e3, "ms"),
+                    (f"{tag}: mocap extra delay p99", float(np.percentile(delay, 99)) * 1e3,
+                     "ms"),
+                    (f"{tag}: mocap extra delay max", float(np.max(delay)) * 1e3, "ms")]
 
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m bench.bench_sitl", description=__doc__)
     p.add_argument("--seconds", type=float, default=60.0, help="wall time per run [s]")
-    rows = run(p.parse_args(argv).seconds)
-    width = max(len(name) for name, _, _ in rows)
-    for name, value, unit in rows:
-        print(f"{name:<{width}}  {value:12.3f}  {unit}")
+    print_table(run(p.parse_args(argv).seconds), "SITL vehicle in real time")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from bench.table import Row, print_table
 from gcs_hybrid.clock.wall import Stopwatch
-from gcs_hybrid.config import load_config
+from gcs_hybrid.config import Config, load_config
 from gcs_hybrid.flight.flight import flight_config
 from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.sim.lockstep import simulate
@@ -20,17 +20,22 @@ from gcs_hybrid.sim.lockstep import simulate
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 
 
+def fly(cfg: Config) -> tuple[float, float]:
+    """(wall time [s], realtime factor) of one SITL flight of ``cfg`` in simulated time."""
+    with tempfile.TemporaryDirectory() as tmp:
+        watch = Stopwatch()
+        summary = run_sitl(cfg, Path(tmp), io.StringIO())
+        return watch.elapsed(), summary["realtime_factor"]
+
+
 def run(runs: int = 2) -> list[Row]:
     cfg = load_config(SCENARIO)
     flown = flight_config(cfg)
     best_sitl, best_sim, factor, simulated_s = float("inf"), float("inf"), 0.0, 0.0
     for _ in range(runs):  # alternated, the best of each: the machine's load varies
-        with tempfile.TemporaryDirectory() as tmp:
-            watch = Stopwatch()
-            summary = run_sitl(cfg, Path(tmp), io.StringIO())
-            wall = watch.elapsed()
+        wall, flight_factor = fly(cfg)
         if wall < best_sitl:
-            best_sitl, factor = wall, summary["realtime_factor"]
+            best_sitl, factor = wall, flight_factor
             simulated_s = wall * factor
         # The simulation flies the same span of trajectory (takeoff blend, circle, landing).
         sim_cfg = flown.replace({"sim.duration_s": flown.trajectory.land_at_s

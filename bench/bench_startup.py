@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from bench.table import Row, print_table
@@ -46,14 +47,11 @@ def _wall(cmd: list[str]) -> float:
     return time.perf_counter() - start
 
 
-def run() -> list[Row]:
-    rows: list[Row] = []
+def run() -> Iterator[Row]:
     with tempfile.TemporaryDirectory() as out:
         for name, cmd, wait in _commands(out):
             _wall(cmd)
-            rows.append((name, statistics.median(_wall(cmd) for _ in range(3)) - wait, "s",
-                         "<= 3"))
-    return rows
+            yield name, statistics.median(_wall(cmd) for _ in range(3)) - wait, "s", "<= 3"
 
 
 if __name__ == "__main__":

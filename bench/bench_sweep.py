@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from bench.table import Row, print_table
@@ -37,15 +38,13 @@ def _flights_per_minute(flights: int, chunk: int, workers: int) -> tuple[float, 
     return 60.0 * flights / wall, wall
 
 
-def run(flights: int = 2000, chunks: tuple[int, ...] = (50, 500)) -> list[Row]:
-    rows: list[Row] = []
+def run(flights: int = 2000, chunks: tuple[int, ...] = (50, 500)) -> Iterator[Row]:
     for chunk in chunks:
         for workers in (1, 2):
             rate, wall = _flights_per_minute(flights, chunk, workers)
             where = "in process" if workers == 1 else f"Dask, {workers} workers"
-            rows += [(f"{flights} x 20 s flights, chunks of {chunk} ({where}): wall", wall, "s"),
-                     (f"  flights per minute ({where}, chunks of {chunk})", rate, "1/min")]
-    return rows
+            yield f"{flights} x 20 s flights, chunks of {chunk} ({where}): wall", wall, "s"
+            yield f"  flights per minute ({where}, chunks of {chunk})", rate, "1/min"
 
 
 def main() -> None:
