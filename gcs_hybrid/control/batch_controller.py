@@ -17,9 +17,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.control.compiled_update import NO, NU, UO, U, load_update, update_gains
+from gcs_hybrid.control.compiled_update import (
+    GU,
+    NO,
+    UO,
+    batch_inputs,
+    load_update,
+    update_gains,
+)
 from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump, sign_jump
-from gcs_hybrid.control.kernel import NR1, NX, NY, X, Y, load_kernel
+from gcs_hybrid.control.kernel import NR1, NX, NY, G, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.control.path_lifting import lift_batch
 from gcs_hybrid.reference.trajectory import ReferenceSample
@@ -90,11 +97,6 @@ class BatchHybridController:
         self._gu = np.array([update_gains(P) for P in params])
         self._full = level == "full"
         self._g = np.array([gain_vector(P) for P in params])
-        self._delta = np.array([P.delta for P in params])
-        self._alpha = np.array([P.alpha for P in params])
-        self._k = np.array([P.k for P in params])
-        self._use_v2 = np.array([P.use_v2 for P in params])
-        self._rise_bound = np.array([P.rise_bound for P in params])
         self.h = h
         self.zb = np.zeros((n, 9))
         self.zb_dot = np.zeros((n, 9))
@@ -150,18 +152,9 @@ class BatchHybridController:
                        R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """The update of flights ``idx`` as one compiled call over them
         (:mod:`gcs_hybrid.control.compiled_update`); whether each jumped."""
-        m = len(idx)
-        u = np.empty((m, NU))
-        for name, value in (("p", p), ("v", v), ("w", w), ("p_d", ref.p[idx]),
-                            ("v_d", ref.v[idx]), ("a_d", ref.a[idx]), ("j_d", ref.j[idx]),
-                            ("s_d", ref.s[idx]), ("w_d", ref.w[idx]),
-                            ("wdot_d", ref.wdot[idx]), ("zb", self.zb[idx]),
-                            ("zb_dot", self.zb_dot[idx]), ("q_hat", self.q_hat[idx])):
-            u[:, U[name]] = value
-        u[:, U["R"]], u[:, U["R_d"]] = R.reshape(m, 9), ref.R[idx].reshape(m, 9)
-        u[:, U["dt"].start], u[:, U["h"].start] = dt, self.h[idx]
-        u[:, U["memory"].start] = self._has_memory[idx]
-        y = np.empty((m, NO))
+        u = batch_inputs(p, v, R, w, ref, idx, dt, self.zb[idx], self.zb_dot[idx], self.h[idx],
+                         self.q_hat[idx], self._has_memory[idx])
+        y = np.empty((len(idx), NO))
         self._compiled(u, np.ascontiguousarray(self._gu[idx]), y)
         self.h[idx] = y[:, UO["h"].start].astype(int)
         self.zb[idx], self.zb_dot[idx] = y[:, UO["zb"]], y[:, UO["zb_dot"]]
@@ -193,19 +186,20 @@ class BatchHybridController:
                             ("wdot_d", ref.wdot)):
             x[:, X[name]] = field[idx]
         x[:, X["R_d"]] = ref.R[idx].reshape(m, 9)
-        g = self._g[idx]
+        g, gu = self._g[idx], self._gu[idx]
         r1 = np.empty((m, NR1))
         self._kernel.attitude(x, g, r1)
         q1, q_hat = lift_batch(self.q_hat[idx], self._has_memory[idx], r1.reshape(m, 3, 3),
-                               self._alpha[idx])  # eqs. (21), (55)
+                               gu[:, GU["alpha"].start])  # eqs. (21), (55)
         x[:, X["q1"]] = q1
-        eta1, h, delta = q1[:, 0], self.h[idx], self._delta[idx]
+        eta1, h, delta = q1[:, 0], self.h[idx], gu[:, GU["delta"].start]
         y = np.empty((m, NY))
         if self._full and not self._sign:
             x[:, -1] = h
             self._kernel.flow(x, g, y)
-            jump = full_level_jump(h, eta1, self._k[idx], delta, y[:, Y["w_tilde"]],
-                                   y[:, Y["dw1"]], self._use_v2[idx], self._rise_bound[idx])
+            jump = full_level_jump(h, eta1, g[:, G["k"].start], delta, y[:, Y["w_tilde"]],
+                                   y[:, Y["dw1"]], gu[:, GU["use_v2"].start] != 0.0,
+                                   gu[:, GU["rise_bound"].start])
             h = np.where(jump, -h, h)
             if np.any(jump):
                 j = np.flatnonzero(jump)

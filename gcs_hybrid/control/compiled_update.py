@@ -160,6 +160,24 @@ def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
     return ctypes_entry(lib.update_batch, NU, NGU, NO)
 
 
+def batch_inputs(p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray, ref: Any,
+                 idx: np.ndarray, dt: np.ndarray, zb: np.ndarray, zb_dot: np.ndarray,
+                 h: np.ndarray, q_hat: np.ndarray, memory: np.ndarray) -> np.ndarray:
+    """The update's input rows (m, NU) of m flights: measurements p, v, w (m, 3), R (m, 3, 3);
+    rows ``idx`` of the stacked reference ``ref``; the times since their last update dt (m,)
+    [s]; their states zb, zb_dot (m, 9), h (m,), q_hat (m, 4), memory (m,) (bool)."""
+    m = len(idx)
+    u = np.empty((m, NU))
+    for name, value in (("p", p), ("v", v), ("w", w), ("p_d", ref.p[idx]), ("v_d", ref.v[idx]),
+                        ("a_d", ref.a[idx]), ("j_d", ref.j[idx]), ("s_d", ref.s[idx]),
+                        ("w_d", ref.w[idx]), ("wdot_d", ref.wdot[idx]), ("zb", zb),
+                        ("zb_dot", zb_dot), ("q_hat", q_hat)):
+        u[:, U[name]] = value
+    u[:, U["R"]], u[:, U["R_d"]] = R.reshape(m, 9), ref.R[idx].reshape(m, 9)
+    u[:, U["dt"].start], u[:, U["h"].start], u[:, U["memory"].start] = dt, h, memory
+    return u
+
+
 def update_gains(P: ControlParams) -> np.ndarray:
     """The update's gain vector (NGU,) of ``P``: the kernel's, then :data:`LOGIC_GAINS`."""
     g = np.zeros(NGU)
