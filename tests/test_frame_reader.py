@@ -1,7 +1,9 @@
 """The frame reader of a link: every valid frame from an accepted system comes out decoded and
 equal to what was sent; every other run of bytes is counted once, under one reason; a byte stream
-cut anywhere reads as the whole; and with signing, unsigned, forged, replayed and stale frames
-are rejected while a genuine sender is never locked out (D3, D4, D6, D11)."""
+cut anywhere reads as the whole; a datagram is read up to its cap on frames and the rest skipped
+unread, counted once, while a datagram as large as an Ethernet MTU is read whole; and with
+signing, unsigned, forged, replayed and stale frames are rejected while a genuine sender is never
+locked out (D3, D4, D6, D11)."""
 
 from __future__ import annotations
 
@@ -12,7 +14,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_hybrid.mavlink.frames import FrameReader, decode_datagram, encode_frame
+from gcs_hybrid.mavlink.frames import (
+    MAX_FRAMES_PER_DATAGRAM,
+    FrameReader,
+    decode_datagram,
+    encode_frame,
+)
 from gcs_hybrid.mavlink.signing import enable_signing, signing_time
 
 SYSTEM = 1  #: the system the reader accepts
@@ -167,6 +174,67 @@ def test_unknown_message_ids_are_not_foreign() -> None:  # D11
     assert reader.rejected == {"unknown_message": 1}
 
 
+# -- the cap on frames -------------------------------------------------------------------------
+
+@settings(max_examples=300, deadline=None)
+@given(datagrams, st.integers(1, 8))
+def test_a_datagram_is_read_up_to_its_cap_and_the_rest_skipped_unread_counted_once(items, cap):
+    reader = FrameReader({SYSTEM})
+    got = reader.feed(b"".join(d for _, d, _ in items), datagram=True, max_frames=cap)
+    # Every item but garbage (which holds no start byte) is one frame to read.
+    frame_at = [i for i, (kind, _, _) in enumerate(items) if kind != "garbage"]
+    read = items if len(frame_at) <= cap else items[:frame_at[cap]]
+    assert got.messages == [msg for kind, _, msg in read if kind == "valid"]
+    expected = expected_rejections(read)
+    expected["frame_cap"] = int(len(read) < len(items))
+    assert _broken(reader.rejected) == +expected
+    assert got.frames == min(cap, len(frame_at))
+    assert got.cut == (len(read) < len(items))
+
+
+def _heartbeats(n: int, system: int = SYSTEM) -> list[bytes]:
+    return [_pack(mavlink.MAVLink_heartbeat_message(6, 8, 0, k, 4, 3), system, seq=k % 256)
+            for k in range(n)]
+
+
+def test_a_64_kB_datagram_costs_the_cap_in_frames_whatever_it_holds() -> None:
+    frames = _heartbeats(3119)  # 21 bytes each: 65,499 bytes
+    reader = FrameReader({SYSTEM})
+    got = reader.feed(b"".join(frames), datagram=True)
+    assert [bytes(m.get_msgbuf()) for m in got.messages] == frames[:MAX_FRAMES_PER_DATAGRAM]
+    assert reader.rejected == {"frame_cap": 1} and got.bad_reason == "frame_cap"
+    # Frames skipped on their header count as read: the cap bounds the work, not the output.
+    reader = FrameReader({SYSTEM})
+    got = reader.feed(b"".join(_heartbeats(3119, system=42)), datagram=True)
+    assert got.messages == [] and got.frames == MAX_FRAMES_PER_DATAGRAM
+    assert reader.rejected == {"foreign": MAX_FRAMES_PER_DATAGRAM, "frame_cap": 1}
+    # The next datagram is read afresh.
+    assert len(reader.feed(frames[0], datagram=True).messages) == 1
+    assert reader.rejected == {"foreign": MAX_FRAMES_PER_DATAGRAM, "frame_cap": 1}
+
+
+def test_a_datagram_as_large_as_an_ethernet_mtu_is_read_whole() -> None:
+    # The smallest MAVLink 2 frame: a payload of zeros is sent as one byte (13 bytes in all).
+    smallest = _pack(mavlink.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 0))
+    assert len(smallest) == 13
+    datagram = smallest * (1472 // len(smallest))  # 1,472 bytes: an MTU less IP and UDP headers
+    reader = FrameReader({SYSTEM})
+    got = reader.feed(datagram, datagram=True)
+    assert len(got.messages) == 1472 // 13 and not got.cut and not reader.rejected
+
+
+def test_a_stream_read_over_the_cap_is_cut_and_the_stream_picks_up_at_the_next_frame() -> None:
+    frames = _heartbeats(10)
+    reader = FrameReader({SYSTEM})
+    piece = b"".join(frames[:6]) + frames[6][:9]  # six frames and the start of a seventh
+    got = reader.feed(piece, datagram=False, max_frames=4)
+    assert [bytes(m.get_msgbuf()) for m in got.messages] == frames[:4] and got.cut
+    assert reader.pending == 0  # the cut frame is not kept
+    # The next piece begins with the rest of the seventh frame: skipped, not counted again.
+    assert not any(b in START for b in frames[6][9:])
+    got = reader.feed(frames[6][9:] + b"".join(frames[7:]), datagram=False)
+    assert [bytes(m.get_msgbuf()) for m in got.messages] == frames[7:]
+    assert reader.rejected == {"frame_cap": 1}
 def test_decode_datagram_reads_one_datagram_from_any_system() -> None:
     frames = [_pack(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3), system=s)
               for s in (1, 42)]

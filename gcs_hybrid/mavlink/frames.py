@@ -16,6 +16,12 @@ What is rejected is counted once per unit, under one reason: a run of bytes befo
 ``bad_crc``, ``undecodable``, ``truncated``) together with the bytes after its start byte up to
 the next start byte (the scan resumes right after a failed start byte, so a frame cut short does
 not swallow the genuine frames behind it).
+
+The work per feed is bounded: at most ``max_frames`` frames are read from it (every frame whose
+header was read counts, accepted or not; by default :data:`MAX_FRAMES_PER_DATAGRAM`), and the
+rest of it is skipped unread, in bulk, counted once as ``frame_cap`` (by datagram: one count per
+feed cut, whatever it held). A 64 kB datagram holds 3,119 HEARTBEATs or 1,250 ATT_POS_MOCAP
+frames: read whole, one cost the SITL vehicle 65 ms, the ground station's mocap port 60 ms.
 """
 
 from __future__ import annotations
@@ -38,14 +44,25 @@ _CRC = struct.Struct("<H")
 _STX = bytes((mavlink.PROTOCOL_MARKER_V2, mavlink.PROTOCOL_MARKER_V1))
 _START = re.compile(b"[" + re.escape(_STX) + b"]")
 
+#: Frames read from one datagram at most. Real senders put one frame in a datagram: PX4's
+#: mavlink module sends from a one-packet buffer (``_network_buf[MAVLINK_MAX_PACKET_LEN]``),
+#: mavlink-router and pymavlink (MAVProxy, this project) send each message on its own, and so
+#: does a mocap forwarder. A bridge that packs a serial link's bytes into datagrams fills at
+#: most an Ethernet MTU, 1,472 bytes of UDP payload: at most 113 MAVLink 2 frames of the
+#: smallest kind (13 bytes, one payload byte). Only a flooder sends more.
+MAX_FRAMES_PER_DATAGRAM = 128
+
 
 @dataclass(frozen=True)
 class Received:
     """What one feed of bytes gave: the valid messages and, if some bytes were rejected, the
-    first reason."""
+    first reason; ``frames``: the frames read (accepted or not); ``cut``: whether the rest was
+    skipped at the cap on frames (``frame_cap``)."""
 
     messages: list[mavlink.MAVLink_message]
     bad_reason: str | None
+    frames: int = 0
+    cut: bool = False
 
 
 class FrameReader:
@@ -71,11 +88,14 @@ class FrameReader:
         """Bytes held for the next feed (stream mode: an incomplete frame, < 281 bytes)."""
         return len(self._pending)
 
-    def feed(self, data: bytes, *, datagram: bool, wall_s: float | None = None) -> Received:
+    def feed(self, data: bytes, *, datagram: bool, wall_s: float | None = None,
+             max_frames: int = MAX_FRAMES_PER_DATAGRAM) -> Received:
         """The messages in ``data``, counting the rest. ``datagram``: ``data`` is one whole UDP
         datagram (a frame never spans datagrams: an incomplete frame is ``truncated``); else a
         piece of a byte stream (serial, TCP: an incomplete frame at the end waits for the next
-        feed). ``wall_s`` [s since the epoch]: the wall time now, needed with signing."""
+        feed). ``wall_s`` [s since the epoch]: the wall time now, needed with signing.
+        ``max_frames`` (>= 1): the frames read at most; what follows them is skipped unread and
+        counted once, ``frame_cap`` (in a stream, with the frame left incomplete before it)."""
         if self.signing is not None and wall_s is None:
             raise ValueError("FrameReader.feed: a signed link needs wall_s (the wall time now)")
         now = 0 if wall_s is None else signing_time(wall_s)
@@ -85,7 +105,7 @@ class FrameReader:
             buf, self._pending = self._pending + data, b""
         messages: list[mavlink.MAVLink_message] = []
         first: str | None = None
-        pos, n = 0, len(buf)
+        pos, n, frames = 0, len(buf), 0
         while pos < n:
             if buf[pos] not in _STX:
                 if not self._skipping:
@@ -95,6 +115,12 @@ class FrameReader:
                 found = _START.search(buf, pos)
                 pos = n if found is None else found.start()
                 continue
+            if frames >= max_frames:
+                self.rejected["frame_cap"] += 1
+                # The bytes up to the next start byte (a stream's next feed) are the cut's.
+                self._skipping = True
+                return Received(messages, first or "frame_cap", frames, cut=True)
+            frames += 1
             end, reason, msg = self._frame(buf, pos, now)
             if msg is not None:
                 messages.append(msg)
@@ -105,6 +131,7 @@ class FrameReader:
             if not reason:  # incomplete
                 if not datagram:
                     self._pending = buf[pos:]
+                    frames -= 1  # read again, whole, with the next feed
                     break
                 reason = "truncated"
             self.rejected[reason] += 1
@@ -115,7 +142,7 @@ class FrameReader:
             else:
                 self._skipping = True
                 pos += 1
-        return Received(messages, first)
+        return Received(messages, first, frames)
 
     def _frame(self, buf: bytes, pos: int, now: int
                ) -> tuple[int, str, mavlink.MAVLink_message | None]:
