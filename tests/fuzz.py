@@ -5,7 +5,8 @@ that nothing may act on: :func:`bad_datagrams` for the vehicle (what a ground st
 :func:`bad_telemetry` for the ground station's link (what a vehicle sends) and
 :func:`bad_mocap` for the ground station's mocap port. Each mixes random bytes, frames cut
 short, frames with flipped bits (bad CRC), unknown message ids and well-formed messages whose
-fields are non-finite or out of range.
+fields are non-finite or out of range. And two 64 kB datagrams a local process can send, many
+frames each: :func:`heartbeat_flood` (for the vehicle) and :func:`mocap_flood`.
 
 :func:`fly_fuzzed_simulated` flies it in simulated time: the fuzz is a fault of the vehicle's
 (``plant.inject_file``, :mod:`sitl_plant.injection`), sent at vehicle times from its own
@@ -40,6 +41,8 @@ from gcs_hybrid.flight.sitl import free_udp_port, run_sitl, start_plant, stop_pl
 
 LOOPBACK = "127.0.0.1"
 NASTY = (math.nan, math.inf, -math.inf, 1e38, -1e38)
+#: The largest UDP payload over IPv4 [bytes]: 65,535 less the IP and UDP headers.
+MAX_UDP_PAYLOAD = 65_507
 
 
 def pack(msg: mavlink.MAVLink_message, src: int, comp: int) -> bytes:
@@ -110,6 +113,27 @@ def bad_datagrams(rng: np.random.Generator, n: int) -> list[bytes]:
         else:  # known messages the vehicle does not take
             out.append(pack(mavlink.MAVLink_param_request_list_message(1, 1), 255, 190))
     return out
+
+
+def packed(frame: bytes, size: int = MAX_UDP_PAYLOAD) -> bytes:
+    """One datagram of ``frame`` repeated, as many whole copies as ``size`` bytes hold."""
+    return frame * (size // len(frame))
+
+
+def heartbeat_flood() -> bytes:
+    """A 64 kB datagram of a ground station's HEARTBEATs (system 255): 3,119 frames."""
+    return packed(pack(mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3),
+        255, 190))
+
+
+def mocap_flood(system: int = 1) -> bytes:
+    """A 64 kB datagram of ATT_POS_MOCAP frames from ``system``, a pose at the circle's start
+    stamped at time 0 (stale): 1,250 frames of 52 bytes."""
+    covariance = [math.nan] + [0.0] * 20  # unknown, as a mocap forwarder sends it
+    return packed(pack(mavlink.MAVLink_att_pos_mocap_message(
+        0, [1.0, 0.0, 0.0, 0.0], 0.0, 1.0, -1.0, covariance), system,
+        mavlink.MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY), 65_000)
 
 
 def bad_telemetry(rng: np.random.Generator, n: int, system: int = 1) -> list[bytes]:

@@ -10,7 +10,7 @@ import collections
 from collections.abc import Callable
 from typing import Any
 
-from gcs_hybrid.mavlink.frames import FrameReader
+from gcs_hybrid.mavlink.frames import FrameReader, Received
 from gcs_hybrid.mavlink.stats import LinkStats
 from gcs_hybrid.runlog.tlog import TlogWriter
 
@@ -54,9 +54,11 @@ class Inbox:
         finally:
             self.unsubscribe(msg_type, handler)
 
-    def decode(self, data: bytes, datagram: bool) -> list[Any]:
-        """The messages accepted from ``data`` (one datagram, or what a stream had waiting)."""
-        return self.reader.feed(data, datagram=datagram, wall_s=self.wall_clock()).messages
+    def decode(self, data: bytes, datagram: bool, max_frames: int) -> Received:
+        """What ``data`` (one datagram, or what a stream had waiting) gave, reading at most
+        ``max_frames`` frames of it (the rest skipped, ``frame_cap``)."""
+        return self.reader.feed(data, datagram=datagram, wall_s=self.wall_clock(),
+                                max_frames=max_frames)
 
     def deliver(self, messages: list[Any]) -> None:
         """Log and hand the accepted messages (all from the target system) to the handlers, in

@@ -12,8 +12,9 @@ class LinkStats:
 
     received: collections.Counter = field(default_factory=collections.Counter)
     sent: collections.Counter = field(default_factory=collections.Counter)
-    #: Frames rejected, by reason (the frame reader's; and ``other_address``: datagrams from
-    #: another address than the locked peer, dropped unread).
+    #: Frames rejected, by reason (the frame reader's, ``frame_cap`` one per datagram cut short
+    #: at a cap on frames; and, one per datagram dropped unread, ``other_address``: from another
+    #: address than the locked peer, ``wakeup_cap``: read once a callback's frames were spent).
     rejected: collections.Counter = field(default_factory=collections.Counter)
     bytes_in: int = 0  #: bytes read from the link
     bytes_out: int = 0

@@ -1,10 +1,21 @@
 """The link's transport, one port per kind of endpoint (pymavlink opens the connection): a byte
 stream (serial, TCP), UDP out, and UDP in answering one peer.
 
-Under a flood, each readable callback reads a bounded amount (the rest waits in the kernel's
-buffer), so the loop's other tasks (control, mocap) keep their rate. On ``udpin`` a port answers
-one peer: the address of the first frame accepted; datagrams from another address are dropped
-unread (``other_address``) until the peer has been silent for ``link.link_timeout_s``.
+Under a flood, each readable callback does a bounded amount of work, so the loop's other tasks
+(control, mocap) keep their rate. On UDP it reads at most :data:`MAX_DATAGRAMS_PER_CALLBACK`
+datagrams, and decodes them one after the other until :data:`MAX_FRAMES_PER_CALLBACK` frames
+have been read (it ends the datagram it is in), each at most
+:data:`~gcs_hybrid.mavlink.frames.MAX_FRAMES_PER_DATAGRAM` frames; on serial and TCP, at most
+:data:`MAX_STREAM_BYTES_PER_CALLBACK` bytes and :data:`MAX_FRAMES_PER_CALLBACK` frames of them.
+What a cap cuts short is skipped unread (``frame_cap``). Datagrams read once the frames are
+spent are dropped unread, one count each (``wakeup_cap``): the socket is drained, so a flood
+leaves no backlog in the kernel's buffer for the genuine datagrams to wait behind. The caps are
+sized so that what the vehicle sent during a long stall of the station (3.5 s of the SITL
+vehicle's 145 messages/s) is read whole, in one callback.
+
+On ``udpin`` a port answers one peer: the address of the first frame accepted; datagrams from
+another address are dropped unread (``other_address``) until the peer has been silent for
+``link.link_timeout_s``.
 
 A port hands what it read to the link's :class:`~gcs_hybrid.mavlink.inbox.Inbox` in two steps,
 ``decode`` then ``deliver``, so that the udpin peer is locked before a handler answers.
@@ -15,6 +26,7 @@ from __future__ import annotations
 import os
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink 2 framing
 
@@ -23,11 +35,15 @@ from pymavlink import mavutil  # noqa: E402
 from gcs_hybrid.config import LinkConfig  # noqa: E402
 from gcs_hybrid.errors import LinkError  # noqa: E402
 from gcs_hybrid.mavlink.endpoint import Kind  # noqa: E402
+from gcs_hybrid.mavlink.frames import MAX_FRAMES_PER_DATAGRAM  # noqa: E402
 from gcs_hybrid.mavlink.inbox import Inbox  # noqa: E402
 from gcs_hybrid.mavlink.stats import LinkStats  # noqa: E402
 
-#: Datagrams read per readable callback at most (UDP).
-MAX_DATAGRAMS_PER_CALLBACK = 64
+#: Datagrams read per readable callback at most (UDP): the rest waits for the next callback.
+MAX_DATAGRAMS_PER_CALLBACK = 1024
+#: Frames a readable callback reads before it drops the datagrams it reads (it ends the one it
+#: is in: 639 frames at most, about 20 ms of decoding); a stream read's frames at most.
+MAX_FRAMES_PER_CALLBACK = 512
 #: Bytes read per readable callback at most (serial, TCP).
 MAX_STREAM_BYTES_PER_CALLBACK = 16384
 #: Longest UDP payload read [bytes].
@@ -81,13 +97,14 @@ class StreamPort(Port):
             self.stats.rejected["read_error"] += 1
             return
         self.stats.bytes_in += len(data)
-        self.inbox.deliver(self.inbox.decode(data, datagram=False))
+        self.inbox.deliver(self.inbox.decode(data, False, MAX_FRAMES_PER_CALLBACK).messages)
 
 
 class DatagramPort(Port):
     """UDP out: datagrams to the configured address, replies taken on the same socket."""
 
     def on_readable(self) -> None:
+        frames_left = MAX_FRAMES_PER_CALLBACK
         for _ in range(MAX_DATAGRAMS_PER_CALLBACK):
             try:
                 data, addr = self.conn.port.recvfrom(_MAX_DATAGRAM)
@@ -95,11 +112,24 @@ class DatagramPort(Port):
                 return
             except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
                 continue
-            self._on_datagram(data, addr)
+            self.stats.bytes_in += len(data)
+            frames_left -= self._on_datagram(data, addr, frames_left)
 
-    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        self.stats.bytes_in += len(data)
-        self.inbox.deliver(self.inbox.decode(data, datagram=True))
+    def _on_datagram(self, data: bytes, addr: tuple[str, int], frames_left: int) -> int:
+        """Take ``data`` from ``addr`` (``frames_left``: of the callback's); returns the frames
+        read."""
+        messages, frames = self._read(data, frames_left)
+        self.inbox.deliver(messages)
+        return frames
+
+    def _read(self, data: bytes, frames_left: int) -> tuple[list[Any], int]:
+        """The messages of ``data`` (none left of the callback's frames: dropped unread,
+        ``wakeup_cap``) and the frames read (at least 1 for a datagram scanned)."""
+        if frames_left <= 0:
+            self.stats.rejected["wakeup_cap"] += 1
+            return [], 0
+        got = self.inbox.decode(data, True, MAX_FRAMES_PER_DATAGRAM)
+        return got.messages, max(got.frames, 1)
 
 
 class UdpinPort(DatagramPort):
@@ -112,17 +142,17 @@ class UdpinPort(DatagramPort):
         self.clock, self.timeout_s = clock, timeout_s
         self._peer_heard = 0.0  #: clock time the peer was last accepted from
 
-    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        self.stats.bytes_in += len(data)
+    def _on_datagram(self, data: bytes, addr: tuple[str, int], frames_left: int) -> int:
         now = self.clock()
         if (self.peer is not None and addr != self.peer
                 and now - self._peer_heard <= self.timeout_s):
             self.stats.rejected["other_address"] += 1  # a datagram, not read further
-            return
-        messages = self.inbox.decode(data, datagram=True)
+            return 0
+        messages, frames = self._read(data, frames_left)
         if messages:
             self.peer, self._peer_heard = addr, now
         self.inbox.deliver(messages)
+        return frames
 
     def write(self, frame: bytes) -> bool:
         """Send ``frame`` to the peer (nothing before a frame was accepted from it)."""
