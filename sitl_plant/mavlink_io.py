@@ -8,6 +8,17 @@ rejected under the first reason found (bad bytes, failed CRC, unknown message, .
 rejects bad data on the frame header where it can, so a flood of it costs the physics steps
 little.
 
+The work of each poll (a physics step, or input read between steps) is bounded, so a flood
+cannot make the physics late: it reads at most :data:`READ_PER_POLL` datagrams from the socket;
+of the datagrams due it decodes datagram after datagram until :data:`FRAMES_PER_POLL` frames
+have been read (each datagram scanned counts one at least), each datagram at most
+:data:`FRAMES_PER_DATAGRAM` frames (the rest skipped unread, ``frame_cap``); the datagrams due
+beyond wait for the next poll, up to :data:`MAX_WAITING` of them: beyond, the oldest are
+dropped unread (``wakeup_cap``, one count each), so the socket is drained and a flood leaves no
+backlog for the ground station's setpoints to wait behind. A ground station sends one frame per
+datagram (QGroundControl, MAVSDK, MAVProxy, this project's), a few per physics step: none of it
+is cut or waits.
+
 Times: ``t`` is the vehicle clock [s]; the tlog gets wall time [s since the epoch], passed in.
 A datagram's arrival time is the kernel's receive time stamp where the OS gives one (Linux
 SO_TIMESTAMPNS), so input that waited while this process was late (a busy machine) still takes
@@ -33,12 +44,23 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.clock import wall
 from gcs_hybrid.config import LinkFaultConfig
 from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES, Endpoint, Kind
-from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
+from gcs_hybrid.mavlink.frames import MAX_FRAMES_PER_DATAGRAM, FrameReader, encode_frame
 from gcs_hybrid.mavlink.signing import enable_signing
 from gcs_hybrid.runlog.tlog import TlogWriter
 
 #: Longest UDP payload read [bytes].
 _MAX_DATAGRAM = 65535
+#: Datagrams read from the socket per poll at most (at least 32k/s in real time, faster than
+#: the vehicle decodes frames).
+READ_PER_POLL = 32
+#: Frames a poll reads before it stops taking datagrams (it ends the datagram it is in:
+#: 15 frames at most, about 0.5 ms of decoding and handling, of the 1 ms step).
+FRAMES_PER_POLL = 8
+#: Frames read from one datagram at most (a ground station sends one).
+FRAMES_PER_DATAGRAM = 8
+#: Datagrams due and waiting to be read at most after a poll (a burst of a few hundred is
+#: decoded, over as many polls as it takes; a flood's oldest are dropped).
+MAX_WAITING = 256
 #: Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS), which the socket module does not export: 35 in
 #: asm-generic/socket.h, used by these architectures (others number it differently).
 _SO_TIMESTAMPNS = 35
@@ -195,6 +217,19 @@ class DelayLine:
         """The delivery time [s] of the next datagram (infinite: none queued)."""
         return self._queue[0][0] if self._queue else math.inf
 
+    def due_count(self, t: float) -> int:
+        """How many datagrams :meth:`due` would return at ``t`` [s]."""
+        n = 0
+        for deliver, _ in self._queue:
+            if deliver > t:
+                break
+            n += 1
+        return n
+
+    def pop(self) -> bytes:
+        """The next datagram (the caller checked :meth:`pending`)."""
+        return self._queue.popleft()[1]
+
     def due(self, t: float) -> list[bytes]:
         """Datagrams whose delivery time is <= ``t``, in order."""
         out = []
@@ -205,25 +240,32 @@ class DelayLine:
 
 @dataclass
 class InputCounts:
-    """What came in: datagrams, messages acted on, and rejections by reason.
+    """What came in: datagrams, frames read, messages acted on, and rejections by reason.
 
     ``datagrams_rejected`` counts datagrams in which nothing was acted on; ``rejected`` counts
     each reason once per datagram, the first reason found in it (the frame reader's:
     ``bad_bytes``, ``bad_flags``, ``bad_length``, ``bad_crc``, ``undecodable``, ``truncated``,
-    ``unknown_message``, ``bad_signature``, ``replayed``, ``stale_timestamp``; the vehicle's:
-    ``unsupported_message``, ``other_target``, ``unsupported_type_mask``, ``non_finite``,
-    ``unsupported_command``).
+    ``unknown_message``, ``bad_signature``, ``replayed``, ``stale_timestamp``, ``frame_cap``;
+    the vehicle's: ``unsupported_message``, ``other_target``, ``unsupported_type_mask``,
+    ``non_finite``, ``unsupported_command``; and ``wakeup_cap``, a datagram dropped unread).
+    ``frames_read``: the frames the reader read (accepted or not); ``datagrams_cut``: the
+    datagrams cut short at the cap on frames, the rest skipped unread (whatever was acted on).
     """
 
     datagrams: int = 0
     datagrams_rejected: int = 0
     messages_accepted: int = 0
+    frames_read: int = 0
+    datagrams_cut: int = 0
     rejected: dict[str, int] = field(default_factory=dict)
 
-    def record(self, accepted_messages: int, first_reason: str | None) -> None:
-        """Account for one datagram."""
+    def record(self, accepted_messages: int, first_reason: str | None, frames: int = 0,
+               cut: bool = False) -> None:
+        """Account for one datagram (``frames`` read from it, ``cut`` short at the cap)."""
         self.datagrams += 1
         self.messages_accepted += accepted_messages
+        self.frames_read += frames
+        self.datagrams_cut += cut
         if accepted_messages == 0:
             self.datagrams_rejected += 1
             reason = first_reason or "empty"
@@ -231,7 +273,8 @@ class InputCounts:
 
     def as_dict(self) -> dict[str, object]:
         return {"datagrams": self.datagrams, "datagrams_rejected": self.datagrams_rejected,
-                "messages_accepted": self.messages_accepted,
+                "messages_accepted": self.messages_accepted, "frames_read": self.frames_read,
+                "datagrams_cut": self.datagrams_cut,
                 "rejected": dict(sorted(self.rejected.items()))}
 
 
@@ -255,8 +298,10 @@ class VehicleLink:
         if signing_key is not None:
             enable_signing(self.mav, signing_key, unix_time(0.0))
         #: Reads every datagram for the life of the link: from any ground station, signed ones
-        #: only (and none replayed) with a key.
+        #: only (and none replayed) with a key. A serial radio's chunks are read whole (its
+        #: rate bounds them).
         self.reader = FrameReader(None, signing_key)
+        self._max_frames = FRAMES_PER_DATAGRAM if sock.datagram else MAX_FRAMES_PER_DATAGRAM
         rng = np.random.default_rng(faults.seed)
         self.uplink = DelayLine(faults.uplink_loss, faults.uplink_latency_s, rng,
                                 faults.outages_s + faults.uplink_outages_s)
@@ -267,32 +312,44 @@ class VehicleLink:
         self._tlog = tlog
         self._unix_time = unix_time
 
-    def poll(self, t: float, handler: Handler, max_datagrams: int = 64,
+    def poll(self, t: float, handler: Handler, max_datagrams: int = READ_PER_POLL,
              read: bool = True) -> int:
-        """Read waiting datagrams into the uplink (offered at their arrival time on the vehicle
-        clock, or at ``t`` if unstamped; not if ``read`` is False), then decode and handle those
-        due at ``t``. Returns the number of datagrams handled."""
+        """Read up to ``max_datagrams`` waiting datagrams into the uplink (offered at their
+        arrival time on the vehicle clock, or at ``t`` if unstamped; not if ``read`` is False),
+        then decode and handle those due at ``t`` until :data:`FRAMES_PER_POLL` frames are read
+        (the rest wait, the oldest beyond :data:`MAX_WAITING` dropped: module doc). Returns the
+        number of datagrams handled."""
         for data, arrival in self.sock.receive(max_datagrams) if read else ():
             stamped = arrival is not None and self._vehicle_time is not None
             self.uplink.offer(self._vehicle_time(arrival) if stamped else t, data)
         if not self.uplink.pending(t):
             return 0
-        due = self.uplink.due(t)
-        for data in due:
-            datagram = self.reader.feed(data, datagram=self.sock.datagram,
-                                        wall_s=self._unix_time(t))
-            accepted = 0
-            first = datagram.bad_reason
-            for msg in datagram.messages:
-                if self._tlog is not None:
-                    self._tlog.write(self._unix_time(t), bytes(msg.get_msgbuf()))
-                reason = handler(t, msg)
-                if reason is None:
-                    accepted += 1
-                else:
-                    first = first or reason
-            self.counts.record(accepted, first)
-        return len(due)
+        for _ in range(self.uplink.due_count(t) - MAX_WAITING):
+            self.uplink.pop()
+            self.counts.record(0, "wakeup_cap")
+        frames_left, handled = FRAMES_PER_POLL, 0
+        while frames_left > 0 and self.uplink.pending(t):
+            frames_left -= self._take(t, self.uplink.pop(), handler)
+            handled += 1
+        return handled
+
+    def _take(self, t: float, data: bytes, handler: Handler) -> int:
+        """Decode and handle one datagram (or radio chunk); returns the frames read (at least
+        1)."""
+        got = self.reader.feed(data, datagram=self.sock.datagram, wall_s=self._unix_time(t),
+                               max_frames=self._max_frames)
+        accepted = 0
+        first = got.bad_reason
+        for msg in got.messages:
+            if self._tlog is not None:
+                self._tlog.write(self._unix_time(t), bytes(msg.get_msgbuf()))
+            reason = handler(t, msg)
+            if reason is None:
+                accepted += 1
+            else:
+                first = first or reason
+        self.counts.record(accepted, first, got.frames, got.cut)
+        return max(got.frames, 1)
 
     def send(self, t: float, msg: mavlink.MAVLink_message) -> None:
         """Encode ``msg`` as MAVLink 2 from this vehicle, log it, and queue it on the downlink."""

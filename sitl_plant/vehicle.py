@@ -122,7 +122,7 @@ class SitlVehicle:
         # What arrived by t (read late if need be); in lockstep over UDP only the uplink's
         # delayed ones (the station writes when ticked, read in on_input; a radio's come out
         # of it at any step).
-        self.link.poll(t, self._handle, max_datagrams=8, read=self._read_each_step)
+        self.link.poll(t, self._handle, read=self._read_each_step)
         on_floor = physics.on_floor()  # the throttle (a thrust-map lookup) matters only there
         self.px4.update(t, on_floor, physics.throttle if on_floor else 1.0)
         self.idle.ran(on_floor)
@@ -156,7 +156,7 @@ class SitlVehicle:
         station's answer to a step drives the step that follows it (the command is chosen
         again), as in PX4's lockstep and as input arriving by a step's time does in real time."""
         t = self.loop.now()
-        handled = self.link.poll(t, self._handle, max_datagrams=8)  # a few at a time
+        handled = self.link.poll(t, self._handle)  # bounded (sitl_plant.mavlink_io)
         self.link.flush(t)
         self.ports.mocap_sock.receive(64)  # udpin mocap: learn the peer; its input is not used
         if handled:

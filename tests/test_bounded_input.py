@@ -1,8 +1,9 @@
-"""Bounded work per datagram: a 64 kB datagram holds thousands of frames (3,119 HEARTBEATs),
-and a local process can send many. The ground station's link port (a readable callback) reads a
-datagram up to a cap on frames and skips the rest unread (``frame_cap``), reads a bounded number
-of frames per wake-up, and drains what a flood leaves waiting, dropping it unread and counted
-(``wakeup_cap``).
+"""Bounded work per datagram, both sides: a 64 kB datagram holds thousands of frames (3,119
+HEARTBEATs, 1,250 ATT_POS_MOCAP), and a local process can send many. Each end reads a datagram
+up to a cap on frames and skips the rest unread (``frame_cap``), reads a bounded number of
+frames per wake-up, and drains what a flood leaves waiting, dropping it unread and counted
+(``wakeup_cap``): the ground station's link port (a readable callback), the SITL vehicle's link
+(a physics step, or input between steps), and, through the frame reader, the mocap port.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from types import SimpleNamespace
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.config import LinkFaultConfig
 from gcs_hybrid.mavlink.frames import MAX_FRAMES_PER_DATAGRAM, FrameReader
 from gcs_hybrid.mavlink.inbox import Inbox
 from gcs_hybrid.mavlink.stats import LinkStats
@@ -22,7 +24,14 @@ from gcs_hybrid.mavlink.transport import (
     StreamPort,
     UdpinPort,
 )
-from tests.fuzz import pack, packed
+from sitl_plant.mavlink_io import (
+    FRAMES_PER_DATAGRAM,
+    FRAMES_PER_POLL,
+    MAX_WAITING,
+    READ_PER_POLL,
+    VehicleLink,
+)
+from tests.fuzz import heartbeat_flood, pack, packed
 
 VEHICLE = ("127.0.0.1", 14550)  #: the vehicle's address, as the station's port sees it
 OTHER = ("127.0.0.1", 40000)
@@ -97,3 +106,74 @@ def test_a_stream_read_is_decoded_up_to_the_callbacks_frames() -> None:
     port.on_readable()
     assert stats.received["HEARTBEAT"] == MAX_FRAMES_PER_CALLBACK
     assert stats.rejected == {"frame_cap": 1}
+
+
+# -- the vehicle's link -------------------------------------------------------------------------
+
+class _VehicleSocket:
+    """The vehicle's UDP socket holding ``datagrams``, unstamped (read at the poll's time)."""
+
+    datagram = True
+
+    def __init__(self, datagrams: list[bytes]) -> None:
+        self.waiting = collections.deque(datagrams)
+        self.read = 0
+
+    def receive(self, max_datagrams: int) -> list[tuple[bytes, float | None]]:
+        out = []
+        while self.waiting and len(out) < max_datagrams:
+            out.append((self.waiting.popleft(), None))
+        self.read += len(out)
+        return out
+
+    def send(self, data: bytes) -> None:
+        pass
+
+
+def _vehicle_link(datagrams: list[bytes]) -> tuple[VehicleLink, _VehicleSocket]:
+    sock = _VehicleSocket(datagrams)
+    return VehicleLink(sock, 1, LinkFaultConfig(), None, lambda t: 1.7e9 + t), sock
+
+
+def test_a_vehicle_poll_reads_a_64_kB_datagram_up_to_its_cap() -> None:
+    n = 40
+    link, sock = _vehicle_link([heartbeat_flood()] * n)
+    handled: list[mavlink.MAVLink_message] = []
+    assert link.poll(0.0, lambda t, m: handled.append(m)) == 1
+    assert sock.read == READ_PER_POLL
+    assert len(handled) == FRAMES_PER_DATAGRAM and link.counts.datagrams_cut == 1
+    for k in range(1, n):  # one datagram a poll, each cut: none waits long, none is dropped
+        assert link.poll(k * 1e-3, lambda t, m: handled.append(m)) == 1
+    assert sock.read == n and link.poll(1.0, lambda t, m: handled.append(m)) == 0
+    assert link.counts.as_dict() == {
+        "datagrams": n, "datagrams_rejected": 0, "messages_accepted": n * FRAMES_PER_DATAGRAM,
+        "frames_read": n * FRAMES_PER_DATAGRAM, "datagrams_cut": n, "rejected": {}}
+
+
+def test_a_flood_at_the_vehicle_is_drained_its_oldest_dropped_and_the_ping_behind_it_answered():
+    flood = pack(mavlink.MAVLink_param_request_list_message(1, 1), 255, 190)  # not taken
+    ping = pack(mavlink.MAVLink_ping_message(7, 0, 0, 0), 255, 190)
+    n = 1000
+    link, sock = _vehicle_link([flood] * n + [ping])
+    answered_at = None
+    for k in range(n):
+        t = k * 1e-3
+        per_poll: list[str] = []
+
+        def handler(_t: float, msg: mavlink.MAVLink_message, got=per_poll) -> str | None:
+            got.append(msg.get_type())
+            return None if msg.get_type() == "PING" else "unsupported_message"
+
+        link.poll(t, handler)
+        # The work of a poll: FRAMES_PER_POLL frames and the rest of the datagram it ends.
+        assert len(per_poll) <= FRAMES_PER_POLL + FRAMES_PER_DATAGRAM - 1
+        assert link.uplink.due_count(t) <= MAX_WAITING
+        if "PING" in per_poll:
+            answered_at = k
+            break
+    # Read as fast as the socket is drained, then behind what is left waiting at most.
+    assert answered_at is not None
+    assert answered_at <= math.ceil((n + 1) / READ_PER_POLL) + MAX_WAITING // FRAMES_PER_POLL
+    counts = link.counts
+    assert counts.rejected["wakeup_cap"] == counts.datagrams - counts.frames_read > 0
+    assert counts.messages_accepted == 1 and counts.datagrams == n + 1

@@ -465,10 +465,12 @@ def test_every_datagram_is_accounted_for_once() -> None:
     assert decode_datagram(good[:5]).bad_reason == "truncated"
     assert decode_datagram(b"\x00\x01\x02").bad_reason == "bad_bytes"
     counts = InputCounts()
-    counts.record(1, None)
-    counts.record(0, "bad_crc")
-    counts.record(0, "bad_crc")
-    assert counts.as_dict() == {"datagrams": 3, "datagrams_rejected": 2, "messages_accepted": 1,
+    counts.record(1, None, frames=1)
+    counts.record(0, "bad_crc", frames=1)
+    counts.record(0, "bad_crc", frames=3)
+    counts.record(2, "frame_cap", frames=8, cut=True)  # acted on: not rejected, but cut
+    assert counts.as_dict() == {"datagrams": 4, "datagrams_rejected": 2, "messages_accepted": 3,
+                                "frames_read": 13, "datagrams_cut": 1,
                                 "rejected": {"bad_crc": 2}}
 
 
