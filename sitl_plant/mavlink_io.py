@@ -81,15 +81,15 @@ def _enable_arrival_stamps(sock: socket.socket) -> bool:
     return True
 
 
-def _arrival(ancdata: list[tuple[int, int, bytes]]) -> float | None:
+def _arrival(ancdata: list[tuple[int, int, bytes]], now: float, offset: float) -> float | None:
     """The arrival time [s, the host's monotonic clock] from a datagram's ancillary data, if
-    stamped."""
+    stamped. The stamp is on CLOCK_REALTIME: converted with ``offset`` (realtime - monotonic
+    [s]), never later than ``now`` [s, monotonic] (should the real-time clock have been
+    stepped)."""
     for level, kind, data in ancdata:
         if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
             sec, nsec = _TIMESPEC.unpack_from(data)
-            # The stamp is on CLOCK_REALTIME: converted with the clocks' offset, never later than
-            # now (should the real-time clock have been stepped).
-            return min(wall.monotonic(), sec + 1e-9 * nsec - wall.realtime_minus_monotonic())
+            return min(now, sec + 1e-9 * nsec - offset)
     return None
 
 
@@ -144,7 +144,7 @@ class UdpSocket:
         [s, the host's monotonic clock] or None where the OS does not stamp it."""
         if not self._readable.poll(0):  # nothing waiting (an error would be POLLERR)
             return []
-        out = []
+        read = []
         for _ in range(max_datagrams):
             try:
                 data, ancdata, _, addr = self.sock.recvmsg(_MAX_DATAGRAM, self._ancbuf)
@@ -156,8 +156,13 @@ class UdpSocket:
                 self.peer = addr
             if addr == self.peer:
                 self.bytes_received += len(data)
-            out.append((data, _arrival(ancdata)))
-        return out
+            read.append((data, ancdata))
+        if not self.arrival_stamps:
+            return [(data, None) for data, _ in read]
+        # The clocks read once a call, after the reads (per datagram, they were two thirds of
+        # its cost).
+        now, offset = wall.monotonic(), wall.realtime_minus_monotonic()
+        return [(data, _arrival(ancdata, now, offset)) for data, ancdata in read]
 
     def send(self, data: bytes) -> None:
         """Send one datagram; a peer that is not (yet) listening is counted, not fatal."""

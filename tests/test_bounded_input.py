@@ -14,7 +14,9 @@ from types import SimpleNamespace
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import wall
 from gcs_hybrid.config import LinkFaultConfig
+from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import MAX_FRAMES_PER_DATAGRAM, FrameReader
 from gcs_hybrid.mavlink.inbox import Inbox
 from gcs_hybrid.mavlink.stats import LinkStats
@@ -29,6 +31,7 @@ from sitl_plant.mavlink_io import (
     FRAMES_PER_POLL,
     MAX_WAITING,
     READ_PER_POLL,
+    UdpSocket,
     VehicleLink,
 )
 from tests.fuzz import heartbeat_flood, pack, packed
@@ -133,6 +136,30 @@ class _VehicleSocket:
 def _vehicle_link(datagrams: list[bytes]) -> tuple[VehicleLink, _VehicleSocket]:
     sock = _VehicleSocket(datagrams)
     return VehicleLink(sock, 1, LinkFaultConfig(), None, lambda t: 1.7e9 + t), sock
+
+
+def test_a_vehicle_read_of_many_datagrams_reads_the_clocks_once(monkeypatch) -> None:
+    offsets = [0]
+    realtime_minus_monotonic = wall.realtime_minus_monotonic
+
+    def counted() -> float:
+        offsets[0] += 1
+        return realtime_minus_monotonic()
+
+    sock = UdpSocket(Endpoint(Kind.UDPIN, "127.0.0.1", 0))
+    sender = UdpSocket(Endpoint(Kind.UDPOUT, *sock.local_address), arrival_stamps=False)
+    monkeypatch.setattr(wall, "realtime_minus_monotonic", counted)
+    try:
+        for _ in range(READ_PER_POLL):
+            sender.send(_heartbeat())
+        got = sock.receive(READ_PER_POLL)
+    finally:
+        sock.close()
+        sender.close()
+    assert len(got) == READ_PER_POLL and offsets[0] == int(sock.arrival_stamps)
+    if sock.arrival_stamps:  # Linux: each stamped, in the order they arrived
+        stamps = [arrival for _, arrival in got]
+        assert None not in stamps and stamps == sorted(stamps)
 
 
 def test_a_vehicle_poll_reads_a_64_kB_datagram_up_to_its_cap() -> None:
