@@ -4,18 +4,30 @@ up to a cap on frames and skips the rest unread (``frame_cap``), reads a bounded
 frames per wake-up, and drains what a flood leaves waiting, dropping it unread and counted
 (``wakeup_cap``): the ground station's link port (a readable callback), the SITL vehicle's link
 (a physics step, or input between steps), and, through the frame reader, the mocap port.
+
+In the SITL flight (simulated time, so the physics is never late by construction) the floods
+are a fault of the vehicle's, ``plant.inject_file``: three 64 kB mocap datagrams at the ground
+station's mocap port and twenty 64 kB HEARTBEAT datagrams into the vehicle's input, mid-circle.
+The flight is the same as without them, and what each end read of them is the cap. (The
+vehicle's physics deadlines under such floods in real time: ``bench/bench_fuzz.py``.)
 """
 
 from __future__ import annotations
 
 import collections
+import io
+import json
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
+import numpy as np
+import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.clock import wall
-from gcs_hybrid.config import LinkFaultConfig
+from gcs_hybrid.config import LinkFaultConfig, load_config
+from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import MAX_FRAMES_PER_DATAGRAM, FrameReader
 from gcs_hybrid.mavlink.inbox import Inbox
@@ -26,6 +38,7 @@ from gcs_hybrid.mavlink.transport import (
     StreamPort,
     UdpinPort,
 )
+from gcs_hybrid.runlog.schema import CONTROL
 from sitl_plant.mavlink_io import (
     FRAMES_PER_DATAGRAM,
     FRAMES_PER_POLL,
@@ -34,7 +47,7 @@ from sitl_plant.mavlink_io import (
     UdpSocket,
     VehicleLink,
 )
-from tests.fuzz import heartbeat_flood, pack, packed
+from tests.fuzz import heartbeat_flood, mocap_flood, pack, packed, write_injection
 
 VEHICLE = ("127.0.0.1", 14550)  #: the vehicle's address, as the station's port sees it
 OTHER = ("127.0.0.1", 40000)
@@ -204,3 +217,68 @@ def test_a_flood_at_the_vehicle_is_drained_its_oldest_dropped_and_the_ping_behin
     counts = link.counts
     assert counts.rejected["wakeup_cap"] == counts.datagrams - counts.frames_read > 0
     assert counts.messages_accepted == 1 and counts.datagrams == n + 1
+
+
+# -- the SITL flight ----------------------------------------------------------------------------
+
+SCENARIO = "config/scenarios/sitl_paper.yaml"
+#: Vehicle time [s] the floods begin at: on the circle, in the window the tracking is judged on
+#: (10 s after the takeoff's blend, which ends at 9 s).
+FLOOD_AT_S = 19.2
+N_MOCAP, N_VEHICLE = 3, 20
+
+
+def _fly(tmp_path: Path, name: str, floods: dict[str, list[bytes]]) -> tuple[dict, dict, Path]:
+    """The paper's flight in simulated time with ``floods`` injected over 0.2 s from FLOOD_AT_S;
+    its summary, the vehicle's counts and the run directory."""
+    inject = tmp_path / f"{name}.jsonl"
+    write_injection(inject, floods, FLOOD_AT_S, 0.2)
+    cfg = load_config(SCENARIO, {"flight.duration_s": 12.0, "flight.status_hz": 0.5,
+                                 "trajectory.landing_s": 2.5, "plant.inject_file": str(inject)})
+    run = tmp_path / name
+    summary = run_sitl(cfg, run, io.StringIO())
+    return summary, json.loads((run / "plant" / "counts.json").read_text()), run
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory) -> tuple[tuple[dict, dict, Path], tuple[dict, dict, Path]]:
+    """The flight flooded and the same flight without the floods."""
+    tmp = tmp_path_factory.mktemp("bounded")
+    flooded = _fly(tmp, "flooded", {"mocap": [mocap_flood()] * N_MOCAP,
+                                    "vehicle": [heartbeat_flood()] * N_VEHICLE})
+    return flooded, _fly(tmp, "clean", {})
+
+
+def _positions(run: Path) -> np.ndarray:
+    table = np.genfromtxt((run / "control.csv").read_text().splitlines()[1:], delimiter=",")
+    return CONTROL.quantity(table, "p")
+
+
+def test_the_floods_change_nothing_of_the_flight(flights) -> None:
+    (s, counts, run), (clean, _, clean_run) = flights
+    assert counts["injected"] == {"link": 0, "mocap": N_MOCAP, "vehicle": N_VEHICLE}
+    assert s["ending"]["exit_status"] == 0 and s["converged"] and s["failsafes"] == []
+    assert s["mocap_rate_hz"] == clean["mocap_rate_hz"]  # no genuine frame lost
+    flooded_p, clean_p = _positions(run), _positions(clean_run)
+    assert flooded_p.shape == clean_p.shape
+    assert np.max(np.abs(flooded_p - clean_p)) <= 1e-3  # [m]: the tracking error is ~3 mm
+    assert s["rms_err_after_10s_m"] <= 0.01
+
+
+def test_the_mocap_port_reads_each_64_kB_datagram_up_to_its_cap(flights) -> None:
+    (s, _, _), (clean, _, _) = flights
+    extra = collections.Counter(s["mocap_rejected"]) - collections.Counter(clean["mocap_rejected"])
+    # Of 3,750 stale frames, the cap's are read (and judged stale by the gate), the rest skipped.
+    assert extra == {"frame_cap": N_MOCAP, "stamp_stale": N_MOCAP * MAX_FRAMES_PER_DATAGRAM}
+
+
+def test_the_vehicle_reads_each_64_kB_datagram_up_to_its_cap(flights) -> None:
+    (_, counts, _), _ = flights
+    c = counts["input"]
+    # The station's datagrams hold one message each, all taken; of the floods' 62,380
+    # HEARTBEATs, the cap's.
+    assert c["datagrams_rejected"] == 0
+    assert c["messages_accepted"] - (c["datagrams"] - N_VEHICLE) \
+        == N_VEHICLE * FRAMES_PER_DATAGRAM
+    assert c["datagrams_cut"] == N_VEHICLE
+    assert c["frames_read"] == c["messages_accepted"]
