@@ -342,13 +342,26 @@ def _events(path: Path) -> list[dict]:
     return [json.loads(line) for line in text[:text.rfind("\n") + 1].splitlines()]
 
 
+def _with_floods(rng: np.random.Generator, datagrams: list[bytes], flood: bytes,
+                 n: int) -> list[bytes]:
+    """``datagrams`` with ``n`` copies of ``flood`` among them, at random places."""
+    out = list(datagrams)
+    for at in sorted(rng.integers(0, len(out) + 1, n), reverse=True):
+        out.insert(int(at), flood)
+    return out
+
+
 def fly_fuzzed(cfg: Config, run: Path, n_frames: int, spread_s: float, seed: int = 7,
-               timeout_s: float = 120.0) -> FuzzedFlight:
+               timeout_s: float = 120.0, floods: int = 0) -> FuzzedFlight:
     """Fly ``cfg`` with ``gcs-hybrid fly`` against ``sitl-plant`` through a :class:`FuzzRelay`
-    that sends ``n_frames`` bad datagrams to each port over ``spread_s`` from the takeoff.
-    The ground station's run directory is ``run/gcs``, the vehicle's ``run/plant``."""
+    that sends ``n_frames`` bad datagrams to each port over ``spread_s`` from the takeoff, and
+    among them ``floods`` 64 kB datagrams to the vehicle (:func:`heartbeat_flood`) and to the
+    mocap port (:func:`mocap_flood`). The ground station's run directory is ``run/gcs``, the
+    vehicle's ``run/plant``."""
     rng = np.random.default_rng(seed)
-    fuzz = (bad_telemetry(rng, n_frames), bad_datagrams(rng, n_frames), bad_mocap(rng, n_frames))
+    fuzz = (bad_telemetry(rng, n_frames),
+            _with_floods(rng, bad_datagrams(rng, n_frames), heartbeat_flood(), floods),
+            _with_floods(rng, bad_mocap(rng, n_frames), mocap_flood(), floods))
     link_port, mocap_port = free_udp_port(), free_udp_port()
     cfg = cfg.replace({"link.url": f"udpin:{LOOPBACK}:{link_port}",
                        "mocap_input.url": f"udpin:{LOOPBACK}:{mocap_port}"})
