@@ -63,7 +63,7 @@ from gcs_hybrid.mavlink.commands import Commander  # noqa: E402
 from gcs_hybrid.mavlink.setpoints import normalise_thrust, rate_setpoint, thrust_newtons  # noqa: E402
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key  # noqa: E402
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry  # noqa: E402
-from gcs_hybrid.mocap.mavlink_source import PoseFrame  # noqa: E402
+from gcs_hybrid.mocap.pipeline import PoseFrame  # noqa: E402
 from gcs_hybrid.reference.trajectory import Hover  # noqa: E402
 from gcs_hybrid.runlog.flight_log import FlightLog  # noqa: E402
 from gcs_hybrid.runlog.schema import CONTROL  # noqa: E402

@@ -9,7 +9,7 @@ import pytest
 
 from gcs_hybrid.config import MocapInputConfig
 from gcs_hybrid.mocap.gate import Candidate, GateParams, GateState, gate
-from gcs_hybrid.mocap.mavlink_source import PoseFrame, PosePipeline
+from gcs_hybrid.mocap.pipeline import PoseFrame, PosePipeline
 
 PARAMS = GateParams(max_speed_m_s=10.0, noise_floor_m=0.05, reanchor_after_s=0.5)
 Q = np.array([1.0, 0.0, 0.0, 0.0])

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs_hybrid.config import MocapInputConfig
-from gcs_hybrid.mocap.mavlink_source import MocapSourceError
+from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mocap.motioncapture_source import MotionCaptureSource
 from gcs_hybrid.rotations import quat_from_axis_angle, quat_to_matrix, rot_z
 

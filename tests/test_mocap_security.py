@@ -17,13 +17,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock.arrival import Arrivals, Datagram
 from gcs_hybrid.config import ConfigError, MocapInputConfig, config_from_dict, load_config
 from gcs_hybrid.estimation.kalman import kf_init, kf_update, prediction_gate
 from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.flight import Flight
 from gcs_hybrid.flight.phases import Phase
 from gcs_hybrid.mavlink.vehicle_state import VehicleState
-from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapStats, PoseFrame
+from gcs_hybrid.mocap.mavlink_poses import MavlinkPoses
+from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource
+from gcs_hybrid.mocap.pipeline import MocapStats, PoseFrame
 from tests.test_mocap_source import WAIT_S, FakeClock, take, until
 
 Q = [1.0, 0.0, 0.0, 0.0]
@@ -172,10 +175,9 @@ def test_of_genuine_and_forged_frames_exactly_the_genuine_ones_are_accepted(seed
     at the body), stamped 0.1 s to 10^4 s ahead or 0.3 s to 10^2 s behind, 5 ms later but moved
     0.5 m to 10^4 m, or a replay of frame k. Such frames can pass only if their stamp lies within
     stamp_tolerance_s ahead of their receive time AND their position within the allowed jump (see
-    pose_filter's docstring): none of these does. The datagrams are handed to the source's socket
-    callback directly, each with its own receive time and sender address."""
+    pose_filter's docstring): none of these does. The datagrams are handed to the source's
+    decoding directly, each at a wake-up of its own, with its receive time and sender address."""
     rng = np.random.default_rng(seed)
-    clock = FakeClock(50.0)
     velocity = rng.uniform(-1.0, 1.0, 3) * math.sqrt(3.0)
     stamps = 100.0 + 0.01 * np.arange(n)
     positions = (rng.uniform(-2, 2, 3) + (stamps - stamps[0])[:, None] * velocity
@@ -203,19 +205,14 @@ def test_of_genuine_and_forged_frames_exactly_the_genuine_ones_are_accepted(seed
             return mocap_bytes(mav[1], stamp, p + step), here
         return replay, here
 
-    async def main() -> tuple[list[PoseFrame], MocapStats]:
-        nonlocal replay
-        async with MavlinkMocapSource(mocap_cfg(), to_local, clock) as source:
-            for k in range(n):
-                clock.t = receive[k]
-                replay = mocap_bytes(mav[1], stamps[k], positions[k])
-                source._on_datagram(replay, here)
-                for kind, size in after.get(k, []):
-                    source._on_datagram(*forgery(k, kind, size))
-            return await take(source, source.stats.accepted), source.stats
-
-    replay = b""
-    frames, stats = asyncio.run(main())
+    poses = MavlinkPoses(mocap_cfg(), 1, to_local)
+    frames: list[PoseFrame] = []
+    for k in range(n):
+        replay = mocap_bytes(mav[1], stamps[k], positions[k])
+        for data, addr in [(replay, here), *(forgery(k, kind, size)
+                                             for kind, size in after.get(k, []))]:
+            frames += poses.read([Datagram(data, addr, None)], Arrivals(receive[k]))
+    stats = poses.pipeline.stats(receive[-1])
     n_forged = sum(len(v) for v in after.values())
     assert (stats.received, stats.accepted) == (n + n_forged, n), stats.rejected
     np.testing.assert_allclose([f.position for f in frames], positions, atol=1e-5)

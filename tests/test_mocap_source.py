@@ -1,19 +1,28 @@
-"""MavlinkMocapSource over real UDP sockets on 127.0.0.1, with a pymavlink sender."""
+"""MavlinkMocapSource over real UDP sockets on 127.0.0.1, with a pymavlink sender; and its
+decoding of one wake-up's datagrams (MavlinkPoses), with given arrival times."""
 
 from __future__ import annotations
 
 import asyncio
 import math
 import socket
+import sys
+import time
 from collections.abc import Awaitable, Callable
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.clock import wall_clock
+from gcs_hybrid.clock.arrival import Arrivals, Datagram
+from gcs_hybrid.clock.queued import datagram_bytes
 from gcs_hybrid.config import ConfigError, MocapInputConfig
+from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mocap.frames import frame_conversion
-from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource, MocapSourceError, PoseFrame
+from gcs_hybrid.mocap.mavlink_poses import DATAGRAMS_PER_WAKEUP, MavlinkPoses
+from gcs_hybrid.mocap.mavlink_source import MavlinkMocapSource
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.rotations import euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
 
 R_NED = euler_zyx_to_matrix(0.7, -0.2, 0.3)
@@ -106,8 +115,9 @@ def test_good_frames_mavlink2_and_1_both_messages() -> None:
         tx.mocap(1_000_000)
         tx.odometry(1_010_000)
         tx.mocap(1_020_000, v1=True)
+        frames = await take(source, 3)
         tx.odometry(1_030_000, frame=mavlink.MAV_FRAME_LOCAL_FRD)
-        frames = await take(source, 4)
+        frames += await take(source, 1)
         for f in frames:
             assert_pose(f)
             assert f.t_receive == 50.0
@@ -136,21 +146,25 @@ def test_bad_frames_counted_by_reason_and_good_ones_still_yielded() -> None:
     clock = FakeClock(50.0)
 
     async def body(source: MavlinkMocapSource, tx: Sender) -> None:
-        tx.mocap(1_000_000)                                       # good
-        tx.mocap(1_010_000, p=(math.nan, 0.0, 0.0))               # non_finite
-        tx.mocap(1_020_000, q=(0.9, 0.0, 0.0, 0.0))               # non_unit_quaternion
-        tx.mocap(1_000_000)                                       # repeated_timestamp
-        tx.mocap(990_000)                                         # backwards_timestamp
-        tx.mocap(1_030_000, p=P_NED + [10.0, 0.0, 0.0])           # position_jump
-        tx.odometry(1_040_000, frame=mavlink.MAV_FRAME_LOCAL_FLU) # odometry_frame
-        tx.odometry(1_040_000, child=mavlink.MAV_FRAME_BODY_NED)  # odometry_frame
-        tx.odometry(1_040_000, quality=-1)                        # odometry_failed
-        tx.raw(b"\x00garbage\xff\xfe not mavlink at all" * 3)     # bad_bytes
         good = bytes(tx.mav.att_pos_mocap_encode(1, list(Q_NED), 0, 0, 0).pack(tx.mav))
-        tx.raw(good[:-3] + bytes([good[-3] ^ 0xFF]) + good[-2:])  # bad_crc
-        tx.raw(good[:12])                                         # truncated
-        tx.send(tx.mav.heartbeat_encode(18, 8, 0, 0, 0))          # other_message
-        await until(lambda: source.stats.received == 13)
+        sends = [
+            lambda: tx.mocap(1_000_000),                                       # good
+            lambda: tx.mocap(1_010_000, p=(math.nan, 0.0, 0.0)),               # non_finite
+            lambda: tx.mocap(1_020_000, q=(0.9, 0.0, 0.0, 0.0)),               # non_unit_quaternion
+            lambda: tx.mocap(1_000_000),                                       # repeated_timestamp
+            lambda: tx.mocap(990_000),                                         # backwards_timestamp
+            lambda: tx.mocap(1_030_000, p=P_NED + [10.0, 0.0, 0.0]),           # position_jump
+            lambda: tx.odometry(1_040_000, frame=mavlink.MAV_FRAME_LOCAL_FLU), # odometry_frame
+            lambda: tx.odometry(1_040_000, child=mavlink.MAV_FRAME_BODY_NED),  # odometry_frame
+            lambda: tx.odometry(1_040_000, quality=-1),                        # odometry_failed
+            lambda: tx.raw(b"\x00garbage\xff\xfe not mavlink at all" * 3),     # bad_bytes
+            lambda: tx.raw(good[:-3] + bytes([good[-3] ^ 0xFF]) + good[-2:]),  # bad_crc
+            lambda: tx.raw(good[:12]),                                         # truncated
+            lambda: tx.send(tx.mav.heartbeat_encode(18, 8, 0, 0, 0)),          # other_message
+        ]
+        for n, send in enumerate(sends, 1):  # one at a time: each is read, none dropped
+            send()
+            await until(lambda n=n: source.stats.received == n)
         clock.t = 50.05
         tx.mocap(1_050_000, p=P_NED + [0.3, 0.0, 0.0])            # good: 0.3 m in 50 ms
         frames = await take(source, 2)
@@ -269,3 +283,68 @@ def test_close_ends_iteration_and_bind_errors_are_clear() -> None:
 def test_url_must_be_udpin() -> None:
     with pytest.raises(ConfigError, match=r"^mocap_input\.url: expected 'udpin:HOST:PORT'"):
         MavlinkMocapSource(cfg(url="udpout:127.0.0.1:14550"))
+
+
+# -- arrivals and backlogs (issue 19) ---------------------------------------------------------
+@pytest.mark.skipif(sys.platform != "linux", reason="the kernel's arrival stamps: Linux")
+def test_a_frame_read_late_is_received_when_it_arrived() -> None:
+    """The loop busy for 0.3 s after the datagrams came: each frame's receive time is its
+    datagram's arrival (the kernel's stamp), not the moment the loop read it."""
+    clock = wall_clock()
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        sent_from = clock()
+        for k in range(3):
+            tx.mocap(1_000_000 + 10_000 * k)
+        sent_by = clock()
+        time.sleep(0.3)  # the loop does not run: a stall of the ground station
+        read_from = clock()
+        frames = await take(source, 3)
+        for f in frames:
+            assert sent_from <= f.t_receive <= sent_by + 0.005 < read_from - 0.29
+
+    t0 = clock()  # the stamps 1.0 s, 1.01 s, 1.02 s map to 20 ms before now on
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t - 1.02 + t0, clock=clock)
+
+
+def test_all_datagrams_waiting_are_read_at_one_wake_up_and_cut_to_the_newest() -> None:
+    """Ten datagrams waiting when the loop wakes: all ten are read then, the newest
+    DATAGRAMS_PER_WAKEUP decoded and yielded in order, the older ones counted as ``backlog``
+    (dropped undecoded), not left to be read one a loop iteration behind the fresh ones."""
+    clock = FakeClock(50.0)
+
+    async def body(source: MavlinkMocapSource, tx: Sender) -> None:
+        for k in range(10):
+            tx.mocap(1_000_000 + 10_000 * k)
+        waited = 0
+        while datagram_bytes(source._sock, 10 * 48) < 10 * 48 and waited < 1000:  # in the kernel
+            time.sleep(0.001)
+            waited += 1
+        await until(lambda: source.stats.received == 10)
+        s = source.stats
+        assert (s.accepted, s.rejected) == (DATAGRAMS_PER_WAKEUP,
+                                            {"backlog": 10 - DATAGRAMS_PER_WAKEUP})
+        frames = await take(source, DATAGRAMS_PER_WAKEUP)
+        assert [f.stamp for f in frames] == pytest.approx(
+            [1.0 + 0.01 * k for k in range(10 - DATAGRAMS_PER_WAKEUP, 10)])
+
+    run_with_source(cfg(), body, vehicle_to_local=lambda t: t + 48.9, clock=clock)
+
+
+def test_poses_are_received_at_their_datagrams_arrival_on_the_clock() -> None:
+    """The kernel stamps arrivals on the host's real time: each is put on the flight's clock
+    by the clocks' offset at the wake-up (never later than the wake-up itself); a datagram
+    without a stamp arrived when it was read."""
+    offset = 1.7e9
+    poses = MavlinkPoses(cfg(), 1, lambda t: t + 48.9)
+    tx = mavlink.MAVLink(None, srcSystem=1, srcComponent=197)
+
+    def datagram(k: int, stamp: float | None) -> Datagram:
+        msg = tx.att_pos_mocap_encode(1_000_000 + 10_000 * k, list(Q_NED), *P_NED)
+        return Datagram(bytes(msg.pack(tx)), ("127.0.0.1", 5000), stamp)
+
+    frames = poses.read([datagram(0, offset + 49.92), datagram(1, offset + 49.93),
+                         datagram(2, offset + 50.2)], Arrivals(50.0, offset))
+    frames += poses.read([datagram(3, None)], Arrivals(50.01, offset))
+    assert [f.t_receive for f in frames] == pytest.approx([49.92, 49.93, 50.0, 50.01])
+    assert [f.t_capture for f in frames] == pytest.approx([49.9, 49.91, 49.92, 49.93])

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from gcs_hybrid.config import load_config
 from gcs_hybrid.flight.flight import flight_config
 from gcs_hybrid.mocap.frames import frame_conversion
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.preflight import flight_checks, link_checks, mocap_checks, vehicle_checks
 from gcs_hybrid.preflight.evaluate import evaluate
 from gcs_hybrid.preflight.observations import (

@@ -11,6 +11,11 @@ same flight code runs on either.
 host's in a real flight, a fixed epoch plus the vehicle's time in simulated time (the same every
 run, so a simulated run's logs are the same every run).
 
+``arrivals()`` puts the kernel's arrival stamps of the datagrams read now on this clock
+(:mod:`gcs_hybrid.clock.arrival`): the host's real time less its offset from the monotonic
+clock in a real flight, now in simulated time (where a datagram arrives when the lockstep has it
+read).
+
 A flight's inputs and outputs are counted for the lockstep (``watch_input``, ``watch_output``:
 bytes read or written so far on a named channel, and where an input is read from); on the wall
 clock these do nothing.
@@ -23,6 +28,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from gcs_hybrid.clock import wall
+from gcs_hybrid.clock.arrival import Arrivals
 
 #: The Unix time of simulated time 0 [s]: 2026-01-01T00:00:00Z (any fixed value would do).
 SIM_EPOCH_UNIX_S = 1767225600.0
@@ -38,13 +44,18 @@ class ChannelWatch(Protocol):
 
 
 class Clock:
-    """Now [s] (``clock()``), waits in that time, and Unix stamps; see the module."""
+    """Now [s] (``clock()``), waits in that time, Unix stamps and arrival times; see the module.
+
+    ``realtime_offset()``: the host's real time minus ``now()`` [s], read afresh (the wall
+    clock's; None in simulated time, or where no kernel stamp can be put on ``now``'s time)."""
 
     def __init__(self, now: Callable[[], float], unix_offset_s: float,
-                 channels: ChannelWatch | None = None) -> None:
+                 channels: ChannelWatch | None = None,
+                 realtime_offset: Callable[[], float] | None = None) -> None:
         self.now = now
         self._unix_offset_s = unix_offset_s
         self._channels = channels
+        self._realtime_offset = realtime_offset
 
     @property
     def simulated(self) -> bool:
@@ -62,6 +73,11 @@ class Clock:
         """Wait ``seconds`` [s] of this clock (the running loop's time is this clock's)."""
         await asyncio.sleep(seconds)
 
+    def arrivals(self) -> Arrivals:
+        """How the datagrams read now are timed (their kernel stamps on this clock)."""
+        offset = None if self._realtime_offset is None else self._realtime_offset()
+        return Arrivals(self.now(), offset)
+
     def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
         """``count()``: the bytes read so far on channel ``name``, from the file descriptor
         ``fd`` (a UDP socket if ``datagram``, else a byte stream) (lockstep; else nothing)."""
@@ -76,7 +92,8 @@ class Clock:
 
 def wall_clock() -> Clock:
     """The host's monotonic clock (asyncio's default loop time), for real flights."""
-    return Clock(wall.monotonic, wall.realtime_minus_monotonic())
+    return Clock(wall.monotonic, wall.realtime_minus_monotonic(),
+                 realtime_offset=wall.realtime_minus_monotonic)
 
 
 def sim_clock(now: Callable[[], float], channels: ChannelWatch) -> Clock:

@@ -19,7 +19,7 @@ from gcs_hybrid.estimation.kalman import KalmanState
 from gcs_hybrid.estimation.view import controller_view
 from gcs_hybrid.flight.delay_stats import DelayStats
 from gcs_hybrid.mavlink.setpoints import RateSetpoint
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.reference.trajectory import ReferenceSample
 from gcs_hybrid.rotations import quat_from_rotation
 from gcs_hybrid.runlog.schema import CONTROL

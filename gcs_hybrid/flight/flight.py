@@ -43,7 +43,7 @@ import numpy as np
 
 from gcs_hybrid.clock import Clock, wall_clock
 from gcs_hybrid.config import Config
-from gcs_hybrid.errors import FlightError
+from gcs_hybrid.errors import FlightError, MocapSourceError
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.course import Course
@@ -59,7 +59,7 @@ from gcs_hybrid.flight.touchdown import Touchdown
 from gcs_hybrid.flight.uplink import Uplink
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
-from gcs_hybrid.mocap.mavlink_source import MocapSourceError, PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.runlog.flight_log import FlightLog
 from gcs_hybrid.runlog.schema import CONTROL
 

@@ -19,7 +19,7 @@ from gcs_hybrid.estimation.kalman import (
     prediction_gate,
 )
 from gcs_hybrid.mocap.gate import HISTORY_REASONS
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 
 #: Rejections of frames that arrived but disagreed (with their receive time, the source's
 #: history, or the prediction); all frames rejected so for mocap_timeout_s: mocap_disagreement.

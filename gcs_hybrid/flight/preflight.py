@@ -10,7 +10,7 @@ from typing import Any
 
 from gcs_hybrid.errors import LinkError, NoGoError
 from gcs_hybrid.flight.context import Connections, Context
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.preflight.evaluate import evaluate
 from gcs_hybrid.preflight.observe import Observer
 from gcs_hybrid.preflight.verdict import CheckResult, no_go, table

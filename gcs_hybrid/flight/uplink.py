@@ -10,7 +10,7 @@ from gcs_hybrid.flight.context import Context
 from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.setpoints import TYPE_MASK_RATES_THRUST, RateSetpoint, rate_setpoint
 from gcs_hybrid.mocap.forward import odometry, vision_position_estimate
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 
 
 class Uplink:

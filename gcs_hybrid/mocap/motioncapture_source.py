@@ -26,13 +26,9 @@ import numpy as np
 
 from gcs_hybrid.clock import wall
 from gcs_hybrid.config import MocapInputConfig
-from gcs_hybrid.mocap.mavlink_source import (
-    Clock,
-    MocapSourceError,
-    MocapStats,
-    PoseFrame,
-    PosePipeline,
-)
+from gcs_hybrid.errors import MocapSourceError
+from gcs_hybrid.mocap.mavlink_source import Clock
+from gcs_hybrid.mocap.pipeline import MocapStats, PoseFrame, PosePipeline
 
 
 class MotionCaptureSource:

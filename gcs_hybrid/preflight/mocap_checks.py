@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from gcs_hybrid.config import Config
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.preflight.observations import AttitudeSample, MocapSeen, Observations
 from gcs_hybrid.preflight.verdict import CheckResult, judge
 from gcs_hybrid.rotations import euler_zyx_to_matrix
@@ -33,8 +33,10 @@ MAX_LATENCY_SHARE = 0.5
 #: The largest share of the received frames that may be rejected ...
 MAX_REJECTED_SHARE = 0.05
 #: ... not counting these: a sane pose whose capture time did not advance because the clock
-#: mapping appeared or stepped back (TIMESYNC settling: over a radio, several in the first second).
-UNCOUNTED_REASONS = ("capture_time_backwards",)
+#: mapping appeared or stepped back (TIMESYNC settling: over a radio, several in the first
+#: second); a datagram the ground station dropped from its own backlog (it was behind, which the
+#: rate shows).
+UNCOUNTED_REASONS = ("capture_time_backwards", "backlog")
 #: A body that moved less than this over the window [m], turning slower than REST_RATE_RAD_S
 #: (the vehicle's gyros, when it reports them), is at rest.
 REST_SPAN_M = 0.05

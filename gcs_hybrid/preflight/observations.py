@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 
 
 @dataclass(frozen=True)

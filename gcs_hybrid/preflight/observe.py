@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.errors import LinkError
 from gcs_hybrid.flight.context import Connections, Context
-from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.preflight.observations import (
     AttitudeSample,
     HeartbeatSeen,
