@@ -307,10 +307,10 @@ def test_a_frame_read_late_is_received_when_it_arrived() -> None:
     run_with_source(cfg(), body, vehicle_to_local=lambda t: t - 1.02 + t0, clock=clock)
 
 
-def test_all_datagrams_waiting_are_read_at_one_wake_up_and_cut_to_the_newest() -> None:
-    """Ten datagrams waiting when the loop wakes: all ten are read then, the newest
-    DATAGRAMS_PER_WAKEUP decoded and yielded in order, the older ones counted as ``backlog``
-    (dropped undecoded), not left to be read one a loop iteration behind the fresh ones."""
+def test_all_datagrams_waiting_are_read_at_one_wake_up_and_a_backlog_cut_to_the_newest() -> None:
+    """Ten datagrams waiting when the loop wakes, more than DATAGRAMS_PER_WAKEUP: all ten are
+    read then, the newest decoded and yielded, the older ones counted as ``backlog`` (dropped
+    undecoded), not left to be read one a loop iteration behind the fresh ones."""
     clock = FakeClock(50.0)
 
     async def body(source: MavlinkMocapSource, tx: Sender) -> None:
@@ -322,11 +322,13 @@ def test_all_datagrams_waiting_are_read_at_one_wake_up_and_cut_to_the_newest() -
             waited += 1
         await until(lambda: source.stats.received == 10)
         s = source.stats
-        assert (s.accepted, s.rejected) == (DATAGRAMS_PER_WAKEUP,
-                                            {"backlog": 10 - DATAGRAMS_PER_WAKEUP})
-        frames = await take(source, DATAGRAMS_PER_WAKEUP)
-        assert [f.stamp for f in frames] == pytest.approx(
-            [1.0 + 0.01 * k for k in range(10 - DATAGRAMS_PER_WAKEUP, 10)])
+        assert 10 > DATAGRAMS_PER_WAKEUP and (s.accepted, s.rejected) == (1, {"backlog": 9})
+        (frame,) = await take(source, 1)
+        assert frame.stamp == pytest.approx(1.09)
+        tx.mocap(1_100_000)
+        tx.mocap(1_110_000)  # no backlog: both decoded, in order
+        frames = await take(source, 2)
+        assert [f.stamp for f in frames] == pytest.approx([1.1, 1.11])
 
     run_with_source(cfg(), body, vehicle_to_local=lambda t: t + 48.9, clock=clock)
 
@@ -343,6 +345,7 @@ def test_poses_are_received_at_their_datagrams_arrival_on_the_clock() -> None:
         msg = tx.att_pos_mocap_encode(1_000_000 + 10_000 * k, list(Q_NED), *P_NED)
         return Datagram(bytes(msg.pack(tx)), ("127.0.0.1", 5000), stamp)
 
+    assert DATAGRAMS_PER_WAKEUP >= 3  # all three decoded
     frames = poses.read([datagram(0, offset + 49.92), datagram(1, offset + 49.93),
                          datagram(2, offset + 50.2)], Arrivals(50.0, offset))
     frames += poses.read([datagram(3, None)], Arrivals(50.01, offset))

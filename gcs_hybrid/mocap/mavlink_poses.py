@@ -2,14 +2,14 @@
 arrival times are given): ATT_POS_MOCAP and ODOMETRY, MAVLink 2 or 1, through the
 :class:`~gcs_hybrid.mocap.pipeline.PosePipeline` (conversion, gate, counters).
 
-Bounded work per wake-up: of the datagrams read, at most :data:`DATAGRAMS_PER_WAKEUP` from the
-configured sender are decoded, the newest; the older ones of a deeper backlog (a ground station
-that was stalled, or is falling behind) are dropped undecoded, each counted as rejected
-(``backlog``). Those decoded are gated and yielded in the order they arrived, which is their
-capture order, and fused so. The newest are kept rather than the oldest because the flight needs
-the pose now: frames as old as a backlog, fused one by one behind it, hold the estimate that far
-behind, and a station slow enough to fall behind falls further behind the more it takes at a
-time; the few newest frames give the filter its position and velocity.
+Bounded work per wake-up: up to :data:`DATAGRAMS_PER_WAKEUP` datagrams of the configured sender
+are all decoded, gated and yielded in the order they arrived (their capture order: the flight
+fuses them so); of a deeper backlog (a ground station that was stalled, or fell behind) only the
+newest, the older ones dropped undecoded, each counted as rejected (``backlog``). The newest
+rather than the oldest because the flight needs the pose now: frames as old as a backlog, fused
+one by one behind it, hold the estimate that far behind, and a station slow enough to fall
+behind falls further behind the more it takes at a time; the newest frame, and those that follow
+it, give the filter its position and velocity at once.
 
 Each pose's receive time is its datagram's arrival (the kernel's stamp, put on the flight's
 clock by :class:`~gcs_hybrid.clock.arrival.Arrivals`), not when it was read, so a frame read late
@@ -32,11 +32,12 @@ from gcs_hybrid.mocap.pipeline import PoseFrame, PosePipeline
 #: Maps a vehicle time [s] to the ground station's clock [s]; None while no mapping is known.
 VehicleToLocal = Callable[[float], float | None]
 
-#: Datagrams of the sender decoded per wake-up, the newest (one a wake-up when the station keeps
-#: up). Measured on a station that spends 9 ms on each datagram it decodes, after a 0.1-0.45 s
-#: stall (tests/test_mocap_stall.py): taking 8 at a time, it caught up with the 100 Hz stream
-#: only 0.6 s later, its estimate up to 8 mm off meanwhile; taking 3 or fewer, at once, its
-#: estimate no worse than before the stall (4 mm).
+#: The most datagrams of the sender decoded at a wake-up (one when the station keeps up); with
+#: more waiting, the newest only. Measured on a station that spends 9 ms on each datagram it
+#: decodes, after a 0.1-0.45 s stall (tests/test_mocap_stall.py): decoding the newest 8 of a
+#: backlog, it caught up with the 100 Hz stream only 0.6 s later, its estimate up to 8 mm off
+#: meanwhile, and after a 450 ms stall its pose was 0.51 s old once it had them (a timeout);
+#: decoding the newest only, it is back at once, its estimate no worse than before the stall.
 DATAGRAMS_PER_WAKEUP = 3
 #: ODOMETRY frames accepted: the pose of a body FRD frame in a local NED or FRD frame.
 ODOMETRY_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_FRD)
@@ -81,10 +82,9 @@ class MavlinkPoses:
                 ours.append(d)
             else:
                 self.pipeline.reject("other_source")
-        excess = len(ours) - DATAGRAMS_PER_WAKEUP
-        if excess > 0:
-            self.pipeline.reject("backlog", excess)
-            ours = ours[excess:]
+        if len(ours) > DATAGRAMS_PER_WAKEUP:  # a backlog: the newest only
+            self.pipeline.reject("backlog", len(ours) - 1)
+            ours = ours[-1:]
         frames = []
         for d in ours:
             t_receive = arrivals.at(d.stamp)
