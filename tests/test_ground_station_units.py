@@ -40,6 +40,7 @@ from gcs_hybrid.flight.failsafes import (  # noqa: E402
 )
 from gcs_hybrid.flight.flight import Flight, flight_config  # noqa: E402
 from gcs_hybrid.flight.heap import frozen_heap  # noqa: E402
+from gcs_hybrid.flight.mocap_health import DISAGREEING_FRAMES, MocapHealth  # noqa: E402
 from gcs_hybrid.flight.mocap_intake import MocapIntake  # noqa: E402
 from gcs_hybrid.flight.phases import TRANSITIONS, Phase, PhaseError, Phases, advance  # noqa: E402
 from gcs_hybrid.flight.touchdown import (  # noqa: E402
@@ -64,6 +65,7 @@ from gcs_hybrid.mavlink.setpoints import normalise_thrust, rate_setpoint, thrust
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key  # noqa: E402
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry  # noqa: E402
 from gcs_hybrid.mocap.pipeline import PoseFrame  # noqa: E402
+from gcs_hybrid.mocap.verdicts import Verdicts  # noqa: E402
 from gcs_hybrid.reference.trajectory import Hover  # noqa: E402
 from gcs_hybrid.runlog.flight_log import FlightLog  # noqa: E402
 from gcs_hybrid.runlog.schema import CONTROL  # noqa: E402
@@ -367,7 +369,7 @@ def test_rejections_counted_after_the_loops_last_check_reach_the_events(tmp_path
     flight = _flight_with_fakes(tmp_path)
     rejected = flight.conn.mocap.stats.rejected
     rejected["jump"] = 196
-    flight.intake.log_rejections(flight.clock(), rejected)  # the loop's last check
+    flight.intake.log_rejections(rejected)  # the loop's last check
     rejected["jump"] = 199  # while the disarm was awaited
     summary = flight.report.summary()
     flight.log.close(summary)
@@ -478,16 +480,17 @@ _OUT_OF_BOX = np.array([0.0, 0.0, -3.5])  # above the geofence's ceiling (NED z 
 
 @settings(max_examples=400)
 @given(phase=hst.sampled_from(Phase), silent_s=hst.floats(0.0, 3.0),
-       age_s=hst.floats(0.0, 2.0) | hst.just(math.inf), since_disagreed_s=hst.floats(0.0, 2.0),
+       age_s=hst.floats(0.0, 2.0) | hst.just(math.inf), disagreeing=hst.integers(0, 50),
        position=hst.sampled_from([_IN_BOX, _OUT_OF_BOX, None]),
        battery_low_s=hst.just(0.0) | hst.floats(0.0, 2 * LOW_BATTERY_S))
 def test_each_failsafe_fires_when_and_only_when_its_condition_holds(
-        phase, silent_s, age_s, since_disagreed_s, position, battery_low_s):
-    """In the flying phases, in this order: the link's silence, the mocap's (disagreement if a
-    disagreeing frame came within the timeout), the geofence, the low battery (these two in
-    takeoff and track only)."""
+        phase, silent_s, age_s, disagreeing, position, battery_low_s):
+    """In the flying phases, in this order: the link's silence, the mocap's (a disagreement if
+    DISAGREEING_FRAMES frames or more that arrived in time disagreed since the newest valid one),
+    the geofence, the low battery (these two in takeoff and track only)."""
     now, limits = 100.0, _CFG.flight
-    trigger = check(_CFG, phase, now, silent_s, age_s, now - since_disagreed_s, position,
+    seen = Verdicts(disagreeing, 0, {"position_jump": disagreeing} if disagreeing else {}, now)
+    trigger = check(_CFG, phase, now, silent_s, MocapHealth(age_s, seen, 0.0), position,
                     3.1, battery_low_s)
     flying = phase in (Phase.TAKEOFF, Phase.TRACK, Phase.LAND, Phase.TOUCHDOWN)
     link_lost = flying and silent_s > _CFG.link.link_timeout_s
@@ -502,7 +505,7 @@ def test_each_failsafe_fires_when_and_only_when_its_condition_holds(
     assert (kind == "geofence") is outside
     assert (kind == "low_battery") is low_battery
     if mocap_lost:
-        disagreed = since_disagreed_s <= limits.mocap_timeout_s
+        disagreed = disagreeing >= DISAGREEING_FRAMES
         assert kind == ("mocap_disagreement" if disagreed else "mocap_timeout")
     actions = {"link_lost": Action.VEHICLE_FAILSAFE, "mocap_timeout": Action.VEHICLE_LAND_MODE,
                "mocap_disagreement": Action.VEHICLE_LAND_MODE,
@@ -533,7 +536,7 @@ def _frame(t: float, x: float) -> PoseFrame:
 
 
 def test_frames_that_wait_are_fused_in_order_and_counted_late():
-    intake = MocapIntake(_CFG.estimator, lambda *a, **k: None)
+    intake = MocapIntake(_CFG.estimator, lambda *a, **k: None, clock=lambda: 0.04)
     for k in range(3):
         intake.put(_frame(0.01 * k, 0.001 * k))
     fresh = asyncio.run(intake.receive(1.0))

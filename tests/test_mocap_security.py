@@ -313,10 +313,11 @@ def test_a_10_cm_step_is_rejected_and_held_it_is_the_disagreement_failsafe(tmp_p
     assert not any(fused)
     # the last fused: unmoved
     assert np.linalg.norm(flight.intake.frame.position - estimate) < 0.015
-    # every frame rejected for longer than flight.mocap_timeout_s while frames kept arriving
+    # every frame rejected for longer than flight.mocap_timeout_s (of capture time) while frames
+    # kept arriving
     assert [f.kind for f in flight.response.failsafes] == ["mocap_disagreement"]
     assert flight.conn.commander.modes == ["AUTO.LAND"]
-    age = clock.t - flight.intake.frame.t_receive
+    age = clock.t - flight.intake.frame.t_capture
     assert flight.cfg.flight.mocap_timeout_s < age <= flight.cfg.flight.mocap_timeout_s + 0.011
     assert {e["reason"] for e in _rejected_events(tmp_path)} == {"prediction_mismatch"}
     assert flight.intake.rejected(_Mocap.stats.rejected) == {"prediction_mismatch": len(fused)}

@@ -1,10 +1,11 @@
 """The failsafe monitor (pure): from the time and what the flight knows (phase, link silence,
-frame age, last disagreement, position) and the configured limits, the failsafe to act on, or
-None. The flight carries the action out (:mod:`gcs_hybrid.flight.response`).
+the mocap stream, position) and the configured limits, the failsafe to act on, or None. The
+flight carries the action out (:mod:`gcs_hybrid.flight.response`).
 
 - the vehicle silent for ``link.link_timeout_s`` (``link_lost``): the vehicle's own failsafe;
 - no valid frame for ``flight.mocap_timeout_s``: the vehicle's LAND mode (``mocap_timeout``, or
-  ``mocap_disagreement`` if frames kept arriving but were rejected as disagreeing);
+  ``mocap_disagreement`` if frames kept arriving in time but were rejected as disagreeing;
+  named by what was measured: :mod:`gcs_hybrid.flight.mocap_health`);
 - outside the ``flight.geofence_*`` box in takeoff or track: a controlled landing;
 - the battery reported below ``flight.min_battery_v`` for :data:`LOW_BATTERY_S` in takeoff or
   track (``low_battery``, :class:`BatteryWatch`): a controlled landing.
@@ -21,6 +22,7 @@ from enum import Enum, StrEnum
 import numpy as np
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.flight.mocap_health import MocapHealth
 from gcs_hybrid.flight.phases import FLYING, Phase
 
 VEHICLE_LAND_WAIT_S = 60.0  #: how long to wait for the vehicle's own LAND to disarm it
@@ -76,25 +78,19 @@ class BatteryWatch:
         return now - self._since
 
 
-def check(cfg: Config, phase: Phase, now: float, silent_s: float, frame_age_s: float,
-          disagreed_at: float, position: np.ndarray | None, battery_v: float | None,
+def check(cfg: Config, phase: Phase, now: float, silent_s: float, mocap: MocapHealth,
+          position: np.ndarray | None, battery_v: float | None,
           battery_low_s: float) -> Trigger | None:
     """The failsafe to act on at clock time ``now`` [s] in ``phase`` (not vehicle-land), the
-    vehicle silent for ``silent_s`` [s], the newest valid frame received ``frame_age_s`` [s] ago
-    (inf: none), a disagreeing frame last seen at ``disagreed_at`` [s], at ``position`` [m, NED]
-    (None: no frame), its battery reported at ``battery_v`` [V] and below the limit for
+    vehicle silent for ``silent_s`` [s], the mocap stream as ``mocap`` says, at ``position``
+    [m, NED] (None: no frame), its battery reported at ``battery_v`` [V] and below the limit for
     ``battery_low_s`` [s]; the first that holds, in the order above."""
     if phase not in FLYING:
         return None
     if silent_s > cfg.link.link_timeout_s:
         return link_lost(silent_s)
-    limit = cfg.flight.mocap_timeout_s
-    if frame_age_s > limit:
-        if now - disagreed_at <= limit:
-            return Trigger("mocap_disagreement", f"every mocap frame for {frame_age_s:.2f} s "
-                           f"rejected as disagreeing", Action.VEHICLE_LAND_MODE)
-        return Trigger("mocap_timeout", f"no valid mocap frame for {frame_age_s:.2f} s",
-                       Action.VEHICLE_LAND_MODE)
+    if (lost := mocap.lost(cfg.flight.mocap_timeout_s)) is not None:
+        return Trigger(*lost, Action.VEHICLE_LAND_MODE)
     if position is not None and phase in (Phase.TAKEOFF, Phase.TRACK):
         lo, hi = np.array(cfg.flight.geofence_min_m), np.array(cfg.flight.geofence_max_m)
         if np.any(position < lo) or np.any(position > hi):

@@ -88,7 +88,7 @@ class Flight:
         self.ctx = Context(self.cfg, clock, run_dir, self.log, out)
         self.phases = Phases(lambda phase: self.ctx.event("phase", phase=phase))
         self.course = Course(self.cfg)
-        self.intake = MocapIntake(self.cfg.estimator, self.ctx.event)
+        self.intake = MocapIntake(self.cfg.estimator, self.ctx.event, clock)
         self._idle_task: asyncio.Task | None = None
         #: The mocap frames of the preflight phase (the GO / NO-GO checks' window).
         self._watch: list[PoseFrame] = []
@@ -183,7 +183,7 @@ class Flight:
         await self.conn.commander.set_mode(mode)  # PX4 takes OFFBOARD only with setpoints
         await self.conn.commander.arm()
         self.ctx.say(f"armed, {mode.name}")
-        self.intake.take_waiting()
+        self.intake.watch()
         frame = self.intake.frame
         self.course.start(self.ctx.t(), None if frame is None else frame.position)
         self._idle_task.cancel()

@@ -64,7 +64,7 @@ class Report:
     def summary(self) -> dict[str, Any]:
         ctx, conn, mocap, link = self.ctx, self.conn, self.conn.mocap, self.conn.link
         # Those counted since the loop's last check (during the disarm's wait) too.
-        self.intake.log_rejections(ctx.clock(), mocap.stats.rejected)
+        self.intake.log_rejections(mocap.stats.rejected)
         summary = self._tracking()
         lat = self.control.latency
         first = self.intake.first_receive

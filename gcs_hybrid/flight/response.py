@@ -36,12 +36,16 @@ class FailsafeResponse:
         self._vehicle_land_t = math.inf
         self._battery = failsafes.BatteryWatch(ctx.cfg.flight.min_battery_v)
         self.land_task: asyncio.Task | None = None
+        #: Clock time [s] of the previous check (None: none yet).
+        self._checked_at: float | None = None
 
     async def check(self, now: float) -> None:
         """Log the mocap rejections, and act on the failsafe that holds at clock time ``now``."""
-        source = self.conn.mocap.stats.rejected
-        self.intake.log_rejections(now, source)
+        mocap = self.conn.mocap.stats
+        self.intake.log_rejections(mocap.rejected)
         silent_s = self.conn.silent_s(now)
+        gap = 0.0 if self._checked_at is None else now - self._checked_at
+        self._checked_at = now
         if self.phases.phase is Phase.VEHICLE_LAND:
             self._watch_vehicle_land(now, silent_s)
             return
@@ -49,7 +53,7 @@ class FailsafeResponse:
         st = self.conn.telemetry.state
         trigger = failsafes.check(
             self.ctx.cfg, self.phases.phase, now, silent_s,
-            math.inf if frame is None else now - frame.t_receive, self.intake.disagreed_at,
+            self.intake.health(now, mocap.since_accepted, gap),
             None if frame is None else frame.position, st.battery_v,
             self._battery.low_for(now, st.battery_v, st.battery_t))
         if trigger is not None:
