@@ -4,8 +4,13 @@ through the injectable clock, so the same code flies in simulated time and on th
 
 from __future__ import annotations
 
+import asyncio
 import re
+import threading
+import types
 from pathlib import Path
+
+from gcs_hybrid.clock import Clock, sim_clock, wall_clock
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The wall-clock reads and waits of the standard library and asyncio.
@@ -58,3 +63,33 @@ def test_the_scan_finds_each_way_of_reading_the_clock(tmp_path: Path) -> None:
     src = tmp_path / "m.py"
     src.write_text('"""Never time.monotonic()."""\nx = 1  # not time.sleep(1)\ny = time.time()\n')
     assert [n for n, line in _code_lines(src) if FORBIDDEN.search(line)] == [3]
+
+
+# -- computing beside the loop (issue 19: the pre-flight evaluation held the loop for seconds) --
+def _offload_beside_a_ticking_loop(clock: Clock, wait_s: float) -> tuple[int, list[str]]:
+    """Offload a computation that ends once the loop has run on (or after ``wait_s``); the
+    thread it ran in, and what happened in which order."""
+    seen: list[str] = []
+    ticked = threading.Event()
+
+    def computation() -> int:
+        seen.append("computing" if ticked.wait(wait_s) else "computed without the loop")
+        return threading.get_ident()
+
+    async def main() -> int:
+        asyncio.get_running_loop().call_soon(lambda: (seen.append("loop"), ticked.set()))
+        return await clock.offload(computation)
+
+    return asyncio.run(main()), seen
+
+
+def test_on_the_wall_clock_a_computation_is_offloaded_and_the_loop_runs_on() -> None:
+    thread, seen = _offload_beside_a_ticking_loop(wall_clock(), wait_s=5.0)
+    assert thread != threading.get_ident() and seen == ["loop", "computing"]
+
+
+def test_in_simulated_time_a_computation_runs_at_once() -> None:
+    """No thread: its finishing moment would depend on the host, and the run would differ."""
+    channels = types.SimpleNamespace(watch_input=None, watch_output=None)
+    thread, seen = _offload_beside_a_ticking_loop(sim_clock(lambda: 0.0, channels), wait_s=0.05)
+    assert thread == threading.get_ident() and seen == ["computed without the loop", "loop"]

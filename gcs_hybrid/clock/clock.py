@@ -16,6 +16,10 @@ run, so a simulated run's logs are the same every run).
 clock in a real flight, now in simulated time (where a datagram arrives when the lockstep has it
 read).
 
+``await clock.offload(fn, *args)`` runs a CPU-heavy computation without holding up the loop's
+other work on the wall clock (in a worker thread), at once in simulated time (where computing
+takes no time, and a thread's finishing moment would make runs differ).
+
 A flight's inputs and outputs are counted for the lockstep (``watch_input``, ``watch_output``:
 bytes read or written so far on a named channel, and where an input is read from); on the wall
 clock these do nothing.
@@ -25,10 +29,12 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable
-from typing import Protocol
+from typing import Protocol, TypeVar
 
 from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.arrival import Arrivals
+
+_T = TypeVar("_T")
 
 #: The Unix time of simulated time 0 [s]: 2026-01-01T00:00:00Z (any fixed value would do).
 SIM_EPOCH_UNIX_S = 1767225600.0
@@ -77,6 +83,14 @@ class Clock:
         """How the datagrams read now are timed (their kernel stamps on this clock)."""
         offset = None if self._realtime_offset is None else self._realtime_offset()
         return Arrivals(self.now(), offset)
+
+    async def offload(self, fn: Callable[..., _T], *args: object) -> _T:
+        """``fn(*args)``, a CPU-heavy computation on data nothing else changes meanwhile: in a
+        worker thread on the wall clock (the loop runs on, taking the interpreter back at its
+        switch interval, 5 ms), at once in simulated time."""
+        if self.simulated:
+            return fn(*args)
+        return await asyncio.to_thread(fn, *args)
 
     def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
         """``count()``: the bytes read so far on channel ``name``, from the file descriptor

@@ -1,8 +1,9 @@
 """The pre-flight GO / NO-GO checks, before anything is armed (and all of ``--dry-run``): the
 window observed (:class:`gcs_hybrid.preflight.observe.Observer`), every check judged
-(:func:`gcs_hybrid.preflight.evaluate.evaluate`), the table printed, each row logged as a
-``preflight`` event; then the flight refused on a NO-GO (:class:`NoGoError`, exit status 1)
-unless forced, the checks forced logged as an ``override`` event, or the dry run's summary."""
+(:func:`gcs_hybrid.preflight.evaluate.evaluate`, off the event loop: ``Clock.offload``), the
+table printed, each row logged as a ``preflight`` event; then the flight refused on a NO-GO
+(:class:`NoGoError`, exit status 1) unless forced, the checks forced logged as an ``override``
+event, or the dry run's summary."""
 
 from __future__ import annotations
 
@@ -22,7 +23,9 @@ async def preflight_checks(ctx: Context, conn: Connections, frames: list[PoseFra
     and log; the rows (``frames``: the list the mocap pump fills)."""
     fl = ctx.cfg.flight
     obs = await Observer(ctx, conn, frames, fl.dry_run_s if dry_run else fl.preflight_s).observe()
-    results = evaluate(obs, ctx.cfg)
+    # Judging takes tenths of a second (seconds on a busy machine): off the loop, which reads the
+    # link and the mocap meanwhile.
+    results = await ctx.clock.offload(evaluate, obs, ctx.cfg)
     ctx.say(table(results))
     for r in results:
         ctx.event("preflight", check=r.name, verdict=r.verdict.value, measured=r.measured,
