@@ -116,9 +116,23 @@ def test_jitter_of_more_than_half_a_period_is_no_go():
     assert mocap_checks.jitter_check(MocapSeen(shaken, 300, {}), CFG).verdict is NO_GO
 
 
-def test_rate_and_jitter_are_the_sources_own_stamps_not_the_clock_mappings_steps():
+def test_the_jitter_is_the_arrivals_a_bridge_sending_in_bursts_is_no_go():
+    """Regular captures sent two at a time, 20 ms apart (a loaded mocap host, a bridge that
+    batches): the arrivals are what the loop runs on, and they jitter by a whole period."""
+    period = 1.0 / RATE_HZ
+    frames = tuple(PoseFrame(k * period, (k // 2 * 2 + 1) * period + 0.02, np.zeros(3),
+                             np.eye(3), np.array([1.0, 0, 0, 0]), stamp=5.0 + k * period)
+                   for k in range(100))
+    mocap = MocapSeen(frames, 100, {})
+    assert mocap_checks.jitter_check(mocap, CFG).verdict is NO_GO
+    assert mocap_checks.jitter_check(mocap, CFG).measured == "p95 20.00 ms"
+    assert mocap_checks.rate_check(mocap, CFG).verdict is GO
+
+
+def test_rate_and_jitter_are_not_the_clock_mappings_steps():
     """Each of 10 steps of the TIMESYNC mapping moves the capture times 8 ms back: the stamps on
-    the source's clock stay regular, and so are the rate and the jitter judged."""
+    the source's clock stay regular, and so do the arrivals: neither the rate nor the jitter
+    judged moves."""
     period = 1.0 / RATE_HZ
     frames = tuple(PoseFrame(k * period - 0.008 * (k // 10), k * period + 0.02, np.zeros(3),
                              np.eye(3), np.array([1.0, 0, 0, 0]), stamp=5.0 + k * period)

@@ -2,9 +2,12 @@
 rejected by reason, the configured rigid body seen, its attitude against the vehicle's own
 ATTITUDE, and a vehicle at rest that looks level (pure).
 
-Rate and jitter are taken from the capture time stamps on the source's own clock (with
-``mocap_input.time_base: receive``, the receive times), so neither a stall of the ground
-station's process nor a step of the TIMESYNC clock mapping counts as the mocap's jitter. A
+The rate is taken from the capture time stamps on the source's own clock (with
+``mocap_input.time_base: receive``, the receive times), so a step of the TIMESYNC clock mapping
+does not count. The jitter is the arrivals' (the kernel's stamps, on the ground station's clock):
+how regularly the frames reach the ground station, which is what its loop runs on (a loaded
+mocap host, the network, a bridge that sends in bursts), while a stall of the ground station's
+own process does not count (its frames keep their arrival times). A
 mismatch of axes between the mocap and the vehicle (a wrong ``mocap_input.frame``) shows as a
 disagreement with the vehicle's ATTITUDE (the vertical is gravity's, the heading the vehicle's
 estimate: compared with ``flight.compare_heading``), and as a vehicle at rest that looks tilted
@@ -73,11 +76,11 @@ def rate_check(mocap: MocapSeen, cfg: Config) -> CheckResult:
 
 
 def jitter_check(mocap: MocapSeen, cfg: Config) -> CheckResult:
-    """The 95th percentile of |interval - median interval| between capture times, at most
+    """The 95th percentile of |interval - median interval| between arrival times, at most
     MAX_JITTER_PERIODS of the configured period."""
     bound = MAX_JITTER_PERIODS / cfg.mocap.rate_hz
     limit = f"<= {1e3 * bound:.1f} ms ({MAX_JITTER_PERIODS:g} period)"
-    dt = np.diff(_stamps(mocap.frames))
+    dt = np.diff([f.t_receive for f in mocap.frames])
     if len(dt) < 2:
         return CheckResult("mocap_jitter", judge(False), "too few frames", limit,
                            "no mocap stream to judge")
