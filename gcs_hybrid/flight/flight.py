@@ -63,7 +63,8 @@ from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.runlog.flight_log import FlightLog
 from gcs_hybrid.runlog.schema import CONTROL
 
-#: The control loop's nice decrement where permitted (see gcs_hybrid.flight.priority).
+#: The control loop's nice decrement where permitted, on the wall clock its session group's too,
+#: as the SITL vehicle's (see gcs_hybrid.flight.priority).
 _LOOP_NICE = 5
 
 
@@ -108,7 +109,7 @@ class Flight:
                              self.response, self.operator)
 
     async def run(self) -> dict[str, Any]:
-        with raised_priority(_LOOP_NICE) as priority, frozen_heap():
+        with raised_priority(_LOOP_NICE, not self.clock.simulated) as priority, frozen_heap():
             return await self._run(priority)
 
     async def _run(self, priority: str) -> dict[str, Any]:
