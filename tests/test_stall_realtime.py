@@ -1,0 +1,81 @@
+"""Two real-time smoke tests of a stalled ground station (issue 19): ``gcs-hybrid sitl --realtime``
+(both processes on the wall clock, as a real flight runs) beside a busy loop (a process spinning
+on a core), the ground station SIGSTOPped for 300 ms mid-flight, and at the arm: no failsafe, the
+flight converged, on the floor, disarmed. (Before the kernel's arrival stamps such a stall read
+as every frame stale, and landed the vehicle; the deterministic matrix is
+tests/test_mocap_stall.py, the real-time one the bench's.)"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+SCENARIO = "config/scenarios/sitl_paper.yaml"
+GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
+SETTINGS = {"flight.duration_s": 12.0, "trajectory.takeoff_s": 3.0, "trajectory.landing_s": 2.5,
+            "flight.status_hz": 0.5}
+#: How long the ground station is stopped [s].
+STOP_S = 0.3
+#: Longest waits of the test [s, wall]: for the moment to stop it, and for the flight's end.
+WAIT_S, FLIGHT_S = 60.0, 120.0
+
+
+def _events(run: Path) -> list[dict]:
+    """The events written so far: complete lines only (a running flight may be mid-line)."""
+    path = run / "events.jsonl"
+    text = path.read_text() if path.exists() else ""
+    return [json.loads(line) for line in text[:text.rfind("\n") + 1].splitlines()]
+
+
+def _in_track_for_a_second(run: Path) -> bool:
+    events = _events(run)
+    track = [e["t"] for e in events if e.get("phase") == "track"]
+    return bool(track) and events[-1]["t"] >= track[0] + 1.0
+
+
+def _armed(run: Path) -> bool:
+    return any(e["event"] == "armed" and e["armed"] for e in _events(run))
+
+
+def _fly_stopped_when(run: Path, moment: Callable[[Path], bool]) -> dict:
+    """Fly beside a busy loop; SIGSTOP the ground station for STOP_S once ``moment(run)``."""
+    sets = [arg for key, value in SETTINGS.items() for arg in ("--set", f"{key}={value}")]
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--realtime", "--out", str(run), *sets],
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        waited = time.monotonic()
+        while not moment(run):
+            assert gcs.poll() is None and time.monotonic() - waited < WAIT_S, "no such moment"
+            time.sleep(0.005)
+        gcs.send_signal(signal.SIGSTOP)
+        time.sleep(STOP_S)
+        gcs.send_signal(signal.SIGCONT)
+        out, _ = gcs.communicate(timeout=FLIGHT_S)
+    finally:
+        busy.kill()
+        busy.wait()
+        if gcs.poll() is None:
+            gcs.kill()
+            gcs.wait()
+    assert gcs.returncode == 0, out
+    return json.loads((run / "summary.json").read_text())
+
+
+@pytest.mark.xdist_group("wallclock")
+@pytest.mark.parametrize("moment", [_in_track_for_a_second, _armed], ids=["mid_flight", "at_arm"])
+def test_a_300_ms_stop_of_the_ground_station_is_flown_through(tmp_path, moment):
+    run = tmp_path / "run"
+    summary = _fly_stopped_when(run, moment)
+    print(f"{moment.__name__}: failsafes {summary['failsafes']}, converged {summary['converged']}, "
+          f"mocap rejected {summary['mocap_rejected']}, max |e| last 10 s "
+          f"{[round(1e3 * e, 1) for e in summary['max_abs_err_last_10s_m']]} mm")
+    assert summary["failsafes"] == [] and summary["converged"]
+    assert [e["phase"] for e in _events(run) if e["event"] == "phase"][-1] == "disarmed"
