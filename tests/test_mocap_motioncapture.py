@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 
 import numpy as np
 import pytest
 
+from gcs_hybrid.clock import wall_clock
 from gcs_hybrid.config import MocapInputConfig
 from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mocap.motioncapture_source import MotionCaptureSource
@@ -97,3 +99,22 @@ def test_connect_errors_are_one_line() -> None:
 def test_config_requires_receive_time_base() -> None:
     with pytest.raises(ValueError, match="time_base: expected 'receive' with source"):
         cfg(time_base="vehicle")
+
+
+def test_frames_read_late_are_received_when_the_client_had_them() -> None:
+    """The loop busy for 0.3 s while the client streams at 100 Hz: the frames that waited in the
+    pipe are received when the client had them (its stamps), 10 ms apart, not all at once when
+    the loop read them."""
+    clock = wall_clock()
+
+    async def main() -> None:
+        async with MotionCaptureSource(cfg(), clock, options=mock(hz=100)) as source:
+            async with asyncio.timeout(5.0):
+                await anext(source)
+                time.sleep(0.3)  # the loop does not run: a stall of the ground station
+                read_from = clock()
+                frames = [await anext(source) for _ in range(10)]
+        received = np.array([f.t_receive for f in frames])
+        assert received[0] < read_from - 0.2 and np.all(np.diff(received) > 0.005)
+
+    asyncio.run(main())

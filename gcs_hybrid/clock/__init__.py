@@ -12,6 +12,6 @@ or sleeps (a test scans the tree for it).
   the vehicle's and which waits for the vehicle's TICK instead of sleeping.
 """
 
-from gcs_hybrid.clock.clock import Clock, sim_clock, wall_clock
+from gcs_hybrid.clock.clock import Clock, arrivals, sim_clock, wall_clock
 
-__all__ = ["Clock", "sim_clock", "wall_clock"]
+__all__ = ["Clock", "arrivals", "sim_clock", "wall_clock"]

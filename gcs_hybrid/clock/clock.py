@@ -104,6 +104,13 @@ class Clock:
             self._channels.watch_output(name, count)
 
 
+def arrivals(clock: Callable[[], float]) -> Arrivals:
+    """How input read now is timed on ``clock``: a flight's :class:`Clock` puts arrival stamps
+    on its time (:meth:`Clock.arrivals`); a bare callable cannot, and its input arrives when it
+    is read."""
+    return clock.arrivals() if isinstance(clock, Clock) else Arrivals(clock())
+
+
 def wall_clock() -> Clock:
     """The host's monotonic clock (asyncio's default loop time), for real flights."""
     return Clock(wall.monotonic, wall.realtime_minus_monotonic(),

@@ -26,8 +26,8 @@ import socket
 from collections.abc import Callable
 
 from gcs_hybrid.clock import Clock as FlightClock
-from gcs_hybrid.clock import wall
-from gcs_hybrid.clock.arrival import Arrivals, enable_arrival_stamps, read_datagrams
+from gcs_hybrid.clock import arrivals, wall
+from gcs_hybrid.clock.arrival import enable_arrival_stamps, read_datagrams
 from gcs_hybrid.config import LinkConfig, MocapInputConfig
 from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES
@@ -127,11 +127,6 @@ class MavlinkMocapSource:
         return self._port
 
     @property
-    def bytes_in(self) -> int:
-        """Bytes of every datagram read (from any sender): the lockstep's ``mocap`` channel."""
-        return self._poses.bytes_in
-
-    @property
     def stats(self) -> MocapStats:
         """Counters now (rate over the last second of the clock)."""
         return self._poses.pipeline.stats(self._clock())
@@ -158,15 +153,8 @@ class MavlinkMocapSource:
             raise MocapSourceError("MavlinkMocapSource: call start() before iterating")
         return await self._queue.get()
 
-    def _arrivals(self) -> Arrivals:
-        """How this wake-up's datagrams are timed: by the flight's clock, or, on a bare
-        callable clock, as they are read."""
-        if isinstance(self._clock, FlightClock):
-            return self._clock.arrivals()
-        return Arrivals(self._clock())
-
     def _on_readable(self) -> None:
         assert self._sock is not None
         datagrams = read_datagrams(self._sock, READS_PER_WAKEUP)
-        for frame in self._poses.read(datagrams, self._arrivals()):
+        for frame in self._poses.read(datagrams, arrivals(self._clock)):
             self._queue.put(frame)

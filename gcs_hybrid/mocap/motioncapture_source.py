@@ -9,7 +9,9 @@ connection is bounded by ``cfg.connect_timeout_s`` (the child is killed and a
 ``MocapStats.timeouts``; the iteration keeps waiting, the loop's own mocap timeout decides).
 
 The library gives no capture time stamp, so the capture time is receive - ``cfg.latency_s``
-(the config requires ``time_base: receive`` for this source). Poses are converted from
+(the config requires ``time_base: receive`` for this source), the receive time being when the
+client had the frame (its stamp, put on the flight's clock: :func:`gcs_hybrid.clock.arrivals`),
+not when the line was read. Poses are converted from
 ``cfg.frame`` and gated as in :mod:`gcs_hybrid.mocap.mavlink_source`; a frame without the rigid body
 ``cfg.rigid_body`` is rejected as ``rigid_body_missing``.
 """
@@ -24,7 +26,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from gcs_hybrid.clock import wall
+from gcs_hybrid.clock import arrivals, wall
 from gcs_hybrid.config import MocapInputConfig
 from gcs_hybrid.errors import MocapSourceError
 from gcs_hybrid.mocap.mavlink_source import Clock
@@ -112,7 +114,7 @@ class MotionCaptureSource:
             if "error" in line or not line:
                 raise MocapSourceError(f"motioncapture: client stopped: "
                                        f"{line.get('error', 'exited')}")
-            t_receive = self._clock()
+            t_receive = arrivals(self._clock).at(line.get("t"))
             if line.get("missing"):
                 self._pipeline.reject("rigid_body_missing")
                 continue

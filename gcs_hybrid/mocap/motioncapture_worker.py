@@ -3,9 +3,11 @@
 Run as ``python -m gcs_hybrid.mocap.motioncapture_worker SPEC`` with SPEC a JSON object
 ``{"backend": str, "options": {str: str}, "rigid_body": str}``. It connects, then after every
 ``waitForNextFrame()`` writes one JSON line to its stdout: ``{"connected": true}`` once, then
-``{"p": [x, y, z], "q": [w, x, y, z]}`` (the system's own frame and units) or
-``{"missing": true}`` when the rigid body is not in the frame; on any error
-``{"error": "..."}`` and exit status 1. The library's own prints go to stderr.
+``{"p": [x, y, z], "q": [w, x, y, z], "t": T}`` (the system's own frame and units; ``T`` the
+host's real time [s since the epoch] the frame came at, so that a ground station that reads the
+line late still knows when it arrived) or ``{"missing": true}`` when the rigid body is not in the
+frame; on any error ``{"error": "..."}`` and exit status 1. The library's own prints go to
+stderr.
 
 It is a separate process because libmotioncapture's ``connect`` can block for good while holding
 the GIL (seen with the vicon backend of motioncapture 1.1 and an unreachable host), which no
@@ -19,6 +21,8 @@ import os
 import sys
 from typing import TextIO
 
+from gcs_hybrid.clock import wall
+
 
 def run(spec: dict, out: TextIO) -> None:
     """Connect and stream frames to ``out`` until the reader goes away."""
@@ -30,13 +34,14 @@ def run(spec: dict, out: TextIO) -> None:
     name = spec["rigid_body"]
     while True:
         mocap.waitForNextFrame()
+        arrived = wall.unix_now()
         body = mocap.rigidBodies.get(name)
         if body is None:
             out.write('{"missing": true}\n')
         else:
             r = body.rotation
             line = {"p": [float(v) for v in body.position],
-                    "q": [float(r.w), float(r.x), float(r.y), float(r.z)]}
+                    "q": [float(r.w), float(r.x), float(r.y), float(r.z)], "t": arrived}
             out.write(json.dumps(line) + "\n")
         out.flush()
 
