@@ -30,11 +30,8 @@ from __future__ import annotations
 import collections
 import errno
 import math
-import platform
 import select
 import socket
-import struct
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -42,14 +39,18 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.clock import wall
+from gcs_hybrid.clock.arrival import (
+    MAX_DATAGRAM,
+    STAMP_SPACE,
+    arrival_stamp,
+    enable_arrival_stamps,
+)
 from gcs_hybrid.config import LinkFaultConfig
 from gcs_hybrid.mavlink.endpoint import UDP_RCVBUF_BYTES, Endpoint, Kind
 from gcs_hybrid.mavlink.frames import MAX_FRAMES_PER_DATAGRAM, FrameReader, encode_frame
 from gcs_hybrid.mavlink.signing import enable_signing
 from gcs_hybrid.runlog.tlog import TlogWriter
 
-#: Longest UDP payload read [bytes].
-_MAX_DATAGRAM = 65535
 #: Datagrams read from the socket per poll at most (at least 32k/s in real time, faster than
 #: the vehicle decodes frames).
 READ_PER_POLL = 32
@@ -61,36 +62,14 @@ FRAMES_PER_DATAGRAM = 8
 #: Datagrams due and waiting to be read at most after a poll (a burst of a few hundred is
 #: decoded, over as many polls as it takes; a flood's oldest are dropped).
 MAX_WAITING = 256
-#: Linux's SO_TIMESTAMPNS (= SCM_TIMESTAMPNS), which the socket module does not export: 35 in
-#: asm-generic/socket.h, used by these architectures (others number it differently).
-_SO_TIMESTAMPNS = 35
-_GENERIC_SOCKET_ABI = ("x86_64", "aarch64", "i386", "i686", "armv7l", "riscv64", "ppc64le",
-                       "s390x")
-#: struct timespec: seconds and nanoseconds, as two native longs.
-_TIMESPEC = struct.Struct("@ll")
-
-
-def _enable_arrival_stamps(sock: socket.socket) -> bool:
-    """Ask the kernel to stamp each datagram with its arrival time; False where it cannot."""
-    if sys.platform != "linux" or platform.machine() not in _GENERIC_SOCKET_ABI:
-        return False
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
-    except OSError:
-        return False
-    return True
 
 
 def _arrival(ancdata: list[tuple[int, int, bytes]], now: float, offset: float) -> float | None:
     """The arrival time [s, the host's monotonic clock] from a datagram's ancillary data, if
-    stamped. The stamp is on CLOCK_REALTIME: converted with ``offset`` (realtime - monotonic
-    [s]), never later than ``now`` [s, monotonic] (should the real-time clock have been
-    stepped)."""
-    for level, kind, data in ancdata:
-        if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
-            sec, nsec = _TIMESPEC.unpack_from(data)
-            return min(now, sec + 1e-9 * nsec - offset)
-    return None
+    stamped: its real-time stamp less ``offset`` (realtime - monotonic [s]), never later than
+    ``now`` [s, monotonic] (should the real-time clock have been stepped)."""
+    stamp = arrival_stamp(ancdata)
+    return None if stamp is None else min(now, stamp - offset)
 
 
 class UdpSocket:
@@ -113,8 +92,8 @@ class UdpSocket:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RCVBUF_BYTES)
         self.sock.setblocking(False)
         #: Whether datagrams carry the kernel's arrival time (else the time they are read).
-        self.arrival_stamps = arrival_stamps and _enable_arrival_stamps(self.sock)
-        self._ancbuf = socket.CMSG_SPACE(_TIMESPEC.size) if self.arrival_stamps else 0
+        self.arrival_stamps = arrival_stamps and enable_arrival_stamps(self.sock)
+        self._ancbuf = STAMP_SPACE if self.arrival_stamps else 0
         if endpoint.kind is Kind.UDPIN:
             self.sock.bind((endpoint.host, endpoint.port))
             self.peer: tuple[str, int] | None = None
@@ -147,7 +126,7 @@ class UdpSocket:
         read = []
         for _ in range(max_datagrams):
             try:
-                data, ancdata, _, addr = self.sock.recvmsg(_MAX_DATAGRAM, self._ancbuf)
+                data, ancdata, _, addr = self.sock.recvmsg(MAX_DATAGRAM, self._ancbuf)
             except (BlockingIOError, InterruptedError):
                 break
             except ConnectionRefusedError:  # ICMP port unreachable from an earlier send

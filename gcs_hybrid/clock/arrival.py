@@ -28,7 +28,9 @@ _GENERIC_SOCKET_ABI = ("x86_64", "aarch64", "i386", "i686", "armv7l", "riscv64",
 #: struct timespec: seconds and nanoseconds, as two native longs.
 _TIMESPEC = struct.Struct("@ll")
 #: Longest UDP payload read [bytes].
-_MAX_DATAGRAM = 65535
+MAX_DATAGRAM = 65535
+#: The ancillary buffer a stamped recvmsg needs [bytes].
+STAMP_SPACE = socket.CMSG_SPACE(_TIMESPEC.size)
 
 
 class Datagram(NamedTuple):
@@ -52,7 +54,9 @@ def enable_arrival_stamps(sock: socket.socket) -> bool:
     return True
 
 
-def _stamp(ancdata: list[tuple[int, int, bytes]]) -> float | None:
+def arrival_stamp(ancdata: list[tuple[int, int, bytes]]) -> float | None:
+    """The kernel's arrival stamp [s since the epoch] in a datagram's ancillary data (None: not
+    stamped)."""
     for level, kind, data in ancdata:
         if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= _TIMESPEC.size:
             sec, nsec = _TIMESPEC.unpack_from(data)
@@ -64,15 +68,15 @@ def read_datagrams(sock: socket.socket, max_datagrams: int) -> list[Datagram]:
     """Up to ``max_datagrams`` of the datagrams waiting on the non-blocking ``sock``, oldest
     first, each with its arrival stamp (see :func:`enable_arrival_stamps`)."""
     out: list[Datagram] = []
-    space = socket.CMSG_SPACE(_TIMESPEC.size)
+    space = STAMP_SPACE
     while len(out) < max_datagrams:
         try:
-            data, ancdata, _, addr = sock.recvmsg(_MAX_DATAGRAM, space)
+            data, ancdata, _, addr = sock.recvmsg(MAX_DATAGRAM, space)
         except (BlockingIOError, InterruptedError):
             break
         except ConnectionRefusedError:  # an ICMP error queued on the socket: not data
             continue
-        out.append(Datagram(data, addr, _stamp(ancdata)))
+        out.append(Datagram(data, addr, arrival_stamp(ancdata)))
     return out
 
 

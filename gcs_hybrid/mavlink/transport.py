@@ -32,6 +32,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink is imported: MAVLink
 
 from pymavlink import mavutil  # noqa: E402
 
+from gcs_hybrid.clock.arrival import MAX_DATAGRAM  # noqa: E402
 from gcs_hybrid.config import LinkConfig  # noqa: E402
 from gcs_hybrid.errors import LinkError  # noqa: E402
 from gcs_hybrid.mavlink.endpoint import Kind  # noqa: E402
@@ -46,8 +47,6 @@ MAX_DATAGRAMS_PER_CALLBACK = 1024
 MAX_FRAMES_PER_CALLBACK = 512
 #: Bytes read per readable callback at most (serial, TCP).
 MAX_STREAM_BYTES_PER_CALLBACK = 16384
-#: Longest UDP payload read [bytes].
-_MAX_DATAGRAM = 65535
 
 
 def open_connection(cfg: LinkConfig) -> mavutil.mavfile:
@@ -107,7 +106,7 @@ class DatagramPort(Port):
         frames_left = MAX_FRAMES_PER_CALLBACK
         for _ in range(MAX_DATAGRAMS_PER_CALLBACK):
             try:
-                data, addr = self.conn.port.recvfrom(_MAX_DATAGRAM)
+                data, addr = self.conn.port.recvfrom(MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):
                 return
             except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
