@@ -654,6 +654,10 @@ class LinkConfig:
     ``forward_mocap``: ``none``, ``odometry`` or ``vision_position_estimate`` (for onboard
     estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP). ``max_rtt_s``: the longest median
     TIMESYNC round trip the GO / NO-GO checks accept.
+
+    ``relock_unsigned``: on ``udpin``, let another address become the vehicle once the one heard
+    first has been silent for ``link_timeout_s`` without signing (off: only a signed link
+    re-locks, see :mod:`gcs_hybrid.mavlink.transport`).
     """
 
     url: str = "udpin:127.0.0.1:14540"
@@ -673,6 +677,7 @@ class LinkConfig:
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
     max_rtt_s: float = 0.5
+    relock_unsigned: bool = False
 
     def endpoint(self, key: str = "link") -> Endpoint:
         """The parsed ``url`` (ConfigError naming ``{key}.url``)."""

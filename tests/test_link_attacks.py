@@ -1,5 +1,6 @@
 """Hostile peers at both ends of the MAVLink link, on real loopback sockets: a flood of foreign
-frames does not stall the ground station's loop (D1); spoofed source ports get no answer (D2);
+frames does not stall the ground station's loop (D1); spoofed source ports get no answer, and
+do not become the vehicle when it falls silent unless the link is signed (D2, issue 19);
 captured, unsigned and forged frames do not command the vehicle (D3, the SITL vehicle in
 simulated time); a forged far-future stamp does not lock out the vehicle (D4); cut-short
 datagrams do not swallow genuine ones (D6); bad data costs the vehicle no decoding (D9); unknown
@@ -25,6 +26,7 @@ from gcs_hybrid.mavlink.endpoint import Endpoint, Kind
 from gcs_hybrid.mavlink.frames import encode_frame
 from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.signing import enable_signing
+from gcs_hybrid.mavlink.transport import MAX_REFUSED_ADDRESSES
 from gcs_hybrid.runlog.tlog import TlogWriter
 from sitl_plant.mavlink_io import UdpSocket, VehicleLink
 from tests.sitl_support import LOOPBACK, GroundStation, free_udp_port, is_armed, plant_process
@@ -79,12 +81,14 @@ async def _until(condition: Callable[[], bool], what: str) -> None:
 
 
 def _gs_link(tmp_path: Path, clock: Callable[[], float] = time.monotonic,
-             signed: bool = False) -> tuple[MavlinkLink, int]:
+             signed: bool = False, events: list | None = None) -> tuple[MavlinkLink, int]:
+    """A ground station's udpin link on a free port (its port events appended to ``events``)."""
     port = free_udp_port()
     cfg = LinkConfig(url=f"udpin:{LOOPBACK}:{port}", heartbeat_hz=1.0,
                      signing_key_file=str(_key_file(tmp_path)) if signed else None)
     return MavlinkLink(cfg, TlogWriter(tmp_path / "link.tlog", clock),
-                       Clock(clock, time.time() - time.monotonic())), port
+                       Clock(clock, time.time() - time.monotonic()),
+                       None if events is None else lambda kind, **data: events.append(data)), port
 
 
 # -- the ground station -------------------------------------------------------------------------
@@ -152,11 +156,16 @@ def test_a_flood_of_foreign_heartbeats_does_not_stall_the_loop(tmp_path) -> None
     assert link.tlog.frames == sum(link.stats.received.values()) + sum(link.stats.sent.values())
 
 
-def test_spoofed_source_ports_get_no_answer_until_the_vehicle_falls_silent(tmp_path) -> None:  # D2
+def test_spoofed_source_ports_get_no_answer_even_once_the_vehicle_is_silent(tmp_path) -> None:  # D2
+    """Issue 19: after link.link_timeout_s of the vehicle's silence on an unsigned link, whoever
+    sent a HEARTBEAT as system 1 became "the vehicle" (and the real one's datagrams were then
+    dropped as other_address). The peer stays the vehicle heard first: the newcomer is refused
+    and reported, and the vehicle, heard again, is answered."""
     now = [0.0]
+    events: list[dict] = []
 
     async def scenario() -> MavlinkLink:
-        link, port = _gs_link(tmp_path, clock=lambda: now[0])
+        link, port = _gs_link(tmp_path, clock=lambda: now[0], events=events)
         link.start()
         vehicle = _socket()
         vehicle.sendto(_frame(HEARTBEAT), (LOOPBACK, port))
@@ -179,18 +188,68 @@ def test_spoofed_source_ports_get_no_answer_until_the_vehicle_falls_silent(tmp_p
                 sock.close()
         assert link.stats.rejected["other_address"] == 2000
         assert link.stats.received["HEARTBEAT"] == 1
-        # Silent for longer than link.link_timeout_s: the next peer that speaks is answered.
+        # Silent for longer than link.link_timeout_s: a newcomer as system 1 is refused.
         now[0] += link.cfg.link_timeout_s + 0.1
-        successor = _socket()
-        successor.sendto(_frame(HEARTBEAT), (LOOPBACK, port))
-        await _until(lambda: link.stats.received["HEARTBEAT"] == 2, "the new peer's HEARTBEAT")
-        assert link.peer == successor.getsockname()
+        newcomer = _socket()
+        for _ in range(3):
+            newcomer.sendto(_frame(HEARTBEAT), (LOOPBACK, port))
+        await _until(lambda: link.stats.rejected["other_address"] == 2003, "the newcomer read")
+        assert link.peer == vehicle.getsockname() and link.stats.received["HEARTBEAT"] == 1
+        link.send_heartbeat()
+        with pytest.raises(TimeoutError):
+            newcomer.settimeout(0.2)
+            newcomer.recv(300)
+        # The vehicle speaks again: heard and answered.
+        vehicle.sendto(_frame(HEARTBEAT), (LOOPBACK, port))
+        await _until(lambda: link.stats.received["HEARTBEAT"] == 2, "the vehicle heard again")
+        link.send_heartbeat()
+        assert vehicle.recv(300)
         await link.close()
         vehicle.close()
-        successor.close()
+        newcomer.close()
+        return link
+
+    link = asyncio.run(scenario())
+    # Reported: the first datagram of each of the first 16 spoofed ports, and the newcomer's
+    # first one, a re-lock attempt (once).
+    assert len(events) == MAX_REFUSED_ADDRESSES + 1
+    assert all(e["state"] == "refused" and not e["relock_attempt"] for e in events[:-1])
+    attempt = events[-1]
+    assert attempt["relock_attempt"] and attempt["peer_silent_s"] > link.cfg.link_timeout_s
+    assert tuple(attempt["peer"]) == link.peer
+
+
+def test_on_a_signed_link_the_vehicle_may_come_back_from_a_new_address(tmp_path) -> None:
+    """A signed frame proves the key: after the vehicle's silence, its signed HEARTBEAT from a
+    new address (a bridge restarted, a new DHCP lease) moves the peer there; an unsigned one
+    from a third address before it does not."""
+    now = [0.0]
+    events: list[dict] = []
+    vehicle_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    enable_signing(vehicle_mav, KEY, time.time())
+
+    async def scenario() -> MavlinkLink:
+        link, port = _gs_link(tmp_path, clock=lambda: now[0], signed=True, events=events)
+        link.start()
+        first, second, third = _socket(), _socket(), _socket()
+        first.sendto(encode_frame(vehicle_mav, HEARTBEAT, time.time()), (LOOPBACK, port))
+        await _until(lambda: link.stats.received["HEARTBEAT"] == 1, "the vehicle's HEARTBEAT")
+        second.sendto(encode_frame(vehicle_mav, HEARTBEAT, time.time()), (LOOPBACK, port))
+        await _until(lambda: link.stats.rejected["other_address"] == 1, "refused while heard")
+        now[0] += link.cfg.link_timeout_s + 0.1
+        third.sendto(_frame(HEARTBEAT), (LOOPBACK, port))  # unsigned
+        await _until(lambda: link.stats.rejected["bad_signature"] == 1, "the unsigned one read")
+        assert link.peer == first.getsockname()
+        second.sendto(encode_frame(vehicle_mav, HEARTBEAT, time.time()), (LOOPBACK, port))
+        await _until(lambda: link.stats.received["HEARTBEAT"] == 2, "the signed one read")
+        assert link.peer == second.getsockname()
+        for sock in (first, second, third):
+            sock.close()
+        await link.close()
         return link
 
     asyncio.run(scenario())
+    assert [e["state"] for e in events] == ["refused", "relocked"]
 
 
 def _from_the_vehicle(tmp_path: Path, datagrams: list[bytes], done: Callable[[MavlinkLink], bool],

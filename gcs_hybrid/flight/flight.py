@@ -114,7 +114,7 @@ class Flight:
     async def _run(self, priority: str) -> dict[str, Any]:
         self.ctx.start()
         try:
-            link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock)
+            link = MavlinkLink(self.cfg.link, self.log.tlog, self.clock, self.ctx.event)
         except LinkError:
             self.log.close(None)
             raise

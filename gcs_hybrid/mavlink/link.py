@@ -25,7 +25,7 @@ from gcs_hybrid.mavlink.frames import FrameReader, encode_frame
 from gcs_hybrid.mavlink.inbox import Handler, Inbox
 from gcs_hybrid.mavlink.signing import SigningKeyError, enable_signing, read_signing_key
 from gcs_hybrid.mavlink.stats import LinkStats
-from gcs_hybrid.mavlink.transport import DatagramPort, open_port
+from gcs_hybrid.mavlink.transport import DatagramPort, OnEvent, open_port
 from gcs_hybrid.runlog.tlog import TlogWriter
 
 
@@ -41,10 +41,11 @@ def _signing_key(cfg: LinkConfig) -> bytes | None:
 
 class MavlinkLink:
     """One MAVLink connection to one vehicle (``link.target_system``), on ``clock`` (default:
-    the host's); its bytes in and out are the lockstep's ``link`` channel."""
+    the host's); its bytes in and out are the lockstep's ``link`` channel. What its port
+    reports (a udpin peer refused or re-locked) goes to ``on_event(kind, **data)``."""
 
     def __init__(self, cfg: LinkConfig, tlog: TlogWriter | None = None,
-                 clock: Clock | None = None) -> None:
+                 clock: Clock | None = None, on_event: OnEvent | None = None) -> None:
         self.cfg, self.tlog = cfg, tlog
         self.clock = clock = clock or wall_clock()
         self.wall_clock = clock.unix
@@ -52,7 +53,8 @@ class MavlinkLink:
         reader = FrameReader({cfg.target_system}, key)
         self.stats = LinkStats(rejected=reader.rejected)
         self.inbox = Inbox(reader, self.stats, tlog, clock, clock.unix)
-        self.port = open_port(cfg, self.inbox, self.stats, clock)
+        self.port = open_port(cfg, self.inbox, self.stats, clock,
+                              on_event or (lambda kind, **data: None))
         self.mav: mavlink.MAVLink = self.port.conn.mav
         if key is not None:
             enable_signing(self.mav, key, clock.unix())

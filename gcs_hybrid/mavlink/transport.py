@@ -13,9 +13,15 @@ leaves no backlog in the kernel's buffer for the genuine datagrams to wait behin
 sized so that what the vehicle sent during a long stall of the station (3.5 s of the SITL
 vehicle's 145 messages/s) is read whole, in one callback.
 
-On ``udpin`` a port answers one peer: the address of the first frame accepted; datagrams from
-another address are dropped unread (``other_address``) until the peer has been silent for
-``link.link_timeout_s``.
+On ``udpin`` a port answers one peer: the address of the first frame accepted, the vehicle
+heard first. Datagrams from another address are dropped unread (``other_address``), and the
+first of each new address is reported (``on_event("peer", ...)``, at most
+:data:`MAX_REFUSED_ADDRESSES` of them). The peer moves to a new address (a re-lock) only after
+it has been silent for ``link.link_timeout_s``, and only on a signed link (the new address's
+frames carry the key: only the vehicle has it), or where the operator said so
+(``link.relock_unsigned``): on an unsigned link anyone on the network can send a HEARTBEAT as
+system 1, and would otherwise become "the vehicle" the moment the real one fell silent (a radio
+hiccup), leaving the real one's datagrams dropped.
 
 A port hands what it read to the link's :class:`~gcs_hybrid.mavlink.inbox.Inbox` in two steps,
 ``decode`` then ``deliver``, so that the udpin peer is locked before a handler answers.
@@ -48,6 +54,11 @@ MAX_FRAMES_PER_CALLBACK = 512
 MAX_STREAM_BYTES_PER_CALLBACK = 16384
 #: Longest UDP payload read [bytes].
 _MAX_DATAGRAM = 65535
+#: Other addresses whose first refused datagram is reported; the rest are only counted.
+MAX_REFUSED_ADDRESSES = 16
+
+#: on_event(kind, **data): what the port reports (the flight logs it as an event).
+OnEvent = Callable[..., None]
 
 
 def open_connection(cfg: LinkConfig) -> mavutil.mavfile:
@@ -133,26 +144,49 @@ class DatagramPort(Port):
 
 
 class UdpinPort(DatagramPort):
-    """UDP in: answers one peer, the address of the first frame accepted, until it has been
-    silent for ``timeout_s`` [s of ``clock``]."""
+    """UDP in: answers one peer, the address of the first frame accepted; ``relock``: another
+    address may take its place once it has been silent for ``timeout_s`` [s of ``clock``]
+    (a signed link, or the operator's ``link.relock_unsigned``). ``refused``: the datagrams
+    dropped per other address (the first :data:`MAX_REFUSED_ADDRESSES` addresses). Reported:
+    the first datagram of each of those addresses, the first refused while the peer is silent
+    (a re-lock attempt: once per silence), and each re-lock."""
 
     def __init__(self, conn: mavutil.mavfile, inbox: Inbox, stats: LinkStats,
-                 clock: Callable[[], float], timeout_s: float) -> None:
+                 clock: Callable[[], float], timeout_s: float, relock: bool,
+                 on_event: OnEvent) -> None:
         super().__init__(conn, inbox, stats)
-        self.clock, self.timeout_s = clock, timeout_s
+        self.clock, self.timeout_s, self.relock = clock, timeout_s, relock
+        self._on_event = on_event
         self._peer_heard = 0.0  #: clock time the peer was last accepted from
+        self._attempt_reported = False  #: a re-lock attempt reported since the peer was heard
+        self.refused: dict[tuple[str, int], int] = {}
 
     def _on_datagram(self, data: bytes, addr: tuple[str, int], frames_left: int) -> int:
         now = self.clock()
-        if (self.peer is not None and addr != self.peer
-                and now - self._peer_heard <= self.timeout_s):
-            self.stats.rejected["other_address"] += 1  # a datagram, not read further
+        other = self.peer is not None and addr != self.peer
+        silent = now - self._peer_heard > self.timeout_s
+        if other and not (self.relock and silent):
+            self._refuse(addr, now, silent)  # a datagram, not read further
             return 0
         messages, frames = self._read(data, frames_left)
         if messages:
-            self.peer, self._peer_heard = addr, now
+            if other:
+                self._on_event("peer", state="relocked", address=list(addr),
+                               previous=list(self.peer), silent_s=round(now - self._peer_heard, 3))
+            self.peer, self._peer_heard, self._attempt_reported = addr, now, False
         self.inbox.deliver(messages)
         return frames
+
+    def _refuse(self, addr: tuple[str, int], now: float, silent: bool) -> None:
+        self.stats.rejected["other_address"] += 1
+        new = addr not in self.refused and len(self.refused) < MAX_REFUSED_ADDRESSES
+        if addr in self.refused or new:
+            self.refused[addr] = self.refused.get(addr, 0) + 1
+        attempt = silent and not self._attempt_reported
+        if new or attempt:
+            self._attempt_reported = self._attempt_reported or attempt
+            self._on_event("peer", state="refused", address=list(addr), peer=list(self.peer),
+                           peer_silent_s=round(now - self._peer_heard, 3), relock_attempt=silent)
 
     def write(self, frame: bytes) -> bool:
         """Send ``frame`` to the peer (nothing before a frame was accepted from it)."""
@@ -166,13 +200,15 @@ class UdpinPort(DatagramPort):
         return True
 
 
-def open_port(cfg: LinkConfig, inbox: Inbox, stats: LinkStats,
-              clock: Callable[[], float]) -> Port:
-    """The port for ``cfg.url`` handing what it reads to ``inbox``; LinkError if it cannot open."""
+def open_port(cfg: LinkConfig, inbox: Inbox, stats: LinkStats, clock: Callable[[], float],
+              on_event: OnEvent) -> Port:
+    """The port for ``cfg.url`` handing what it reads to ``inbox`` (what it reports to
+    ``on_event``); LinkError if it cannot open."""
     conn = open_connection(cfg)
     kind = cfg.endpoint().kind
     if kind is Kind.UDPIN:
-        return UdpinPort(conn, inbox, stats, clock, cfg.link_timeout_s)
+        relock = bool(cfg.signing_key_file) or cfg.relock_unsigned
+        return UdpinPort(conn, inbox, stats, clock, cfg.link_timeout_s, relock, on_event)
     if kind is Kind.UDPOUT:
         return DatagramPort(conn, inbox, stats)
     return StreamPort(conn, inbox, stats)
