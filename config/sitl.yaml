@@ -144,6 +144,7 @@ link:                  # the ground station's link to the vehicle (see LinkConfi
   forward_mocap: none              # none, odometry or vision_position_estimate
   link_timeout_s: 1.0
   max_rtt_s: 0.5                   # GO / NO-GO: longest median TIMESYNC round trip
+  offboard_loss_timeout_s: 0.6     # set on the vehicle before arming (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT); null: leave it
   relock_unsigned: false           # udpin: a new address may become the vehicle without signing (after link_timeout_s of silence)
 mocap_input:           # where the ground station reads the pose (see MocapInputConfig)
   source: mavlink                  # mavlink (ATT_POS_MOCAP / ODOMETRY) or motioncapture

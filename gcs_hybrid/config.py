@@ -655,9 +655,16 @@ class LinkConfig:
     estimators; PX4 EKF2 does not fuse ATT_POS_MOCAP). ``max_rtt_s``: the longest median
     TIMESYNC round trip the GO / NO-GO checks accept.
 
-    ``relock_unsigned``: on ``udpin``, let another address become the vehicle once the one heard
-    first has been silent for ``link_timeout_s`` without signing (off: only a signed link
-    re-locks, see :mod:`gcs_hybrid.mavlink.transport`).
+    ``offboard_loss_timeout_s`` [s]: set on the vehicle before arming (PX4's COM_OF_LOSS_T,
+    ArduPilot's GUID_TIMEOUT; null: the vehicle's own value is left as it is): how long the
+    vehicle holds the last setpoint it received before its own failsafe takes over. In a link
+    outage that setpoint is a body-rate command held open loop (the ground station cannot send
+    then), so it tilts the vehicle by about that rate times this time (PX4's default, 1 s, was
+    56.6 deg in the takeoff's turn); 0.6 s outlasts the ground station's stalls it is to fly
+    through (0.45 s, issue 19) and outages up to 0.5 s. ``relock_unsigned``: on ``udpin``, let
+    another address become the vehicle once the one heard first has been silent for
+    ``link_timeout_s`` without signing (off: only a signed link re-locks, see
+    :mod:`gcs_hybrid.mavlink.transport`).
     """
 
     url: str = "udpin:127.0.0.1:14540"
@@ -677,6 +684,7 @@ class LinkConfig:
     forward_mocap: str = "none"
     link_timeout_s: float = 1.0
     max_rtt_s: float = 0.5
+    offboard_loss_timeout_s: float | None = 0.6
     relock_unsigned: bool = False
 
     def endpoint(self, key: str = "link") -> Endpoint:
@@ -707,6 +715,9 @@ class LinkConfig:
         ensure(self.forward_mocap in ("none", "odometry", "vision_position_estimate"),
                f"{key}.forward_mocap", "'none', 'odometry' or 'vision_position_estimate'",
                self.forward_mocap)
+        ensure(self.offboard_loss_timeout_s is None or self.offboard_loss_timeout_s > 0,
+               f"{key}.offboard_loss_timeout_s", "a time > 0 s, or null (the vehicle's own)",
+               self.offboard_loss_timeout_s)
 
 
 @dataclass(frozen=True)

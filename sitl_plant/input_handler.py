@@ -1,6 +1,7 @@
 """What the vehicle does with what a ground station sends, as PX4 does: COMMAND_LONG /
-COMMAND_INT, SET_ATTITUDE_TARGET, TIMESYNC, PING, HEARTBEAT, and forwarded mocap (ODOMETRY /
-VISION_POSITION_ESTIMATE).
+COMMAND_INT, SET_ATTITUDE_TARGET, TIMESYNC, PING, HEARTBEAT, forwarded mocap (ODOMETRY /
+VISION_POSITION_ESTIMATE), and its parameters (PARAM_SET, PARAM_REQUEST_READ:
+:mod:`sitl_plant.params`).
 
 Pure: every method takes the vehicle time ``t`` [s] (TIMESYNC.tc1 is t in ns) and returns the
 replies to send; nothing here reads a clock or a socket.
@@ -17,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.commands import FORCE_DISARM
 from sitl_plant.commands import RejectedInputError, Setpoint, setpoint_from_attitude_target
+from sitl_plant.params import handle_param
 from sitl_plant.px4_state import Decision, FlightMode, Px4State, Result
 from sitl_plant.telemetry import Snapshot, StreamEncoder, statustext
 
@@ -88,6 +90,11 @@ class InputHandler:
             return Response()
         if kind in ("ODOMETRY", "VISION_POSITION_ESTIMATE"):
             return self._position(t, msg)
+        if kind in ("PARAM_SET", "PARAM_REQUEST_READ"):
+            if not self._for_us(msg.target_system):
+                return Response("other_target")
+            reason, replies = handle_param(self.px4, msg)
+            return Response(reason, replies)
         return Response("unsupported_message")
 
     def _position(self, t: float, msg: mavlink.MAVLink_message) -> Response:

@@ -254,13 +254,14 @@ def test_a_long_outage_is_the_vehicles_failsafe_and_the_ground_station_sees_it_e
 def test_a_station_gone_silent_is_the_vehicles_offboard_loss_at_its_timeout_exactly(tmp_path):
     """2 s in which the vehicle hears nothing from its ground station (``uplink_outages_s``: a
     stalled station; the vehicle is still heard): the vehicle's offboard-loss failsafe switches to
-    AUTO.LAND COM_OF_LOSS_T after the last setpoint it received, to the physics step, in vehicle
-    time; the flight ends on the floor, disarmed, under a failsafe."""
+    AUTO.LAND COM_OF_LOSS_T (set by the station before arming: link.offboard_loss_timeout_s)
+    after the last setpoint it received, to the physics step, in vehicle time; the flight ends
+    on the floor, disarmed, under a failsafe."""
     run = tmp_path / "silent"
     summary, out, _ = _fly(run, **{"plant.link.uplink_outages_s": [[10.0, 12.0]],
                                    "flight.duration_s": 8.0})
     counts = json.loads((run / "plant" / "counts.json").read_text())
-    timeout = load_config(SCENARIO).plant.offboard_loss_timeout_s
+    timeout = load_config(SCENARIO).link.offboard_loss_timeout_s
     period = 1.0 / load_config(SCENARIO).controller.rate_hz
     assert counts["downlink_lost"] == 0 and counts["uplink_lost"] > 0
     [loss] = counts["offboard_losses_s"]

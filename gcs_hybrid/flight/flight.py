@@ -16,6 +16,8 @@ sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, 
   own offboard-loss failsafe lands it; the ground station waits for its disarm (it sees it if the
   link comes back) and stops after ``failsafes.VEHICLE_GONE_S`` of silence;
 - first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
+Before arming, the vehicle's offboard-loss timeout is set (:mod:`.vehicle_params`): what it holds
+in a link outage is the last rate setpoint, for that long.
 A controlled landing ends in a touchdown (:mod:`.touchdown`): on the floor the thrust ramps to
 idle, so that the vehicle's land detector says ON_GROUND, and the flight disarms.
 While the link is up, the landings of the ground station's failsafes are its own controlled
@@ -57,6 +59,7 @@ from gcs_hybrid.flight.report import Report, with_lost_logs
 from gcs_hybrid.flight.response import FailsafeResponse
 from gcs_hybrid.flight.touchdown import Touchdown
 from gcs_hybrid.flight.uplink import Uplink
+from gcs_hybrid.flight.vehicle_params import set_offboard_loss_timeout
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mavlink.link import LinkError, MavlinkLink
 from gcs_hybrid.mocap.mavlink_source import MocapSourceError, PoseFrame
@@ -118,8 +121,7 @@ class Flight:
         except LinkError:
             self.log.close(None)
             raise
-        self.attach(Connections.over(self.cfg, link, self.ctx.event),
-                    asyncio.current_task())
+        self.attach(Connections.over(self.cfg, link, self.ctx.event), asyncio.current_task())
         summary: dict[str, Any] | None = None
         pump = None
         self.operator.install()
@@ -178,7 +180,8 @@ class Flight:
         self.control.hold(self.clock())
         self._idle_task = asyncio.get_running_loop().create_task(self.uplink.stream_idle())
         self.phases.enter(Phase.ARMING)
-        await self.clock.sleep(self.cfg.link.setpoint_stream_s)
+        await asyncio.gather(self.clock.sleep(self.cfg.link.setpoint_stream_s),  # meanwhile:
+                             set_offboard_loss_timeout(self.ctx, self.conn.commander))
         mode = offboard_mode(self.cfg.link.autopilot)
         await self.conn.commander.set_mode(mode)  # PX4 takes OFFBOARD only with setpoints
         await self.conn.commander.arm()

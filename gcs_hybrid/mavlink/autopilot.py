@@ -61,6 +61,13 @@ def land_mode(autopilot: str) -> Mode:
     return Mode("LAND", ARDUCOPTER["LAND"])
 
 
+def offboard_loss_param(autopilot: str) -> str:
+    """The parameter that sets how long the vehicle flies its last offboard setpoint after the
+    stream stops, before its own failsafe: PX4's COM_OF_LOSS_T (then COM_OBL_RC_ACT, a landing
+    by default), ArduPilot's GUID_TIMEOUT (then level, holding its height)."""
+    return "COM_OF_LOSS_T" if autopilot == "px4" else "GUID_TIMEOUT"
+
+
 def enum_name(kind: type[enum.IntEnum], value: int) -> str | None:
     """The name of ``kind``'s member ``value``, None if it has none."""
     try:

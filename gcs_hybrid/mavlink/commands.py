@@ -1,11 +1,12 @@
 """Command plugin: COMMAND_LONG with COMMAND_ACK, confirmed by the vehicle's HEARTBEAT, with
-bounded retries (arm, disarm, set mode)."""
+bounded retries (arm, disarm, set mode); parameters read and set (PARAM_VALUE answers)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.errors import CommandError, LinkError
@@ -102,6 +103,23 @@ class Commander:
             if msg is not None:
                 return float(msg.param_value)
         raise LinkError(f"parameter {name}: no PARAM_VALUE after {cfg.command_retries} tries")
+
+    async def set_param(self, name: str, value: float) -> None:
+        """Set a REAL32 parameter (PARAM_SET), confirmed by the PARAM_VALUE that carries the new
+        value (as float32); LinkError if none does after ``link.command_retries`` tries."""
+        cfg = self.link.cfg
+        wanted = float(np.float32(value))
+        for _ in range(cfg.command_retries):
+            self.link.send(self.link.mav.param_set_encode(
+                cfg.target_system, cfg.target_component, name.encode(), value,
+                mavlink.MAV_PARAM_TYPE_REAL32))
+            msg = await self.link.wait_for(
+                "PARAM_VALUE", lambda m: _param_id(m) == name and m.param_value == wanted,
+                cfg.command_timeout_s)
+            if msg is not None:
+                return
+        raise LinkError(f"parameter {name}: not set to {value:g} after {cfg.command_retries} "
+                        f"tries (no PARAM_VALUE carrying it)")
 
 
 def _param_id(msg: Any) -> str:
