@@ -129,26 +129,6 @@ def test_a_dropout_longer_than_the_timeout_lands_the_vehicle(tmp_path):
     assert summary["failsafes"] == ["mocap_timeout"]
 
 
-def test_a_frozen_tracker_reaches_the_ground_station_as_one_and_the_flight_ends_on_the_floor(
-        tmp_path):
-    """A 0.3 s freeze of the emulated mocap (``mocap.freezes_s``: the last pose repeated, its
-    stamps advancing) at a vehicle time, flown in simulated time: the ground station receives the
-    repeated pose at every frame of the window. Today it fuses it (issue 19 asks for a frozen
-    pose to be a mocap fault), drifts, and the true poses after the window disagree with it: a
-    failsafe hands the vehicle to its own LAND, which ends on the floor, disarmed."""
-    cfg = _cfg(**{"flight.duration_s": 6.0, "mocap.freezes_s": [[12.0, 12.3]],
-                  "trajectory.landing_s": LANDING_S})
-    summary, out = _fly(cfg, tmp_path / "run")
-    rows = np.genfromtxt(tmp_path / "run" / "control.csv", delimiter=",", names=True)
-    frozen = (rows["t_capture_s"] >= 12.0) & (rows["t_capture_s"] < 12.3)
-    # The frames of the window, each stamped anew (a control step at 50 Hz on 100 Hz frames) ...
-    assert len(np.unique(rows["t_capture_s"][frozen])) >= 14
-    for axis in "xyz":
-        assert np.ptp(rows[f"p_{axis}"][frozen]) == 0.0  # ... and none of them moves
-    assert summary["failsafes"], out
-    assert any(e["event"] == "armed" and not e["armed"] for e in _events(tmp_path / "run")), out
-
-
 def _wait_for(predicate, timeout: float, poll_s: float = 0.1) -> bool:
     """Whether ``predicate()`` came true within ``timeout`` [s] (polled every ``poll_s``)."""
     end = time.monotonic() + timeout

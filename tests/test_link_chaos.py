@@ -24,7 +24,7 @@ import pytest
 
 from gcs_hybrid.cli import main
 from gcs_hybrid.config import load_config
-from gcs_hybrid.flight.ending import EXIT_FAILSAFE
+from gcs_hybrid.flight.ending import EXIT_FAILSAFE, EXIT_VEHICLE_TAKEN
 from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
@@ -255,8 +255,8 @@ def test_a_station_gone_silent_is_the_vehicles_offboard_loss_at_its_timeout_exac
     """2 s in which the vehicle hears nothing from its ground station (``uplink_outages_s``: a
     stalled station; the vehicle is still heard): the vehicle's offboard-loss failsafe switches to
     AUTO.LAND COM_OF_LOSS_T (set by the station before arming: link.offboard_loss_timeout_s)
-    after the last setpoint it received, to the physics step, in vehicle time; the flight ends
-    on the floor, disarmed, under a failsafe."""
+    after the last setpoint it received, to the physics step, in vehicle time; the station sees
+    the mode it did not ask for (mode_change), and the flight ends on the floor, disarmed."""
     run = tmp_path / "silent"
     summary, out, _ = _fly(run, **{"plant.link.uplink_outages_s": [[10.0, 12.0]],
                                    "flight.duration_s": 8.0})
@@ -273,7 +273,8 @@ def test_a_station_gone_silent_is_the_vehicles_offboard_loss_at_its_timeout_exac
     assert any(e["event"] == "mode" and e["mode"] == "AUTO.LAND" and
                loss <= e["t"] <= loss + 1.0 + period for e in events), out
     assert any(e["event"] == "armed" and not e["armed"] for e in events), out
-    assert summary["failsafes"], out
+    assert summary["failsafes"] == ["mode_change"], out
+    assert summary["ending"]["exit_status"] == EXIT_VEHICLE_TAKEN
 
 
 def test_the_plant_killed_in_flight_is_link_lost_with_one_line_and_a_reviewable_run(tmp_path):

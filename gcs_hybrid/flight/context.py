@@ -12,6 +12,7 @@ from gcs_hybrid.clock import Clock
 from gcs_hybrid.clock.wall import Stopwatch
 from gcs_hybrid.config import Config
 from gcs_hybrid.mavlink.commands import Commander
+from gcs_hybrid.mavlink.echo import SetpointEcho, echoes
 from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.timesync import TimeSync
 from gcs_hybrid.mavlink.vehicle_state import VehicleTelemetry
@@ -48,23 +49,28 @@ class Context:
 
 @dataclass(frozen=True)
 class Connections:
-    """The flight's link to the vehicle, what it hears and asks of it, and the mocap source."""
+    """The flight's link to the vehicle, what it hears and asks of it, the mocap source, and the
+    vehicle's echo of the setpoints (None: not compared)."""
 
     link: MavlinkLink
     telemetry: VehicleTelemetry
     commander: Commander
     timesync: TimeSync
     mocap: MavlinkMocapSource | MotionCaptureSource
+    echo: SetpointEcho | None = None
 
     @classmethod
     def over(cls, cfg: Config, link: MavlinkLink, event: Callable[..., None]) -> Connections:
         """The connections over ``link``: telemetry (its changes to ``event(kind, **data)``),
-        commands, TIMESYNC, and the configured mocap source."""
+        commands, TIMESYNC, the configured mocap source and, where the autopilot echoes its
+        setpoints, the setpoint echo (a foreign one logged as ``foreign_setpoint``)."""
         telemetry = VehicleTelemetry(link, cfg.link.autopilot,
                                      lambda kind, data: event(kind, **data))
         timesync = TimeSync(link)
+        echo = (SetpointEcho(link, lambda text: event("foreign_setpoint", text=text))
+                if echoes(cfg.link.autopilot) else None)
         return cls(link, telemetry, Commander(link, telemetry), timesync,
-                   make_mocap_source(cfg, timesync.vehicle_to_local, link.clock))
+                   make_mocap_source(cfg, timesync.vehicle_to_local, link.clock), echo)
 
     async def close(self) -> None:
         self.mocap.close()

@@ -4,12 +4,17 @@
 - ``EXIT_FAILSAFE`` (3): a failsafe ended it (``geofence``, ``mocap_timeout``, ``link_lost``), or
   the vehicle stopped answering the disarm; the line names each failsafe in order with its action,
   and the vehicle's last known state.
+- ``EXIT_VEHICLE_TAKEN`` (5): among those failsafes, the vehicle was taken out of the ground
+  station's hands (:data:`gcs_hybrid.flight.taken.TAKEN`: a mode change, a disarm or a reboot it
+  did not ask for, another sender's setpoints flown): whoever or whatever did it (another
+  system, a pilot's switch, the vehicle's own failsafe) is not the ground station, and a script
+  tells that from the station's own failsafes.
 - 128 + the signal's number (130 for SIGINT, 143 for SIGTERM): the operator ended it (a
   controlled landing; a disarm at once on the second signal). Not a fault of the vehicle, but
   not the planned flight either: the shell's status of a process stopped by that signal, so that a
   script tells it from a failsafe, from 2 (bad input, or a vehicle not heard: nothing flown) and
   from 1 (a GO / NO-GO check said NO-GO: not armed, :class:`gcs_hybrid.errors.NoGoError`). A
-  failsafe during an operator's landing makes it 3.
+  failsafe during an operator's landing makes it 3 (or 5).
 - ``EXIT_LOG_LOST`` (4): flown as planned, but a file of the run log could not be written to
   the end (a full disk, a file size limit: :mod:`gcs_hybrid.runlog.writer`); the line names each
   with its error. With a failsafe or the operator's signal their status stays, and their line
@@ -22,8 +27,11 @@ import signal
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from gcs_hybrid.flight.taken import TAKEN
+
 EXIT_FAILSAFE = 3
 EXIT_LOG_LOST = 4
+EXIT_VEHICLE_TAKEN = 5
 OPERATOR = "operator"
 
 
@@ -52,7 +60,8 @@ def flight_ending(failsafes: Sequence[Failsafe], vehicle: str, operator_signal: 
         return Ending(EXIT_FAILSAFE, f"flight ended by an error after takeoff: {error}; {vehicle}")
     if faults:
         chain = ", then ".join(f"{f.kind} ({f.action})" for f in faults)
-        return Ending(EXIT_FAILSAFE, f"flight ended by failsafe {chain}, {vehicle}")
+        status = EXIT_VEHICLE_TAKEN if any(f.kind in TAKEN for f in faults) else EXIT_FAILSAFE
+        return Ending(status, f"flight ended by failsafe {chain}, {vehicle}")
     if operator_signal is not None:
         actions = ", then ".join(f.action for f in failsafes)
         return Ending(128 + signal.Signals[operator_signal].value,

@@ -11,17 +11,22 @@ sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, 
   ``flight.mocap_timeout_s``; then the vehicle's own LAND mode (the ground station has no pose:
   ``mocap_timeout``, or ``mocap_disagreement`` if frames kept arriving but were rejected: by the
   source's pose gate, or too far from the filter's prediction: ``estimator.gate_m``);
-- outside the ``flight.geofence_*`` box: a controlled landing where it is;
+- a frozen tracker (``mocap_frozen``): the vehicle's own LAND mode, as without a pose;
+- outside the ``flight.geofence_*`` box (the measured position, or the one predicted to now): a
+  controlled landing where it is;
 - the vehicle silent for ``link.link_timeout_s`` (``link_lost``): setpoints stop and the vehicle's
   own offboard-loss failsafe lands it; the ground station waits for its disarm (it sees it if the
   link comes back) and stops after ``failsafes.VEHICLE_GONE_S`` of silence;
+- the vehicle taken out of the station's hands (:mod:`.taken`: disarmed, put in another mode,
+  restarted, flying another sender's setpoints): named, setpoints stopped or the vehicle's LAND;
 - first SIGINT / SIGTERM: a controlled landing, then disarm; second: disarm now.
 Before arming, the vehicle's offboard-loss timeout is set (:mod:`.vehicle_params`): what it holds
 in a link outage is the last rate setpoint, for that long.
 A controlled landing ends in a touchdown (:mod:`.touchdown`): on the floor the thrust ramps to
 idle, so that the vehicle's land detector says ON_GROUND, and the flight disarms.
 While the link is up, the landings of the ground station's failsafes are its own controlled
-landing; the vehicle's LAND is used only without a pose (mocap timeout) or without a link.
+landing; the vehicle's LAND is used only without a pose (mocap timeout, a frozen tracker), without
+a link, or against another sender of setpoints.
 How the flight ended (exit status, one line) is in the summary's ``ending`` (:mod:`.ending`).
 Real vehicle and SITL share this code; only the endpoints and the clock differ: a real flight
 runs on the host's monotonic clock, a SITL flight by default in the vehicle's simulated time
@@ -100,10 +105,10 @@ class Flight:
         """Build the parts that act through ``conn``; ``task`` is the one an operator's signal
         before the takeoff cancels."""
         self.conn = conn
-        self.uplink = Uplink(self.ctx, conn.link)
+        self.uplink = Uplink(self.ctx, conn.link, conn.echo)
         self.control = ControlStep(self.cfg, self.uplink.setpoint, self.clock)
-        self.response = FailsafeResponse(self.ctx, conn, self.phases, self.course,
-                                         self.intake, self.uplink)
+        self.response = FailsafeResponse(self.ctx, conn, self.phases, self.course, self.intake,
+                                         self.uplink, self.control)
         self.operator = OperatorSignals(self.ctx, self.phases, self.course, self.response, task)
         self.touchdown = Touchdown(conn, self.phases, self.course, self.intake, self.uplink,
                                    self.response)

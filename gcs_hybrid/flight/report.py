@@ -82,6 +82,9 @@ class Report:
             "link_rejected": dict(sorted(link.stats.rejected.items())),
             "link_bad_frames": link.stats.bad,
             "link_foreign_messages": link.stats.foreign,
+            # ATTITUDE_TARGETs compared with the setpoints sent (0: the second-sender check
+            # never ran: the vehicle does not stream them).
+            "setpoint_echoes": 0 if conn.echo is None else conn.echo.echoes,
             "timesync_rtt_ms": (1e3 * conn.timesync.rtt_s if conn.timesync.rtt_s is not None
                                 else math.nan),
             "level": ctx.cfg.controller.level, "h0": ctx.cfg.controller.h0,

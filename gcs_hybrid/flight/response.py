@@ -1,35 +1,47 @@
-"""The flight's response to its failsafes (decided by :mod:`gcs_hybrid.flight.failsafes`): a
-controlled landing from where the vehicle is, or setpoints stopped and the vehicle's own landing
-watched (its LAND mode asked for without a pose); and the disarm that ends a flight."""
+"""The flight's response to its failsafes (decided by :mod:`gcs_hybrid.flight.failsafes` and
+:mod:`gcs_hybrid.flight.taken`, on what :mod:`gcs_hybrid.flight.watch` gathers): a controlled
+landing from where the vehicle is, or setpoints stopped and the vehicle's own landing watched
+(its LAND mode asked for without a pose), or the vehicle left to whoever took it (watched until
+it is disarmed, or on the ground), or the flight's end (the vehicle disarmed, not by it); and
+the disarm that ends a flight."""
 
 from __future__ import annotations
 
 import asyncio
 import math
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from gcs_hybrid.flight import failsafes
 from gcs_hybrid.flight.context import Connections, Context
+from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.course import Course
 from gcs_hybrid.flight.ending import Failsafe
 from gcs_hybrid.flight.failsafes import Action, Trigger, VehicleLand
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.phases import Phase, Phases
 from gcs_hybrid.flight.uplink import Uplink
+from gcs_hybrid.flight.watch import VehicleWatch
 from gcs_hybrid.mavlink.autopilot import land_mode
 from gcs_hybrid.mavlink.link import LinkError
 
 
 class FailsafeResponse:
     """The failsafes taken (``failsafes``), the error that ended the flight if the vehicle did
-    not answer (``error``), and ``done``: set when the flight is over."""
+    not answer (``error``), and ``done``: set when the flight is over. ``watch`` gathers what
+    the failsafes judge (with ``control``'s commands); ``disarming``: the station's own disarm
+    is under way."""
 
     def __init__(self, ctx: Context, conn: Connections, phases: Phases, course: Course,
-                 intake: MocapIntake, uplink: Uplink) -> None:
+                 intake: MocapIntake, uplink: Uplink, control: ControlStep) -> None:
         self.ctx, self.conn, self.phases, self.course = ctx, conn, phases, course
         self.intake, self.uplink = intake, uplink
+        self.watch = VehicleWatch(ctx, conn, intake, control)
         self.failsafes: list[Failsafe] = []
         self.error: str | None = None
         self.done = asyncio.Event()
+        self.disarming = False
+        self._handed_over = False
         #: Clock time [s] at which the vehicle was found silent for link.link_timeout_s; None
         #: while it is heard (again: a HEARTBEAT since then).
         self._link_lost_t: float | None = None
@@ -42,16 +54,16 @@ class FailsafeResponse:
         source = self.conn.mocap.stats.rejected
         self.intake.log_rejections(now, source)
         silent_s = self.conn.silent_s(now)
-        if self.phases.phase is Phase.VEHICLE_LAND:
+        phase = self.phases.phase
+        self.watch.observe(phase)
+        if phase is Phase.VEHICLE_LAND:
             self._watch_vehicle_land(now, silent_s)
             return
-        frame = self.intake.frame
         st = self.conn.telemetry.state
-        trigger = failsafes.check(
-            self.ctx.cfg, self.phases.phase, now, silent_s,
-            math.inf if frame is None else now - frame.t_receive, self.intake.disagreed_at,
-            None if frame is None else frame.position, st.battery_v,
-            self._battery.low_for(now, st.battery_v, st.battery_t))
+        t_takeoff = self.course.t_takeoff
+        trigger = self.watch.trigger(
+            phase, now, silent_s, None if t_takeoff is None else self.ctx.t_start + t_takeoff,
+            self.disarming, self._battery.low_for(now, st.battery_v, st.battery_t))
         if trigger is not None:
             if trigger.kind == "link_lost":
                 self._link_lost_t = now
@@ -61,11 +73,15 @@ class FailsafeResponse:
         """While the vehicle lands itself: its disarm ends the flight; the link's loss is a
         failsafe (once), its return is logged; a bounded wait."""
         st = self.conn.telemetry.state
-        seen = failsafes.vehicle_land_check(self.ctx.cfg, now, st.armed, silent_s,
-                                            st.heartbeat_t, self._vehicle_land_t,
-                                            self._link_lost_t)
+        seen = failsafes.vehicle_land_check(
+            self.ctx.cfg, now, st.armed, silent_s, st.heartbeat_t, self._vehicle_land_t,
+            self._link_lost_t, self._handed_over,
+            st.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND)
         if seen is VehicleLand.DISARMED:
             self.ctx.say("disarmed by the vehicle after its landing")
+        elif seen is VehicleLand.ON_GROUND:
+            self.ctx.say(f"the vehicle is on the ground in {st.mode}, still armed: it is no "
+                         f"longer this flight's")
         elif seen is VehicleLand.SILENT:
             self.ctx.event("warning", kind="vehicle_silent",
                            text=f"no message from the vehicle for {silent_s:.1f} s during its "
@@ -84,7 +100,8 @@ class FailsafeResponse:
             self._link_lost_t = None
             self.ctx.say(f"the vehicle is heard again: {st.mode}, "
                          f"{'armed' if st.armed else 'disarmed'}; waiting for its disarm")
-        if seen in (VehicleLand.DISARMED, VehicleLand.SILENT, VehicleLand.TIMED_OUT):
+        if seen in (VehicleLand.DISARMED, VehicleLand.SILENT, VehicleLand.TIMED_OUT,
+                    VehicleLand.ON_GROUND):
             self.done.set()
 
     def fire(self, trigger: Trigger) -> None:
@@ -95,6 +112,11 @@ class FailsafeResponse:
         if trigger.action is Action.CONTROLLED_LANDING:
             self.land_here()
             return
+        if trigger.action is Action.END:  # disarmed, not by the station: nothing left to fly
+            self.phases.enter(Phase.DISARMED)
+            self.done.set()
+            return
+        self._handed_over = trigger.action is Action.HAND_OVER
         if self.phases.phase is not Phase.VEHICLE_LAND:  # setpoints stop; the vehicle lands
             self.phases.enter(Phase.VEHICLE_LAND)
             self._vehicle_land_t = self.ctx.clock()
@@ -119,6 +141,7 @@ class FailsafeResponse:
         """Motors to idle, disarm (forced if the vehicle refuses); idle setpoints stream meanwhile
         so that the vehicle's offboard-loss failsafe does not act while the ACK is awaited. If it
         never confirms, the flight ends with that error (and its summary)."""
+        self.disarming = True
         for _ in range(3):  # motors to idle before the disarm
             self.uplink.idle()
         idle = asyncio.get_running_loop().create_task(self.uplink.stream_idle())

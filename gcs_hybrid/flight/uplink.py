@@ -7,6 +7,7 @@ import numpy as np
 
 from gcs_hybrid.estimation.kalman import KalmanState
 from gcs_hybrid.flight.context import Context
+from gcs_hybrid.mavlink.echo import SetpointEcho
 from gcs_hybrid.mavlink.link import MavlinkLink
 from gcs_hybrid.mavlink.setpoints import TYPE_MASK_RATES_THRUST, RateSetpoint, rate_setpoint
 from gcs_hybrid.mocap.forward import odometry, vision_position_estimate
@@ -14,10 +15,11 @@ from gcs_hybrid.mocap.mavlink_source import PoseFrame
 
 
 class Uplink:
-    """Setpoints and forwarded poses on ``link``, stamped with the run time."""
+    """Setpoints and forwarded poses on ``link``, stamped with the run time; each setpoint sent
+    is recorded in ``echo`` (None: not compared)."""
 
-    def __init__(self, ctx: Context, link: MavlinkLink) -> None:
-        self.ctx, self.link = ctx, link
+    def __init__(self, ctx: Context, link: MavlinkLink, echo: SetpointEcho | None = None) -> None:
+        self.ctx, self.link, self.echo = ctx, link, echo
 
     def setpoint(self, thrust_N: float, rates: np.ndarray) -> RateSetpoint:
         """Send SET_ATTITUDE_TARGET: thrust [N] and body rates [rad/s, FRD], clamped."""
@@ -27,6 +29,8 @@ class Uplink:
         self.link.send(self.link.mav.set_attitude_target_encode(
             boot_ms, cfg.link.target_system, cfg.link.target_component, TYPE_MASK_RATES_THRUST,
             [1.0, 0.0, 0.0, 0.0], *(float(x) for x in sp.body_rates), sp.thrust))
+        if self.echo is not None:
+            self.echo.sent(sp.body_rates)
         return sp
 
     def idle(self) -> None:

@@ -5,6 +5,7 @@ NED / FRD on the ground station's clock (``async for frame in source``) and coun
 received, accepted and rejected (:class:`MocapStats`): ``mavlink_source`` (ATT_POS_MOCAP /
 ODOMETRY over UDP, :class:`MavlinkMocapSource`), ``motioncapture_source`` with its child process
 ``motioncapture_worker`` (libmotioncapture). ``frames`` converts each convention to NED / FRD
-once at the input, ``gate`` rejects poses that cannot be true, ``forward`` encodes the pose
+once at the input, ``gate`` rejects poses that cannot be true, ``frozen`` tells a tracker that
+froze (its pose repeated, or still while the commands move it), ``forward`` encodes the pose
 for the vehicle's own estimator (ODOMETRY, VISION_POSITION_ESTIMATE).
 """

@@ -1,0 +1,99 @@
+"""What the failsafes judge, gathered for a check, and the failsafe that holds: the vehicle's
+reports against what the station asked (:mod:`gcs_hybrid.flight.taken`), then
+:func:`gcs_hybrid.flight.failsafes.check` on the link's silence, the frames' age, the frozen
+tracker's sign (:mod:`gcs_hybrid.mocap.frozen`, fed each newly fused frame), the position
+measured and predicted to now (the geofence's two points), the battery."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from gcs_hybrid.estimation.prediction import predict
+from gcs_hybrid.flight.context import Connections, Context
+from gcs_hybrid.flight.control_step import ControlStep
+from gcs_hybrid.flight.failsafes import Trigger, check
+from gcs_hybrid.flight.mocap_intake import MocapIntake
+from gcs_hybrid.flight.phases import FLYING, Phase
+from gcs_hybrid.flight.taken import Reported, taken
+from gcs_hybrid.mavlink.autopilot import offboard_mode
+from gcs_hybrid.mocap.frozen import FrozenWatch, Sample, frozen_params
+from gcs_hybrid.mocap.mavlink_source import PoseFrame
+
+#: The phases whose failsafes the geofence judges (and so the predicted position is needed).
+_FENCED = (Phase.TAKEOFF, Phase.TRACK)
+
+
+class VehicleWatch:
+    """The flight's watch on its mocap frames (``intake``) and its vehicle (``conn``), with the
+    command history of ``control`` for the predictions."""
+
+    def __init__(self, ctx: Context, conn: Connections, intake: MocapIntake,
+                 control: ControlStep) -> None:
+        self.ctx, self.conn, self.intake, self.control = ctx, conn, intake, control
+        cfg = ctx.cfg
+        self._frozen = FrozenWatch(frozen_params(cfg.estimator.position_noise_m,
+                                                 cfg.flight.floor_z_m))
+        self._offboard = offboard_mode(cfg.link.autopilot).name
+        self._seen: PoseFrame | None = None
+        self.frozen: str | None = None  #: the frozen sign of the newest fused frame (None: none)
+
+    def _predict(self, p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float,
+                 t_to: float) -> np.ndarray:
+        """The position [m, NED] at ``t_to`` [s] from ``p``, ``v``, ``R`` at ``t_from`` under the
+        commands sent (eqs. (4a)-(4c), :func:`gcs_hybrid.estimation.prediction.predict`)."""
+        veh = self.ctx.cfg.vehicle
+        return predict(p, v, R, t_from, t_to, self.control.history, veh.lag_rad_s, veh.mass_kg,
+                       veh.gravity_m_s2).p
+
+    def observe(self, phase: Phase) -> None:
+        """Feed the newest fused frame to the frozen watch (once each), and tell the echo
+        whether the setpoints fly the vehicle in ``phase``."""
+        if self.conn.echo is not None:
+            self.conn.echo.watching = phase in FLYING
+        frame, kf = self.intake.frame, self.intake.kf
+        if frame is None or kf is None or frame is self._seen or not self.control.history:
+            return
+        self._seen = frame
+        sample = Sample(frame.t_capture, frame.position, frame.quaternion, frame.rotation,
+                        kf.velocity)
+        self.frozen = self._frozen.see(sample, lambda s, t: self._predict(
+            s.position, s.velocity, s.rotation, s.t, t))
+
+    def predicted(self, now: float) -> np.ndarray | None:
+        """The position [m, NED] predicted from the filter at the newest frame to clock time
+        ``now`` [s], not below the floor (``flight.floor_z_m``: the model does not know it
+        stops a vehicle below hover thrust); None: no frame or no command yet."""
+        frame, kf = self.intake.frame, self.intake.kf
+        if frame is None or kf is None or not self.control.history or now <= kf.t:
+            return None
+        p = self._predict(kf.position, kf.velocity, frame.rotation, kf.t, now)
+        p[2] = min(float(p[2]), self.ctx.cfg.flight.floor_z_m)
+        return p
+
+    def trigger(self, phase: Phase, now: float, silent_s: float, since: float | None,
+                disarming: bool, battery_low_s: float) -> Trigger | None:
+        """The failsafe to act on at clock time ``now`` [s] in ``phase`` (not vehicle-land), the
+        vehicle silent for ``silent_s`` [s], taken off at clock time ``since`` [s] (None: not
+        yet), the station's disarm under way (``disarming``), the battery low for
+        ``battery_low_s`` [s]: the vehicle taken from the station (while it is heard), else
+        :func:`gcs_hybrid.flight.failsafes.check`'s."""
+        cfg, frame, st = self.ctx.cfg, self.intake.frame, self.conn.telemetry.state
+        if silent_s <= cfg.link.link_timeout_s and since is not None:
+            taken_from = self.taken(phase, since, disarming)
+            if taken_from is not None:
+                return taken_from
+        return check(cfg, phase, now, silent_s,
+                     math.inf if frame is None else now - frame.t_receive,
+                     self.intake.disagreed_at, None if frame is None else frame.position,
+                     st.battery_v, battery_low_s, frozen=self.frozen,
+                     predicted=self.predicted(now) if phase in _FENCED else None)
+
+    def taken(self, phase: Phase, since: float, disarming: bool) -> Trigger | None:
+        """The failsafe of the vehicle taken from the station (:func:`taken`) in ``phase``,
+        judged on what it reported from clock time ``since`` [s] on."""
+        st, echo = self.conn.telemetry.state, self.conn.echo
+        reported = Reported(st.armed, st.mode, st.rebooted_t) if echo is None else Reported(
+            st.armed, st.mode, st.rebooted_t, echo.foreign_t, echo.foreign, echo.answered)
+        return taken(phase, since, self._offboard, reported, disarming)
