@@ -14,10 +14,12 @@ table; ``--dry-run`` stops there (never arms) and exits 0 when all are GO, 1 oth
 refuses the flight with 1 and one line naming the checks, unless ``--force`` (the run log records
 the checks it overrode; an infeasible configuration stays bad input, 2). A flight that
 did not go as planned prints one line on stderr naming why and exits with 3 (a failsafe, or the
-vehicle not answering its disarm) or 128 + the signal's number (the operator's SIGINT / SIGTERM:
-130 / 143); a flight flown as planned whose run log could not be written to the end (a full disk)
-exits with 4, its line naming the files lost; see gcs_hybrid.flight.ending. A run directory
-(``--out``) that cannot be one is bad input (2, one line).
+vehicle not answering its disarm), 5 (the vehicle taken out of the ground station's hands: a
+mode change, a disarm or a reboot it did not ask for, another sender's setpoints) or 128 + the
+signal's number (the operator's SIGINT / SIGTERM: 130 / 143); a flight flown as planned whose
+run log could not be written to the end (a full disk) exits with 4, its line naming the files
+lost; see gcs_hybrid.flight.ending. A run directory (``--out``) that cannot be one is bad input
+(2, one line).
 """
 
 from __future__ import annotations
