@@ -51,7 +51,10 @@ def _same_flight(tmp_path: Path, extra: dict) -> dict:
     assert len(rows[0]) > 100 * t_end and rows[0] == rows[1]
     loops = [c["realtime"] for c in counts]
     assert loops[1]["steps_passed"] == 0
-    assert loops[0]["steps_passed"] > 0.4 * (loops[0]["steps"] + loops[0]["steps_passed"])
+    # Most steps before the autoland are passed; the autoland steps every step. Measured: 49 %
+    # while the station ignored the vehicle's AUTO.LAND (the flight ended 10.7 s in), 35 % since
+    # it hands the vehicle over at once and waits for its landing (14.4 s, 5.4 s of AUTO.LAND).
+    assert loops[0]["steps_passed"] > 0.3 * (loops[0]["steps"] + loops[0]["steps_passed"])
     return counts[0]
 
 

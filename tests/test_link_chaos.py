@@ -62,9 +62,10 @@ GS_LANDING_DRIFT_LATENCY_M = {0.2: 0.6}
 #: 5 cm of it (flight/touchdown.py LANDED_Z_M), sets it down: a 5 cm free fall is 0.99 m/s
 #: (measured 0.31-0.72 m/s).
 TOUCHDOWN_SPEED_M_S = 1.2
-#: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its 1 s
-#: offboard-loss timeout, then brakes to its stopping point and holds it (it has a position from
-#: the forwarded ODOMETRY for 5 s after the last one) [m]: measured 32 cm (a level descent
+#: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its
+#: offboard-loss timeout (0.6 s, link.offboard_loss_timeout_s, set by the station), then brakes
+#: to its stopping point and holds it (it has a position from the forwarded ODOMETRY for 5 s
+#: after the last one) [m]: measured 17.7 cm (32 cm with PX4's default 1 s; a level descent
 #: without braking skidded 3.6 m).
 VEHICLE_LANDING_DRIFT_M = 0.6
 

@@ -7,6 +7,7 @@ show each against the SITL vehicle are tests/test_vehicle_watch_sitl.py's."""
 from __future__ import annotations
 
 import asyncio
+import io
 import math
 from types import SimpleNamespace
 
@@ -20,9 +21,10 @@ from gcs_hybrid.config import LinkConfig, config_from_dict, load_config
 from gcs_hybrid.errors import LinkError
 from gcs_hybrid.estimation.actuator_model import ActuatorState
 from gcs_hybrid.estimation.kalman import kf_init
+from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, EXIT_VEHICLE_TAKEN, Failsafe, flight_ending
 from gcs_hybrid.flight.failsafes import Action, VehicleLand, check, vehicle_land_check
-from gcs_hybrid.flight.flight import flight_config
+from gcs_hybrid.flight.flight import Flight, flight_config
 from gcs_hybrid.flight.phases import FLYING, Phase
 from gcs_hybrid.flight.taken import TAKEN, Reported, taken
 from gcs_hybrid.flight.watch import VehicleWatch
@@ -158,6 +160,27 @@ def test_the_vehicle_taken_from_the_station_is_named_for_what_it_reports(
     if trigger is not None:
         assert trigger.action is actions[kind] and trigger.kind in TAKEN
     assert trigger is None or phase in FLYING
+
+
+def test_a_restart_while_the_vehicle_lands_itself_is_named_and_ends_the_flight(tmp_path):
+    """A restart is silence first (link_lost: the vehicle lands itself), then a vehicle heard
+    again, disarmed, its boot time back: named vehicle_rebooted, not "disarmed after its
+    landing"."""
+    flight = Flight(load_config("config/scenarios/sitl_paper.yaml"), tmp_path, io.StringIO())
+    state = SimpleNamespace(armed=False, mode="POSCTL", heartbeat_t=20.0, rebooted_t=20.0,
+                            landed_state=mavlink.MAV_LANDED_STATE_ON_GROUND, battery_v=None,
+                            battery_t=None)
+    link = SimpleNamespace(last_heard=20.0, mav=mavlink.MAVLink(None), send=lambda msg: None)
+    flight.attach(Connections(link, SimpleNamespace(state=state), None, None,
+                              SimpleNamespace(stats=SimpleNamespace(rejected={}))), task=None)
+    flight.course.t_takeoff = 5.0 - flight.ctx.t_start  # run time of a takeoff at clock 5 s
+    flight.phases.phase = Phase.VEHICLE_LAND
+    flight.response.failsafes.append(Failsafe("link_lost", Action.VEHICLE_FAILSAFE, 10.0))
+    asyncio.run(flight.response.check(20.0))
+    flight.log.close(None)
+    assert [f.kind for f in flight.response.failsafes] == ["link_lost", "vehicle_rebooted"]
+    assert flight.phases.phase is Phase.DISARMED and flight.response.done.is_set()
+    assert flight_ending(flight.response.failsafes, "disarmed").exit_status == EXIT_VEHICLE_TAKEN
 
 
 def test_a_vehicle_taken_from_the_station_ends_the_flight_with_its_own_exit_status():

@@ -25,7 +25,7 @@ from gcs_hybrid.flight.ending import EXIT_FAILSAFE, EXIT_VEHICLE_TAKEN
 from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.mavlink.commands import FORCE_DISARM
 from gcs_hybrid.mavlink.setpoints import TYPE_MASK_RATES_THRUST
-from sitl_plant.px4_state import POSCTL
+from sitl_plant.px4_state import OFFBOARD, POSCTL
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 HOVER = {"trajectory.kind": "hover", "trajectory.center_m": [0.0, 1.0],
@@ -119,7 +119,7 @@ def test_a_mode_change_by_another_system_hands_the_vehicle_over_and_ends_the_fli
     assert "mode_change" in summary["ending"]["text"]
     state = _state(run)
     after = state["t_s"] > FAULT_T + 0.01
-    assert np.all(state["main_mode"][after] == POSCTL.main)  # never asked back to OFFBOARD
+    assert not np.any(state["main_mode"][after] == OFFBOARD.main)  # never asked back
 
 
 def test_a_forced_disarm_in_flight_is_named_as_such(tmp_path):

@@ -70,8 +70,11 @@ class FailsafeResponse:
             self.fire(trigger)
 
     def _watch_vehicle_land(self, now: float, silent_s: float) -> None:
-        """While the vehicle lands itself: its disarm ends the flight; the link's loss is a
-        failsafe (once), its return is logged; a bounded wait."""
+        """While the vehicle lands itself: its restart or its disarm ends the flight; the link's
+        loss is a failsafe (once), its return is logged; a bounded wait."""
+        if (restart := self.watch.restarted(self.ctx.t_start + self.course.t_takeoff)):
+            self.fire(restart)
+            return
         st = self.conn.telemetry.state
         seen = failsafes.vehicle_land_check(
             self.ctx.cfg, now, st.armed, silent_s, st.heartbeat_t, self._vehicle_land_t,

@@ -6,7 +6,8 @@ ArduPilot GUIDED_NOGPS), running since before the takeoff and flying the setpoin
 Whatever else the vehicle reports is a failsafe that names it:
 
 - ``vehicle_rebooted``: its boot time went back (ATTITUDE.time_boot_ms) since the takeoff: it
-  restarted, and is disarmed (:attr:`Action.END`);
+  restarted, and is disarmed (:attr:`Action.END`); judged while it lands itself too
+  (:func:`restarted`): a restart is silence first, the link's loss, then a disarmed vehicle;
 - ``vehicle_disarmed``: its HEARTBEAT says disarmed while the station did not disarm it
   (:attr:`Action.END`: there is nothing left to fly; a disarm in the touchdown is its end, by
   whomever: PX4 disarms a landed vehicle by itself);
@@ -48,6 +49,15 @@ class Reported:
     answered: bool = False
 
 
+def restarted(reported: Reported, since: float) -> Trigger | None:
+    """``vehicle_rebooted`` if the vehicle's boot time was seen going back from clock time
+    ``since`` [s] (the takeoff) on; else None."""
+    if reported.rebooted_t is None or reported.rebooted_t < since:
+        return None
+    return Trigger("vehicle_rebooted", "the vehicle's boot time went back: it restarted in "
+                   "flight", Action.END)
+
+
 def taken(phase: Phase, since: float, offboard: str, reported: Reported,
           disarming: bool) -> Trigger | None:
     """The failsafe of a vehicle taken from the station in ``phase``, judged on what was
@@ -57,9 +67,8 @@ def taken(phase: Phase, since: float, offboard: str, reported: Reported,
     if phase not in FLYING:
         return None
     r = reported
-    if r.rebooted_t is not None and r.rebooted_t >= since:
-        return Trigger("vehicle_rebooted", "the vehicle's boot time went back: it restarted "
-                       "in flight", Action.END)
+    if (restart := restarted(r, since)) is not None:
+        return restart
     if not r.armed and not disarming and phase is not Phase.TOUCHDOWN:
         return Trigger("vehicle_disarmed", "the vehicle reports itself disarmed, not by the "
                        "ground station", Action.END)

@@ -16,7 +16,7 @@ from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.failsafes import Trigger, check
 from gcs_hybrid.flight.mocap_intake import MocapIntake
 from gcs_hybrid.flight.phases import FLYING, Phase
-from gcs_hybrid.flight.taken import Reported, taken
+from gcs_hybrid.flight.taken import Reported, restarted, taken
 from gcs_hybrid.mavlink.autopilot import offboard_mode
 from gcs_hybrid.mocap.frozen import FrozenWatch, Sample, frozen_params
 from gcs_hybrid.mocap.mavlink_source import PoseFrame
@@ -90,10 +90,18 @@ class VehicleWatch:
                      st.battery_v, battery_low_s, frozen=self.frozen,
                      predicted=self.predicted(now) if phase in _FENCED else None)
 
+    def _reported(self) -> Reported:
+        st, echo = self.conn.telemetry.state, self.conn.echo
+        if echo is None:
+            return Reported(st.armed, st.mode, st.rebooted_t)
+        return Reported(st.armed, st.mode, st.rebooted_t, echo.foreign_t, echo.foreign,
+                        echo.answered)
+
     def taken(self, phase: Phase, since: float, disarming: bool) -> Trigger | None:
         """The failsafe of the vehicle taken from the station (:func:`taken`) in ``phase``,
         judged on what it reported from clock time ``since`` [s] on."""
-        st, echo = self.conn.telemetry.state, self.conn.echo
-        reported = Reported(st.armed, st.mode, st.rebooted_t) if echo is None else Reported(
-            st.armed, st.mode, st.rebooted_t, echo.foreign_t, echo.foreign, echo.answered)
-        return taken(phase, since, self._offboard, reported, disarming)
+        return taken(phase, since, self._offboard, self._reported(), disarming)
+
+    def restarted(self, since: float) -> Trigger | None:
+        """``vehicle_rebooted`` if the vehicle restarted from clock time ``since`` [s] on."""
+        return restarted(self._reported(), since)
