@@ -24,7 +24,7 @@ import pytest
 
 from gcs_hybrid.cli import main
 from gcs_hybrid.config import load_config
-from gcs_hybrid.flight.ending import EXIT_FAILSAFE
+from gcs_hybrid.flight.ending import EXIT_FAILSAFE, EXIT_VEHICLE_TAKEN
 from gcs_hybrid.flight.sitl import run_sitl
 from gcs_hybrid.review.metrics import run_metrics
 from gcs_hybrid.review.run_reader import read_run
@@ -62,9 +62,10 @@ GS_LANDING_DRIFT_LATENCY_M = {0.2: 0.6}
 #: 5 cm of it (flight/touchdown.py LANDED_Z_M), sets it down: a 5 cm free fall is 0.99 m/s
 #: (measured 0.31-0.72 m/s).
 TOUCHDOWN_SPEED_M_S = 1.2
-#: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its 1 s
-#: offboard-loss timeout, then brakes to its stopping point and holds it (it has a position from
-#: the forwarded ODOMETRY for 5 s after the last one) [m]: measured 32 cm (a level descent
+#: The vehicle's own AUTO.LAND after the 3 s outage: it holds the last rate command for its
+#: offboard-loss timeout (0.6 s, link.offboard_loss_timeout_s, set by the station), then brakes
+#: to its stopping point and holds it (it has a position from the forwarded ODOMETRY for 5 s
+#: after the last one) [m]: measured 17.7 cm (32 cm with PX4's default 1 s; a level descent
 #: without braking skidded 3.6 m).
 VEHICLE_LANDING_DRIFT_M = 0.6
 
@@ -254,13 +255,14 @@ def test_a_long_outage_is_the_vehicles_failsafe_and_the_ground_station_sees_it_e
 def test_a_station_gone_silent_is_the_vehicles_offboard_loss_at_its_timeout_exactly(tmp_path):
     """2 s in which the vehicle hears nothing from its ground station (``uplink_outages_s``: a
     stalled station; the vehicle is still heard): the vehicle's offboard-loss failsafe switches to
-    AUTO.LAND COM_OF_LOSS_T after the last setpoint it received, to the physics step, in vehicle
-    time; the flight ends on the floor, disarmed, under a failsafe."""
+    AUTO.LAND COM_OF_LOSS_T (set by the station before arming: link.offboard_loss_timeout_s)
+    after the last setpoint it received, to the physics step, in vehicle time; the station sees
+    the mode it did not ask for (mode_change), and the flight ends on the floor, disarmed."""
     run = tmp_path / "silent"
     summary, out, _ = _fly(run, **{"plant.link.uplink_outages_s": [[10.0, 12.0]],
                                    "flight.duration_s": 8.0})
     counts = json.loads((run / "plant" / "counts.json").read_text())
-    timeout = load_config(SCENARIO).plant.offboard_loss_timeout_s
+    timeout = load_config(SCENARIO).link.offboard_loss_timeout_s
     period = 1.0 / load_config(SCENARIO).controller.rate_hz
     assert counts["downlink_lost"] == 0 and counts["uplink_lost"] > 0
     [loss] = counts["offboard_losses_s"]
@@ -272,7 +274,8 @@ def test_a_station_gone_silent_is_the_vehicles_offboard_loss_at_its_timeout_exac
     assert any(e["event"] == "mode" and e["mode"] == "AUTO.LAND" and
                loss <= e["t"] <= loss + 1.0 + period for e in events), out
     assert any(e["event"] == "armed" and not e["armed"] for e in events), out
-    assert summary["failsafes"], out
+    assert summary["failsafes"] == ["mode_change"], out
+    assert summary["ending"]["exit_status"] == EXIT_VEHICLE_TAKEN
 
 
 def test_the_plant_killed_in_flight_is_link_lost_with_one_line_and_a_reviewable_run(tmp_path):

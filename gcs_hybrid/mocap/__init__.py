@@ -7,6 +7,7 @@ pose takes): ``mavlink_source`` (ATT_POS_MOCAP / ODOMETRY over UDP, :class:`Mavl
 its datagrams decoded by ``mavlink_poses``), ``motioncapture_source`` with its child process
 ``motioncapture_worker`` (libmotioncapture). ``frames`` converts each convention to NED / FRD
 once at the input, ``gate`` rejects poses that cannot be true, ``verdicts`` sorts the rejected
-ones (disagreeing, stale, broken), ``forward`` encodes the pose for the vehicle's own estimator
+ones (disagreeing, stale, broken), ``frozen`` tells a tracker that froze (its pose repeated, or
+still while the commands move it), ``forward`` encodes the pose for the vehicle's own estimator
 (ODOMETRY, VISION_POSITION_ESTIMATE).
 """
