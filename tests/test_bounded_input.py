@@ -82,8 +82,9 @@ def _station_port(datagrams: list[tuple[bytes, tuple[str, int]]], stream: bool =
     inbox = Inbox(reader, stats, None, lambda: 0.0, lambda: 1.7e9)
     sock = _Waiting(datagrams)
     conn = SimpleNamespace(port=sock, recv=sock.recv)
-    port = StreamPort(conn, inbox, stats) if stream else UdpinPort(conn, inbox, stats,
-                                                                   lambda: 0.0, 1.0)
+    port = (StreamPort(conn, inbox, stats) if stream
+            else UdpinPort(conn, inbox, stats, lambda: 0.0, 1.0, relock=False,
+                           on_event=lambda kind, **data: None))
     return port, sock, stats
 
 

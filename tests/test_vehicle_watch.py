@@ -25,6 +25,7 @@ from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, EXIT_VEHICLE_TAKEN, Failsafe, flight_ending
 from gcs_hybrid.flight.failsafes import Action, VehicleLand, check, vehicle_land_check
 from gcs_hybrid.flight.flight import Flight, flight_config
+from gcs_hybrid.flight.mocap_health import MocapHealth
 from gcs_hybrid.flight.phases import FLYING, Phase
 from gcs_hybrid.flight.taken import TAKEN, Reported, taken
 from gcs_hybrid.flight.watch import VehicleWatch
@@ -34,9 +35,12 @@ from gcs_hybrid.mavlink.echo import ECHO_WINDOW_S, SetpointEcho, echoes
 from gcs_hybrid.mavlink.vehicle_state import BOOT_CONFIRM, BOOT_SLACK_S, VehicleTelemetry
 from gcs_hybrid.mocap.frozen import FrozenParams, FrozenWatch, Sample
 from gcs_hybrid.mocap.mavlink_source import PoseFrame
+from gcs_hybrid.mocap.verdicts import Verdicts
 from sitl_plant.params import COM_OF_LOSS_T, handle_param
 from sitl_plant.px4_state import Px4State
 
+#: A mocap stream in good health: the newest valid frame 10 ms old, nothing rejected.
+_FRESH = MocapHealth(0.01, Verdicts(), 0.01)
 _CFG = flight_config(load_config("config/scenarios/sitl_paper.yaml"))
 RATE_HZ = 100.0
 NOISE_M = 0.0005
@@ -220,7 +224,7 @@ def test_the_geofence_judges_the_predicted_position_as_the_measured_one(axis, fa
         point = centre.copy()
         point[axis] = _LO[axis] - offset if face == "min" else _HI[axis] + offset
         position, predicted = (point, centre) if which == "position" else (centre, point)
-        trigger = check(_CFG, Phase.TRACK, 100.0, 0.0, 0.01, -math.inf, position, 3.9, 0.0,
+        trigger = check(_CFG, Phase.TRACK, 100.0, 0.0, _FRESH, position, 3.9, 0.0,
                         predicted=predicted)
         assert (trigger is not None) is outside
         if outside:
@@ -238,7 +242,7 @@ def _watch_over(position, velocity, thrust_N: float) -> VehicleWatch:
     ctx = SimpleNamespace(cfg=_CFG)
     conn = SimpleNamespace(echo=None, telemetry=SimpleNamespace(state=SimpleNamespace(
         armed=True, mode="OFFBOARD", rebooted_t=None, battery_v=3.9)))
-    intake = SimpleNamespace(frame=frame, kf=kf, disagreed_at=-math.inf)
+    intake = SimpleNamespace(frame=frame, kf=kf)
     return VehicleWatch(ctx, conn, intake, SimpleNamespace(history=[state]))
 
 
@@ -248,7 +252,7 @@ def test_the_geofence_sees_a_vehicle_flown_on_prediction_cross_it_before_its_las
     hover = _CFG.vehicle.mass_kg * _CFG.vehicle.gravity_m_s2
     watch = _watch_over((_HI[0] - 0.4, 0.0, -1.0), (2.0, 0.0, 0.0), hover)
     assert watch.predicted(10.3)[0] == pytest.approx(_HI[0] + 0.2)
-    trigger = watch.trigger(Phase.TRACK, 10.3, 0.0, 5.0, False, 0.0)
+    trigger = watch.trigger(Phase.TRACK, 10.3, 0.0, _FRESH, 5.0, False, 0.0)
     assert trigger.kind == "geofence" and trigger.reason.startswith("predicted position")
 
 
@@ -257,11 +261,11 @@ def test_the_predicted_position_stops_at_the_floor():
     (past the fence's 0.5 m under the floor by 0.6 s), the floor holds it."""
     watch = _watch_over((0.0, 1.0, 0.0), (0.0, 0.0, 0.0), 0.0)
     assert watch.predicted(10.6)[2] == _CFG.flight.floor_z_m
-    assert watch.trigger(Phase.TAKEOFF, 10.3, 0.0, 5.0, False, 0.0) is None
+    assert watch.trigger(Phase.TAKEOFF, 10.3, 0.0, _FRESH, 5.0, False, 0.0) is None
 
 
 def test_a_frozen_sign_is_the_mocap_frozen_failsafe_the_vehicles_land():
-    trigger = check(_CFG, Phase.TRACK, 100.0, 0.0, 0.01, -math.inf, _LO + 1.0, 3.9, 0.0,
+    trigger = check(_CFG, Phase.TRACK, 100.0, 0.0, _FRESH, _LO + 1.0, 3.9, 0.0,
                     frozen="the same pose repeated")
     assert (trigger.kind, trigger.action) == ("mocap_frozen", Action.VEHICLE_LAND_MODE)
     assert "the same pose repeated" in trigger.reason

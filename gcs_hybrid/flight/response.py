@@ -42,22 +42,18 @@ class FailsafeResponse:
         self.done = asyncio.Event()
         self.disarming = False
         self._handed_over = False
-        #: Clock time [s] at which the vehicle was found silent for link.link_timeout_s; None
-        #: while it is heard (again: a HEARTBEAT since then).
-        self._link_lost_t: float | None = None
+        self._link_lost_t: float | None = None  #: when found silent [s]; None: heard (again)
         self._vehicle_land_t = math.inf
         self._battery = failsafes.BatteryWatch(ctx.cfg.flight.min_battery_v)
         self.land_task: asyncio.Task | None = None
-        #: Clock time [s] of the previous check (None: none yet).
-        self._checked_at: float | None = None
+        self._checked_at: float | None = None  #: clock time [s] of the last check
 
     async def check(self, now: float) -> None:
         """Log the mocap rejections, and act on the failsafe that holds at clock time ``now``."""
         mocap = self.conn.mocap.stats
         self.intake.log_rejections(mocap.rejected)
         silent_s = self.conn.silent_s(now)
-        gap = 0.0 if self._checked_at is None else now - self._checked_at
-        self._checked_at = now
+        gap, self._checked_at = 0.0 if self._checked_at is None else now - self._checked_at, now
         phase = self.phases.phase
         self.watch.observe(phase)
         if phase is Phase.VEHICLE_LAND:
