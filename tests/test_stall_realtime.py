@@ -1,7 +1,8 @@
-"""Two real-time smoke tests of a stalled ground station (issue 19): ``gcs-hybrid sitl --realtime``
+"""A real-time smoke test of a stalled ground station (issue 19): ``gcs-hybrid sitl --realtime``
 (both processes on the wall clock, as a real flight runs) beside a busy loop (a process spinning
-on a core), the ground station SIGSTOPped for 300 ms mid-flight, and at the arm: no failsafe, the
-flight converged, on the floor, disarmed. (Before the kernel's arrival stamps such a stall read
+on a core), the ground station SIGSTOPped for 300 ms at the arm and again mid-flight (one flight:
+the wall-clock tests run one at a time): no failsafe, the flight converged, on the floor,
+disarmed. (Before the kernel's arrival stamps such a stall read
 as every frame stale, and landed the vehicle; the deterministic matrix is
 tests/test_mocap_stall.py, the real-time one the bench's.)"""
 
@@ -44,20 +45,23 @@ def _armed(run: Path) -> bool:
     return any(e["event"] == "armed" and e["armed"] for e in _events(run))
 
 
-def _fly_stopped_when(run: Path, moment: Callable[[Path], bool]) -> dict:
-    """Fly beside a busy loop; SIGSTOP the ground station for STOP_S once ``moment(run)``."""
+def _fly_stopped_when(run: Path, moments: list[Callable[[Path], bool]]) -> dict:
+    """Fly beside a busy loop; SIGSTOP the ground station for STOP_S once each of ``moments``
+    holds, in turn."""
     sets = [arg for key, value in SETTINGS.items() for arg in ("--set", f"{key}={value}")]
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--realtime", "--out", str(run), *sets],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        waited = time.monotonic()
-        while not moment(run):
-            assert gcs.poll() is None and time.monotonic() - waited < WAIT_S, "no such moment"
-            time.sleep(0.005)
-        gcs.send_signal(signal.SIGSTOP)
-        time.sleep(STOP_S)
-        gcs.send_signal(signal.SIGCONT)
+        for moment in moments:
+            waited = time.monotonic()
+            while not moment(run):
+                assert gcs.poll() is None and time.monotonic() - waited < WAIT_S, (
+                    f"no moment {moment.__name__}")
+                time.sleep(0.005)
+            gcs.send_signal(signal.SIGSTOP)
+            time.sleep(STOP_S)
+            gcs.send_signal(signal.SIGCONT)
         out, _ = gcs.communicate(timeout=FLIGHT_S)
     finally:
         busy.kill()
@@ -70,11 +74,11 @@ def _fly_stopped_when(run: Path, moment: Callable[[Path], bool]) -> dict:
 
 
 @pytest.mark.xdist_group("wallclock")
-@pytest.mark.parametrize("moment", [_in_track_for_a_second, _armed], ids=["mid_flight", "at_arm"])
-def test_a_300_ms_stop_of_the_ground_station_is_flown_through(tmp_path, moment):
+def test_300_ms_stops_of_the_ground_station_at_the_arm_and_mid_flight_are_flown_through(
+        tmp_path):
     run = tmp_path / "run"
-    summary = _fly_stopped_when(run, moment)
-    print(f"{moment.__name__}: failsafes {summary['failsafes']}, converged {summary['converged']}, "
+    summary = _fly_stopped_when(run, [_armed, _in_track_for_a_second])
+    print(f"failsafes {summary['failsafes']}, converged {summary['converged']}, "
           f"mocap rejected {summary['mocap_rejected']}, max |e| last 10 s "
           f"{[round(1e3 * e, 1) for e in summary['max_abs_err_last_10s_m']]} mm")
     assert summary["failsafes"] == [] and summary["converged"]
