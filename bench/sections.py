@@ -15,6 +15,7 @@ from bench import (
     bench_sitl,
     bench_sitl_simulated,
     bench_soak,
+    bench_stall,
     bench_startup,
     bench_sweep,
     bench_vehicle_step,
@@ -44,6 +45,9 @@ SECTIONS = (
     Section("ground-station", "ground station",
             lambda ctx: bench_ground_station.run(ctx.seconds, ctx.once(bench_ground_station.fly)),
             "real-time SITL flights"),
+    Section("stall", "stalls in real time (issue 19): the station or the vehicle stopped "
+            "beside a busy loop", lambda ctx: bench_stall.run(ctx.quick, ctx.note),
+            "20 real-time SITL flights with a stall, about 12 minutes"),
     Section("fuzz", "fuzz", lambda ctx: bench_fuzz.run(), "a real-time SITL flight under fuzz"),
     Section("soak", "soak", lambda ctx: bench_soak.run(ctx.soak_minutes),
             "a real-time SITL flight of minutes"),
