@@ -10,8 +10,9 @@ holds the takeoff's transient too), and the flights that converged (the summary'
 ``converged``). A flight whose moment never came (a NO-GO under load, an early exit) is not
 counted and the row's name says why.
 
-``python -m bench.bench_stall [--quick] [--flights N]`` prints the table; ``--quick`` flies one
-case each of the station and the vehicle (300 ms mid-flight), once.
+``python -m bench.bench_stall [--quick] [--flights N] [--keep DIR]`` prints the table;
+``--quick`` flies one case each of the station and the vehicle (300 ms mid-flight), once;
+``--keep`` keeps the flights' run directories for review.
 """
 
 from __future__ import annotations
@@ -163,12 +164,20 @@ def _outcome(run: Path, t_stall: float, stopped_s: float, returncode: int) -> St
     summary = json.loads((run / "summary.json").read_text())
     texts = tuple(f"{e['kind']}: {e.get('text', '')}" for e in read_events(run / "events.jsonl", [])
                   if e["event"] == "failsafe")
-    table = read_control_csv(run / "control.csv", [])
-    after = table["t"] >= t_stall
-    err = np.stack([table[f"p_{a}"] - table[f"pd_{a}"] for a in "xyz"], axis=1)[after]
-    worst = float(np.max(np.linalg.norm(err, axis=1))) if len(err) else float("nan")
-    return Stalled(stopped_s, tuple(summary["failsafes"]), texts, worst,
-                   bool(summary["converged"]))
+    return Stalled(stopped_s, tuple(summary["failsafes"]), texts, _largest_error(run, t_stall),
+                   bool(summary.get("converged", False)))
+
+
+def _largest_error(run: Path, t_stall: float) -> float:
+    """The largest |p - pd| [m] in ``run``'s control.csv from run time ``t_stall`` [s] on
+    (NaN without a control row then: a flight that ended before its takeoff)."""
+    path = run / "control.csv"
+    table = read_control_csv(path, []) if path.exists() else {}
+    if len(table.get("t", ())) == 0:
+        return float("nan")
+    err = np.stack([table[f"p_{a}"] - table[f"pd_{a}"] for a in "xyz"], axis=1)
+    after = err[table["t"] >= t_stall]
+    return float(np.max(np.linalg.norm(after, axis=1))) if len(after) else float("nan")
 
 
 def fly(case: Case, run: Path) -> Stalled:
@@ -223,18 +232,30 @@ def _quiet(text: str) -> None:
     """No progress notes."""
 
 
-def run(quick: bool = False, note: Callable[[str], None] = _quiet,
-        flights: int | None = None) -> Iterator[Row]:
+@contextmanager
+def _run_dir(keep: Path | None, name: str) -> Iterator[Path]:
+    """Where a flight's run directory goes: ``keep``/``name`` (kept), else a temporary one."""
+    if keep is not None:
+        keep.mkdir(parents=True, exist_ok=True)
+        yield keep / name
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        yield Path(tmp) / "run"
+
+
+def run(quick: bool = False, note: Callable[[str], None] = _quiet, flights: int | None = None,
+        keep: Path | None = None) -> Iterator[Row]:
     """Each case's rows as its flights land: the MATRIX flown FLIGHTS times, or (``quick``)
-    QUICK once; ``flights`` overrides the count."""
+    QUICK once; ``flights`` overrides the count; ``keep``: the flights' run directories (and
+    the station's output beside each) are kept there."""
     cases, n = (QUICK, 1) if quick else (MATRIX, FLIGHTS)
     n = flights or n
     for case in cases:
         flown = []
         for i in range(n):
             note(f"{case.tag}: flight {i + 1} of {n}")
-            with tempfile.TemporaryDirectory() as tmp:
-                flown.append(fly(case, Path(tmp) / "run"))
+            with _run_dir(keep, f"{case.tag.replace(' ', '-')}-{i + 1}") as run_dir:
+                flown.append(fly(case, run_dir))
             f = flown[-1]
             note(f"{case.tag}: flight {i + 1} of {n}: " + (f.why or (
                 f"stopped {1e3 * f.stopped_s:.0f} ms, failsafes {list(f.texts) or 'none'}, "
@@ -244,13 +265,15 @@ def run(quick: bool = False, note: Callable[[str], None] = _quiet,
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(prog="python -m bench.bench_stall",
-                                 description=__doc__.splitlines()[0])
+                                 description="stalls in real time beside a busy loop (issue 19)")
     ap.add_argument("--quick", action="store_true",
                     help="one case each of the station and the vehicle, flown once")
     ap.add_argument("--flights", type=int, help="flights per case")
+    ap.add_argument("--keep", type=Path, metavar="DIR",
+                    help="keep each flight's run directory (and the station's output) in DIR")
     args = ap.parse_args(argv)
     print_table(run(args.quick, lambda text: print(f"bench_stall: {text}", file=sys.stderr,
-                                                   flush=True), args.flights),
+                                                   flush=True), args.flights, args.keep),
                 f"stalls in real time beside a busy loop (load average {load_average()})")
 
 
