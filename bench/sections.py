@@ -47,7 +47,7 @@ SECTIONS = (
             "real-time SITL flights"),
     Section("stall", "stalls in real time (issue 19): the station or the vehicle stopped "
             "beside a busy loop", lambda ctx: bench_stall.run(ctx.quick, ctx.note),
-            "20 real-time SITL flights with a stall, about 12 minutes"),
+            "20 real-time SITL flights with a stall, about 10 minutes"),
     Section("fuzz", "fuzz", lambda ctx: bench_fuzz.run(), "a real-time SITL flight under fuzz"),
     Section("soak", "soak", lambda ctx: bench_soak.run(ctx.soak_minutes),
             "a real-time SITL flight of minutes"),
