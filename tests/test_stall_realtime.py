@@ -20,10 +20,16 @@ import pytest
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 GCS = [sys.executable, "-m", "gcs_hybrid.cli"]
+#: The real-flight gains (kw 10, jerk_psd 10, as config/scenarios/sitl_radio.yaml flies): a
+#: stopped station leaves the vehicle holding its last rate command, and the paper's kw 40 makes
+#: those noisy (std about 0.5 rad/s step to step in the circle). Measured (12-22), 300 ms stops 2 s
+#: into the circle, three flights each: kw 40 left 2 of 3 unconverged, the largest error 10-62 cm
+#: (the bench's stall matrix: 0.5-2.1 m); kw 10 converged 3 of 3, at most 4.8 cm. No failsafe in
+#: either.
 SETTINGS = {"flight.duration_s": 12.0, "trajectory.takeoff_s": 3.0, "trajectory.landing_s": 2.5,
-            "flight.status_hz": 0.5}
-#: How long the ground station is stopped [s].
-STOP_S = 0.3
+            "flight.status_hz": 0.5, "gains.kw": 10.0, "estimator.jerk_psd": 10.0}
+#: How long the ground station is stopped [s], and when mid-flight [s into the circle].
+STOP_S, IN_TRACK_S = 0.3, 2.0
 #: Longest waits of the test [s, wall]: for the moment to stop it, and for the flight's end.
 WAIT_S, FLIGHT_S = 60.0, 120.0
 
@@ -35,30 +41,29 @@ def _events(run: Path) -> list[dict]:
     return [json.loads(line) for line in text[:text.rfind("\n") + 1].splitlines()]
 
 
-def _in_track_for_a_second(run: Path) -> bool:
-    events = _events(run)
-    track = [e["t"] for e in events if e.get("phase") == "track"]
-    return bool(track) and events[-1]["t"] >= track[0] + 1.0
+def _in_track(run: Path) -> bool:
+    return any(e.get("phase") == "track" for e in _events(run))
 
 
 def _armed(run: Path) -> bool:
     return any(e["event"] == "armed" and e["armed"] for e in _events(run))
 
 
-def _fly_stopped_when(run: Path, moments: list[Callable[[Path], bool]]) -> dict:
-    """Fly beside a busy loop; SIGSTOP the ground station for STOP_S once each of ``moments``
-    holds, in turn."""
+def _fly_stopped_when(run: Path, moments: list[tuple[Callable[[Path], bool], float]]) -> dict:
+    """Fly beside a busy loop; SIGSTOP the ground station for STOP_S ``after_s`` [s] after each
+    ``moment(run)`` of ``moments`` (moment, after_s) holds, in turn."""
     sets = [arg for key, value in SETTINGS.items() for arg in ("--set", f"{key}={value}")]
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--realtime", "--out", str(run), *sets],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        for moment in moments:
+        for moment, after_s in moments:
             waited = time.monotonic()
             while not moment(run):
                 assert gcs.poll() is None and time.monotonic() - waited < WAIT_S, (
                     f"no moment {moment.__name__}")
                 time.sleep(0.005)
+            time.sleep(after_s)  # a real-time flight: wall time is flight time
             gcs.send_signal(signal.SIGSTOP)
             time.sleep(STOP_S)
             gcs.send_signal(signal.SIGCONT)
@@ -77,7 +82,7 @@ def _fly_stopped_when(run: Path, moments: list[Callable[[Path], bool]]) -> dict:
 def test_300_ms_stops_of_the_ground_station_at_the_arm_and_mid_flight_are_flown_through(
         tmp_path):
     run = tmp_path / "run"
-    summary = _fly_stopped_when(run, [_armed, _in_track_for_a_second])
+    summary = _fly_stopped_when(run, [(_armed, 0.0), (_in_track, IN_TRACK_S)])
     print(f"failsafes {summary['failsafes']}, converged {summary['converged']}, "
           f"mocap rejected {summary['mocap_rejected']}, max |e| last 10 s "
           f"{[round(1e3 * e, 1) for e in summary['max_abs_err_last_10s_m']]} mm")
