@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
+from hypothesis import strategies as hst
 
 from gcs_hybrid.rotations import euler_zyx_to_matrix, random_rotation, rotation_from_vector
 
@@ -42,3 +44,22 @@ def reference_through(r0: SimpleNamespace) -> Callable[[float], SimpleNamespace]
             wdot=r0.wdot)
 
     return ref
+
+
+@hst.composite
+def gain_overrides(draw: hst.DrawFn) -> dict[str, Any]:
+    """Random gains and vehicle constants of the hybrid law as config overrides, each anywhere in
+    a wide range its validation accepts (beta in (0, kv), delta in (0, 1), alpha in (0, sqrt 2)),
+    with K at most 2 m/s^2 so that mu (eq. 17) stays away from 0 at the random states above."""
+    def f(lo: float, hi: float) -> float:
+        return draw(hst.floats(lo, hi))
+
+    kv = f(1.0, 10.0)
+    return {"gains.kV0": f(1e-3, 0.1), "gains.kz": f(0.05, 2.0), "gains.kp": f(0.5, 6.0),
+            "gains.kv": kv, "gains.beta": kv * f(0.05, 0.95), "gains.k": f(0.3, 8.0),
+            "gains.K": f(0.3, 2.0), "gains.kw": f(2.0, 80.0), "gains.kb1": f(0.1, 3.0),
+            "gains.kb2": f(0.1, 3.0), "gains.kq": f(0.5, 8.0), "gains.delta": f(0.02, 0.98),
+            "gains.alpha": f(0.05, 1.4), "gains.jump_v2_bound": f(0.0, 30.0),
+            "vehicle.mass_kg": f(0.03, 1.5), "vehicle.lag_pole_hz": f(0.5, 5.0),
+            "vehicle.inertia_kg_m2": [f(1e-5, 1e-2) for _ in range(3)],
+            "vehicle.gravity_m_s2": f(9.7, 9.9)}

@@ -1,6 +1,7 @@
 """The compiled kernel is the law: it agrees with the independent interpreted implementation
 (``gcs_hybrid.control.oracle``, forward-mode AD with ``Jet``) on random states, for both levels,
-both saturations, both values of h, with and without lag compensation, to 1e-9 relative."""
+both saturations, both values of h, with and without lag compensation, on the default and on
+random gains, to 1e-9 relative."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from gcs_hybrid.control.kernel import NG, NX, NY, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.errors import GcsError, KernelBuildError
 from gcs_hybrid.rotations import E3, quat_from_rotation, random_rotation, rotation_from_vector
-from tests.randomstates import random_reference, random_state
+from tests.randomstates import gain_overrides, random_reference, random_state
 
 TOL = 1e-9
 GRAVITY = 9.81  #: the default config's [m/s^2]
@@ -28,10 +29,13 @@ def _rel(a, b) -> float:
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
 
 
-def _params(level: str, saturation: str, lag: bool, rule: str = "v2") -> ControlParams:
+def _params(level: str, saturation: str, lag: bool, rule: str = "v2",
+            gains: dict | None = None) -> ControlParams:
+    """The law's parameters: the default config's, or with ``gains`` (config overrides)."""
     return ControlParams.from_config(config_from_dict({}, {
         "controller.level": level, "gains.saturation": saturation,
-        "controller.compensate_lag": lag, "gains.jump_rule": rule, "gains.jump_v2_bound": 12.0}))
+        "controller.compensate_lag": lag, "gains.jump_rule": rule, "gains.jump_v2_bound": 12.0,
+        **(gains or {})}))
 
 
 def _controller_state(rng: np.random.Generator) -> ControllerState:
@@ -42,14 +46,16 @@ def _controller_state(rng: np.random.Generator) -> ControllerState:
     return ControllerState(h=int(rng.choice([-1, 1])), z=z, b1=b1, b2=b2, q_hat=q_hat)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), level=st.sampled_from(["kinematic", "full"]),
        saturation=st.sampled_from(["atan", "tanh"]), lag=st.booleans(),
-       allow_jump=st.booleans(), rule=st.sampled_from(JUMP_RULES))
+       allow_jump=st.booleans(), rule=st.sampled_from(JUMP_RULES),
+       gains=st.none() | gain_overrides())
 def test_the_kernel_evaluates_the_same_law_as_the_interpreted_oracle(seed, level, saturation, lag,
-                                                                     allow_jump, rule):
+                                                                     allow_jump, rule, gains):
+    """On the default gains and on random ones (every gain and vehicle constant)."""
     rng = np.random.default_rng(seed)
-    P = _params(level, saturation, lag, rule)
+    P = _params(level, saturation, lag, rule, gains)
     ref, s, cs = random_reference(rng), random_state(rng), _controller_state(rng)
     ours = control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs, allow_jump)
     theirs = oracle.control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs, allow_jump)
