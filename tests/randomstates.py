@@ -22,6 +22,13 @@ def random_reference(rng: np.random.Generator, moving_attitude: bool = True) -> 
         w=scale * rng.normal(size=3), wdot=scale * rng.normal(size=3))
 
 
+def stacked_reference(ref: SimpleNamespace, n: int) -> SimpleNamespace:
+    """The sample ``ref`` for n flights at once, as the batched controllers take it (each field
+    stacked (n, ...))."""
+    return SimpleNamespace(**{k: np.repeat(np.asarray(val)[None], n, axis=0)
+                              for k, val in vars(ref).items() if k != "t"})
+
+
 def random_state(rng: np.random.Generator) -> dict[str, np.ndarray]:
     """A vehicle state anywhere: attitude uniform on SO(3), errors of metres and m/s."""
     return {"p": rng.normal(scale=2.0, size=3), "v": rng.normal(scale=1.5, size=3),

@@ -21,7 +21,12 @@ from gcs_hybrid.control.controller import HybridController, LawEvaluator
 from gcs_hybrid.control.params import ControlParams
 from gcs_hybrid.rotations import rotation_from_vector
 from tests import discrete_oracle as oracle
-from tests.randomstates import gain_overrides, random_reference, random_state
+from tests.randomstates import (
+    gain_overrides,
+    random_reference,
+    random_state,
+    stacked_reference,
+)
 
 #: How far [in eta1, or in V2] from a jump set's edge the edge states are put: far above the
 #: round-off of R1 = R R0^T (1e-15), far below anything a flight would resolve.
@@ -214,11 +219,6 @@ def test_the_controller_along_attitude_paths_through_180_degrees(gains, mode, se
     assert follower.jumps > 0 or follower.logic.uses_w1()  # eta1 sweeps [-1, 1]
 
 
-def _stacked(ref: SimpleNamespace, n: int) -> SimpleNamespace:
-    return SimpleNamespace(**{k: np.repeat(np.asarray(val)[None], n, axis=0)
-                              for k, val in vars(ref).items() if k != "t"})
-
-
 @settings(max_examples=6, deadline=None)
 @given(gains=hst.lists(gain_overrides(), min_size=4, max_size=4), mode=MODES,
        seed=hst.integers(0, 2**32 - 1))
@@ -237,7 +237,7 @@ def test_the_batch_controller_with_different_gains_per_flight(gains, mode, seed)
              for i, f in enumerate(followers)]
     for k in range(120):
         R = np.array([path[k] for path in paths])
-        batch.update(np.full(n, 0.02 * k), p, v, R, w, _stacked(ref, n))
+        batch.update(np.full(n, 0.02 * k), p, v, R, w, stacked_reference(ref, n))
         for i, f in enumerate(followers):
             q1, memory, h, jumps = f.step(p[i], v[i], R[i], w[i], ref, batch.zb[i])
             assert np.max(np.abs(batch.q_hat[i] - memory)) < TOL, (k, i)
