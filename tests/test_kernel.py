@@ -1,7 +1,7 @@
 """The compiled kernel is the law: it agrees with the independent interpreted implementation
 (``gcs_hybrid.control.oracle``, forward-mode AD with ``Jet``) on random states, for both levels,
 both saturations, both values of h, with and without lag compensation, on the default and on
-random gains, to 1e-9 relative."""
+random gains, hybrid and discontinuous (h = sign(eta1)), to 1e-9 relative."""
 
 from __future__ import annotations
 
@@ -30,10 +30,11 @@ def _rel(a, b) -> float:
 
 
 def _params(level: str, saturation: str, lag: bool, rule: str = "v2",
-            gains: dict | None = None) -> ControlParams:
-    """The law's parameters: the default config's, or with ``gains`` (config overrides)."""
+            gains: dict | None = None, kind: str = "hybrid") -> ControlParams:
+    """The law's parameters: the default config's, or with ``gains`` (config overrides);
+    ``kind`` hybrid or discontinuous (h = sign(eta1))."""
     return ControlParams.from_config(config_from_dict({}, {
-        "controller.level": level, "gains.saturation": saturation,
+        "controller.kind": kind, "controller.level": level, "gains.saturation": saturation,
         "controller.compensate_lag": lag, "gains.jump_rule": rule, "gains.jump_v2_bound": 12.0,
         **(gains or {})}))
 
@@ -50,12 +51,14 @@ def _controller_state(rng: np.random.Generator) -> ControllerState:
 @given(seed=st.integers(0, 2**32 - 1), level=st.sampled_from(["kinematic", "full"]),
        saturation=st.sampled_from(["atan", "tanh"]), lag=st.booleans(),
        allow_jump=st.booleans(), rule=st.sampled_from(JUMP_RULES),
-       gains=st.none() | gain_overrides())
+       gains=st.none() | gain_overrides(), kind=st.sampled_from(["hybrid", "discontinuous"]))
 def test_the_kernel_evaluates_the_same_law_as_the_interpreted_oracle(seed, level, saturation, lag,
-                                                                     allow_jump, rule, gains):
-    """On the default gains and on random ones (every gain and vehicle constant)."""
+                                                                     allow_jump, rule, gains,
+                                                                     kind):
+    """On the default gains and on random ones (every gain and vehicle constant), for the hybrid
+    law and the discontinuous baseline."""
     rng = np.random.default_rng(seed)
-    P = _params(level, saturation, lag, rule, gains)
+    P = _params(level, saturation, lag, rule, gains, kind)
     ref, s, cs = random_reference(rng), random_state(rng), _controller_state(rng)
     ours = control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs, allow_jump)
     theirs = oracle.control_law(P, 0.0, s["p"], s["v"], s["R"], s["w"], ref, cs, allow_jump)

@@ -16,7 +16,7 @@ import numpy as np
 
 from gcs_hybrid.control.controller import Command, ControllerState, Evaluation
 from gcs_hybrid.control.full_level import FlowInputs, flow_v0_dot, full_level_output, w1_derivatives
-from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump
+from gcs_hybrid.control.hybrid_logic import full_level_jump, kinematic_jump, sign_jump
 from gcs_hybrid.control.kinematic_level import (
     AttitudeCommand,
     KinematicTerms,
@@ -58,9 +58,14 @@ def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.
     eta1, eps1 = float(q1[0]), q1[1:]
     omega = r0_rate_jacobian(P, cmd, p0, v0, ref.R)
     h = st.h
+    if P.sign_switch:  # the discontinuous baseline: h = sign(eta1), at either level
+        jump = allow_jump and bool(sign_jump(h, eta1))
+    elif P.level == "kinematic":
+        jump = allow_jump and bool(kinematic_jump(h, eta1, P.delta))
+    else:
+        jump = None  # the full level's rule needs the flow at h
+    h = -h if jump else h
     if P.level == "kinematic":
-        jump = allow_jump and kinematic_jump(h, eta1, P.delta)
-        h = -h if jump else h
         kin = _kinematic(P, cmd, p0, v0, st, R, ref, h, q1)
         b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
         w1, mu_dot, z_dot = kin.w1, kin.mu_dot, kin.z_dot
@@ -70,14 +75,15 @@ def control_law(P: ControlParams, t: float, p: np.ndarray, v: np.ndarray, R: np.
         b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
         w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h, q1, z_dot,
                                                     b1_dot)
-        dw1 = 2.0 * cmd.R0.T @ (w1_star + P.kq * h * eps1)
-        jump = allow_jump and bool(full_level_jump(h, eta1, P.k, P.delta, w - w1, dw1, P.use_v2,
-                                                   P.rise_bound))
-        if jump:
-            h = -h
-            b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
-            w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h, q1,
-                                                        z_dot, b1_dot)
+        if jump is None:
+            dw1 = 2.0 * cmd.R0.T @ (w1_star + P.kq * h * eps1)
+            jump = allow_jump and bool(full_level_jump(h, eta1, P.k, P.delta, w - w1, dw1,
+                                                       P.use_v2, P.rise_bound))
+            if jump:
+                h = -h
+                b1_dot = estimator1_rate(P, cmd, omega, h, eps1)
+                w1, w1_dot, dv0_w1, w1_star, mu_dot = _full(P, cmd, p0, v0, st, R, w, ref, h,
+                                                            q1, z_dot, b1_dot)
         out = full_level_output(P, w, w1, w1_dot, dv0_w1, cmd.R0, h, eps1)
         rates, torque, b2_dot, w_tilde = out.rate_command, out.torque, out.b2_dot, out.w_tilde
     thrust = P.mass * float(cmd.att.mu_norm)  # eq. (13)
