@@ -4,8 +4,8 @@ and the lift's memory (eq. 55), the jumps of h (eqs. 26, 28b, 44b, the V2 rule a
 variants, h = sign(eta1) of the discontinuous baseline), and the jump map G (h <- -h, nothing
 else changes, the output is the flow map at the new h). On random gains, random states and
 states placed 1e-7 either side of each jump set's edge, at both levels, in both modes; for one
-evaluation, along attitude paths through 180 degrees flown by the controller, and in the batch
-controller with different gains per flight."""
+evaluation (the Python shell and the compiled update), along attitude paths through 180 degrees
+flown by the controller, and in the batch controller with different gains per flight."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from hypothesis import strategies as hst
 
 from gcs_hybrid.config import JUMP_RULES, Config, config_from_dict
 from gcs_hybrid.control.batch_controller import BatchHybridController
+from gcs_hybrid.control.compiled_update import NO, UO, batch_inputs, load_update, update_gains
 from gcs_hybrid.control.controller import HybridController, LawEvaluator
 from gcs_hybrid.control.params import ControlParams
 from gcs_hybrid.rotations import rotation_from_vector
@@ -38,6 +39,7 @@ MODES = hst.tuples(hst.sampled_from(["hybrid", "discontinuous"]), LEVELS,
 #: Where to put the state, with the modes whose decision that place tests (_place).
 PLACES = hst.one_of(
     hst.tuples(hst.just("random"), MODES),
+    hst.tuples(hst.just("phi_edge"), MODES),
     hst.tuples(hst.just("eta_edge"), hst.tuples(hst.just("hybrid"), hst.just("kinematic"),
                                                 hst.sampled_from(JUMP_RULES))),
     hst.tuples(hst.just("eta_edge"), hst.tuples(hst.just("hybrid"), hst.just("full"),
@@ -77,6 +79,21 @@ class Probe:
         return self.law.evaluate_states(0.0, self.p, self.v, self.R, self.w, self.ref, h,
                                         self.zb, memory, 0, allow_jump)
 
+    def compiled(self, h: int, memory: np.ndarray | None) -> np.ndarray | None:
+        """The compiled update (HybridController's, one call) at this state, h and memory: its
+        output row, None where nothing compiles."""
+        entry = load_update(self.law.P.level, self.law.P.pos.sat.name)
+        if entry is None:
+            return None
+        u = batch_inputs(self.p[None], self.v[None], self.R[None], self.w[None],
+                         stacked_reference(self.ref, 1), np.arange(1), np.zeros(1),
+                         self.zb[None], np.zeros((1, 9)), np.array([h]),
+                         np.zeros((1, 4)) if memory is None else memory[None],
+                         np.array([memory is not None]))
+        out = np.empty((1, NO))
+        entry[0](u, update_gains(self.law.P)[None], out)
+        return out[0]
+
     def r0(self) -> np.ndarray:
         """R0 (eq. 15): a function of p0, v0, z and the reference only, not of R, w, h, q_hat."""
         return self.evaluate(1, None, allow_jump=False).R0
@@ -108,7 +125,8 @@ def _place(probe: Probe, rng: np.random.Generator, where: str, side: float,
     on its jump side (``side`` = -1) or its flow side (+1): h eta1 = -delta -+ EDGE
     (``eta_edge``), h eta1 = -+ EDGE (``sign_edge``), dV2 = -4 k delta -+ EDGE (``v2_edge``), or
     h eta1 <= -delta with dV2 = B -+ EDGE (``bound_edge``, where the bound decides). Return the
-    lift's memory: at an edge the placed q itself, so that the lift gives q1 = q."""
+    lift's memory: at an edge the placed q itself, so that the lift gives q1 = q; at Phi's edge
+    (``phi_edge``) one almost orthogonal to q, on the side of -q (-1) or of q (+1)."""
     logic = probe.logic
     eta = {"eta_edge": h * (side * EDGE - logic.delta), "sign_edge": h * side * EDGE,
            "bound_edge": -h * rng.uniform(logic.delta, 1.0)}.get(where)
@@ -117,6 +135,9 @@ def _place(probe: Probe, rng: np.random.Generator, where: str, side: float,
     if where == "random":
         return [None, q, -q, _unit(q + 0.3 * rng.normal(size=4)),
                 _unit(rng.normal(size=4))][int(rng.integers(5))]
+    if where == "phi_edge":  # a memory almost orthogonal to q: q_hat^T q = -+ 1e-3
+        other = rng.normal(size=4)
+        return _unit(_unit(other - (other @ q) * q) - side * 1e-3 * q)
     if where in ("v2_edge", "bound_edge") and logic.uses_w1():
         target = -4.0 * logic.k * logic.delta if where == "v2_edge" else logic.bound
         probe.aim_w(h, q, target + side * EDGE * (1.0 + abs(target)))
@@ -148,6 +169,13 @@ def test_one_evaluation_lifts_and_jumps_as_the_paper_says(gains, place, seed, si
     assert ev.command.thrust == flow.command.thrust
     assert np.array_equal(ev.command.body_rates, flow.command.body_rates)
     assert np.array_equal(ev.zb_dot, flow.zb_dot)
+    # The compiled update, the same step as one call.
+    out = probe.compiled(h, memory)
+    if out is not None:
+        assert np.max(np.abs(out[UO["q1"]] - q1)) < TOL, (out[UO["q1"]], q1)
+        assert np.max(np.abs(out[UO["q_hat"]] - new_memory)) < TOL
+        assert (out[UO["h"].start], bool(out[UO["jumped"].start])) == (h_after, jump)
+        assert np.array_equal(out[UO["zb"]], probe.zb)
 
 
 def _path(rng: np.random.Generator, n: int, R0: np.ndarray) -> list[np.ndarray]:
