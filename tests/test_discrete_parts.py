@@ -12,7 +12,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as hst
 
 from gcs_hybrid.config import JUMP_RULES, Config, config_from_dict
@@ -244,7 +244,9 @@ def test_the_controller_along_attitude_paths_through_180_degrees(gains, mode, se
         st = ctrl.state
         assert np.max(np.abs(st.q1 - q1)) < TOL and np.max(np.abs(st.q_hat - memory)) < TOL, i
         assert (st.h, st.jumps) == (h, jumps), (i, st.eta1)
-    assert follower.jumps > 0 or follower.logic.uses_w1()  # eta1 sweeps [-1, 1]
+    # A path whose eta1 swept [-1, 1] without a jump (a delta near 1 among the random gains)
+    # checked nothing of the jumps: not counted as an example.
+    assume(follower.jumps > 0 or follower.logic.uses_w1())
 
 
 @settings(max_examples=6, deadline=None)
