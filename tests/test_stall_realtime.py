@@ -1,8 +1,11 @@
 """A real-time smoke test of a stalled ground station (issue 19): ``gcs-hybrid sitl --realtime``
-(both processes on the wall clock, as a real flight runs) beside a busy loop (a process spinning
-on a core), the ground station SIGSTOPped for 300 ms at the arm and again mid-flight (one flight:
-the wall-clock tests run one at a time): no failsafe, the flight converged, on the floor,
-disarmed. (Before the kernel's arrival stamps such a stall read
+(both processes on the wall clock, as a real flight runs) on a busy machine, the ground station
+SIGSTOPped for 300 ms at the arm and again mid-flight (one flight: the wall-clock tests run one at
+a time): no failsafe, the flight converged, on the floor, disarmed. The load is the suite's own
+(its workers keep both cores busy) and, in the README's fresh-clone runs, a busy loop beside the
+whole suite; a busy loop of the test's own spun a core for its 30 s, a sixth of the suite's CPU
+headroom, so it is the bench's (``python -m bench --only stall``: the whole matrix, each flight
+beside a busy loop). (Before the kernel's arrival stamps such a stall read
 as every frame stale, and landed the vehicle; the deterministic matrix is
 tests/test_mocap_stall.py, the real-time one the bench's.)"""
 
@@ -50,10 +53,9 @@ def _armed(run: Path) -> bool:
 
 
 def _fly_stopped_when(run: Path, moments: list[tuple[Callable[[Path], bool], float]]) -> dict:
-    """Fly beside a busy loop; SIGSTOP the ground station for STOP_S ``after_s`` [s] after each
-    ``moment(run)`` of ``moments`` (moment, after_s) holds, in turn."""
+    """Fly; SIGSTOP the ground station for STOP_S ``after_s`` [s] after each ``moment(run)`` of
+    ``moments`` (moment, after_s) holds, in turn."""
     sets = [arg for key, value in SETTINGS.items() for arg in ("--set", f"{key}={value}")]
-    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     gcs = subprocess.Popen([*GCS, "sitl", SCENARIO, "--realtime", "--out", str(run), *sets],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -69,8 +71,6 @@ def _fly_stopped_when(run: Path, moments: list[tuple[Callable[[Path], bool], flo
             gcs.send_signal(signal.SIGCONT)
         out, _ = gcs.communicate(timeout=FLIGHT_S)
     finally:
-        busy.kill()
-        busy.wait()
         if gcs.poll() is None:
             gcs.kill()
             gcs.wait()
