@@ -1,8 +1,11 @@
-"""Passing idle physics steps (:mod:`sitl_plant.idle_steps`) changes nothing: a SITL flight in
-simulated time flown with ``plant.pass_idle_steps`` and without logs the same, byte for byte, on
-both sides, through what sets the vehicle's timers and queues: uplink and downlink latency and
-loss, a mocap dropout, an uplink outage long enough for PX4's offboard-loss failsafe (AUTO.LAND
-then steps every step), the landing and the touchdown."""
+"""A SITL flight in simulated time is deterministic, and passing idle physics steps
+(:mod:`sitl_plant.idle_steps`) changes nothing: one scenario and seed flown twice, with
+``plant.pass_idle_steps`` and without, logs the same on both sides (control.csv, events.jsonl,
+summary.json, the vehicle's state.csv), value for value: only the wall-time figures and the
+loopback ports (chosen free each run, named in a pre-flight check's text) differ. The scenario
+goes through what sets the vehicle's timers and queues: uplink and downlink latency and loss, a
+mocap dropout, an uplink outage long enough for PX4's offboard-loss failsafe (AUTO.LAND then
+steps every step), the landing and the touchdown."""
 
 from __future__ import annotations
 
@@ -19,6 +22,8 @@ FAULTS = {"flight.duration_s": 6.0, "trajectory.landing_s": 2.5, "flight.status_
           "plant.link.uplink_loss": 0.05, "plant.link.downlink_loss": 0.05,
           "mocap.dropouts_s": [[6.0, 6.15]]}
 _PORT = re.compile(r"127\.0\.0\.1:\d+")
+#: The summary's wall-clock figures (how long the run took on this machine).
+WALL_KEYS = {"wall_s", "realtime_factor"}
 
 
 def _fly(tmp_path: Path, name: str, pass_idle: bool, extra: dict) -> Path:
@@ -44,6 +49,10 @@ def _same_flight(tmp_path: Path, extra: dict) -> dict:
     assert (passed / "control.csv").read_bytes() == (every / "control.csv").read_bytes()
     events = [_PORT.sub("PORT", (run / "events.jsonl").read_text()) for run in (passed, every)]
     assert events[0] == events[1]
+    summaries = [{k: v for k, v in json.loads(_PORT.sub("PORT", (run / "summary.json")
+                                                        .read_text())).items()
+                  if k not in WALL_KEYS} for run in (passed, every)]
+    assert summaries[0] == summaries[1]
     counts = [json.loads((run / "plant" / "counts.json").read_text()) for run in (passed, every)]
     # To the end of the flight or of the vehicle, whichever came first.
     t_end = min(json.loads(events[0].splitlines()[-1])["t"], counts[0]["vehicle_time_s"])
@@ -58,7 +67,7 @@ def _same_flight(tmp_path: Path, extra: dict) -> dict:
     return counts[0]
 
 
-def test_a_faulty_flight_and_its_autoland_log_the_same_with_idle_steps_passed(
+def test_a_faulty_flight_flown_twice_logs_the_same_with_idle_steps_passed_or_not(
         tmp_path: Path) -> None:
     counts = _same_flight(tmp_path, {"plant.link.uplink_outages_s": [[8.0, 9.5]]})
     assert counts["uplink_lost"] > 0 and counts["downlink_lost"] > 0

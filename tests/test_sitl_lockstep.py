@@ -2,8 +2,8 @@
 vehicle's lockstep, over the same UDP MAVLink as a real flight.
 
 - The same scenario and seed flown twice gives the same control.csv, events.jsonl and
-  summary.json, value for value: only the wall-time figures and the loopback ports (chosen free
-  each run, named in a pre-flight check's text) differ.
+  summary.json, value for value (``tests/test_idle_steps.py`` flies it, one of the two passing
+  the vehicle's idle steps).
 - It agrees with ``gcs-hybrid sim`` (the in-process lockstep, :func:`simulate`) flown on the same
   scenario and trajectory timing: the vehicle's true position against the simulation's, noise-free
   (see :data:`AGREEMENT_RMS_M` for what differs and by how much).
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import io
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +23,6 @@ from gcs_hybrid.sim.lockstep import simulate
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 SHORT = {"flight.duration_s": 6.0, "trajectory.landing_s": 2.5, "flight.status_hz": 0.5}
-#: The summary's wall-clock figures (how long the run took on this machine).
-WALL_KEYS = {"wall_s", "realtime_factor"}
-_PORT = re.compile(r"127\.0\.0\.1:\d+")
 #: RMS of the true position's difference from the in-process simulation over the flight from
 #: takeoff to the end of its landing, noise-free [m]. Measured 0.126 mm (a 20 s circle: 0.17-
 #: 0.22 mm in the circle, 0.8 mm at most in the takeoff). What differs: the flight's filter has
@@ -40,31 +36,6 @@ AGREEMENT_RMS_M = 0.2e-3
 def _fly(cfg: Config, run: Path) -> dict:
     run.mkdir()
     return run_sitl(cfg, run, io.StringIO())
-
-
-def _masked(text: str) -> str:
-    return _PORT.sub("127.0.0.1:PORT", text)
-
-
-def test_two_simulated_flights_of_one_seed_log_the_same_values(tmp_path: Path) -> None:
-    cfg = load_config(SCENARIO, SHORT)
-    runs = [tmp_path / "a", tmp_path / "b"]
-    summaries = [_fly(cfg, run) for run in runs]
-    assert all(s["converged"] is not None and s["simulated_time"] for s in summaries)
-    a, b = runs
-    assert (a / "control.csv").read_bytes() == (b / "control.csv").read_bytes()
-    assert _masked((a / "events.jsonl").read_text()) == _masked((b / "events.jsonl").read_text())
-    same = [{k: v for k, v in json.loads(_masked((run / "summary.json").read_text())).items()
-             if k not in WALL_KEYS} for run in runs]
-    assert same[0] == same[1]
-    # The vehicle's own log too, to the flight's end (after it, the vehicle runs on by itself
-    # until the ground station's SIGTERM reaches it, a moment of wall time later).
-    end = (a / "events.jsonl").read_text().splitlines()[-1]
-    t_end = json.loads(end)["t"]
-    rows = [[line for line in (run / "plant" / "state.csv").read_text().splitlines()
-             if line[0].isalpha() or float(line.split(",", 1)[0]) <= t_end] for run in runs]
-    assert len(rows[0]) > 100 * t_end and rows[0] == rows[1]
-    assert all(s["realtime_factor"] > 0 for s in summaries)
 
 
 def test_the_simulated_flight_agrees_with_the_in_process_simulation(tmp_path: Path) -> None:
