@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from gcs_hybrid.control.controller import ControllerState, Evaluation, control_law
+from gcs_hybrid.control.controller import ControllerState, Evaluation, LawEvaluator
 from gcs_hybrid.control.params import ControlParams
 from gcs_hybrid.control.position_loop import v0_lyapunov
 from gcs_hybrid.rotations import E3, pi_matrix, quat_to_matrix, skew
@@ -32,12 +32,15 @@ class Loop:
     #: settle()'s evaluation and the (t, X, st) it holds for: step() reuses it as its first stage.
     _settled: tuple[float, np.ndarray, ControllerState, Evaluation] | None = field(
         default=None, repr=False)
+    _law: LawEvaluator | None = field(default=None, repr=False)
 
     def _eval(self, t: float, X: np.ndarray, allow_jump: bool = True) -> Evaluation:
         q = X[6:10] / np.linalg.norm(X[6:10])
         st = replace(self.st, z=X[13:16], b1=X[16:19], b2=X[19:22])
-        return control_law(self.P, t, X[0:3], X[3:6], quat_to_matrix(q), X[10:13], self.ref(t), st,
-                           allow_jump)
+        if self._law is None:  # control_law builds one per call: the same law, its buffers kept
+            self._law = LawEvaluator(self.P)
+        return self._law.evaluate(t, X[0:3], X[3:6], quat_to_matrix(q), X[10:13], self.ref(t), st,
+                                  allow_jump)
 
     def rate(self, t: float, X: np.ndarray, allow_jump: bool = True,
              ev: Evaluation | None = None) -> tuple[np.ndarray, Evaluation]:
