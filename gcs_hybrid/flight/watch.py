@@ -37,6 +37,8 @@ class VehicleWatch:
         self._offboard = offboard_mode(cfg.link.autopilot).name
         self._seen: PoseFrame | None = None
         self.frozen: str | None = None  #: the frozen sign of the newest fused frame (None: none)
+        self._period_s = 1.0 / cfg.controller.rate_hz
+        self._predicted: tuple[float, np.ndarray] | None = None  # (clock time, position)
 
     def _predict(self, p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float,
                  t_to: float) -> np.ndarray:
@@ -63,12 +65,19 @@ class VehicleWatch:
     def predicted(self, now: float) -> np.ndarray | None:
         """The position [m, NED] predicted from the filter at the newest frame to clock time
         ``now`` [s], not below the floor (``flight.floor_z_m``: the model does not know it
-        stops a vehicle below hover thrust); None: no frame or no command yet."""
+        stops a vehicle below hover thrust); None: no frame or no command yet. Predicted afresh
+        at most once a control period (the loop checks at every frame and timer: a prediction
+        each cost the simulated flight 40% of its speed); between, the last one (at most a
+        control period old: 2 cm at 1 m/s)."""
         frame, kf = self.intake.frame, self.intake.kf
         if frame is None or kf is None or not self.control.history or now <= kf.t:
             return None
+        last = self._predicted
+        if last is not None and 0.0 <= now - last[0] < self._period_s:
+            return last[1]
         p = self._predict(kf.position, kf.velocity, frame.rotation, kf.t, now)
         p[2] = min(float(p[2]), self.ctx.cfg.flight.floor_z_m)
+        self._predicted = (now, p)
         return p
 
     def trigger(self, phase: Phase, now: float, silent_s: float, mocap: MocapHealth,
