@@ -18,7 +18,7 @@ _AUTOGROUP = Path("/proc/self/autogroup")
 def _group_nice() -> int | None:
     try:
         return int(_AUTOGROUP.read_text().split()[-1])
-    except OSError:
+    except (OSError, ValueError, IndexError):  # no autogroup, or a kernel that shows it empty
         return None
 
 
@@ -56,7 +56,20 @@ def test_a_group_raised_already_is_left_to_whoever_raised_it() -> None:
         raised = _group_nice()
         with raised_priority(0, session_group=True) as inner:
             assert _group_nice() == raised
-            if outer.startswith("raised"):
+            if outer.startswith("raised") and raised is not None:
                 assert inner.endswith(f"its session's group at nice {raised})")
         assert _group_nice() == raised
     assert _group_nice() == group
+
+
+@pytest.mark.parametrize("shown", ["", "/autogroup-7 nice", "garbage"])
+def test_a_session_group_the_kernel_shows_empty_or_garbled_is_left_alone(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, shown: str) -> None:
+    """Some kernels (CI's containers) show ``/proc/self/autogroup`` empty: the loop runs at its
+    own raised nice value and says nothing of a group, and nothing is written there."""
+    fake = tmp_path / "autogroup"
+    fake.write_text(shown)
+    monkeypatch.setattr("gcs_hybrid.flight.priority._AUTOGROUP", fake)
+    with raised_priority(0, session_group=True) as account:
+        assert "session's group" not in account
+    assert fake.read_text() == shown
