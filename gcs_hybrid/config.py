@@ -9,6 +9,7 @@ the only degrees and are converted by the properties below.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import ipaddress
 import math
 import types
@@ -983,22 +984,31 @@ def _convert(value: Any, hint: Any, key: str) -> Any:
     raise TypeError(f"unsupported config type {hint!r} for {key}")
 
 
+@functools.cache
+def _layout(cls: type) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """A config dataclass's field types by field name, and each sub-section field's own defaults
+    as a plain mapping (read only). Cached: resolving the hints was most of a build's cost."""
+    fields = dataclasses.fields(cls)
+    all_hints = typing.get_type_hints(cls)
+    hints = {f.name: all_hints[f.name] for f in fields}
+    sections = {f.name: dataclasses.asdict(f.default_factory()) for f in fields
+                if f.default_factory is not dataclasses.MISSING
+                and dataclasses.is_dataclass(hints[f.name])}
+    return hints, sections
+
+
 def _build(cls: type, data: Mapping[str, Any], prefix: str) -> Any:
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
+    hints, sections = _layout(cls)
     for name in data:
-        if name not in names:
+        if name not in hints:
             where = f"{prefix}.{name}" if prefix else str(name)
-            raise ConfigError(f"{where}: unknown key (expected one of: {', '.join(sorted(names))})")
-    defaults = {f.name: f.default_factory for f in dataclasses.fields(cls)
-                if f.default_factory is not dataclasses.MISSING}
+            raise ConfigError(f"{where}: unknown key (expected one of: {', '.join(sorted(hints))})")
     kwargs = {}
     for name, value in data.items():
-        if name in defaults and dataclasses.is_dataclass(hints[name]) and isinstance(value,
-                                                                                     Mapping):
+        if name in sections and isinstance(value, Mapping):
             # A section given in part keeps its field's own defaults for the rest (the cascade's
             # xy and z loops default differently).
-            value = {**dataclasses.asdict(defaults[name]()), **value}
+            value = {**sections[name], **value}
         kwargs[name] = _convert(value, hints[name], f"{prefix}.{name}" if prefix else name)
     return cls(**kwargs)
 
