@@ -341,8 +341,9 @@ def _fly_batch(cfgs: list[Config], tables: bool,
                           np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
     kept = CONTROL if tables else _SUMMARY
     keep = [CONTROL.index(c) for c in kept.columns]
-    table = np.full((n, int(n_ticks.max()), kept.width), np.nan)
     rows = np.zeros(n, dtype=np.int64)
+    # Each tick's rows, with their flights: memory in proportion to the rows flown.
+    logged: list[tuple[np.ndarray, np.ndarray]] = []
     converged_since = np.full(n, np.nan)
 
     while True:
@@ -392,7 +393,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
              (ctrl.h[active], ctrl.eta1[active], ctrl.z[active], ctrl.b1[active],
               ctrl.b2[active], ctrl.lyapunov[active]), (thrust, rates),
              (view_p[active], view_v[active]), (times[:, 0], times[:, 1]))
-        table[active, rows[active]] = block[:, keep]
+        logged.append((active, block[:, keep]))
         rows[active] += 1
         if stop_converged_s is not None:
             ok = converged_now(np.linalg.norm(st.p[active] - ref.p[active], axis=1),
@@ -402,9 +403,22 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             done = active[ok & (t - since >= stop_converged_s)]
             next_tick[done] = next_capture[done] = np.inf
     dropped = mocap.dropped_random + mocap.dropped_scheduled
-    return [BatchFlight(sim_summary(cfgs[i], kept, table[i, :rows[i]], int(ctrl.jumps[i]),
+    per_flight = _tables(logged, rows, kept.width)
+    return [BatchFlight(sim_summary(cfgs[i], kept, per_flight[i], int(ctrl.jumps[i]),
                                     int(mocap.captured[i]), int(dropped[i]), np.nan),
-                        table[i, :rows[i]] if tables else None) for i in range(n)]
+                        per_flight[i] if tables else None) for i in range(n)]
+
+
+def _tables(logged: list[tuple[np.ndarray, np.ndarray]], rows: np.ndarray,
+            width: int) -> list[np.ndarray]:
+    """Each flight's table, in time order, from the ticks' ``(flights, rows)`` blocks (taken
+    from ``logged``, which is left empty)."""
+    if not logged:
+        return [np.empty((0, width)) for _ in rows]
+    order = np.argsort(np.concatenate([f for f, _ in logged]), kind="stable")
+    data = np.concatenate([b for _, b in logged])
+    logged.clear()
+    return np.split(data[order], np.cumsum(rows)[:-1])
 
 
 def _receive(pending: _Pending, idx: np.ndarray, t: float, kf: KalmanState,
