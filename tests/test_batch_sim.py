@@ -9,7 +9,7 @@ import pytest
 
 from gcs_hybrid.config import Config, DisturbanceStep, PlantConfig, VehicleConfig, load_config
 from gcs_hybrid.runlog.schema import CONTROL
-from gcs_hybrid.sim import batch_dynamics
+from gcs_hybrid.sim import batch_dynamics, dynamics
 from gcs_hybrid.sim.batch_dynamics import make_batch_plant
 from gcs_hybrid.sim.dynamics import RateCommand, TorqueCommand, make_plant
 from gcs_hybrid.sim.lockstep import sim_summary, simulate, simulate_batch
@@ -122,17 +122,20 @@ def test_the_plant_model_must_be_shared() -> None:
         simulate_batch([])
 
 
-@pytest.mark.parametrize(("model", "compiled"), [("rate", False), ("torque", True),
-                                                  ("torque", False)])
+@pytest.mark.parametrize(("model", "compiled"), [("rate", True), ("rate", False),
+                                                  ("torque", True), ("torque", False)])
 def test_the_batched_plant_steps_each_flight_as_its_single_plant(
         model: str, compiled: bool, monkeypatch: pytest.MonkeyPatch) -> None:
     """Random commands held between each flight's own events (rates 1000, 120, 30 and 700 Hz:
     one-step chunks and partial steps), with lag off, a start on the floor, disturbance steps.
-    The torque plant's batch steps on its compiled RK4 step, or on NumPy without a compiler."""
-    if model == "torque":
-        assert (batch_dynamics.load_torque_step() is not None) or not compiled
+    The plants step on their compiled step (the torque plant's RK4, the rate plant's exact lag
+    step), or on NumPy without a compiler."""
+    loaders = ([(batch_dynamics, "load_torque_step")] if model == "torque" else
+               [(batch_dynamics, "load_rate_step"), (dynamics, "load_rate_step")])
+    for module, name in loaders:
+        assert (getattr(module, name)() is not None) or not compiled
         if not compiled:
-            monkeypatch.setattr(batch_dynamics, "load_torque_step", lambda: None)
+            monkeypatch.setattr(module, name, lambda: None)
     vehicles = [VehicleConfig(), VehicleConfig(mass_kg=0.09, lag_pole_hz=2.0,
                                                inertia_kg_m2=(7e-5, 6e-5, 1e-4)),
                 VehicleConfig(max_thrust_N=1.0), VehicleConfig()]

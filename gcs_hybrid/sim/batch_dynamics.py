@@ -21,9 +21,10 @@ import numpy as np
 
 from gcs_hybrid.config import PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import E3, quat_to_matrix
+from gcs_hybrid.sim import compiled_rate as rate
+from gcs_hybrid.sim.compiled_rate import load_rate_step
 from gcs_hybrid.sim.compiled_torque import NG, Bind, load_torque_step
 from gcs_hybrid.sim.dynamics import (
-    _CACHE_SIZE,
     _chunk_coefficients,
     _Disturbance,
     _Grid,
@@ -31,6 +32,7 @@ from gcs_hybrid.sim.dynamics import (
     _rate_chunk_nodes,
     _torque_step,
     _translation,
+    bounded_cache,
 )
 
 
@@ -165,18 +167,17 @@ class BatchRatePlant(_BatchPlantBase):
         self._lams, self._lam_index = np.unique(lams, return_inverse=True)
         self._lag = np.array([p.lag for p in plants])
         self._cache: dict[object, tuple] = {}
+        self._tables: dict[object, np.ndarray] = {}
 
     def _coefficients(self, key: object, hs: np.ndarray,
                       idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(magnus, decay) of flights ``idx`` (or one row shared by all), weights, offsets."""
-        entry = self._cache.get(key)
-        if entry is None:
-            if len(self._cache) >= _CACHE_SIZE:
-                self._cache.clear()
+        def make() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             coefs = [_chunk_coefficients(hs, lam) for lam in self._lams.tolist()]
-            entry = self._cache[key] = (np.array([c.magnus for c in coefs]),
-                                        np.array([c.decay for c in coefs]), coefs[0].weights,
-                                        coefs[0].offsets)
+            return (np.array([c.magnus for c in coefs]), np.array([c.decay for c in coefs]),
+                    coefs[0].weights, coefs[0].offsets)
+
+        entry = bounded_cache(self._cache, key, make)
         magnus, decay, weights, offsets = entry
         if len(self._lams) > 1:
             lam_i = self._lam_index[idx]
@@ -195,6 +196,11 @@ class BatchRatePlant(_BatchPlantBase):
         instant = ~self._lag[idx]  # without lag the command acts at once
         if instant.any():
             w0, thrust0 = np.where(instant[:, None], rates, w0), np.where(instant, thrust, thrust0)
+        compiled = load_rate_step()
+        if compiled is not None:
+            self._compiled_chunk(compiled, idx, key, hs, (thrust, rates), (thrust0, w0), t,
+                                 t_end)
+            return
         magnus, decay, weights, offsets = self._coefficients(key, hs, idx)
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
         d = w0 - rates
@@ -214,6 +220,36 @@ class BatchRatePlant(_BatchPlantBase):
         e_end = decay[:, n]
         st.w[idx] = rates + d * e_end[:, None]
         st.thrust_N[idx] = thrust + dthrust * e_end
+
+
+    def _step_tables(self, key: object, hs: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """The chunk's per-step inputs (:func:`~gcs_hybrid.sim.compiled_rate.step_table`) of
+        flights ``idx``: one (m, NS) table when the batch has one lag, else (M, m, NS)."""
+        tables = bounded_cache(self._tables, key, lambda: np.array(
+            [rate.step_table(hs, lam) for lam in self._lams.tolist()]))
+        if len(self._lams) == 1:
+            return tables[0]
+        return np.ascontiguousarray(tables[self._lam_index[idx]])
+
+    def _compiled_chunk(self, chunk: rate.Chunk, idx: np.ndarray, key: object, hs: np.ndarray,
+                        command: tuple[np.ndarray, np.ndarray],
+                        start: tuple[np.ndarray, np.ndarray], t: float, t_end: float) -> None:
+        """The steps ``hs`` of flights ``idx`` by the compiled step, from their thrust and body
+        rates ``start`` (after the lag, or the command without one) under ``command``."""
+        st = self._state
+        x = np.concatenate((st.q[idx], start[1], st.v[idx], st.p[idx], start[0][:, None]),
+                           axis=1)
+        g = np.empty((len(idx), rate.NG))
+        g[:, rate.G_THRUST], g[:, rate.G_RATES] = command
+        g[:, rate.G_ACCEL] = self._accel_per_N[idx]
+        g[:, rate.G_GRAVITY] = self._gravity_and_disturbance(idx, t)
+        nodes = rate.chunk_nodes(chunk, x, g, self._step_tables(key, hs, idx))
+        offsets = np.concatenate(([0.0], np.cumsum(hs)))
+        self._finish_translation(idx, t, t_end, hs, offsets, nodes[:, :, rate.X_V],
+                                 nodes[:, :, rate.X_P])
+        end = nodes[:, -1]
+        st.q[idx], st.w[idx] = end[:, rate.X_Q], end[:, rate.X_W]
+        st.thrust_N[idx] = end[:, rate.X_T]
 
 
 class BatchTorquePlant(_BatchPlantBase):

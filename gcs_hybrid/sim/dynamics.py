@@ -29,6 +29,15 @@ import numpy as np
 
 from gcs_hybrid.config import PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import E3, euler_zyx_to_matrix, quat_from_matrix, quat_to_matrix
+from gcs_hybrid.sim import compiled_rate
+from gcs_hybrid.sim.compiled_rate import load_rate_step
+from gcs_hybrid.sim.rate_step import (
+    lag_magnus,
+    quat_times,
+    rate_step,
+    step_coefficients,
+    thrust_axis,
+)
 
 #: Grid points closer than this fraction of a step to ``t`` or ``t_end`` count as on them.
 _GRID_TOL = 1e-6
@@ -196,6 +205,17 @@ class _Grid:
             key, hs = self.steps(t, t_next)
             yield key, hs, t_next
             t = t_next
+
+
+def bounded_cache(cache: dict[Any, Any], key: Any, make: Callable[[], Any]) -> Any:
+    """``cache[key]``, made by ``make()`` if absent; the cache is emptied when it holds
+    :data:`_CACHE_SIZE` entries (the distinct step patterns of a run are few)."""
+    value = cache.get(key)
+    if value is None:
+        if len(cache) >= _CACHE_SIZE:
+            cache.clear()
+        value = cache[key] = make()
+    return value
 
 
 def _translation(floor: bool, p: np.ndarray, v: np.ndarray, hs: np.ndarray,
@@ -394,33 +414,6 @@ class _ChunkCoefficients:
     weights: np.ndarray
 
 
-def _lag_magnus(dur: Any, lam: float) -> tuple[Any, Any]:
-    """The coefficients of d and of (w_cmd x d) in the rotation vector of a step of ``dur`` [s]
-    that starts with the lagged rate w(s) = w_cmd + d e^(-lam s) (floats or arrays alike):
-    Omega = dur w_cmd + m1 d + m2 (w_cmd x d), two-term Magnus, with
-    Omega_2 = -1/2 int_0^dur int_0^s1 w(s1) x w(s2) = m2 (w_cmd x d)."""
-    one_minus = -np.expm1(-lam * dur)
-    double = dur * (2.0 - one_minus) / lam - 2.0 * one_minus / lam**2
-    return one_minus / lam, -0.5 * double
-
-
-def _step_coefficients(h: float, lam: float) -> tuple[tuple[tuple[float, float], ...],
-                                                      tuple[float, float]]:
-    """What one step of ``h`` [s] of :meth:`RatePlant._one_step` needs of the lag ``lam``
-    [rad/s] only: the Magnus coefficients of the full and the half step, and e^(-lam h),
-    e^(-lam h / 2)."""
-    magnus = tuple(tuple(float(m) for m in _lag_magnus(dur, lam)) for dur in (h, 0.5 * h))
-    return magnus, (math.exp(-lam * h), math.exp(-0.5 * lam * h))
-
-
-def _quat_times(q: tuple[float, ...], d: tuple[float, ...]) -> tuple[float, ...]:
-    """The Hamilton product q (x) d of two quaternions (w, x, y, z) given as plain floats."""
-    w0, x0, y0, z0 = q
-    a, b, c, e = d
-    return (w0 * a - x0 * b - y0 * c - z0 * e, w0 * b + x0 * a + y0 * e - z0 * c,
-            w0 * c + y0 * a + z0 * b - x0 * e, w0 * e + z0 * a + x0 * c - y0 * b)
-
-
 def _chunk_coefficients(hs: np.ndarray, lam: float) -> _ChunkCoefficients:
     n = len(hs)
     offsets = np.concatenate(([0.0], np.cumsum(hs)))
@@ -429,7 +422,7 @@ def _chunk_coefficients(hs: np.ndarray, lam: float) -> _ChunkCoefficients:
     magnus = np.empty((3, 2 * n))
     for rows, dur in ((slice(0, n), hs), (slice(n, 2 * n), 0.5 * hs)):
         # A step starting at s0 has d e^(-lam s0) in place of d.
-        m1, m2 = _lag_magnus(dur, lam)
+        m1, m2 = lag_magnus(dur, lam)
         magnus[0, rows] = dur
         magnus[1, rows] = e_start * m1
         magnus[2, rows] = e_start * m2
@@ -468,12 +461,6 @@ for _j, _k, _i, _sign in (
 _HAMILTON_FLAT = _HAMILTON.reshape(4, 16)
 
 
-def _thrust_axis(qw: Any, qx: Any, qy: Any, qz: Any) -> tuple[Any, Any, Any]:
-    """R(q) e3, the body z axis in NED, from the quaternion's components (floats or arrays)."""
-    return (2.0 * (qx * qz + qw * qy), 2.0 * (qy * qz - qw * qx),
-            qw * qw - qx * qx - qy * qy + qz * qz)
-
-
 #: (R(q) e3)_i = q^T _THIRD_COLUMN[:, i, :] q, laid out for one matmul with q.
 _THIRD_COLUMN = np.zeros((4, 3, 4))
 for _a, _i, _b, _c in (
@@ -501,7 +488,7 @@ def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
         dq[:, 0], dq[:, 1], dq[:, 2], dq[:, 3] = steps
         nodes = [tuple(q0.tolist())]
         for d in dq[:n].tolist():
-            nodes.append(_quat_times(nodes[-1], d))
+            nodes.append(quat_times(nodes[-1], d))
         q_nodes = np.array(nodes)
         left = (q_nodes[:n] @ _HAMILTON_FLAT).reshape(n, 4, 4)
         q_pts = np.concatenate((q_nodes, np.einsum("nik,nk->ni", left, dq[n:])))
@@ -510,11 +497,11 @@ def _rotation_points(q0: np.ndarray, steps: tuple[np.ndarray, ...],
     per_step = np.ascontiguousarray(np.moveaxis(np.array(steps)[..., :n], -1, 0))  # (n, 4, ...)
     nodes = [tuple(np.moveaxis(q0, -1, 0))]
     for d in per_step:
-        nodes.append(_quat_times(nodes[-1], tuple(d)))
+        nodes.append(quat_times(nodes[-1], tuple(d)))
     q_nodes = np.moveaxis(np.array(nodes), 0, -1)  # (4, ..., n + 1)
-    mids = _quat_times(tuple(q_nodes[..., :n]), tuple(x[..., n:] for x in steps))
+    mids = quat_times(tuple(q_nodes[..., :n]), tuple(x[..., n:] for x in steps))
     r_e3 = np.empty((3,) + q0.shape[:-1] + (2 * n + 1,))
-    r_e3[..., :n + 1], r_e3[..., n + 1:] = _thrust_axis(*q_nodes), _thrust_axis(*mids)
+    r_e3[..., :n + 1], r_e3[..., n + 1:] = thrust_axis(*q_nodes), thrust_axis(*mids)
     return np.moveaxis(r_e3, 0, -1), np.moveaxis(q_nodes, 0, -1)
 
 
@@ -566,8 +553,8 @@ class RatePlant(_PlantBase):
         self._lam = vehicle.lag_rad_s
         self._max_rate = vehicle.max_rate_rad_s
         self._cache: dict[object, _ChunkCoefficients] = {}
-        self._step_coefficients: dict[float, tuple[tuple[tuple[float, float], ...],
-                                                   tuple[float, float]]] = {}
+        self._step_rows: dict[float, tuple[float, ...]] = {}
+        self._tables: dict[object, np.ndarray] = {}
 
     def thrust_path(self, command: RateCommand | TorqueCommand, steps: int) -> list[float]:
         """As :meth:`_PlantBase.thrust_path`, through the thrust lag (with ``plant.lag``)."""
@@ -583,12 +570,7 @@ class RatePlant(_PlantBase):
         return out
 
     def _coefficients(self, key: object, hs: np.ndarray) -> _ChunkCoefficients:
-        coef = self._cache.get(key)
-        if coef is None:
-            if len(self._cache) >= _CACHE_SIZE:
-                self._cache.clear()
-            coef = self._cache[key] = _chunk_coefficients(hs, self._lam)
-        return coef
+        return bounded_cache(self._cache, key, lambda: _chunk_coefficients(hs, self._lam))
 
     def _integrate(self, key: object, hs: np.ndarray, thrust: float, rates: list[float],
                    t_end: float, nodes: bool) -> PlantPath | None:
@@ -598,10 +580,13 @@ class RatePlant(_PlantBase):
         if not self.plant.lag:
             st.w = np.array(rates)
             st.thrust_N = thrust
-        if len(hs) == 1 and not (self._disturbance.times
-                                 and self._disturbance.jumps_in(st.t, t_end)):
+        compiled = load_rate_step()
+        if compiled is None and len(hs) == 1 and not (
+                self._disturbance.times and self._disturbance.jumps_in(st.t, t_end)):
             self._one_step(float(hs[0]), thrust, rates)
             return _one_row(st) if nodes else None
+        if compiled is not None:  # every chunk, one step too: the same arithmetic at any length
+            return self._compiled_chunk(compiled, key, hs, thrust, rates, t_end, nodes)
         coef = self._coefficients(key, hs)
         n = coef.n
         # The lags' exact solution for a constant command: w(s) = wc + d e^(-lam s), likewise T.
@@ -613,20 +598,13 @@ class RatePlant(_PlantBase):
         q_nodes, v_nodes, p_nodes = _rate_chunk_nodes(
             coef.magnus, coef.decay, coef.weights, n, st.q, basis, thrust, dthrust,
             self._accel_per_N, st.v, st.p, self._gravity_and_disturbance(st.t))
-        if self._disturbance.times:
-            self._disturbance.add_jumps(st.t, t_end, coef.offsets, v_nodes, p_nodes)
+        walked = self._translate(hs, t_end, v_nodes, p_nodes, nodes)
         path = None
-        if nodes:
-            p_after, v_after = _translation_nodes(self.plant.floor, st.p, st.v, hs, v_nodes,
-                                                  p_nodes)
+        if walked is not None:
             q_after = q_nodes[1:] / np.sqrt(np.sum(q_nodes[1:] * q_nodes[1:], axis=1))[:, None]
             decay = coef.decay[1:n + 1]
-            path = PlantPath(p_after, v_after, q_after,
-                             np.array(rates) + np.outer(decay, (dx, dy, dz)),
+            path = PlantPath(*walked, q_after, np.array(rates) + np.outer(decay, (dx, dy, dz)),
                              thrust + dthrust * decay)
-            st.p, st.v = p_after[-1].copy(), v_after[-1].copy()
-        else:
-            st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
         q_end = q_nodes[-1]
         st.q = q_end / math.sqrt(sum(qi * qi for qi in q_end.tolist()))
         e_end = float(coef.decay[n])
@@ -634,40 +612,63 @@ class RatePlant(_PlantBase):
         st.thrust_N = thrust + dthrust * e_end
         return path
 
+    def _translate(self, hs: np.ndarray, t_end: float, v_nodes: np.ndarray,
+                   p_nodes: np.ndarray, nodes: bool) -> tuple[np.ndarray, np.ndarray] | None:
+        """Set p, v at the chunk's end from its free-flight nodes (n + 1, 3): the disturbance
+        steps inside it added, the floor walked where it matters; with ``nodes``, return the
+        positions and velocities after each step (n, 3)."""
+        st = self._state
+        if self._disturbance.times:
+            self._disturbance.add_jumps(st.t, t_end, np.concatenate(([0.0], np.cumsum(hs))),
+                                        v_nodes, p_nodes)
+        if not nodes:
+            st.p, st.v = _translation(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+            return None
+        p_after, v_after = _translation_nodes(self.plant.floor, st.p, st.v, hs, v_nodes, p_nodes)
+        st.p, st.v = p_after[-1].copy(), v_after[-1].copy()
+        return p_after, v_after
+
+    def _compiled_chunk(self, chunk: compiled_rate.Chunk, key: object, hs: np.ndarray,
+                        thrust: float, rates: list[float], t_end: float,
+                        nodes: bool) -> PlantPath | None:
+        """:meth:`_integrate` by the compiled step: the state after the last step is the
+        step's own output, so a chunk of n steps ends where n chunks of one step do, bit for
+        bit."""
+        st = self._state
+        out = self._compiled_nodes(chunk, key, hs, thrust, rates)
+        walked = self._translate(hs, t_end, out[:, compiled_rate.X_V], out[:, compiled_rate.X_P],
+                                 nodes)
+        path = None
+        if walked is not None:
+            path = PlantPath(*walked, out[1:, compiled_rate.X_Q], out[1:, compiled_rate.X_W],
+                             out[1:, compiled_rate.X_T])
+        end = out[-1]
+        st.q, st.w = end[compiled_rate.X_Q].copy(), end[compiled_rate.X_W].copy()
+        st.thrust_N = float(end[compiled_rate.X_T])
+        return path
+
+    def _compiled_nodes(self, chunk: compiled_rate.Chunk, key: object, hs: np.ndarray,
+                        thrust: float, rates: list[float]) -> np.ndarray:
+        """The chunk's nodes (n + 1, :data:`~gcs_hybrid.sim.compiled_rate.NX`) in free flight,
+        start included, by the compiled step (:mod:`gcs_hybrid.sim.compiled_rate`)."""
+        st = self._state
+        table = bounded_cache(self._tables, key, lambda: compiled_rate.step_table(hs, self._lam))
+        return compiled_rate.flight_nodes(
+            chunk, (st.q, st.w, st.v, st.p, st.thrust_N), (rates, thrust), self._accel_per_N,
+            self._gravity_and_disturbance(st.t), table)
+
+    def _step_row(self, h: float) -> tuple[float, ...]:
+        """The coefficients of a step of ``h`` [s] (:func:`step_coefficients`), cached."""
+        return bounded_cache(self._step_rows, h, lambda: step_coefficients(h, self._lam))
+
     def _one_step(self, h: float, thrust: float, rates: list[float]) -> None:
-        """A chunk of one step (the SITL vehicle's physics grid): the formulas of
-        :meth:`_integrate` on plain floats, which costs a fraction of the array version."""
-        st, lam = self._state, self._lam
-        cx, cy, cz = rates
-        wx, wy, wz = st.w.tolist()
-        dx, dy, dz = wx - cx, wy - cy, wz - cz
-        ex, ey, ez = cy * dz - cz * dy, cz * dx - cx * dz, cx * dy - cy * dx
-        dthrust = st.thrust_N - thrust
-        q0 = tuple(st.q.tolist())
-        points = []  # the quaternions at the end of the step, then at its middle
-        step = self._step_coefficients.get(h)
-        if step is None:
-            step = self._step_coefficients[h] = _step_coefficients(h, lam)
-        (m_end, m_mid), (e_end, e_mid) = step
-        for dur, (m1, m2) in ((h, m_end), (0.5 * h, m_mid)):
-            # eq. (4c): the step's rotation vector, two-term Magnus.
-            ox, oy, oz = dur * cx + m1 * dx + m2 * ex, dur * cy + m1 * dy + m2 * ey, \
-                dur * cz + m1 * dz + m2 * ez
-            theta = math.sqrt(ox * ox + oy * oy + oz * oz)
-            k = math.sin(0.5 * theta) / max(theta, 1e-300)
-            points.append(_quat_times(q0, (math.cos(0.5 * theta), ox * k, oy * k, oz * k)))
-        # eq. (4b): thrust along -R e3, lagged, at the start, end and middle of the step.
-        acc = []
-        for q, decay in zip((q0, *points), (1.0, e_end, e_mid), strict=True):
-            f = -self._accel_per_N * (thrust + dthrust * decay)
-            acc.append(tuple(r * f for r in _thrust_axis(*q)))
-        (a0, a1, am), g = acc, self._gravity_and_disturbance(st.t).tolist()
+        """A chunk of one step (the SITL vehicle's physics grid) where nothing is compiled:
+        :func:`rate_step` on plain floats, which costs a fraction of NumPy's chunk."""
+        st = self._state
         v0, p0 = st.v.tolist(), st.p.tolist()
-        # eqs. (4a), (4b): Simpson's rule for the thrust, exact for g e3 + b.
-        v1 = [v + h / 6.0 * (x0_ + x1_ + 4.0 * xm) + gi * h
-              for v, x0_, x1_, xm, gi in zip(v0, a0, a1, am, g, strict=True)]
-        p1 = [p + v * h + h * h / 6.0 * (x0_ + 2.0 * xm) + 0.5 * gi * h * h
-              for p, v, x0_, xm, gi in zip(p0, v0, a0, am, g, strict=True)]
+        q, w, v1, p1, st.thrust_N = rate_step(
+            st.q.tolist(), st.w.tolist(), v0, p0, st.thrust_N, rates, thrust, h,
+            self._step_row(h), self._accel_per_N, self._gravity_and_disturbance(st.t).tolist())
         if self.plant.floor and max(p0[2], p1[2]) >= 0.0:
             dv = np.array([v1]) - np.array([v0])
             dp = np.array([p1]) - np.array([p0]) - np.array([v0]) * h
@@ -675,10 +676,7 @@ class RatePlant(_PlantBase):
             st.p, st.v = p_after[0], v_after[0]
         else:
             st.p, st.v = np.array(p1), np.array(v1)
-        q_end = points[0]
-        st.q = np.array(q_end) / math.sqrt(sum(qi * qi for qi in q_end))
-        st.w = np.array((cx + dx * e_end, cy + dy * e_end, cz + dz * e_end))
-        st.thrust_N = thrust + dthrust * e_end
+        st.q, st.w = np.array(q), np.array(w)
 
 
 class TorquePlant(_PlantBase):
