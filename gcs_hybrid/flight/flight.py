@@ -6,7 +6,10 @@ a NO-GO refuses to arm (exit status 1) unless ``force``; a ``dry_run`` ends afte
 
 The loop is driven by mocap frames: each is Kalman-filtered; at the control rate the newest one is
 predicted to the send time (the mocap latency measured with TIMESYNC and the commands already
-sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. Failsafes, each logged:
+sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. The takeoff's first step is
+at its start, on the newest frame fused at arming (the reference's time 0), and the control steps
+keep the grid of control periods from it while frames keep coming (as ``gcs-hybrid sim`` steps
+from its t = 0). Failsafes, each logged:
 - no valid frame for longer than a control period: fly on prediction, for at most
   ``flight.mocap_timeout_s``; then the vehicle's own LAND mode (the ground station has no pose:
   ``mocap_timeout``, or ``mocap_disagreement`` if frames kept arriving but were rejected: by the
@@ -201,10 +204,10 @@ class Flight:
 
     async def _fly(self) -> None:
         period = 1.0 / self.cfg.controller.rate_hz
-        next_tick, last_status = 0.0, -math.inf
-        done = self.response.done
+        next_tick, last_status = self.course.t_takeoff, -math.inf
+        done, wait = self.response.done, 0.0  # no wait first: a step at the takeoff's start
         while not done.is_set():
-            fresh = await self.intake.receive(period)
+            fresh, wait = await self.intake.receive(wait), period
             now = self.clock()
             self.log.poll()
             t = self.ctx.t(now)

@@ -55,8 +55,9 @@ class MocapIntake:
         self._ready.set()
 
     async def _arrival(self, timeout_s: float) -> None:
-        """Wait until a frame waits in the queue, for at most ``timeout_s`` [s]."""
-        if self._queue:
+        """Wait until a frame waits in the queue, for at most ``timeout_s`` [s] (<= 0: no
+        wait)."""
+        if self._queue or timeout_s <= 0:
             return
         self._ready.clear()
         try:
@@ -93,8 +94,8 @@ class MocapIntake:
         return fresh
 
     async def receive(self, timeout_s: float) -> PoseFrame | None:
-        """Wait for a frame, at most ``timeout_s`` [s], then take all that wait
-        (:meth:`take_waiting`): the newest fused, or None."""
+        """Wait for a frame, at most ``timeout_s`` [s] (<= 0: no wait), then take all that
+        wait (:meth:`take_waiting`): the newest fused, or None."""
         await self._arrival(timeout_s)
         return self.take_waiting()
 
