@@ -126,6 +126,7 @@ sim:
   logs_dir: logs
   name: run
   state_source: mocap
+  rest_s: 0.0            # at rest before t = 0 (a flight's wait on the floor): frames fused, no control
 link:                  # the ground station's link to the vehicle (see LinkConfig)
   url: udpin:127.0.0.1:14540      # a radio: serial:/dev/ttyUSB0:57600
   source_system: 255

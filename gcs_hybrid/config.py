@@ -895,9 +895,16 @@ class SimConfig:
     #: What the controller sees: ``mocap`` (emulated frames, Kalman filter, prediction) or
     #: ``truth`` (the plant's exact state, for studies of the control law alone).
     state_source: str = "mocap"
+    #: How long [s] the vehicle rests at its initial pose before t = 0, as a flight's vehicle
+    #: waits on the floor for its takeoff: its mocap frames (captured on the grid from
+    #: -rest_s) fused by the filter, the controller's first step at t = 0 on the newest frame
+    #: received by then (rest_s >= mocap.latency_s). 0: the vehicle appears at t = 0, its first
+    #: step on its first frame received.
+    rest_s: float = 0.0
 
     def validate(self, key: str) -> None:
         ensure(self.duration_s > 0, f"{key}.duration_s", "a duration > 0 s", self.duration_s)
+        ensure(0 <= self.rest_s < math.inf, f"{key}.rest_s", "a time >= 0 s", self.rest_s)
         ensure(self.state_source in ("mocap", "truth"), f"{key}.state_source",
                "'mocap' or 'truth'", self.state_source)
 
@@ -929,6 +936,10 @@ class Config:
         ensure(self.plant.model == "rate" or self.controller.kind not in RATE_ONLY_KINDS,
                "plant.model", f"'rate' for controller.kind {self.controller.kind!r} (it "
                "commands body rates, no torque)", self.plant.model)
+        ensure(self.sim.rest_s == 0 or not (any(self.plant.initial_velocity_m_s)
+                                            or any(self.plant.initial_rates_deg_s)),
+               "sim.rest_s", "0 for a vehicle that starts moving (plant.initial_velocity_m_s or "
+               "initial_rates_deg_s not 0)", self.sim.rest_s)
         if self.mocap_input.source == "mavlink":  # the url is read by that source only
             self.mocap_input.endpoint()
 

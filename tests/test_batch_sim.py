@@ -18,7 +18,8 @@ SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
 TOL = 1e-9
 #: Flight variations: seeds, start states, gains, vehicle, mocap noise, latency and dropouts,
 #: rates (off the 1 kHz physics grid too), durations, state source, latency compensation, rate
-#: source, disturbance steps, h0, a start on the floor and one that jumps at once.
+#: source, disturbance steps, h0, a start on the floor and one that jumps at once, a rest on the
+#: floor before t = 0 (with a dropout and a freeze in it) and a rest shorter than the latency.
 VARIANTS = (
     {},
     {"mocap.seed": 7, "plant.initial_yaw_deg": 30.0, "gains.kp": 2.5},
@@ -33,6 +34,9 @@ VARIANTS = (
     {"plant.initial_yaw_deg": 20.0, "controller.h0": -1, "sim.state_source": "truth",
      "gains.kw": 30.0},
     {"plant.initial_position_m": [0.0, 1.0, 0.0], "plant.initial_yaw_deg": 0.0},
+    {"plant.initial_position_m": [0.0, 1.0, 0.0], "sim.rest_s": 0.5, "mocap.seed": 5,
+     "mocap.dropouts_s": [[-0.3, -0.2]], "mocap.freezes_s": [[-0.1, 0.05]]},
+    {"sim.rest_s": 0.013, "mocap.rate_hz": 120.0},
 )
 
 

@@ -4,7 +4,9 @@ Event-driven on simulated time (no clock): the plant (``sitl_plant``) is advance
 capture and each control tick; frames reach the ground-station side ``latency_s`` after capture;
 the controller runs at ``controller.rate_hz`` on the newest frame (Kalman-filtered position and
 velocity, optionally predicted forward to the control time) and its command is held until the
-next tick (zero-order hold).
+next tick (zero-order hold). With ``sim.rest_s`` the vehicle first rests at its initial pose for
+that long, as a flight's waits on the floor for its takeoff: its frames are captured and fused
+from t = -rest_s, and the controller's first step is at t = 0 on the newest one received.
 
 :func:`simulate` flies one scenario; :func:`simulate_batch` flies many as one batch, every step
 above done on numpy arrays over the flights (:mod:`gcs_hybrid.sim.batch_dynamics`,
@@ -75,7 +77,8 @@ def _tick_times(rate_hz: float, duration: float) -> np.ndarray:
 
 
 def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
-    """Run the configured scenario for ``sim.duration_s`` seconds of simulated time."""
+    """Run the configured scenario for ``sim.duration_s`` seconds of simulated time, after
+    ``sim.rest_s`` at rest (its frames fused, no control step)."""
     watch = Stopwatch()
     plant = make_plant(cfg.vehicle, cfg.plant)
     x0 = plant.state
@@ -93,7 +96,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
         TorqueCommand(x0.thrust_N, np.zeros(3)) if torque_plant
         else RateCommand(x0.thrust_N, x0.w.copy()))
     ticks = _tick_times(cfg.controller.rate_hz, cfg.sim.duration_s)
-    captures = mocap.capture_times(0.0, cfg.sim.duration_s + 1e-9)
+    captures = mocap.capture_times(-cfg.sim.rest_s, cfg.sim.duration_s + 1e-9)
     schedule = sorted([(t, 0) for t in captures] + [(t, 1) for t in ticks])
     pending: deque[MocapFrame] = deque()
     events: list[dict] = [{"t": 0.0, "event": "phase", "phase": "flight"}]
@@ -101,7 +104,7 @@ def simulate(cfg: Config, ref: Reference | None = None) -> SimResult:
     frame: MocapFrame | None = None
     table = np.full((len(ticks), CONTROL.width), np.nan)
     row = 0
-    for t, kind in schedule:
+    for t, kind in schedule:  # before t = 0 (the rest) the plant stays in its initial state
         state = plant.advance(t, command) if t > plant.state.t else plant.state
         if kind == 0:
             f = mocap.capture(t, state.p, state.R)
@@ -318,15 +321,17 @@ def _fly_batch(cfgs: list[Config], tables: bool,
                                          st.thrust_N.copy(), st.w.copy()), _HISTORY)
     command_thrust = st.thrust_N.copy()
     command_vec = np.zeros((n, 3)) if torque_plant else st.w.copy()
-    # Each flight's schedule: captures k / mocap.rate_hz, k < n_captures, and control ticks
-    # k / controller.rate_hz, k < n_ticks, as simulate computes them.
+    # Each flight's schedule: captures k / mocap.rate_hz, k from the first at or after
+    # -sim.rest_s (k <= 0) to k < n_captures, and control ticks k / controller.rate_hz,
+    # 0 <= k < n_ticks, as simulate computes them.
     mocap_rate = np.array([c.mocap.rate_hz for c in cfgs])
     tick_rate = np.array([c.controller.rate_hz for c in cfgs])
-    n_captures = np.array([capture_count(c.mocap.rate_hz, 0.0, c.sim.duration_s + 1e-9)[1]
-                           for c in cfgs])
+    grid = np.array([capture_count(c.mocap.rate_hz, -c.sim.rest_s, c.sim.duration_s + 1e-9)
+                     for c in cfgs], dtype=np.int64)
+    k_capture, n_captures = grid[:, 0].copy(), grid[:, 1]
     n_ticks = np.array([len(_tick_times(c.controller.rate_hz, c.sim.duration_s)) for c in cfgs])
-    k_capture, k_tick = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    next_capture = np.where(n_captures > 0, 0.0, np.inf)
+    k_tick = np.zeros(n, dtype=np.int64)
+    next_capture = np.where(k_capture < n_captures, k_capture / mocap_rate, np.inf)
     next_tick = np.zeros(n)
     ring = int(np.max(np.ceil((latency + 2.0 / tick_rate) * mocap_rate))) + 4
     pending = _Pending(n, ring)
@@ -361,6 +366,8 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             keep_frame = delivered & ~truth[idx]
             got = idx[keep_frame]
             pending.push(got, t, t + latency[got], position[keep_frame], rotation[keep_frame])
+            if t < 0.0:  # at rest, no tick to take them: fused as they come, in the same order
+                kf = _receive(pending, got, t, kf, kf_ready, est, frame_rotation, frame_times)
             k_capture[idx] += 1
             next_capture[idx] = np.where(k_capture[idx] < n_captures[idx],
                                          k_capture[idx] / mocap_rate[idx], np.inf)
