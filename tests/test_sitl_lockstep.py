@@ -5,54 +5,196 @@ vehicle's lockstep, over the same UDP MAVLink as a real flight.
   summary.json, value for value (``tests/test_idle_steps.py`` flies it, one of the two passing
   the vehicle's idle steps).
 - It agrees with ``gcs-hybrid sim`` (the in-process lockstep, :func:`simulate`) flown on the same
-  scenario and trajectory timing: the vehicle's true position against the simulation's, noise-free
-  (see :data:`AGREEMENT_RMS_M` for what differs and by how much).
+  scenario, trajectory timing and rest before the takeoff: the vehicle's true position against
+  the simulation's, noise-free (see :data:`AGREEMENT_RMS_M`); what remains differs for named
+  reasons, each measured here.
 """
 
 from __future__ import annotations
 
+import functools
 import io
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import pytest
 
-from gcs_hybrid.config import Config, load_config
+import gcs_hybrid.estimation.view
+import gcs_hybrid.sim.lockstep
+from gcs_hybrid.config import Config, VehicleConfig, load_config
 from gcs_hybrid.flight.sitl import run_sitl
-from gcs_hybrid.sim.lockstep import simulate
+from gcs_hybrid.mavlink.setpoints import normalise_thrust, thrust_newtons
+from gcs_hybrid.rotations import quat_from_rotation, quat_to_matrix
+from gcs_hybrid.sim.dynamics import RateCommand
+from gcs_hybrid.sim.lockstep import SimResult, simulate
+from gcs_hybrid.sim.mocap import MocapEmulator, MocapFrame
 
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 SHORT = {"flight.duration_s": 6.0, "trajectory.landing_s": 2.5, "flight.status_hz": 0.5}
+NOISE_FREE = {"mocap.position_noise_m": 0.0, "mocap.attitude_noise_deg": 0.0}
 #: RMS of the true position's difference from the in-process simulation over the flight from
-#: takeoff to the end of its landing, noise-free [m]. Measured 0.126 mm (a 20 s circle: 0.17-
-#: 0.22 mm in the circle, 0.8 mm at most in the takeoff). What differs: the flight's filter has
-#: fused 4 s of the vehicle at rest before its takeoff where the simulation's starts at it, and
-#: the flight's controller takes its first step a mocap period into the takeoff (the frame after
-#: its arming); float32 MAVLink fields (ATT_POS_MOCAP, SET_ATTITUDE_TARGET) add under 1e-4 mm.
-#: The issue asks 0.1 mm: that needs the simulation to fly the flight's start (one flight loop).
-AGREEMENT_RMS_M = 0.2e-3
+#: takeoff to the end of its landing, noise-free [m]: the issue's 0.1 mm. Measured 1.45e-4 mm
+#: (max 2.9e-4 mm), since the flight's first step is at its takeoff's start, the next ones on
+#: the grid of control periods from it, and the simulation rests as the flight's vehicle did
+#: before its takeoff, so that its first step is at its start too. Before: 0.147 mm (max 0.65 mm,
+#: in the takeoff, where the yaw rate saturates: a step later is 10 ms less yaw), the flight's
+#: first step a mocap period into its takeoff and its second half a period after it, the
+#: simulation's first step on its first frame, 20 ms in. The filter's history before the takeoff
+#: counts for nothing (a still vehicle, noise-free: a rest of 20 ms or 4 s gives the same flight
+#: to 1e-12 mm). What remains, each measured below: the float32 fields of MAVLink (ATT_POS_MOCAP,
+#: SET_ATTITUDE_TARGET) and the prediction's substep count (``ceil(horizon / max_step)`` of a
+#: 20 ms horizon: 2 or 3 substeps by the round-off of the flight's clock times, 4 s past the
+#: simulation's); with both taken out, what is left is state.csv's 9 significant digits.
+AGREEMENT_RMS_M = 0.1e-3
+#: The float32 fields' share: the simulation with its mocap frames and setpoints rounded as
+#: MAVLink carries them, against the simulation [m, RMS]. Measured 6.7e-5 mm; the flight
+#: against the simulation with the prediction off round-off in both: 6.9e-5 mm.
+FLOAT32_RMS_M = 1e-7
+#: state.csv's %.9g of a coordinate under 10 m: within half its last digit, 5e-9 m a
+#: coordinate, so a position's is within sqrt(3) of that [m]. Measured: 5.0e-9 m at most.
+STATE_LOG_ROUNDING_M = np.sqrt(3.0) * 0.5e-8
+#: A prediction step [s] that no 20 ms horizon is near a multiple of (10 ms is, by round-off).
+OFF_ROUND_OFF_STEP_S = 0.0099
 
 
-def _fly(cfg: Config, run: Path) -> dict:
+def _fly(cfg: Config, run: Path) -> Path:
     run.mkdir()
-    return run_sitl(cfg, run, io.StringIO())
+    run_sitl(cfg, run, io.StringIO())
+    return run
 
 
-def test_the_simulated_flight_agrees_with_the_in_process_simulation(tmp_path: Path) -> None:
-    noise_free = {"mocap.position_noise_m": 0.0, "mocap.attitude_noise_deg": 0.0}
-    cfg = load_config(SCENARIO, {**SHORT, **noise_free, "flight.duration_s": 10.0})
-    run = tmp_path / "sitl"
-    _fly(cfg, run)
+def _cfg() -> Config:
+    return load_config(SCENARIO, {**SHORT, **NOISE_FREE})
+
+
+def _off_round_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The controller's prediction (both sides') in substeps of OFF_ROUND_OFF_STEP_S."""
+    view = gcs_hybrid.estimation.view
+    monkeypatch.setattr(view, "predict",
+                        functools.partial(view.predict, max_step=OFF_ROUND_OFF_STEP_S))
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _fly(_cfg(), tmp_path_factory.mktemp("sitl") / "run")
+
+
+@pytest.fixture(scope="module")
+def simulated(flight: Path) -> SimResult:
+    return _simulate_as_flown(_cfg(), flight)
+
+
+@pytest.fixture(scope="module")
+def flight_off_round_off(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    with pytest.MonkeyPatch.context() as mp:
+        _off_round_off(mp)
+        return _fly(_cfg(), tmp_path_factory.mktemp("sitl") / "run")
+
+
+def _times(run: Path) -> tuple[float, float]:
+    """(takeoff, landing) run times [s] of a flight, from its phase events."""
     events = [json.loads(line) for line in (run / "events.jsonl").read_text().splitlines()]
     takeoff = next(e["t"] for e in events if e.get("phase") == "takeoff")
     land = next(e["t"] for e in events if e.get("phase") == "land")
+    return takeoff, land
+
+
+def _simulate_as_flown(cfg: Config, run: Path) -> SimResult:
+    """``gcs-hybrid sim`` of the flight of ``run``: the trajectory as the flight flies it (the
+    circle after the takeoff blend) until its landing, after the vehicle's rest before its
+    takeoff: sitl_plant captures its first frame one mocap period after its start."""
+    takeoff, land = _times(run)
+    return simulate(cfg.replace({"trajectory.start_s": cfg.trajectory.takeoff_s,
+                                 "sim.duration_s": land - takeoff,
+                                 "sim.rest_s": takeoff - 1.0 / cfg.mocap.rate_hz}))
+
+
+def _position_difference(run: Path, sim: SimResult) -> np.ndarray:
+    """|p_flown - p_simulated| [m] at the simulation's control steps."""
+    takeoff, _ = _times(run)
     state = np.genfromtxt(run / "plant" / "state.csv", delimiter=",", names=True)
-    # The simulation flies the trajectory as the flight does: the circle after the takeoff blend.
-    sim = simulate(cfg.replace({"trajectory.start_s": cfg.trajectory.takeoff_s,
-                                "sim.duration_s": land - takeoff}))
     t = sim.column("t")
     flown = np.stack([np.interp(t + takeoff, state["t_s"], state[f"{a}_m"]) for a in "xyz"], 1)
-    rms = float(np.sqrt(np.mean(np.sum((flown - sim.quantity("p")) ** 2, axis=1))))
-    print(f"SITL in simulated time vs gcs-hybrid sim: {1e3 * rms:.3f} mm RMS over "
-          f"{t[-1]:.1f} s (takeoff at {takeoff:.3f} s)")
-    assert rms <= AGREEMENT_RMS_M
+    return np.linalg.norm(flown - sim.quantity("p"), axis=1)
+
+
+def _rms(d: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(d ** 2)))
+
+
+def test_the_simulated_flight_agrees_with_the_in_process_simulation(
+        flight: Path, simulated: SimResult) -> None:
+    sim = simulated
+    takeoff, _ = _times(flight)
+    # The flight's control steps are the simulation's: from the takeoff's start, a period apart.
+    steps = np.genfromtxt(flight / "control.csv", delimiter=",", names=True)["t"] - takeoff
+    t = sim.column("t")
+    np.testing.assert_allclose(steps[:len(t)], t, rtol=0, atol=1e-9)
+    d = _position_difference(flight, sim)
+    print(f"SITL in simulated time vs gcs-hybrid sim: {1e3 * _rms(d):.2e} mm RMS, "
+          f"{1e3 * d.max():.2e} mm at most over {t[-1]:.1f} s (takeoff at {takeoff:.3f} s)")
+    assert _rms(d) <= AGREEMENT_RMS_M
+
+
+class _Float32Mocap(MocapEmulator):
+    """The emulated mocap as the ground station reads it over MAVLink: ATT_POS_MOCAP's x, y, z
+    and q (w, x, y, z) are float32 (frames NED, no conversion), q normalised by the pose gate."""
+
+    def capture(self, t: float, p_true: np.ndarray, R_true: np.ndarray) -> MocapFrame | None:
+        frame = super().capture(t, p_true, R_true)
+        if frame is None:
+            return None
+        q = np.float32(quat_from_rotation(frame.rotation)).astype(float)
+        return MocapFrame(frame.t_capture, frame.t_available,
+                          np.float32(frame.position).astype(float),
+                          quat_to_matrix(q / np.sqrt(q @ q)))
+
+
+def _float32_setpoint(vehicle: VehicleConfig) -> Callable[[float, np.ndarray], RateCommand]:
+    """RateCommand as the vehicle executes SET_ATTITUDE_TARGET: its float32 thrust (normalised)
+    and body rates (clamped to the vehicle's limits before)."""
+    limit = np.asarray(vehicle.max_rate_rad_s)
+
+    def command(thrust_N: float, rates: np.ndarray) -> RateCommand:
+        thrust = float(np.float32(normalise_thrust(vehicle, thrust_N)))
+        return RateCommand(thrust_newtons(vehicle, thrust),
+                           np.float32(np.clip(rates, -limit, limit)).astype(float))
+    return command
+
+
+def _float32_fields(monkeypatch: pytest.MonkeyPatch, cfg: Config) -> None:
+    """The simulation's frames and setpoints rounded as MAVLink carries them."""
+    monkeypatch.setattr(gcs_hybrid.sim.lockstep, "MocapEmulator", _Float32Mocap)
+    monkeypatch.setattr(gcs_hybrid.sim.lockstep, "RateCommand", _float32_setpoint(cfg.vehicle))
+
+
+def test_the_float32_fields_of_mavlink_move_the_simulation_by_under_1e_4_mm(
+        flight: Path, simulated: SimResult, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = _cfg()
+    _float32_fields(monkeypatch, cfg)
+    rounded = _simulate_as_flown(cfg, flight)
+    d = np.linalg.norm(rounded.quantity("p") - simulated.quantity("p"), axis=1)
+    print(f"float32 fields: {1e3 * _rms(d):.2e} mm RMS")
+    assert 0.0 < _rms(d) <= FLOAT32_RMS_M
+
+
+def test_with_the_prediction_off_round_off_what_remains_is_the_float32_fields_share(
+        flight_off_round_off: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _off_round_off(monkeypatch)
+    d = _position_difference(flight_off_round_off,
+                             _simulate_as_flown(_cfg(), flight_off_round_off))
+    print(f"prediction off round-off: {1e3 * _rms(d):.2e} mm RMS")
+    assert _rms(d) <= FLOAT32_RMS_M
+
+
+def test_with_the_float32_fields_and_the_prediction_off_round_off_only_the_log_digits_differ(
+        flight_off_round_off: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = _cfg()
+    _off_round_off(monkeypatch)
+    _float32_fields(monkeypatch, cfg)
+    d = _position_difference(flight_off_round_off, _simulate_as_flown(cfg, flight_off_round_off))
+    print(f"float32 and round-off taken out: {1e3 * _rms(d):.2e} mm RMS, "
+          f"{1e3 * d.max():.2e} mm at most")
+    assert d.max() <= STATE_LOG_ROUNDING_M
