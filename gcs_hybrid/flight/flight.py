@@ -9,7 +9,7 @@ predicted to the send time (the mocap latency measured with TIMESYNC and the com
 sent), the hybrid controller runs, and SET_ATTITUDE_TARGET goes out. The takeoff's first step is
 at its start, on the newest frame fused at arming (the reference's time 0), and the control steps
 keep the grid of control periods from it while frames keep coming (as ``gcs-hybrid sim`` steps
-from its t = 0). Failsafes, each logged:
+from its t = 0 after ``sim.rest_s``). Failsafes, each logged:
 - no valid frame for longer than a control period: fly on prediction, for at most
   ``flight.mocap_timeout_s``; then the vehicle's own LAND mode (the ground station has no pose:
   ``mocap_timeout``, or ``mocap_disagreement`` if frames kept arriving but were rejected: by the
