@@ -101,14 +101,15 @@ def _times(run: Path) -> tuple[float, float]:
     return takeoff, land
 
 
-def _simulate_as_flown(cfg: Config, run: Path) -> SimResult:
+def _simulate_as_flown(cfg: Config, run: Path, rest_s: float | None = None) -> SimResult:
     """``gcs-hybrid sim`` of the flight of ``run``: the trajectory as the flight flies it (the
-    circle after the takeoff blend) until its landing, after the vehicle's rest before its
-    takeoff: sitl_plant captures its first frame one mocap period after its start."""
+    circle after the takeoff blend) until its landing, after ``rest_s`` [s] at rest (None: the
+    vehicle's rest before its takeoff, its first frame captured by sitl_plant one mocap period
+    after its start)."""
     takeoff, land = _times(run)
+    rest = takeoff - 1.0 / cfg.mocap.rate_hz if rest_s is None else rest_s
     return simulate(cfg.replace({"trajectory.start_s": cfg.trajectory.takeoff_s,
-                                 "sim.duration_s": land - takeoff,
-                                 "sim.rest_s": takeoff - 1.0 / cfg.mocap.rate_hz}))
+                                 "sim.duration_s": land - takeoff, "sim.rest_s": rest}))
 
 
 def _position_difference(run: Path, sim: SimResult) -> np.ndarray:
@@ -136,6 +137,18 @@ def test_the_simulated_flight_agrees_with_the_in_process_simulation(
     print(f"SITL in simulated time vs gcs-hybrid sim: {1e3 * _rms(d):.2e} mm RMS, "
           f"{1e3 * d.max():.2e} mm at most over {t[-1]:.1f} s (takeoff at {takeoff:.3f} s)")
     assert _rms(d) <= AGREEMENT_RMS_M
+
+
+def test_noise_free_the_filters_input_before_the_takeoff_counts_for_nothing(
+        flight: Path, simulated: SimResult) -> None:
+    # The flight's filter fused frames stamped by their arrival until TIMESYNC mapped the
+    # vehicle's clock, then rejected two as capture_time_backwards; the simulation's, the grid's.
+    # A still vehicle seen without noise: every innovation 0, the covariance converged on the
+    # floor before the lift-off: a rest of one frame flies the same flight as the flight's rest.
+    cfg = _cfg()
+    one_frame = _simulate_as_flown(cfg, flight, rest_s=cfg.mocap.latency_s)
+    d = np.linalg.norm(one_frame.quantity("p") - simulated.quantity("p"), axis=1)
+    assert d.max() <= 1e-12
 
 
 class _Float32Mocap(MocapEmulator):
