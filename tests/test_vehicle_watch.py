@@ -20,6 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs_hybrid.config import LinkConfig, config_from_dict, load_config
 from gcs_hybrid.errors import LinkError
 from gcs_hybrid.estimation.actuator_model import ActuatorState
+from gcs_hybrid.estimation.command_history import CommandHistory
 from gcs_hybrid.estimation.kalman import kf_init
 from gcs_hybrid.flight.context import Connections
 from gcs_hybrid.flight.ending import EXIT_FAILSAFE, EXIT_VEHICLE_TAKEN, Failsafe, flight_ending
@@ -243,7 +244,9 @@ def _watch_over(position, velocity, thrust_N: float) -> VehicleWatch:
     conn = SimpleNamespace(echo=None, telemetry=SimpleNamespace(state=SimpleNamespace(
         armed=True, mode="OFFBOARD", rebooted_t=None, battery_v=3.9)))
     intake = SimpleNamespace(frame=frame, kf=kf)
-    return VehicleWatch(ctx, conn, intake, SimpleNamespace(history=[state]))
+    history = CommandHistory(1, _CFG.vehicle)
+    history.append(state)
+    return VehicleWatch(ctx, conn, intake, SimpleNamespace(history=history))
 
 
 def test_the_geofence_sees_a_vehicle_flown_on_prediction_cross_it_before_its_last_frame():

@@ -235,6 +235,20 @@ class HybridController:
         self._fresh = True
         return self._command
 
+    def logged(self) -> tuple[float, float, np.ndarray, float, bool]:
+        """What a control.csv row logs of the last update, read without building :attr:`state`
+        and :attr:`last`: (h, eta1, (z, b1, b2) stacked (9,), the Lyapunov value (NaN before
+        the first update), whether h jumped). The array is the controller's own: read it before
+        the next update."""
+        fast = self._fast
+        if fast is None or fast.t is None:
+            st, last = self._state, self._last
+            lyapunov = math.nan if st.lyapunov is None else st.lyapunov
+            return (st.h, st.eta1, np.concatenate((st.z, st.b1, st.b2)), lyapunov,
+                    last is not None and last.jumped)
+        y = fast.out
+        return (y.item(_H), y.item(_ETA1), y[_ZB], y.item(_LYAPUNOV), y.item(_JUMPED) != 0.0)
+
     def _catch_up(self) -> None:
         """state and last from the compiled update's outputs."""
         y = self._fast.out
@@ -267,7 +281,9 @@ class HybridController:
         return ev.command
 
 
-_RATES, _TORQUE = Y["rates"], Y["torque"]
+_RATES, _TORQUE, _ZB = Y["rates"], Y["torque"], UO["zb"]
+_H, _ETA1, _LYAPUNOV = UO["h"].start, UO["q1"].start, Y["lyapunov"].start
+_JUMPED = UO["jumped"].start
 
 
 def _plain(a: Any, shape: int | tuple[int, int]) -> bool:

@@ -11,6 +11,7 @@ import numpy as np
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.estimation.actuator_model import ActuatorState
+from gcs_hybrid.estimation.command_history import CommandHistory
 from gcs_hybrid.estimation.kalman import KalmanState
 from gcs_hybrid.estimation.prediction import actuator_state_at, predict
 
@@ -28,12 +29,16 @@ def controller_view(cfg: Config, kf: KalmanState, R: np.ndarray, t_capture: floa
                     history: Sequence[ActuatorState], w_measured: np.ndarray | None) -> View:
     """The view at time ``t`` [s] from the filter ``kf`` and the frame's attitude ``R`` captured
     at ``t_capture`` [s]: predicted to ``t`` under the command ``history`` (oldest first) with
-    ``controller.compensate_latency``, else as filtered; the body rate measured (``w_measured``,
-    with ``controller.rate_source`` "telemetry" and a measurement) or the actuator model's."""
+    ``controller.compensate_latency`` (compiled on a :class:`CommandHistory`, whose prediction
+    buffer p, v, R, w are then views of), else as filtered; the body rate measured
+    (``w_measured``, with ``controller.rate_source`` "telemetry" and a measurement) or the
+    actuator model's."""
     veh = cfg.vehicle
     if cfg.controller.compensate_latency:
-        pred = predict(kf.position, kf.velocity, R, t_capture, t, history, veh.lag_rad_s,
-                       veh.mass_kg, veh.gravity_m_s2)
+        pred = (history.predict(kf.position, kf.velocity, R, t_capture, t)
+                if isinstance(history, CommandHistory)
+                else predict(kf.position, kf.velocity, R, t_capture, t, history, veh.lag_rad_s,
+                             veh.mass_kg, veh.gravity_m_s2))
         p, v, R, w = pred.p, pred.v, pred.R, pred.w
     else:
         p, v, w = kf.position, kf.velocity, actuator_state_at(history, t, veh.lag_rad_s).rates

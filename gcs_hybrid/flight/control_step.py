@@ -1,12 +1,14 @@
 """One control step of a flight: the filtered pose predicted to when the command acts, the
 controller's update there (the one ``controller.kind`` names), the setpoint sent, and the
-step's control.csv row (by name)."""
+step's control.csv row (by name).
+
+A step allocates no NumPy arrays of its own beyond those the controller's command and the
+setpoint hold: the command history is a preallocated ring
+(:class:`~gcs_hybrid.estimation.command_history.CommandHistory`), the prediction is one compiled
+call into its buffer, the step's delay is a running median, and the row is filled in place."""
 
 from __future__ import annotations
 
-import math
-import statistics
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -14,10 +16,11 @@ import numpy as np
 
 from gcs_hybrid.config import Config
 from gcs_hybrid.control.factory import make_controller
-from gcs_hybrid.estimation.actuator_model import ActuatorState, actuator_at, actuator_command
+from gcs_hybrid.estimation.actuator_model import ActuatorState
+from gcs_hybrid.estimation.command_history import CommandHistory
 from gcs_hybrid.estimation.kalman import KalmanState
 from gcs_hybrid.estimation.view import controller_view
-from gcs_hybrid.flight.delay_stats import DelayStats
+from gcs_hybrid.flight.delay_stats import DelayStats, WindowMedian
 from gcs_hybrid.mavlink.setpoints import RateSetpoint
 from gcs_hybrid.mocap.pipeline import PoseFrame
 from gcs_hybrid.reference.trajectory import ReferenceSample
@@ -30,9 +33,20 @@ _STEP_DELAY_WINDOW = 50  #: control steps over which the step's own delay is est
 #: half a period apart: see the flight loop).
 _MAX_HORIZON_PERIODS = 0.4
 
+_T, _P, _V, _Q, _PD, _H, _ETA1, _THRUST_CMD, _W_CMD, _EST_P, _EST_V, _W, _THRUST = (
+    CONTROL.slot(name) for name in ("t", "p", "v", "q", "pd", "h", "eta1", "thrust_cmd_N",
+                                    "w_cmd", "est_p", "est_v", "w", "thrust_N"))
+_ZB = slice(CONTROL.span("z").start, CONTROL.span("b2").stop)  # z, b1, b2 side by side
+assert _ZB.stop - _ZB.start == 9
+_LYAPUNOV, _T_CAPTURE, _T_RECEIVE, _T_SEND = (
+    CONTROL.slot(name) for name in ("lyapunov", "t_capture_s", "t_receive_s", "t_send_s"))
+
 
 @dataclass(frozen=True)
 class StepResult:
+    """What a step gives its flight; ``row`` and ``w`` are the step's own buffers, valid until
+    the next step."""
+
     row: np.ndarray  #: the control.csv row (:data:`gcs_hybrid.runlog.schema.CONTROL`)
     w: np.ndarray  #: the body rate [rad/s, FRD] the controller saw
     jumped: bool  #: h jumped in this step
@@ -47,10 +61,12 @@ class ControlStep:
                  clock: Callable[[], float]) -> None:
         self.cfg, self._send, self._clock = cfg, send, clock
         self.ctrl = make_controller(cfg)
-        self.history: deque[ActuatorState] = deque(maxlen=HISTORY)
+        self.history = CommandHistory(HISTORY, cfg.vehicle)
         self.latency = DelayStats()  #: mocap frame received -> its setpoint sent [s]
         #: Recent delays [s] from the start of a control step to its setpoint being sent.
-        self._step_delay: deque[float] = deque(maxlen=_STEP_DELAY_WINDOW)
+        self._step_delay = WindowMedian(_STEP_DELAY_WINDOW)
+        self._cap = _MAX_HORIZON_PERIODS / cfg.controller.rate_hz
+        self._row, self._w = np.empty(CONTROL.width), np.empty(3)
 
     def hold(self, now: float) -> None:
         """Start the history with the motors idle at clock time ``now`` [s]."""
@@ -61,10 +77,9 @@ class ControlStep:
         after this step's own delay (the median of the recent ones) and the link's one-way
         latency (TIMESYNC, ``one_way_s``). Both are capped below the spacing of control steps, so
         the controller's clock only advances."""
-        cap = _MAX_HORIZON_PERIODS / self.cfg.controller.rate_hz
+        cap = self._cap
         uplink = min(one_way_s or 0.0, cap)
-        step = statistics.median(self._step_delay) if self._step_delay else 0.0
-        return now + min(step + uplink, cap), uplink
+        return now + min(self._step_delay.median() + uplink, cap), uplink
 
     def step(self, t0: float, now: float, frame: PoseFrame, kf: KalmanState,
              fresh: PoseFrame | None, one_way_s: float | None, w_measured: np.ndarray | None,
@@ -72,27 +87,27 @@ class ControlStep:
         """The step at clock time ``now`` [s] (run time 0 at ``t0``) from the newest fused
         ``frame`` (``fresh`` if it came in this step) and the filter ``kf``; ``reference(t)``
         is the reference at run time ``t`` [s]."""
-        cfg, veh = self.cfg, self.cfg.vehicle
         t_act, uplink = self.act_time(now, one_way_s)
-        p, v, R, w = controller_view(cfg, kf, frame.rotation, frame.t_capture, t_act,
+        p, v, R, w = controller_view(self.cfg, kf, frame.rotation, frame.t_capture, t_act,
                                      self.history, w_measured)
         cmd = self.ctrl.update(t_act - t0, p, v, R, w, reference(t_act - t0))
         sp = self._send(cmd.thrust, cmd.body_rates)
         sent = self._clock()
-        self._step_delay.append(sent - now)
-        self.history.append(actuator_command(self.history[-1], sent + uplink, veh.lag_rad_s,
-                                             veh, cmd.thrust, cmd.body_rates))
+        self._step_delay.add(sent - now)
+        self.history.command(sent + uplink, cmd.thrust, cmd.body_rates)
         if fresh is not None:
             self.latency.add(sent - fresh.t_receive)
-        st = self.ctrl.state
-        actual = actuator_at(self.history[-1], self.history[-1].t, veh.lag_rad_s)
+        h, eta1, zb, lyapunov, jumped = self.ctrl.logged()
         # The measured pose is compared with the reference at its capture time (the tracking
         # error; the controller's own view, predicted to when the command acts, is in est_*).
-        row = CONTROL.row(
-            t=now - t0, p=frame.position, v=kf.velocity, q=quat_from_rotation(frame.rotation),
-            pd=reference(frame.t_capture - t0).p, h=st.h, eta1=st.eta1, thrust_cmd_N=cmd.thrust,
-            w_cmd=sp.body_rates, est_p=p, est_v=v, w=w, thrust_N=actual.thrust, z=st.z,
-            b1=st.b1, b2=st.b2, lyapunov=math.nan if st.lyapunov is None else st.lyapunov,
-            t_capture_s=frame.t_capture - t0, t_receive_s=frame.t_receive - t0,
-            t_send_s=sent - t0)
-        return StepResult(row, w, self.ctrl.last.jumped)
+        row = self._row
+        row[_T], row[_P], row[_V] = now - t0, frame.position, kf.velocity
+        row[_Q], row[_PD] = quat_from_rotation(frame.rotation), reference(frame.t_capture - t0).p
+        row[_H], row[_ETA1], row[_THRUST_CMD], row[_W_CMD] = h, eta1, cmd.thrust, sp.body_rates
+        row[_EST_P], row[_EST_V], row[_W] = p, v, w
+        row[_THRUST], row[_ZB], row[_LYAPUNOV] = self.history.thrust, zb, lyapunov
+        row[_T_CAPTURE], row[_T_RECEIVE] = frame.t_capture - t0, frame.t_receive - t0
+        row[_T_SEND] = sent - t0
+        w_seen = self._w
+        w_seen[:] = w
+        return StepResult(row, w_seen, jumped)

@@ -224,7 +224,7 @@ class Flight:
             if (phase := advance(self.phases.phase, t_ref, self.cfg.trajectory)) is not None:
                 self.phases.enter(phase)
             else:
-                await self.touchdown.check(now, t_ref, self.control.history[-1].thrust_cmd)
+                await self.touchdown.check(now, t_ref, self.control.history.thrust_cmd)
 
     def _control(self, now: float, fresh: PoseFrame | None) -> None:
         frame, kf, state = self.intake.frame, self.intake.kf, self.conn.telemetry.state

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs_hybrid.estimation.prediction import predict
 from gcs_hybrid.flight.context import Connections, Context
 from gcs_hybrid.flight.control_step import ControlStep
 from gcs_hybrid.flight.failsafes import Trigger, check
@@ -43,10 +42,8 @@ class VehicleWatch:
     def _predict(self, p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float,
                  t_to: float) -> np.ndarray:
         """The position [m, NED] at ``t_to`` [s] from ``p``, ``v``, ``R`` at ``t_from`` under the
-        commands sent (eqs. (4a)-(4c), :func:`gcs_hybrid.estimation.prediction.predict`)."""
-        veh = self.ctx.cfg.vehicle
-        return predict(p, v, R, t_from, t_to, self.control.history, veh.lag_rad_s, veh.mass_kg,
-                       veh.gravity_m_s2).p
+        commands sent (eqs. (4a)-(4c), :meth:`CommandHistory.predict`; a copy of its buffer's)."""
+        return self.control.history.predict(p, v, R, t_from, t_to).p.copy()
 
     def observe(self, phase: Phase) -> None:
         """Feed the newest fused frame to the frozen watch (once each), and tell the echo

@@ -69,6 +69,12 @@ class Schema:
         """The columns of ``quantity``, as a slice of a row."""
         return self._spans[quantity]
 
+    def slot(self, quantity: str) -> int | slice:
+        """Where ``quantity`` is in a row: its column index (a scalar) or its columns' slice (a
+        vector), for a writer that fills a preallocated row in place at every step."""
+        sl = self._spans[quantity]
+        return sl.start if sl.stop - sl.start == 1 else sl
+
     def fill(self, out: np.ndarray, **values: Any) -> None:
         """Write every quantity into ``out``: one row (``(width,)``) or a block (``(M, width)``,
         each value with a leading axis of M). Every quantity must be given, by name."""

@@ -16,6 +16,7 @@ from gcs_hybrid.control.controller import Command, ControllerState, checked_inpu
 from gcs_hybrid.reference.trajectory import ReferenceSample
 
 _NAN3 = np.full(3, np.nan)
+_NAN9 = np.full(9, np.nan)
 
 
 @dataclass(frozen=True)
@@ -48,3 +49,8 @@ class BaselineController:
                                      eta1=float(self._batch.eta1[0]))
         self.last = BaselineStep(command)
         return command
+
+    def logged(self) -> tuple[float, float, np.ndarray, float, bool]:
+        """As :meth:`HybridController.logged`: NaN for h, z, b1, b2 and the Lyapunov value, eta1
+        about the law's desired attitude, never a jump."""
+        return math.nan, self.state.eta1, _NAN9, math.nan, False
