@@ -29,6 +29,7 @@ and as the path where nothing compiles.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from functools import cache
 from typing import Any
@@ -79,6 +80,7 @@ NU, NGU, NO = U["memory"].stop, GU["sign_switch"].stop, UO["measured_sum"].stop
 _K = field_slices(GAINS)["k"].start
 _ORTHOGONALITY, _DET = UO["orthogonality"].start, UO["det"].start
 _SUM, _JUMPED = UO["measured_sum"].start, UO["jumped"].start
+_DT = U["dt"].start
 
 
 def _shepperd(ca: Any, r: Any) -> Any:
@@ -148,16 +150,50 @@ def build_update(level: str, saturation: str) -> Any:
     return ca.Function("update", [u, g], [out])
 
 
+#: ``update_step(u, g, out)``: one update on bound buffers, the input checks of
+#: :meth:`CompiledUpdate.evaluate` and the state carried into ``u`` (:meth:`CompiledUpdate.commit`)
+#: in C; -1 if the checks fail (nothing carried), else whether h jumped (0 or 1).
+STEP_ENTRY = """
+#include <math.h>
+int update_step(casadi_real* u, const casadi_real* g, casadi_real* out) {
+  const casadi_real* arg[2]; casadi_real* res[1];
+  casadi_int iw[%(SZ_IW)d + 1]; casadi_real w[%(SZ_W)d + 1]; int k;
+  arg[0] = u; arg[1] = g; res[0] = out;
+  if (update(arg, res, iw, w, 0)) return -2;
+  if (!(out[%(ORTH)d] <= %(TOL)r && out[%(DET)d] >= 0.0 && isfinite(out[%(SUM)d]))) return -1;
+  for (k = 0; k < %(N)d; ++k) u[%(IN)d + k] = out[%(OUT)d + k];
+  return out[%(JUMPED)d] != 0.0;
+}
+"""
+
+
+@cache
+def _library(level: str, saturation: str) -> Any | None:
+    """The compiled update's library (``update_batch``, ``update_step``), or None."""
+    f = build_update(level, saturation)
+    step = STEP_ENTRY % {
+        "SZ_IW": f.sz_iw(), "SZ_W": f.sz_w(), "ORTH": _ORTHOGONALITY, "TOL": ROTATION_TOL,
+        "DET": _DET, "SUM": _SUM, "JUMPED": _JUMPED, "N": UO["memory"].stop - UO["zb"].start,
+        "IN": U["zb"].start, "OUT": UO["zb"].start}
+    return compiled_library(f"update_{level}_{saturation}", [f], batch_entries((f,)) + step)
+
+
 @cache
 def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
     """``(call, bind)`` of the compiled update for ``level`` and ``saturation`` (as
     :func:`~gcs_hybrid.control.kernel.ctypes_entry`'s), or None where nothing compiles (the
     Python shell then runs)."""
-    f = build_update(level, saturation)
-    lib = compiled_library(f"update_{level}_{saturation}", [f], batch_entries((f,)))
-    if lib is None:
-        return None
-    return ctypes_entry(lib.update_batch, NU, NGU, NO)
+    lib = _library(level, saturation)
+    return None if lib is None else ctypes_entry(lib.update_batch, NU, NGU, NO)
+
+
+def _bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray) -> Any:
+    """``update_step`` of ``lib`` bound to the buffers: a function of no arguments."""
+    fn = lib.update_step
+    fn.argtypes = [ctypes.c_void_p] * 3
+    fn.restype = ctypes.c_int
+    args = (u.ctypes.data, g.ctypes.data, out.ctypes.data)
+    return lambda: fn(*args)
 
 
 def batch_inputs(p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray, ref: Any,
@@ -193,30 +229,46 @@ class CompiledUpdate:
     state carried from call to call inside the input buffer (h from ``h0``, z = b1 = b2 = 0,
     no lifting memory yet)."""
 
-    def __init__(self, bind: Any, P: ControlParams, h0: int) -> None:
+    def __init__(self, lib: Any, P: ControlParams, h0: int) -> None:
         self._u, self._g, self.out = np.zeros(NU), update_gains(P), np.zeros(NO)
         self._u[U["h"]] = h0
         self._measured = self._u[:U["dt"].start]  # the measurement and the reference, in order
         self._state_in = self._u[U["zb"].start:]
         self._state_out = self.out[UO["zb"].start:UO["memory"].stop]
-        self._run = bind(self._u, self._g, self.out)
+        self._run = ctypes_entry(lib.update_batch, NU, NGU, NO)[1](self._u, self._g, self.out)
+        self._step = _bind_step(lib, self._u, self._g, self.out)
         #: The time [s] of the last update committed (None: none yet).
         self.t: float | None = None
 
     @classmethod
     def create(cls, P: ControlParams, h0: int) -> CompiledUpdate | None:
         """The compiled update of ``P``'s law, or None where nothing compiles."""
-        entry = load_update(P.level, P.pos.sat.name)
-        return None if entry is None else cls(entry[1], P, h0)
+        lib = _library(P.level, P.pos.sat.name)
+        return None if lib is None else cls(lib, P, h0)
+
+    def _fill(self, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
+              ref: Any) -> None:
+        np.concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
+                        ref.w, ref.wdot), out=self._measured)
+        self._u[_DT] = dt
+
+    def step(self, t: float, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
+             w: np.ndarray, ref: Any) -> int:
+        """:meth:`evaluate` then, if the inputs pass its checks, :meth:`commit` at ``t`` [s], in
+        one call: -1 if they may be bad (nothing committed: the caller checks), else whether h
+        jumped (0 or 1)."""
+        self._fill(dt, p, v, R, w, ref)
+        status = self._step()
+        if status >= 0:
+            self.t = t
+        return status
 
     def evaluate(self, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
                  ref: Any) -> bool:
         """Evaluate at ``dt`` [s] after the last update (0 for the first) on float64 inputs of
         the right shapes, into :attr:`out`, the state unchanged; False if the inputs may be bad
         (R further than 1e-6 from a rotation, or something not finite: the caller checks)."""
-        np.concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
-                        ref.w, ref.wdot), out=self._measured)
-        self._u[U["dt"].start] = dt
+        self._fill(dt, p, v, R, w, ref)
         self._run()
         out = self.out
         return bool(out[_ORTHOGONALITY] <= ROTATION_TOL and out[_DET] >= 0.0

@@ -218,19 +218,21 @@ class HybridController:
         fast = self._fast
         if fast is None:
             return self._update_shell(t, p, v, R, w, ref)
-        if not (_plain(p, 3) and _plain(v, 3) and _plain(w, 3) and _plain(R, (3, 3))
-                and math.isfinite(t)):
+        if not (_plain(p, v, w, R) and math.isfinite(t)):
             p, v, R, w = checked_inputs(t, p, v, R, w)
         last_t = fast.t
         if last_t is not None and not t > last_t:
             raise ValueError(f"t: expected a time after the previous update ({last_t!r} s), "
                              f"got {t!r}")
-        if not fast.evaluate(0.0 if last_t is None else t - last_t, p, v, R, w, ref):
+        dt = 0.0 if last_t is None else t - last_t
+        jumped = fast.step(t, dt, p, v, R, w, ref)
+        if jumped < 0:
             checked_inputs(t, p, v, R, w)  # raises, naming the input and what is wrong
-        if fast.commit(t):
-            self._jumps += 1
+            fast.evaluate(dt, p, v, R, w, ref)
+            jumped = fast.commit(t)
+        self._jumps += jumped
         y = fast.out
-        self._command = Command(t, float(y[0]), y[_RATES].copy(),
+        self._command = Command(t, y.item(0), y[_RATES].copy(),
                                 y[_TORQUE].copy() if self._full else None)
         self._fresh = True
         return self._command
@@ -284,9 +286,15 @@ class HybridController:
 _RATES, _TORQUE, _ZB = Y["rates"], Y["torque"], UO["zb"]
 _H, _ETA1, _LYAPUNOV = UO["h"].start, UO["q1"].start, Y["lyapunov"].start
 _JUMPED = UO["jumped"].start
+_VECTOR, _MATRIX, _FLOAT = (3,), (3, 3), np.dtype(np.float64)
 
 
-def _plain(a: Any, shape: int | tuple[int, int]) -> bool:
-    """``a`` is a float64 array of ``shape`` (what the compiled update takes as it is)."""
-    return (type(a) is np.ndarray and a.dtype == np.float64
-            and a.shape == (shape if isinstance(shape, tuple) else (shape,)))
+def _plain(p: Any, v: Any, w: Any, R: Any) -> bool:
+    """p, v, w are float64 arrays of shape (3,) and R one of (3, 3) (what the compiled update
+    takes as they are)."""
+    try:
+        return (p.shape == v.shape == w.shape == _VECTOR and R.shape == _MATRIX
+                and p.dtype is v.dtype is w.dtype is R.dtype is _FLOAT
+                and type(p) is type(v) is type(w) is type(R) is np.ndarray)
+    except AttributeError:
+        return False
