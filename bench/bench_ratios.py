@@ -15,7 +15,11 @@ QUICK_KINEMATIC_S):
   call timed (median, p99), and its median / the kernel call's (target <= 3);
 - the flight's control step (``ControlStep.step``: prediction to when the command acts, the
   update, the setpoint's conversion, the command history and the control.csv row; the setpoint
-  is not encoded or sent) on the same states, each frame fresh, and its ratio likewise.
+  is not encoded or sent) on the same states, each frame fresh, and its ratio likewise;
+- the ground station's hot path stage by stage (:mod:`bench.bench_stages`: decode, filter,
+  predict, row/log, encode, send), each median and its ratio to the kernel call, and what the
+  path from a frame to its setpoint computes (the medians of decode, filter, the control step,
+  encode and send, summed) against the latency's p50 target.
 
 Then the batch (``simulate_batch``, 1,000 flights of 60 s, full level) in flights a minute
 (target >= 5,000 on a 2-worker Dask local cluster; ``--quick`` flies QUICK_FLIGHTS of
@@ -36,6 +40,7 @@ import numpy as np
 from bench import bench_ground_station, bench_sitl_simulated
 from bench.bench_batch import configs
 from bench.bench_controller import update_times
+from bench.bench_stages import stage_times
 from bench.context import Context
 from bench.table import Row
 from gcs_hybrid.config import Config, load_config
@@ -152,8 +157,24 @@ def _levels(ctx: Context, update_s: dict[str, float]) -> Iterator[Row]:
         updates = update_times(cfg, res)
         update_s[level] = float(np.median(updates))
         yield from _against_kernel("update, HybridController.update", level, updates, pair_s)
-        yield from _against_kernel("control step, ControlStep.step", level,
-                                   control_step_times(cfg, res), pair_s)
+        steps = control_step_times(cfg, res)
+        yield from _against_kernel("control step, ControlStep.step", level, steps, pair_s)
+        yield from _stages(cfg, res, level, pair_s, float(np.median(steps)))
+
+
+def _stages(cfg: Config, res: SimResult, level: str, kernel_s: float,
+            step_s: float) -> Iterator[Row]:
+    """Each stage of the ground station's hot path (:mod:`bench.bench_stages`): its median
+    and its ratio to the kernel call; then what the path from a frame to its setpoint on the
+    wire computes (decode, filter, the control step, encode, send: the medians summed), against
+    the latency's p50 target."""
+    medians = {name: float(np.median(times)) for name, times in stage_times(cfg, res).items()}
+    for name, median in medians.items():
+        yield (f"stage {name} ({level}): median", 1e6 * median, "us")
+        yield (f"stage {name} / kernel call ({level}), medians", median / kernel_s, "x")
+    path = step_s + sum(medians[name] for name in ("decode", "filter", "encode", "send"))
+    yield (f"frame to wire, computed: decode + filter + step + encode + send ({level})",
+           1e3 * path, "ms", LATENCY_P50_MS)
 
 
 def _batch(ctx: Context) -> Iterator[Row]:

@@ -23,8 +23,8 @@ from bench import (
 from bench.runner import Section
 
 SECTIONS = (
-    Section("ratios", "ratios (issue 20): kernel call, update, control step, lockstep flight, "
-            "batch, SITL in simulated time, latency", bench_ratios.run),
+    Section("ratios", "ratios (issue 20): kernel call, update, control step and the hot path's "
+            "stages, lockstep flight, batch, SITL in simulated time, latency", bench_ratios.run),
     Section("controller", "controller", lambda ctx: bench_controller.run(),
             "two 20 s flights' updates; the update's figures are in ratios"),
     Section("lockstep", "lockstep", lambda ctx: bench_lockstep.run(),

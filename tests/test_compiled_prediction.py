@@ -99,6 +99,20 @@ def test_the_ring_reads_back_the_commands_as_actuator_command_made_them(seed, si
         ring[len(ring)]
 
 
+def test_where_nothing_compiles_the_history_predicts_with_the_python_predict():
+    """A history without its compiled prediction (no C compiler) reads itself to predict()."""
+    rng = np.random.default_rng(3)
+    ring, states, t_last = _histories(rng, 5, 9)
+    ring._compiled = None
+    p, v, R = rng.normal(size=3), rng.normal(size=3), random_rotation(rng)
+    want = predict(p, v, R, t_last - 0.05, t_last + 0.01, states, VEH.lag_rad_s, VEH.mass_kg,
+                   VEH.gravity_m_s2)
+    got = ring.predict(p, v, R, t_last - 0.05, t_last + 0.01)
+    for name in ("p", "v", "R", "w", "thrust"):
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=TOL, atol=TOL,
+                                   err_msg=name)
+
+
 def test_an_empty_history_predicts_nothing():
     with pytest.raises(ValueError, match="empty history"):
         CommandHistory(4, VEH).predict(np.zeros(3), np.zeros(3), np.eye(3), 0.0, 0.01)
