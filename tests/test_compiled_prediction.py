@@ -44,17 +44,26 @@ def test_the_prediction_is_compiled_here():
     assert CommandHistory(4, VEH)._compiled is not None
 
 
-def _histories(rng: np.random.Generator, size: int, n: int
+def _random_state(rng: np.random.Generator, t: float) -> ActuatorState:
+    return ActuatorState(t, float(rng.uniform(0, 10)), rng.normal(size=3),
+                         float(rng.uniform(0, 10)), rng.normal(size=3))
+
+
+def _histories(rng: np.random.Generator, size: int, n: int, jumps: bool = False
                ) -> tuple[CommandHistory, deque[ActuatorState], float]:
     """The same ``n`` random commands after a random first state, as a ring of ``size`` and as
-    a deque of :func:`actuator_command` states; and the newest command's time [s]."""
-    first = ActuatorState(0.0, float(rng.uniform(0, 10)), rng.normal(size=3),
-                          float(rng.uniform(0, 10)), rng.normal(size=3))
+    a deque of :func:`actuator_command` states (with ``jumps``: random states appended as they
+    are, the modelled response jumping at each); and the newest command's time [s]."""
+    first = _random_state(rng, 0.0)
     ring, states = CommandHistory(size, VEH), deque([first], maxlen=size)
     ring.append(first)
     t = 0.0
     for _ in range(n):
         t += float(rng.uniform(1e-3, 0.03))
+        if jumps:
+            states.append(_random_state(rng, t))
+            ring.append(states[-1])
+            continue
         thrust, rates = float(rng.uniform(-2.0, 1.5 * VEH.max_thrust_N)), rng.normal(scale=6,
                                                                                      size=3)
         ring.command(t, thrust, rates)
@@ -65,10 +74,10 @@ def _histories(rng: np.random.Generator, size: int, n: int
 @settings(max_examples=300, deadline=None)
 @given(seed=hst.integers(0, 2**32 - 1), size=hst.integers(1, 12), n=hst.integers(0, 30),
        start=hst.sampled_from(["before", "inside", "on", "after"]),
-       horizon=hst.sampled_from([0.0, 0.004, 0.023, 0.1]))
-def test_the_compiled_prediction_is_the_python_one(seed, size, n, start, horizon):
+       horizon=hst.sampled_from([0.0, 0.004, 0.023, 0.1]), jumps=hst.booleans())
+def test_the_compiled_prediction_is_the_python_one(seed, size, n, start, horizon, jumps):
     rng = np.random.default_rng(seed)
-    ring, states, t_last = _histories(rng, size, n)
+    ring, states, t_last = _histories(rng, size, n, jumps)
     times = [s.t for s in states]
     t_from = {"before": times[0] - 0.01, "inside": float(rng.uniform(times[0], t_last + 1e-3)),
               "on": times[int(rng.integers(len(times)))], "after": t_last + 0.005}[start]
