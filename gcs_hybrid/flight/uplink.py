@@ -28,7 +28,7 @@ class Uplink:
         boot_ms = int(self.ctx.t() * 1000) & 0xFFFFFFFF
         self.link.send(self.link.mav.set_attitude_target_encode(
             boot_ms, cfg.link.target_system, cfg.link.target_component, TYPE_MASK_RATES_THRUST,
-            [1.0, 0.0, 0.0, 0.0], *(float(x) for x in sp.body_rates), sp.thrust))
+            [1.0, 0.0, 0.0, 0.0], *sp.body_rates.tolist(), sp.thrust))
         if self.echo is not None:
             self.echo.sent(sp.body_rates)
         return sp
