@@ -44,8 +44,9 @@ OUTPUTS = (("p", 3), ("v", 3), ("R", 9), ("rates", 3), ("thrust", 1))
 STEP_INPUTS = (("p", 3), ("v", 3), ("R", 9), ("dt", 1), ("tau", 1), ("early", 1),
                ("thrust", 1), ("rates", 3), ("thrust_cmd", 1), ("rates_cmd", 3))
 
-E, X, Y, S = (field_slices(f) for f in (ENTRY, INPUTS, OUTPUTS, STEP_INPUTS))
-NE, NX, NG, NY, NS = E["rates_cmd"].stop, X["count"].stop, 3, Y["thrust"].stop, S["rates_cmd"].stop
+E, X, G, Y, S = (field_slices(f) for f in (ENTRY, INPUTS, GAINS, OUTPUTS, STEP_INPUTS))
+NE, NX, NG = E["rates_cmd"].stop, X["count"].stop, G["grav"].stop
+NY, NS = Y["thrust"].stop, S["rates_cmd"].stop
 _STATE = S["R"].stop  # p, v, R: the part of a step's input its output carries on
 _T_FROM, _T_TO, _MAX_STEP, _FIRST, _COUNT = (X[n].start for n in ("t_from", "t_to", "max_step",
                                                                   "first", "count"))

@@ -42,7 +42,9 @@ class VehicleWatch:
     def _predict(self, p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float,
                  t_to: float) -> np.ndarray:
         """The position [m, NED] at ``t_to`` [s] from ``p``, ``v``, ``R`` at ``t_from`` under the
-        commands sent (eqs. (4a)-(4c), :meth:`CommandHistory.predict`; a copy of its buffer's)."""
+        commands sent (eqs. (4a)-(4c), the control step's history's compiled
+        :meth:`~gcs_hybrid.estimation.command_history.CommandHistory.predict`, copied out of its
+        buffer)."""
         return self.control.history.predict(p, v, R, t_from, t_to).p.copy()
 
     def observe(self, phase: Phase) -> None:
