@@ -19,7 +19,7 @@ QUICK_KINEMATIC_S):
 - the ground station's hot path stage by stage (:mod:`bench.bench_stages`: decode, filter,
   predict, row/log, encode, send), each median and its ratio to the kernel call, and what the
   path from a frame to its setpoint computes (the medians of decode, filter, the control step,
-  encode and send, summed) against the latency's p50 target.
+  encode and send, summed: the part of the latency that is computing).
 
 Then the batch (``simulate_batch``, 1,000 flights of 60 s, full level) in flights a minute
 (target >= 5,000 on a 2-worker Dask local cluster; ``--quick`` flies QUICK_FLIGHTS of
@@ -166,15 +166,15 @@ def _stages(cfg: Config, res: SimResult, level: str, kernel_s: float,
             step_s: float) -> Iterator[Row]:
     """Each stage of the ground station's hot path (:mod:`bench.bench_stages`): its median
     and its ratio to the kernel call; then what the path from a frame to its setpoint on the
-    wire computes (decode, filter, the control step, encode, send: the medians summed), against
-    the latency's p50 target."""
+    wire computes (decode, filter, the control step, encode, send: the medians summed; no
+    target of its own: the latency rows, measured in flight, hold the 0.5 ms p50)."""
     medians = {name: float(np.median(times)) for name, times in stage_times(cfg, res).items()}
     for name, median in medians.items():
         yield (f"stage {name} ({level}): median", 1e6 * median, "us")
         yield (f"stage {name} / kernel call ({level}), medians", median / kernel_s, "x")
     path = step_s + sum(medians[name] for name in ("decode", "filter", "encode", "send"))
     yield (f"frame to wire, computed: decode + filter + step + encode + send ({level})",
-           1e3 * path, "ms", LATENCY_P50_MS)
+           1e3 * path, "ms")
 
 
 def _batch(ctx: Context) -> Iterator[Row]:
