@@ -12,7 +12,6 @@ vehicle's lockstep, over the same UDP MAVLink as a real flight.
 
 from __future__ import annotations
 
-import functools
 import io
 import json
 from collections.abc import Callable
@@ -35,28 +34,27 @@ SCENARIO = "config/scenarios/sitl_paper.yaml"
 SHORT = {"flight.duration_s": 6.0, "trajectory.landing_s": 2.5, "flight.status_hz": 0.5}
 NOISE_FREE = {"mocap.position_noise_m": 0.0, "mocap.attitude_noise_deg": 0.0}
 #: RMS of the true position's difference from the in-process simulation over the flight from
-#: takeoff to the end of its landing, noise-free [m]: the issue's 0.1 mm. Measured 1.45e-4 mm
-#: (max 2.9e-4 mm), since the flight's first step is at its takeoff's start, the next ones on
-#: the grid of control periods from it, and the simulation rests as the flight's vehicle did
-#: before its takeoff, so that its first step is at its start too. Before: 0.147 mm (max 0.65 mm,
+#: takeoff to the end of its landing, noise-free [m]: the issue's 0.1 mm. Measured 9.7e-5 mm
+#: (max 2.4e-4 mm) with the flight's first step at its takeoff's start, the next ones on the
+#: grid of control periods from it, and the simulation resting as the flight's vehicle did
+#: before its takeoff, so that its first step is at its start too; before: 0.147 mm (max 0.65 mm,
 #: in the takeoff, where the yaw rate saturates: a step later is 10 ms less yaw), the flight's
 #: first step a mocap period into its takeoff and its second half a period after it, the
 #: simulation's first step on its first frame, 20 ms in. The filter's history before the takeoff
 #: counts for nothing (a still vehicle, noise-free: a rest of 20 ms or 4 s gives the same flight
-#: to 1e-12 mm). What remains, each measured below: the float32 fields of MAVLink (ATT_POS_MOCAP,
-#: SET_ATTITUDE_TARGET) and the prediction's substep count (``ceil(horizon / max_step)`` of a
-#: 20 ms horizon: 2 or 3 substeps by the round-off of the flight's clock times, 4 s past the
-#: simulation's); with both taken out, what is left is state.csv's 9 significant digits.
+#: to 1e-12 mm). The prediction's substep count took 3 substeps for 2 at some steps (``ceil(horizon /
+#: max_step)`` of a 20 ms horizon, by the round-off of the flight's clock times 4 s past the
+#: simulation's: 1.45e-4 mm, fixed, tests/test_prediction_steps.py); what remains, each measured
+#: below, is the float32 fields of MAVLink (ATT_POS_MOCAP, SET_ATTITUDE_TARGET); with them
+#: applied to the simulation too, what is left is state.csv's 9 significant digits.
 AGREEMENT_RMS_M = 0.1e-3
 #: The float32 fields' share: the simulation with its mocap frames and setpoints rounded as
-#: MAVLink carries them, against the simulation [m, RMS]. Measured 6.7e-5 mm; the flight
-#: against the simulation with the prediction off round-off in both: 6.9e-5 mm.
-FLOAT32_RMS_M = 1e-7
+#: MAVLink carries them, against the simulation [m, RMS]: a float32 position near 1 m is within
+#: 6e-8 m. Measured 9.7e-5 mm; the flight against the simulation: 9.7e-5 mm.
+FLOAT32_RMS_M = 2e-7
 #: state.csv's %.9g of a coordinate under 10 m: within half its last digit, 5e-9 m a
 #: coordinate, so a position's is within sqrt(3) of that [m]. Measured: 5.0e-9 m at most.
 STATE_LOG_ROUNDING_M = np.sqrt(3.0) * 0.5e-8
-#: A prediction step [s] that no 20 ms horizon is near a multiple of (10 ms is, by round-off).
-OFF_ROUND_OFF_STEP_S = 0.0099
 
 
 def _fly(cfg: Config, run: Path) -> Path:
@@ -69,13 +67,6 @@ def _cfg() -> Config:
     return load_config(SCENARIO, {**SHORT, **NOISE_FREE})
 
 
-def _off_round_off(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The controller's prediction (both sides') in substeps of OFF_ROUND_OFF_STEP_S."""
-    view = gcs_hybrid.estimation.view
-    monkeypatch.setattr(view, "predict",
-                        functools.partial(view.predict, max_step=OFF_ROUND_OFF_STEP_S))
-
-
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _fly(_cfg(), tmp_path_factory.mktemp("sitl") / "run")
@@ -84,13 +75,6 @@ def flight(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def simulated(flight: Path) -> SimResult:
     return _simulate_as_flown(_cfg(), flight)
-
-
-@pytest.fixture(scope="module")
-def flight_off_round_off(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    with pytest.MonkeyPatch.context() as mp:
-        _off_round_off(mp)
-        return _fly(_cfg(), tmp_path_factory.mktemp("sitl") / "run")
 
 
 def _times(run: Path) -> tuple[float, float]:
@@ -183,7 +167,7 @@ def _float32_fields(monkeypatch: pytest.MonkeyPatch, cfg: Config) -> None:
     monkeypatch.setattr(gcs_hybrid.sim.lockstep, "RateCommand", _float32_setpoint(cfg.vehicle))
 
 
-def test_the_float32_fields_of_mavlink_move_the_simulation_by_under_1e_4_mm(
+def test_the_float32_fields_of_mavlink_move_the_simulation_by_under_2e_4_mm(
         flight: Path, simulated: SimResult, monkeypatch: pytest.MonkeyPatch) -> None:
     cfg = _cfg()
     _float32_fields(monkeypatch, cfg)
@@ -193,21 +177,15 @@ def test_the_float32_fields_of_mavlink_move_the_simulation_by_under_1e_4_mm(
     assert 0.0 < _rms(d) <= FLOAT32_RMS_M
 
 
-def test_with_the_prediction_off_round_off_what_remains_is_the_float32_fields_share(
-        flight_off_round_off: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    _off_round_off(monkeypatch)
-    d = _position_difference(flight_off_round_off,
-                             _simulate_as_flown(_cfg(), flight_off_round_off))
-    print(f"prediction off round-off: {1e3 * _rms(d):.2e} mm RMS")
+def test_what_remains_is_the_float32_fields_share(flight: Path, simulated: SimResult) -> None:
+    d = _position_difference(flight, simulated)
     assert _rms(d) <= FLOAT32_RMS_M
 
 
-def test_with_the_float32_fields_and_the_prediction_off_round_off_only_the_log_digits_differ(
-        flight_off_round_off: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_with_the_float32_fields_applied_to_the_simulation_only_the_log_digits_differ(
+        flight: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     cfg = _cfg()
-    _off_round_off(monkeypatch)
     _float32_fields(monkeypatch, cfg)
-    d = _position_difference(flight_off_round_off, _simulate_as_flown(cfg, flight_off_round_off))
-    print(f"float32 and round-off taken out: {1e3 * _rms(d):.2e} mm RMS, "
-          f"{1e3 * d.max():.2e} mm at most")
+    d = _position_difference(flight, _simulate_as_flown(cfg, flight))
+    print(f"float32 fields applied: {1e3 * _rms(d):.2e} mm RMS, {1e3 * d.max():.2e} mm at most")
     assert d.max() <= STATE_LOG_ROUNDING_M

@@ -5,9 +5,10 @@ The arithmetic of a step is one CasADi function, generated as C (:func:`build_st
 actuator propagated to the step's middle, then one midpoint step of eqs. (4a)-(4c). Around it a
 small C driver (:data:`DRIVER`) does what :func:`~gcs_hybrid.estimation.prediction.predict`
 does in Python, in the same order: the knots (the start, the end and the command times strictly
-between, sorted, each once), ``ceil(length / max_step)`` equal steps per interval, the command
-in force at each step's middle (the newest one appended at or before it, else the oldest one
-as it is) and the actuator at the end. It loops and compares only: no arithmetic of the model.
+between, sorted, each once), ``ceil(length / max_step - STEP_COUNT_TOL)`` equal steps per
+interval, the command in force at each step's middle (the newest one appended at or before it,
+else the oldest one as it is) and the actuator at the end. It loops and compares only: no
+arithmetic of the model.
 
 The ring (:class:`~gcs_hybrid.estimation.command_history.CommandHistory`'s table) holds a
 command a row: :data:`ENTRY`. Inputs ``x``: :data:`INPUTS`; gains ``g``: :data:`GAINS`; output:
@@ -26,6 +27,7 @@ import numpy as np
 
 from gcs_hybrid.control.kernel import field_slices
 from gcs_hybrid.control.kernel_cache import compiled_library
+from gcs_hybrid.estimation.prediction import STEP_COUNT_TOL
 
 #: A command of the ring: its time [s], the modelled thrust [N] and body rate [rad/s FRD]
 #: then, and the (clipped) command in force from then on (as
@@ -96,7 +98,8 @@ int predict_ring(const casadi_real* x, const casadi_real* g, const casadi_real* 
   for (k = 0; k < STATE; ++k) step[k] = x[k];
   arg[0] = step; arg[1] = g; res[0] = next;
   for (j = 0; j + 1 < nk; ++j) {
-    casadi_real t0 = knots[j], t1 = knots[j + 1], dt, steps = ceil((t1 - t0) / max_step);
+    casadi_real t0 = knots[j], t1 = knots[j + 1], dt;
+    casadi_real steps = ceil((t1 - t0) / max_step - %(STEP_TOL)r);
     long n = steps > 1.0 ? (long)steps : 1, s;
     dt = (t1 - t0) / n;
     for (s = 0; s < n; ++s) {
@@ -122,7 +125,8 @@ def _driver(f: Any) -> str:
         "NE": NE, "NS": NS, "NY": NY, "STATE": _STATE, "SZ_IW": f.sz_iw(), "SZ_W": f.sz_w(),
         "TAU": S["tau"].start, "EARLY": S["early"].start, "CMD": S["thrust"].start,
         "DT": S["dt"].start, "FIRST": X["first"].start, "COUNT": X["count"].start,
-        "T_FROM": X["t_from"].start, "T_TO": X["t_to"].start, "MAX_STEP": X["max_step"].start}
+        "T_FROM": X["t_from"].start, "T_TO": X["t_to"].start, "MAX_STEP": X["max_step"].start,
+        "STEP_TOL": STEP_COUNT_TOL}
 
 
 def build_step(ca: Any) -> Any:

@@ -55,6 +55,11 @@ def _midpoint_step(p: np.ndarray, v: np.ndarray, R: np.ndarray, dt: float | np.n
     return p + dt * v + 0.5 * dt * dt * a, v + dt * a, R_mid @ half
 
 
+#: An interval within this fraction of a step of k steps of ``max_step`` takes k steps, not k + 1:
+#: the round-off of clock times (4.04 - 4.02 = 0.020000000000000462 s) must not add a substep.
+STEP_COUNT_TOL = 1e-9
+
+
 def predict(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float, t_to: float,
             history: Sequence[ActuatorState], lam: float, mass: float, grav: float,
             max_step: float = 0.01) -> PredictedState:
@@ -64,7 +69,7 @@ def predict(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float, t_to: fl
     switches = [s.t for s in history if t_from < s.t < t_to]
     knots = sorted({t_from, t_to, *switches})
     for t0, t1 in zip(knots, knots[1:], strict=False):
-        n = max(1, int(np.ceil((t1 - t0) / max_step)))
+        n = max(1, int(np.ceil((t1 - t0) / max_step - STEP_COUNT_TOL)))
         dt = (t1 - t0) / n
         for i in range(n):
             t = t0 + i * dt
@@ -136,7 +141,8 @@ def predict_batch(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: np.ndarra
     for j in range(int(np.max(np.sum(~np.isnan(knots), axis=1))) - 1):
         t0, t1 = knots[:, j], knots[:, j + 1]
         valid = t1 > t0  # NaN: no such interval; equal ends: none in the sorted set either
-        n = np.where(valid, np.maximum(1, np.ceil(np.where(valid, t1 - t0, 0.0) / max_step)), 0)
+        n = np.where(valid, np.maximum(1, np.ceil(
+            np.where(valid, t1 - t0, 0.0) / max_step - STEP_COUNT_TOL)), 0)
         dt = np.where(valid, t1 - t0, 0.0) / np.maximum(n, 1)
         for i in range(int(n.max(initial=0))):
             go = i < n
