@@ -17,7 +17,15 @@ from hypothesis import strategies as hst
 
 from gcs_hybrid.config import JUMP_RULES, Config, config_from_dict
 from gcs_hybrid.control.batch_controller import BatchHybridController
-from gcs_hybrid.control.compiled_update import NO, UO, batch_inputs, load_update, update_gains
+from gcs_hybrid.control.compiled_update import (
+    NO,
+    UO,
+    batch_inputs,
+    bind_step,
+    load_update,
+    step_library,
+    update_gains,
+)
 from gcs_hybrid.control.controller import HybridController, LawEvaluator
 from gcs_hybrid.control.params import ControlParams
 from gcs_hybrid.rotations import rotation_from_vector
@@ -79,20 +87,33 @@ class Probe:
         return self.law.evaluate_states(0.0, self.p, self.v, self.R, self.w, self.ref, h,
                                         self.zb, memory, 0, allow_jump)
 
+    def _row(self, h: int, memory: np.ndarray | None) -> np.ndarray:
+        """The compiled update's input at this state, h and memory (a first update: dt = 0)."""
+        return batch_inputs(self.p[None], self.v[None], self.R[None], self.w[None],
+                            stacked_reference(self.ref, 1), np.arange(1), np.zeros(1),
+                            self.zb[None], np.zeros((1, 9)), np.array([h]),
+                            np.zeros((1, 4)) if memory is None else memory[None],
+                            np.array([memory is not None]))[0]
+
     def compiled(self, h: int, memory: np.ndarray | None) -> np.ndarray | None:
-        """The compiled update (HybridController's, one call) at this state, h and memory: its
-        output row, None where nothing compiles."""
+        """The compiled update (the batch's, one call) at this state, h and memory: its output
+        row, None where nothing compiles."""
         entry = load_update(self.law.P.level, self.law.P.pos.sat.name)
         if entry is None:
             return None
-        u = batch_inputs(self.p[None], self.v[None], self.R[None], self.w[None],
-                         stacked_reference(self.ref, 1), np.arange(1), np.zeros(1),
-                         self.zb[None], np.zeros((1, 9)), np.array([h]),
-                         np.zeros((1, 4)) if memory is None else memory[None],
-                         np.array([memory is not None]))
         out = np.empty((1, NO))
-        entry[0](u, update_gains(self.law.P)[None], out)
+        entry[0](self._row(h, memory)[None], update_gains(self.law.P)[None], out)
         return out[0]
+
+    def single(self, h: int, memory: np.ndarray | None) -> tuple[int, np.ndarray] | None:
+        """HybridController's compiled step (``update_step``: the flow at h, again at -h where
+        h jumps) at this state, h and memory: its status and output, None where nothing
+        compiles."""
+        lib = step_library(self.law.P.level, self.law.P.pos.sat.name)
+        if lib is None:
+            return None
+        u, out = self._row(h, memory), np.zeros(NO)
+        return bind_step(lib, u, update_gains(self.law.P), out)(), out
 
     def r0(self) -> np.ndarray:
         """R0 (eq. 15): a function of p0, v0, z and the reference only, not of R, w, h, q_hat."""
@@ -176,6 +197,10 @@ def test_one_evaluation_lifts_and_jumps_as_the_paper_says(gains, place, seed, si
         assert np.max(np.abs(out[UO["q_hat"]] - new_memory)) < TOL
         assert (out[UO["h"].start], bool(out[UO["jumped"].start])) == (h_after, jump)
         assert np.array_equal(out[UO["zb"]], probe.zb)
+        # HybridController's step: the same outputs, the flow at the new h among them.
+        status, single = probe.single(h, memory)
+        assert status == int(jump)
+        assert np.array_equal(single, out), np.max(np.abs(single - out))
 
 
 def _path(rng: np.random.Generator, n: int, R0: np.ndarray) -> list[np.ndarray]:

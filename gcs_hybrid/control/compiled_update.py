@@ -23,6 +23,12 @@ the state to the next call. Gains ``g``: the kernel's (:data:`~gcs_hybrid.contro
 then :data:`LOGIC_GAINS`. Output: the kernel's flow outputs at the new h
 (:data:`~gcs_hybrid.control.kernel.OUTPUTS`), then :data:`UPDATE_OUTPUTS`.
 
+One controller's step (:class:`CompiledUpdate`) runs ``update_held`` instead, through one C
+entry ``update_step``: the same function but for its flow outputs, which it gives at the h it is
+given even where h jumps; on a jump the entry calls it again at -h (the jump map: the flow at the
+new h, eq. 26), so a step without a jump does not evaluate the flow twice. The batch
+(:func:`load_update`) runs ``update`` itself.
+
 The Python shell stays as the reference the tests hold this to (``tests/test_compiled_update.py``)
 and as the path where nothing compiles.
 """
@@ -30,8 +36,8 @@ and as the path where nothing compiles.
 from __future__ import annotations
 
 import ctypes
-import math
-from functools import cache
+from collections.abc import Callable
+from functools import cache, partial
 from typing import Any
 
 import numpy as np
@@ -80,7 +86,7 @@ NU, NGU, NO = U["memory"].stop, GU["sign_switch"].stop, UO["measured_sum"].stop
 _K = field_slices(GAINS)["k"].start
 _ORTHOGONALITY, _DET = UO["orthogonality"].start, UO["det"].start
 _SUM, _JUMPED = UO["measured_sum"].start, UO["jumped"].start
-_DT = U["dt"].start
+_DT, _H = U["dt"].start, U["h"].start
 
 
 def _shepperd(ca: Any, r: Any) -> Any:
@@ -108,8 +114,10 @@ def _shepperd(ca: Any, r: Any) -> Any:
     return ca.vertcat(*(x * scale for x in q))
 
 
-def build_update(level: str, saturation: str) -> Any:
-    """The CasADi function ``update(u, g) -> out`` of the module doc."""
+def build_update(level: str, saturation: str, flip: bool = True) -> Any:
+    """The CasADi function ``update(u, g) -> out`` of the module doc; with ``flip=False``,
+    ``update_held``: the same outputs (h, jumped, the state) but the flow's, given at the h in
+    ``u`` whether or not h jumps."""
     import casadi as ca
 
     attitude, flow = build_functions(level, saturation)
@@ -130,7 +138,6 @@ def build_update(level: str, saturation: str) -> Any:
     q_hat_new = ca.if_else(anchor, q, q_hat)
     eta1 = q[0]
     y_h = flow(ca.vertcat(head, q, h), kg)
-    y_flip = flow(ca.vertcat(head, q, -h), kg)
     paper = h * eta1 <= -delta  # eqs. (26), (44b)
     if level == "full":
         w_tilde, dw1 = y_h[Y["w_tilde"]], y_h[Y["dw1"]]
@@ -141,25 +148,35 @@ def build_update(level: str, saturation: str) -> Any:
     else:
         rule = paper
     jump = ca.if_else(sign_switch, h * eta1 < 0, rule)
-    y = ca.if_else(jump, y_flip, y_h)
+    y = ca.if_else(jump, flow(ca.vertcat(head, q, -h), kg), y_h) if flip else y_h
     R = ca.reshape(s["R"], 3, 3).T
     orthogonality = ca.mmax(ca.fabs(R.T @ R - ca.DM.eye(3)))
     out = ca.vertcat(y, zb, y[Y["z_dot"].start:Y["b2_dot"].stop], ca.if_else(jump, -h, h),
                      q_hat_new, 1.0, q, jump, orthogonality, ca.det(R),
                      ca.sum1(u[:U["w"].stop]))
-    return ca.Function("update", [u, g], [out])
+    return ca.Function("update" if flip else "update_held", [u, g], [out])
 
 
-#: ``update_step(u, g, out)``: one update on bound buffers, the input checks of
-#: :meth:`CompiledUpdate.evaluate` and the state carried into ``u`` (:meth:`CompiledUpdate.commit`)
-#: in C; -1 if the checks fail (nothing carried), else whether h jumped (0 or 1).
+#: ``update_step(u, g, out)``: one update on bound buffers (``update_held``, called again at -h
+#: where h jumps), then the input checks of :meth:`CompiledUpdate.step` and, if they pass, the
+#: state carried into ``u``, in C: -1 if the checks fail (nothing carried), else whether h jumped
+#: (0 or 1).
 STEP_ENTRY = """
 #include <math.h>
-int update_step(casadi_real* u, const casadi_real* g, casadi_real* out) {
+static int held(casadi_real* u, const casadi_real* g, casadi_real* out) {
   const casadi_real* arg[2]; casadi_real* res[1];
-  casadi_int iw[%(SZ_IW)d + 1]; casadi_real w[%(SZ_W)d + 1]; int k;
+  casadi_int iw[%(SZ_IW)d + 1]; casadi_real w[%(SZ_W)d + 1];
   arg[0] = u; arg[1] = g; res[0] = out;
-  if (update(arg, res, iw, w, 0)) return -2;
+  return update_held(arg, res, iw, w, 0);
+}
+int update_step(casadi_real* u, const casadi_real* g, casadi_real* out) {
+  const casadi_real h = u[%(H_IN)d]; int k, failed;
+  if (held(u, g, out)) return -2;
+  if (out[%(JUMPED)d] != 0.0) {  /* jumped at h: the flow at -h, h <- -h (its own jump not taken) */
+    u[%(H_IN)d] = -h; failed = held(u, g, out); u[%(H_IN)d] = h;
+    if (failed) return -2;
+    out[%(H_OUT)d] = -h; out[%(JUMPED)d] = 1.0;
+  }
   if (!(out[%(ORTH)d] <= %(TOL)r && out[%(DET)d] >= 0.0 && isfinite(out[%(SUM)d]))) return -1;
   for (k = 0; k < %(N)d; ++k) u[%(IN)d + k] = out[%(OUT)d + k];
   return out[%(JUMPED)d] != 0.0;
@@ -169,13 +186,21 @@ int update_step(casadi_real* u, const casadi_real* g, casadi_real* out) {
 
 @cache
 def _library(level: str, saturation: str) -> Any | None:
-    """The compiled update's library (``update_batch``, ``update_step``), or None."""
+    """The compiled update's library for the batch (``update_batch``), or None."""
     f = build_update(level, saturation)
+    return compiled_library(f"update_{level}_{saturation}", [f], batch_entries((f,)))
+
+
+@cache
+def step_library(level: str, saturation: str) -> Any | None:
+    """The compiled update's library for one controller (``update_step``, for
+    :func:`bind_step`), or None where nothing compiles."""
+    f = build_update(level, saturation, flip=False)
     step = STEP_ENTRY % {
         "SZ_IW": f.sz_iw(), "SZ_W": f.sz_w(), "ORTH": _ORTHOGONALITY, "TOL": ROTATION_TOL,
         "DET": _DET, "SUM": _SUM, "JUMPED": _JUMPED, "N": UO["memory"].stop - UO["zb"].start,
-        "IN": U["zb"].start, "OUT": UO["zb"].start}
-    return compiled_library(f"update_{level}_{saturation}", [f], batch_entries((f,)) + step)
+        "IN": U["zb"].start, "OUT": UO["zb"].start, "H_IN": _H, "H_OUT": UO["h"].start}
+    return compiled_library(f"update_step_{level}_{saturation}", [f], step)
 
 
 @cache
@@ -187,13 +212,20 @@ def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
     return None if lib is None else ctypes_entry(lib.update_batch, NU, NGU, NO)
 
 
-def _bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray) -> Any:
-    """``update_step`` of ``lib`` bound to the buffers: a function of no arguments."""
+Step = Callable[[], int]  #: ``update_step`` on buffers fixed beforehand: status (-1, 0 or 1)
+
+
+def bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray) -> Step:
+    """``update_step`` of ``lib`` (:func:`step_library`) on float64 buffers ``u`` (NU,), ``g``
+    (NGU,), ``out`` (NO,): a function of no arguments, the foreign function with its arguments
+    converted once (no ``argtypes`` to convert at every call)."""
+    for name, a, n in (("u", u, NU), ("g", g, NGU), ("out", out, NO)):
+        if a.dtype != np.float64 or not a.flags.c_contiguous or a.shape != (n,):
+            raise ValueError(f"update buffer {name}: expected C-contiguous float64 of shape "
+                             f"({n},), got {a.dtype} {a.shape}")
     fn = lib.update_step
-    fn.argtypes = [ctypes.c_void_p] * 3
     fn.restype = ctypes.c_int
-    args = (u.ctypes.data, g.ctypes.data, out.ctypes.data)
-    return lambda: fn(*args)
+    return partial(fn, *(ctypes.c_void_p(a.ctypes.data) for a in (u, g, out)))
 
 
 def batch_inputs(p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray, ref: Any,
@@ -231,52 +263,47 @@ class CompiledUpdate:
 
     def __init__(self, lib: Any, P: ControlParams, h0: int) -> None:
         self._u, self._g, self.out = np.zeros(NU), update_gains(P), np.zeros(NO)
-        self._u[U["h"]] = h0
-        self._measured = self._u[:U["dt"].start]  # the measurement and the reference, in order
+        self._u[_H] = h0
+        self._measured = self._u[:_DT]  # the measurement and the reference, in order
         self._state_in = self._u[U["zb"].start:]
         self._state_out = self.out[UO["zb"].start:UO["memory"].stop]
-        self._run = ctypes_entry(lib.update_batch, NU, NGU, NO)[1](self._u, self._g, self.out)
-        self._step = _bind_step(lib, self._u, self._g, self.out)
+        self._step = bind_step(lib, self._u, self._g, self.out)
         #: The time [s] of the last update committed (None: none yet).
         self.t: float | None = None
 
     @classmethod
     def create(cls, P: ControlParams, h0: int) -> CompiledUpdate | None:
         """The compiled update of ``P``'s law, or None where nothing compiles."""
-        lib = _library(P.level, P.pos.sat.name)
+        lib = step_library(P.level, P.pos.sat.name)
         return None if lib is None else cls(lib, P, h0)
 
-    def _fill(self, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
-              ref: Any) -> None:
+    def step(self, t: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
+             ref: Any) -> int:
+        """Evaluate the update at time ``t`` [s] (the zero-order hold over the time since the
+        last, none at the first) on float64 inputs of the right shapes, into :attr:`out`, and
+        commit it if the inputs pass its checks: -1 if they may be bad (R further than 1e-6
+        from a rotation, or something not finite: nothing committed, the caller checks and may
+        :meth:`commit`), else whether h jumped (0 or 1). A one-line ValueError if ``t`` is not
+        after the last update's time."""
+        last = self.t
+        if last is None:
+            dt = 0.0
+        elif t > last:
+            dt = t - last
+        else:
+            raise ValueError(f"t: expected a time after the previous update ({last!r} s), "
+                             f"got {t!r}")
         np.concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
                         ref.w, ref.wdot), out=self._measured)
         self._u[_DT] = dt
-
-    def step(self, t: float, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray,
-             w: np.ndarray, ref: Any) -> int:
-        """:meth:`evaluate` then, if the inputs pass its checks, :meth:`commit` at ``t`` [s], in
-        one call: -1 if they may be bad (nothing committed: the caller checks), else whether h
-        jumped (0 or 1)."""
-        self._fill(dt, p, v, R, w, ref)
         status = self._step()
         if status >= 0:
             self.t = t
         return status
 
-    def evaluate(self, dt: float, p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray,
-                 ref: Any) -> bool:
-        """Evaluate at ``dt`` [s] after the last update (0 for the first) on float64 inputs of
-        the right shapes, into :attr:`out`, the state unchanged; False if the inputs may be bad
-        (R further than 1e-6 from a rotation, or something not finite: the caller checks)."""
-        self._fill(dt, p, v, R, w, ref)
-        self._run()
-        out = self.out
-        return bool(out[_ORTHOGONALITY] <= ROTATION_TOL and out[_DET] >= 0.0
-                    and math.isfinite(out[_SUM]))
-
     def commit(self, t: float) -> bool:
-        """Take the state :meth:`evaluate` computed, as the update at time ``t`` [s]; whether h
-        jumped in it."""
+        """Take the state the last :meth:`step` computed (its checks failed), as the update at
+        time ``t`` [s]; whether h jumped in it."""
         self._state_in[:] = self._state_out
         self.t = t
         return bool(self.out[_JUMPED])

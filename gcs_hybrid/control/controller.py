@@ -220,15 +220,9 @@ class HybridController:
             return self._update_shell(t, p, v, R, w, ref)
         if not (_plain(p, v, w, R) and math.isfinite(t)):
             p, v, R, w = checked_inputs(t, p, v, R, w)
-        last_t = fast.t
-        if last_t is not None and not t > last_t:
-            raise ValueError(f"t: expected a time after the previous update ({last_t!r} s), "
-                             f"got {t!r}")
-        dt = 0.0 if last_t is None else t - last_t
-        jumped = fast.step(t, dt, p, v, R, w, ref)
+        jumped = fast.step(t, p, v, R, w, ref)
         if jumped < 0:
             checked_inputs(t, p, v, R, w)  # raises, naming the input and what is wrong
-            fast.evaluate(dt, p, v, R, w, ref)
             jumped = fast.commit(t)
         self._jumps += jumped
         y = fast.out
