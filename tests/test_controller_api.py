@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from gcs_hybrid.config import load_config
-from gcs_hybrid.control.controller import HybridController
+from gcs_hybrid.control.controller import Command, HybridController
 from gcs_hybrid.reference.trajectory import reference_from_config
 from gcs_hybrid.rotations import rot_z
 
@@ -32,6 +34,34 @@ def test_update_returns_thrust_rates_and_torque_and_exposes_the_state(setup, lev
     assert st.h == 1 and st.jumps == 1 and st.eta1 == pytest.approx(1.0, abs=0.01)
     assert st.q_hat is not None and st.lyapunov is not None
     assert st.z.shape == st.b1.shape == st.b2.shape == (3,)
+
+
+@pytest.mark.parametrize("level", ["kinematic", "full"])
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_command_kept_is_not_changed_by_the_next_updates(setup, level, compiled):
+    """Callers keep commands (the command history, the plant's held command): each owns its
+    arrays, whatever the controller's buffers do after it."""
+    cfg, ref = setup
+    ctrl = HybridController(cfg.replace({"controller.level": level}), compiled=compiled)
+    r = ref(0.0)
+    kept = ctrl.update(0.0, r.p + 0.3, r.v, rot_z(0.5), np.array([0.1, -0.2, 0.3]), r)
+    values = dataclasses.astuple(kept)
+    for t in (0.02, 0.04):
+        other = ctrl.update(t, ref(t).p, ref(t).v, rot_z(-2.0), np.zeros(3), ref(t))
+        assert not np.array_equal(other.body_rates, values[2])  # the buffers did change
+    for was, now in zip(values, dataclasses.astuple(kept), strict=True):
+        np.testing.assert_array_equal(now, was)
+    assert not np.shares_memory(kept.body_rates, other.body_rates)
+
+
+def test_a_command_built_by_of_is_the_frozen_command_its_fields_give():
+    rates, torque = np.array([0.1, 0.2, 0.3]), np.array([0.0, 0.01, 0.0])
+    cmd = Command.of(1.5, 0.7, rates, torque)
+    assert type(cmd) is Command
+    assert cmd == Command(1.5, 0.7, rates, torque)
+    assert (cmd.t, cmd.thrust, cmd.body_rates, cmd.torque) == (1.5, 0.7, rates, torque)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cmd.thrust = 1.0
 
 
 def test_the_controller_integrates_its_states_between_calls(setup):

@@ -21,6 +21,8 @@ from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.control.path_lifting import lift
 from gcs_hybrid.rotations import check_rotation
 
+_new = object.__new__
+
 
 @dataclass(frozen=True)
 class ControllerState:
@@ -50,6 +52,18 @@ class Command:
     thrust: float
     body_rates: np.ndarray
     torque: np.ndarray | None
+
+    @classmethod
+    def of(cls, t: float, thrust: float, body_rates: np.ndarray,
+           torque: np.ndarray | None) -> Command:
+        """``Command(t, thrust, body_rates, torque)``, built without the frozen dataclass's
+        ``__init__`` (its four ``object.__setattr__`` calls cost the compiled update about 5 %):
+        the same frozen, equal object."""
+        command = _new(cls)
+        fields = command.__dict__
+        fields["t"], fields["thrust"] = t, thrust
+        fields["body_rates"], fields["torque"] = body_rates, torque
+        return command
 
 
 @dataclass(frozen=True)
@@ -214,7 +228,9 @@ class HybridController:
         return self._last
 
     def update(self, t: float, p: Any, v: Any, R: Any, w: Any, ref: Any) -> Command:
-        """The command for time ``t`` [s] from the state (p, v, R, w) and the reference sample."""
+        """The command for time ``t`` [s] from the state (p, v, R, w) and the reference sample.
+        The command owns its arrays: a caller may keep it (a command history, the plant's held
+        command) while the controller updates again."""
         fast = self._fast
         if fast is None:
             return self._update_shell(t, p, v, R, w, ref)
@@ -226,10 +242,14 @@ class HybridController:
             jumped = fast.commit(t)
         self._jumps += jumped
         y = fast.out
-        self._command = Command(t, y.item(0), y[_RATES].copy(),
-                                y[_TORQUE].copy() if self._full else None)
+        if self._full:  # one copy of the rates and the torque, the command's own
+            rates_torque = y[_RATES_TORQUE].copy()
+            command = Command.of(t, y.item(0), rates_torque[:3], rates_torque[3:])
+        else:
+            command = Command.of(t, y.item(0), y[_RATES].copy(), None)
+        self._command = command
         self._fresh = True
-        return self._command
+        return command
 
     def logged(self) -> tuple[float, float, np.ndarray, float, bool]:
         """What a control.csv row logs of the last update, read without building :attr:`state`
@@ -277,7 +297,9 @@ class HybridController:
         return ev.command
 
 
-_RATES, _TORQUE, _ZB = Y["rates"], Y["torque"], UO["zb"]
+_RATES, _ZB = Y["rates"], UO["zb"]
+_RATES_TORQUE = slice(_RATES.start, Y["torque"].stop)
+assert _RATES.stop == Y["torque"].start
 _H, _ETA1, _LYAPUNOV = UO["h"].start, UO["q1"].start, Y["lyapunov"].start
 _JUMPED = UO["jumped"].start
 _VECTOR, _MATRIX, _FLOAT = (3,), (3, 3), np.dtype(np.float64)
