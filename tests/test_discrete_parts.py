@@ -107,13 +107,13 @@ class Probe:
 
     def single(self, h: int, memory: np.ndarray | None) -> tuple[int, np.ndarray] | None:
         """HybridController's compiled step (``update_step``: the flow at h, again at -h where
-        h jumps) at this state, h and memory: its status and output, None where nothing
-        compiles."""
+        h jumps) at this state, h and memory, as a first update: its status and output, None
+        where nothing compiles."""
         lib = step_library(self.law.P.level, self.law.P.pos.sat.name)
         if lib is None:
             return None
-        u, out = self._row(h, memory), np.zeros(NO)
-        return bind_step(lib, u, update_gains(self.law.P), out)(), out
+        u, out, first = self._row(h, memory), np.zeros(NO), np.array([0.0, np.nan])
+        return bind_step(lib, u, update_gains(self.law.P), out, first)(), out
 
     def r0(self) -> np.ndarray:
         """R0 (eq. 15): a function of p0, v0, z and the reference only, not of R, w, h, q_hat."""

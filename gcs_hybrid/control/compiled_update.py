@@ -36,6 +36,7 @@ and as the path where nothing compiles.
 from __future__ import annotations
 
 import ctypes
+import math
 from collections.abc import Callable
 from functools import cache, partial
 from typing import Any
@@ -157,10 +158,12 @@ def build_update(level: str, saturation: str, flip: bool = True) -> Any:
     return ca.Function("update" if flip else "update_held", [u, g], [out])
 
 
-#: ``update_step(u, g, out)``: one update on bound buffers (``update_held``, called again at -h
-#: where h jumps), then the input checks of :meth:`CompiledUpdate.step` and, if they pass, the
-#: state carried into ``u``, in C: -1 if the checks fail (nothing carried), else whether h jumped
-#: (0 or 1).
+#: ``update_step(u, g, out, clock)``: one update on bound buffers at the time ``clock[0]`` [s],
+#: ``clock[1]`` the last update's (NaN: none yet): dt from them (0 at the first), the update
+#: (``update_held``, called again at -h where h jumps), then the input checks of
+#: :meth:`CompiledUpdate.step` and, if they pass, the state carried into ``u`` and the time into
+#: ``clock[1]``, in C: -3 if the time is not after the last (nothing changed), -1 if it is not
+#: finite or the checks fail (nothing carried), else whether h jumped (0 or 1).
 STEP_ENTRY = """
 #include <math.h>
 static int held(casadi_real* u, const casadi_real* g, casadi_real* out) {
@@ -169,8 +172,11 @@ static int held(casadi_real* u, const casadi_real* g, casadi_real* out) {
   arg[0] = u; arg[1] = g; res[0] = out;
   return update_held(arg, res, iw, w, 0);
 }
-int update_step(casadi_real* u, const casadi_real* g, casadi_real* out) {
-  const casadi_real h = u[%(H_IN)d]; int k, failed;
+int update_step(casadi_real* u, const casadi_real* g, casadi_real* out, casadi_real* clock) {
+  const casadi_real t = clock[0], last = clock[1], h = u[%(H_IN)d]; int k, failed;
+  if (!isfinite(t)) return -1;
+  if (!isnan(last) && !(t > last)) return -3;
+  u[%(DT)d] = isnan(last) ? 0.0 : t - last;  /* the zero-order hold's interval */
   if (held(u, g, out)) return -2;
   if (out[%(JUMPED)d] != 0.0) {  /* jumped at h: the flow at -h, h <- -h (its own jump not taken) */
     u[%(H_IN)d] = -h; failed = held(u, g, out); u[%(H_IN)d] = h;
@@ -179,6 +185,7 @@ int update_step(casadi_real* u, const casadi_real* g, casadi_real* out) {
   }
   if (!(out[%(ORTH)d] <= %(TOL)r && out[%(DET)d] >= 0.0 && isfinite(out[%(SUM)d]))) return -1;
   for (k = 0; k < %(N)d; ++k) u[%(IN)d + k] = out[%(OUT)d + k];
+  clock[1] = t;
   return out[%(JUMPED)d] != 0.0;
 }
 """
@@ -199,7 +206,8 @@ def step_library(level: str, saturation: str) -> Any | None:
     step = STEP_ENTRY % {
         "SZ_IW": f.sz_iw(), "SZ_W": f.sz_w(), "ORTH": _ORTHOGONALITY, "TOL": ROTATION_TOL,
         "DET": _DET, "SUM": _SUM, "JUMPED": _JUMPED, "N": UO["memory"].stop - UO["zb"].start,
-        "IN": U["zb"].start, "OUT": UO["zb"].start, "H_IN": _H, "H_OUT": UO["h"].start}
+        "IN": U["zb"].start, "OUT": UO["zb"].start, "H_IN": _H, "H_OUT": UO["h"].start,
+        "DT": _DT}
     return compiled_library(f"update_step_{level}_{saturation}", [f], step)
 
 
@@ -215,17 +223,18 @@ def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
 Step = Callable[[], int]  #: ``update_step`` on buffers fixed beforehand: status (-1, 0 or 1)
 
 
-def bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray) -> Step:
+def bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray,
+              clock: np.ndarray) -> Step:
     """``update_step`` of ``lib`` (:func:`step_library`) on float64 buffers ``u`` (NU,), ``g``
-    (NGU,), ``out`` (NO,): a function of no arguments, the foreign function with its arguments
-    converted once (no ``argtypes`` to convert at every call)."""
-    for name, a, n in (("u", u, NU), ("g", g, NGU), ("out", out, NO)):
+    (NGU,), ``out`` (NO,), ``clock`` (2,): a function of no arguments, the foreign function with
+    its arguments converted once (no ``argtypes`` to convert at every call)."""
+    for name, a, n in (("u", u, NU), ("g", g, NGU), ("out", out, NO), ("clock", clock, 2)):
         if a.dtype != np.float64 or not a.flags.c_contiguous or a.shape != (n,):
             raise ValueError(f"update buffer {name}: expected C-contiguous float64 of shape "
                              f"({n},), got {a.dtype} {a.shape}")
     fn = lib.update_step
     fn.restype = ctypes.c_int
-    return partial(fn, *(ctypes.c_void_p(a.ctypes.data) for a in (u, g, out)))
+    return partial(fn, *(ctypes.c_void_p(a.ctypes.data) for a in (u, g, out, clock)))
 
 
 def batch_inputs(p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray, ref: Any,
@@ -267,9 +276,14 @@ class CompiledUpdate:
         self._measured = self._u[:_DT]  # the measurement and the reference, in order
         self._state_in = self._u[U["zb"].start:]
         self._state_out = self.out[UO["zb"].start:UO["memory"].stop]
-        self._step = bind_step(lib, self._u, self._g, self.out)
-        #: The time [s] of the last update committed (None: none yet).
-        self.t: float | None = None
+        self._clock = np.array([math.nan, math.nan])  # this update's time, the last's [s]
+        self._step = bind_step(lib, self._u, self._g, self.out, self._clock)
+
+    @property
+    def t(self) -> float | None:
+        """The time [s] of the last update committed (None: none yet)."""
+        last = self._clock.item(1)
+        return None if math.isnan(last) else last
 
     @classmethod
     def create(cls, P: ControlParams, h0: int) -> CompiledUpdate | None:
@@ -282,28 +296,21 @@ class CompiledUpdate:
         """Evaluate the update at time ``t`` [s] (the zero-order hold over the time since the
         last, none at the first) on float64 inputs of the right shapes, into :attr:`out`, and
         commit it if the inputs pass its checks: -1 if they may be bad (R further than 1e-6
-        from a rotation, or something not finite: nothing committed, the caller checks and may
-        :meth:`commit`), else whether h jumped (0 or 1). A one-line ValueError if ``t`` is not
-        after the last update's time."""
-        last = self.t
-        if last is None:
-            dt = 0.0
-        elif t > last:
-            dt = t - last
-        else:
-            raise ValueError(f"t: expected a time after the previous update ({last!r} s), "
-                             f"got {t!r}")
+        from a rotation, or something not finite, ``t`` too: nothing committed, the caller
+        checks and may :meth:`commit`), else whether h jumped (0 or 1). A one-line ValueError
+        if ``t`` is not after the last update's time (nothing committed)."""
         np.concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
                         ref.w, ref.wdot), out=self._measured)
-        self._u[_DT] = dt
+        self._clock[0] = t
         status = self._step()
-        if status >= 0:
-            self.t = t
+        if status == -3:
+            raise ValueError(f"t: expected a time after the previous update ({self.t!r} s), "
+                             f"got {t!r}")
         return status
 
     def commit(self, t: float) -> bool:
         """Take the state the last :meth:`step` computed (its checks failed), as the update at
         time ``t`` [s]; whether h jumped in it."""
         self._state_in[:] = self._state_out
-        self.t = t
+        self._clock[1] = t
         return bool(self.out[_JUMPED])

@@ -234,19 +234,16 @@ class HybridController:
         fast = self._fast
         if fast is None:
             return self._update_shell(t, p, v, R, w, ref)
-        if not (_plain(p, v, w, R) and math.isfinite(t)):
+        if not _plain(p, v, w, R):
             p, v, R, w = checked_inputs(t, p, v, R, w)
-        jumped = fast.step(t, p, v, R, w, ref)
+        jumped = fast.step(t, p, v, R, w, ref)  # -1 for a t not finite too
         if jumped < 0:
             checked_inputs(t, p, v, R, w)  # raises, naming the input and what is wrong
             jumped = fast.commit(t)
         self._jumps += jumped
         y = fast.out
-        if self._full:  # one copy of the rates and the torque, the command's own
-            rates_torque = y[_RATES_TORQUE].copy()
-            command = Command.of(t, y.item(0), rates_torque[:3], rates_torque[3:])
-        else:
-            command = Command.of(t, y.item(0), y[_RATES].copy(), None)
+        # Indexed by index arrays: copies, the command's own.
+        command = Command.of(t, y.item(0), y[_RATES], y[_TORQUE] if self._full else None)
         self._command = command
         self._fresh = True
         return command
@@ -297,9 +294,8 @@ class HybridController:
         return ev.command
 
 
-_RATES, _ZB = Y["rates"], UO["zb"]
-_RATES_TORQUE = slice(_RATES.start, Y["torque"].stop)
-assert _RATES.stop == Y["torque"].start
+_RATES, _TORQUE = (np.arange(Y[name].start, Y[name].stop) for name in ("rates", "torque"))
+_ZB = UO["zb"]
 _H, _ETA1, _LYAPUNOV = UO["h"].start, UO["q1"].start, Y["lyapunov"].start
 _JUMPED = UO["jumped"].start
 _VECTOR, _MATRIX, _FLOAT = (3,), (3, 3), np.dtype(np.float64)
@@ -308,9 +304,6 @@ _VECTOR, _MATRIX, _FLOAT = (3,), (3, 3), np.dtype(np.float64)
 def _plain(p: Any, v: Any, w: Any, R: Any) -> bool:
     """p, v, w are float64 arrays of shape (3,) and R one of (3, 3) (what the compiled update
     takes as they are)."""
-    try:
-        return (p.shape == v.shape == w.shape == _VECTOR and R.shape == _MATRIX
-                and p.dtype is v.dtype is w.dtype is R.dtype is _FLOAT
-                and type(p) is type(v) is type(w) is type(R) is np.ndarray)
-    except AttributeError:
-        return False
+    return (type(p) is type(v) is type(w) is type(R) is np.ndarray
+            and p.shape == v.shape == w.shape == _VECTOR and R.shape == _MATRIX
+            and p.dtype is v.dtype is w.dtype is R.dtype is _FLOAT)
