@@ -120,10 +120,25 @@ def test_bad_arrays_are_refused_as_the_shell_refuses_them_and_change_nothing(
     _same_state(compiled.state, shell.state)
 
 
-def test_a_time_not_after_the_last_is_refused_by_both() -> None:
+def test_a_time_not_after_the_last_or_not_finite_is_refused_by_both_and_changes_nothing(
+        ) -> None:
     cfg = load_config("config/sitl.yaml")
     ref = reference_from_config(cfg)
-    for ctrl in (HybridController(cfg), HybridController(cfg, compiled=False)):
-        ctrl.update(1.0, ref(1.0).p, ref(1.0).v, np.eye(3), np.zeros(3), ref(1.0))
-        with pytest.raises(ValueError, match="t: expected a time after the previous update"):
-            ctrl.update(1.0, ref(1.0).p, ref(1.0).v, np.eye(3), np.zeros(3), ref(1.0))
+    compiled, shell = HybridController(cfg), HybridController(cfg, compiled=False)
+    q = np.array([0.9, 0.3, -0.2, 0.1])
+    p, R, w = ref(1.0).p + 0.3, quat_to_matrix(q / np.linalg.norm(q)), np.ones(3)
+    for ctrl in (compiled, shell):
+        ctrl.update(1.0, p, ref(1.0).v, R, w, ref(1.0))
+        for t in (1.0, 0.5):
+            with pytest.raises(ValueError, match="t: expected a time after the previous update"):
+                ctrl.update(t, p, ref(1.0).v, R, w, ref(1.0))
+        for t in (np.nan, np.inf):
+            with pytest.raises(ValueError, match="t: expected a finite time"):
+                ctrl.update(t, p, ref(1.0).v, R, w, ref(1.0))
+    # Both carry on from the update at 1 s, alike (the hold of z, b1, b2 over 0.03 s).
+    a = compiled.update(1.03, p, ref(1.03).v, R, w, ref(1.03))
+    b = shell.update(1.03, p, ref(1.03).v, R, w, ref(1.03))
+    assert a.thrust == pytest.approx(b.thrust, rel=RTOL)
+    np.testing.assert_allclose(a.body_rates, b.body_rates, rtol=RTOL, atol=1e-12)
+    _same_state(compiled.state, shell.state)
+    assert np.any(compiled.state.z != 0.0)
