@@ -88,6 +88,10 @@ _K = field_slices(GAINS)["k"].start
 _ORTHOGONALITY, _DET = UO["orthogonality"].start, UO["det"].start
 _SUM, _JUMPED = UO["measured_sum"].start, UO["jumped"].start
 _DT, _H = U["dt"].start, U["h"].start
+#: ``np.concatenate`` without its ``__array_function__`` dispatch (the private
+#: ``_implementation`` of NumPy's dispatcher, there since NumPy 1.17; ``np.concatenate`` itself
+#: where it is not): measured 0.2-0.8 us of the step's packing of its inputs, the same copy.
+_concatenate = getattr(np.concatenate, "_implementation", np.concatenate)
 
 
 def _shepperd(ca: Any, r: Any) -> Any:
@@ -299,8 +303,8 @@ class CompiledUpdate:
         from a rotation, or something not finite, ``t`` too: nothing committed, the caller
         checks and may :meth:`commit`), else whether h jumped (0 or 1). A one-line ValueError
         if ``t`` is not after the last update's time (nothing committed)."""
-        np.concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
-                        ref.w, ref.wdot), out=self._measured)
+        _concatenate((p, v, R.ravel(), w, ref.p, ref.v, ref.a, ref.j, ref.s, ref.R.ravel(),
+                      ref.w, ref.wdot), out=self._measured)
         self._clock[0] = t
         status = self._step()
         if status == -3:
