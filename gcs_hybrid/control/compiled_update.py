@@ -121,8 +121,8 @@ def _shepperd(ca: Any, r: Any) -> Any:
 
 def build_update(level: str, saturation: str, flip: bool = True) -> Any:
     """The CasADi function ``update(u, g) -> out`` of the module doc; with ``flip=False``,
-    ``update_held``: the same outputs (h, jumped, the state) but the flow's, given at the h in
-    ``u`` whether or not h jumps."""
+    ``update_held``: the same outputs but the flow's (y and z', b1', b2'), given at the h in
+    ``u`` whether or not h jumps (its h and jumped still say the jump)."""
     import casadi as ca
 
     attitude, flow = build_functions(level, saturation)
@@ -224,7 +224,7 @@ def load_update(level: str, saturation: str) -> tuple[Any, Any] | None:
     return None if lib is None else ctypes_entry(lib.update_batch, NU, NGU, NO)
 
 
-Step = Callable[[], int]  #: ``update_step`` on buffers fixed beforehand: status (-1, 0 or 1)
+Step = Callable[[], int]  #: ``update_step`` on buffers fixed beforehand: its status
 
 
 def bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray,
