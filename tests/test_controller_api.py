@@ -54,12 +54,15 @@ def test_a_command_kept_is_not_changed_by_the_next_updates(setup, level, compile
     assert not np.shares_memory(kept.body_rates, other.body_rates)
 
 
-def test_a_command_built_by_of_is_the_frozen_command_its_fields_give():
-    rates, torque = np.array([0.1, 0.2, 0.3]), np.array([0.0, 0.01, 0.0])
-    cmd = Command.of(1.5, 0.7, rates, torque)
+@pytest.mark.parametrize("compiled", [True, False])
+def test_the_command_is_the_frozen_command_its_fields_give(setup, compiled):
+    cfg, ref = setup
+    cmd = HybridController(cfg, compiled=compiled).update(0.5, ref(0.5).p, ref(0.5).v,
+                                                          rot_z(0.2), np.zeros(3), ref(0.5))
     assert type(cmd) is Command
-    assert cmd == Command(1.5, 0.7, rates, torque)
-    assert (cmd.t, cmd.thrust, cmd.body_rates, cmd.torque) == (1.5, 0.7, rates, torque)
+    assert cmd == Command(cmd.t, cmd.thrust, cmd.body_rates, cmd.torque)
+    assert [f.name for f in dataclasses.fields(cmd)] == list(vars(cmd))  # nothing else in it
+    assert isinstance(cmd.thrust, float) and cmd.t == 0.5
     with pytest.raises(dataclasses.FrozenInstanceError):
         cmd.thrust = 1.0
 

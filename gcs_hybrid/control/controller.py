@@ -53,18 +53,6 @@ class Command:
     body_rates: np.ndarray
     torque: np.ndarray | None
 
-    @classmethod
-    def of(cls, t: float, thrust: float, body_rates: np.ndarray,
-           torque: np.ndarray | None) -> Command:
-        """``Command(t, thrust, body_rates, torque)``, built without the frozen dataclass's
-        ``__init__`` (its four ``object.__setattr__`` calls cost the compiled update about 5 %):
-        the same frozen, equal object."""
-        command = _new(cls)
-        fields = command.__dict__
-        fields["t"], fields["thrust"] = t, thrust
-        fields["body_rates"], fields["torque"] = body_rates, torque
-        return command
-
 
 @dataclass(frozen=True)
 class Evaluation:
@@ -242,8 +230,11 @@ class HybridController:
             jumped = fast.commit(t)
         self._jumps += jumped
         y = fast.out
-        # Indexed by index arrays: copies, the command's own.
-        command = Command.of(t, y.item(0), y[_RATES], y[_TORQUE] if self._full else None)
+        # Command(t, thrust, rates, torque) without the frozen dataclass's __init__ (its four
+        # object.__setattr__ cost 0.2-0.5 us); the arrays indexed by index arrays: copies.
+        command = _new(Command)
+        command.__dict__.update(t=t, thrust=y.item(0), body_rates=y[_RATES],
+                                torque=y[_TORQUE] if self._full else None)
         self._command = command
         self._fresh = True
         return command
