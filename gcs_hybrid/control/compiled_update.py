@@ -162,7 +162,8 @@ def build_update(level: str, saturation: str, flip: bool = True) -> Any:
     return ca.Function("update" if flip else "update_held", [u, g], [out])
 
 
-#: ``update_step(u, g, out, clock)``: one update on bound buffers at the time ``clock[0]`` [s],
+#: ``update_step(buffers)``, ``buffers`` the addresses of ``u, g, out, clock`` (one argument: each
+#: costs a foreign call about 40 ns): one update on them at the time ``clock[0]`` [s],
 #: ``clock[1]`` the last update's (NaN: none yet): dt from them (0 at the first), the update
 #: (``update_held``, called again at -h where h jumps), then the input checks of
 #: :meth:`CompiledUpdate.step` and, if they pass, the state carried into ``u`` and the time into
@@ -176,8 +177,10 @@ static int held(casadi_real* u, const casadi_real* g, casadi_real* out) {
   arg[0] = u; arg[1] = g; res[0] = out;
   return update_held(arg, res, iw, w, 0);
 }
-int update_step(casadi_real* u, const casadi_real* g, casadi_real* out, casadi_real* clock) {
-  const casadi_real t = clock[0], last = clock[1], h = u[%(H_IN)d]; int k, failed;
+int update_step(casadi_real** buffers) {
+  casadi_real *u = buffers[0], *out = buffers[2], *clock = buffers[3];
+  const casadi_real *g = buffers[1], t = clock[0], last = clock[1], h = u[%(H_IN)d];
+  int k, failed;
   if (!isfinite(t)) return -1;
   if (!isnan(last) && !(t > last)) return -3;
   u[%(DT)d] = isnan(last) ? 0.0 : t - last;  /* the zero-order hold's interval */
@@ -238,7 +241,7 @@ def bind_step(lib: Any, u: np.ndarray, g: np.ndarray, out: np.ndarray,
                              f"({n},), got {a.dtype} {a.shape}")
     fn = lib.update_step
     fn.restype = ctypes.c_int
-    return partial(fn, *(ctypes.c_void_p(a.ctypes.data) for a in (u, g, out, clock)))
+    return partial(fn, (ctypes.c_void_p * 4)(*(a.ctypes.data for a in (u, g, out, clock))))
 
 
 def batch_inputs(p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray, ref: Any,
