@@ -42,11 +42,11 @@ NOISE_FREE = {"mocap.position_noise_m": 0.0, "mocap.attitude_noise_deg": 0.0}
 #: first step a mocap period into its takeoff and its second half a period after it, the
 #: simulation's first step on its first frame, 20 ms in. The filter's history before the takeoff
 #: counts for nothing (a still vehicle, noise-free: a rest of 20 ms or 4 s gives the same flight
-#: to 1e-12 mm). The prediction's substep count took 3 substeps for 2 at some steps (``ceil(horizon /
-#: max_step)`` of a 20 ms horizon, by the round-off of the flight's clock times 4 s past the
-#: simulation's: 1.45e-4 mm, fixed, tests/test_prediction_steps.py); what remains, each measured
-#: below, is the float32 fields of MAVLink (ATT_POS_MOCAP, SET_ATTITUDE_TARGET); with them
-#: applied to the simulation too, what is left is state.csv's 9 significant digits.
+#: to 1e-12 mm). The prediction's substep count took 3 substeps for 2 at some steps
+#: (``ceil(horizon / max_step)`` of a 20 ms horizon, by the round-off of the flight's clock times
+#: 4 s past the simulation's: 1.45e-4 mm, fixed, tests/test_prediction_steps.py); what remains,
+#: each measured below, is the float32 fields of MAVLink (ATT_POS_MOCAP, SET_ATTITUDE_TARGET);
+#: with them applied to the simulation too, what is left is state.csv's 9 significant digits.
 AGREEMENT_RMS_M = 0.1e-3
 #: The float32 fields' share: the simulation with its mocap frames and setpoints rounded as
 #: MAVLink carries them, against the simulation [m, RMS]: a float32 position near 1 m is within
