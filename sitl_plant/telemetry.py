@@ -74,10 +74,20 @@ class Snapshot:
 
 class StreamSchedule:
     """Per stream: its rate [Hz] and next due time; a stream due is sent and rescheduled one
-    period later (from the due time, so rates do not drift), or from now if it fell behind."""
+    period later (on its grid ``start + n / rate``, so rates do not drift), or from now if it
+    fell behind.
+
+    The grid's times are computed, not summed: ``n / rate`` is the correctly rounded time of the
+    n-th period, so a stream whose period divides the physics step's (50 Hz on 1 kHz) is due at
+    exactly the step ``k / physics_rate`` of the same instant. Summed periods (0.02 + 0.02 ...)
+    drift a few ulps past it, and such a stream went out one physics step late every few
+    periods.
+    """
 
     def __init__(self, rates_hz: dict[str, float], t0: float) -> None:
         self.rates_hz = dict(rates_hz)
+        #: Per stream: the start of its grid [s] and the periods since it.
+        self._grid = {name: (t0, 0) for name in rates_hz}
         self._next = {name: t0 for name in rates_hz}
         #: The earliest time [s] a stream is due (infinite: none on).
         self.next_due = self._earliest()
@@ -88,6 +98,7 @@ class StreamSchedule:
 
     def set_rate(self, name: str, rate_hz: float, t: float) -> None:
         self.rates_hz[name] = rate_hz
+        self._grid[name] = (t, 0)
         self._next[name] = t
         self.next_due = self._earliest()
 
@@ -99,9 +110,12 @@ class StreamSchedule:
             if rate <= 0 or t < self._next[name]:
                 continue
             out.append(name)
-            period = 1.0 / rate
-            nxt = self._next[name] + period
-            self._next[name] = nxt if nxt > t else t + period
+            start, n = self._grid[name]
+            nxt = start + (n + 1) / rate
+            if nxt <= t:  # fell behind: a new grid from now
+                start, n, nxt = t, 0, t + 1.0 / rate
+            self._grid[name] = (start, n + 1)
+            self._next[name] = nxt
         self.next_due = self._earliest()
         return out
 

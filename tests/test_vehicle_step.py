@@ -159,3 +159,17 @@ def test_the_stream_schedule_s_next_due_time_is_its_earliest_stream():
     assert [k for k, n in due_at if n == "B"][:3] == [0, 34, 67]
     schedule.set_rate("C", 1000.0, 0.15)  # before A's and B's next
     assert schedule.next_due == 0.15 and schedule.due(0.15) == ["C"]
+
+
+def test_a_stream_whose_period_is_a_whole_number_of_steps_goes_out_on_them_for_a_long_flight():
+    # 50 Hz and 10 Hz on the 1 kHz physics grid (t = k / 1000, as the vehicle steps): every 20th
+    # and 100th step for 100 s, never one step late (summed periods drift past the grid).
+    schedule = StreamSchedule({"A": 50.0, "T": 10.0, "B": 30.0}, 0.0)
+    due_at: dict[str, list[int]] = {"A": [], "T": [], "B": []}
+    for k in range(100_001):
+        for name in schedule.due(k / 1000.0):
+            due_at[name].append(k)
+    assert due_at["A"] == list(range(0, 100_001, 20))
+    assert due_at["T"] == list(range(0, 100_001, 100))
+    # 30 Hz: the first step at or after each n / 30 s.
+    assert due_at["B"] == [-(-1000 * n // 30) for n in range(3001)]
