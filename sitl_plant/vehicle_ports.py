@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_hybrid.config import Config
+from gcs_hybrid.mavlink.frames import encode_frame
 from gcs_hybrid.mavlink.signing import SigningKeyError, read_signing_key
 from gcs_hybrid.runlog.tlog import TlogWriter
 from gcs_hybrid.sim.dynamics import PlantState
@@ -68,8 +69,7 @@ class VehiclePorts:
         self.mocap.on_step(state)
         for frame in self.mocap.due(t):
             msg = att_pos_mocap(frame, self._mocap_frame)
-            self.mocap_sock.send(bytes(msg.pack(self.mocap_mav)))
-            self.mocap_mav.seq = (self.mocap_mav.seq + 1) % 256
+            self.mocap_sock.send(encode_frame(self.mocap_mav, msg, 0.0))  # never signed
             self.mocap_sent += 1
 
     def lockstep_channels(self) -> Channels:

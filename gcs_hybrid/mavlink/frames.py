@@ -5,8 +5,10 @@ sends (signed, with wall-clock time stamps, when signing is on).
 The reader scans the bytes itself and reads each frame's header with ``struct``: a frame from a
 system that is not accepted (``foreign``) or with a message id no dialect defines
 (``unknown_message``) is skipped whole on its header alone; only then are the CRC, the signature
-and the payload checked and decoded (pymavlink). Done by hand because pymavlink decodes (and its
-robust parser builds an object per bad byte) before any system-id check: at 20k foreign frames/s
+and the payload checked and decoded (pymavlink's message, by :mod:`gcs_hybrid.mavlink.codec`
+for MAVLink 2: pymavlink's decode would parse the header and check the CRC again). Done by
+hand because pymavlink decodes (and its robust parser builds an object per bad byte) before any
+system-id check: at 20k foreign frames/s
 that stalled the ground station's loop for 7.5 s, and at 1.1k random frames/s the SITL vehicle
 missed 61% of its 1 kHz physics deadlines.
 
@@ -34,10 +36,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_hybrid.mavlink.codec import V2_HEADER as _V2_HEADER
+from gcs_hybrid.mavlink.codec import pack_unsigned, unpack_v2
 from gcs_hybrid.mavlink.signing import SignedStreams, signing_time, stamp_outgoing
 
-#: magic, length, incompat flags, compat flags, seq, system, component, msgid (low 16, high 8).
-_V2_HEADER = struct.Struct("<BBBBBBBHB")
 #: magic, length, seq, system, component, msgid.
 _V1_HEADER = struct.Struct("<BBBBBB")
 _CRC = struct.Struct("<H")
@@ -177,9 +179,8 @@ class FrameReader:
             return end, "unknown_message", None
         if length > msg_type.unpacker.size:
             return 0, "bad_length", None
-        crc = mavlink.x25crc(buf[pos + 1:crc_at])
-        crc.accumulate(bytes((msg_type.crc_extra,)))
-        if crc.crc != _CRC.unpack_from(buf, crc_at)[0]:
+        crc = mavlink.x25crc(buf[pos + 1:crc_at] + bytes((msg_type.crc_extra,))).crc
+        if crc != _CRC.unpack_from(buf, crc_at)[0]:
             return 0, "bad_crc", None
         if self.signing is not None:
             reason = (self.signing.check(memoryview(buf)[pos:end], system, component, now)
@@ -187,6 +188,8 @@ class FrameReader:
             if reason is not None:
                 return end, reason, None
         try:
+            if header_len == _V2_HEADER.size:  # pymavlink's decode, less what was checked here
+                return end, "", unpack_v2(msg_type, buf[pos:end], crc)
             return end, "", self._decoder.decode(bytearray(buf[pos:end]))
         except mavlink.MAVError:
             return 0, "undecodable", None
@@ -206,8 +209,12 @@ def decode_datagram(data: bytes) -> Received:
 def encode_frame(mav: Any, msg: mavlink.MAVLink_message, wall_s: float) -> bytes:
     """``msg`` packed by ``mav`` (a pymavlink MAVLink object: its system, component, sequence
     number and signing) at wall time ``wall_s`` [s since the epoch]; the sequence advances."""
+    frame = None
     if mav.signing.sign_outgoing:
         stamp_outgoing(mav, wall_s)
-    frame = bytes(msg.pack(mav))
+    else:
+        frame = pack_unsigned(mav, msg)
+    if frame is None:
+        frame = bytes(msg.pack(mav))
     mav.seq = (mav.seq + 1) % 256
     return frame
