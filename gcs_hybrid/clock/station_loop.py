@@ -100,6 +100,8 @@ class _Sync:
         self.rank: dict[int, int] = {}
         #: Whether the DONE for the present time went out (the first TICK is awaited first).
         self.done_sent = True
+        self._wire_fd = wire.fileno()
+        self._waited = [self._wire_fd, wakeup_fd]  #: what a wait for a TICK watches
 
     def watch_input(self, name: str, count: Callable[[], int], fd: int, datagram: bool) -> None:
         old = self.inputs.pop(name, None)
@@ -134,6 +136,8 @@ class _Sync:
 
     def await_arrival(self) -> None:
         """Block until :meth:`inputs_arrived` (LockstepError after the watchdog)."""
+        if self.inputs_arrived():  # mostly: loopback delivers before the TICK is read
+            return
         watch = wall.Stopwatch()
         while not self.inputs_arrived():
             if watch.elapsed() >= self.watchdog_s:
@@ -143,6 +147,8 @@ class _Sync:
 
     def in_order(self, events: list) -> list:
         """``events`` with the watched inputs first, in the order they were watched."""
+        if len(events) < 2:
+            return events
         last = len(self.rank)
         return sorted(events, key=lambda ev: self.rank.get(ev[0].fd, last))
 
@@ -163,8 +169,8 @@ class _Sync:
             wake = NEVER if timeout is None else self.t + timeout
             self.wire.send(Step(DONE, wake, self.output_counts()).encode())
             self.done_sent = True
-        readable = wall.wait_readable([self.wire, self.wakeup_fd], self.watchdog_s)
-        if self.wire in readable:
+        readable = wall.wait_readable(self._waited, self.watchdog_s)
+        if self._wire_fd in readable:
             step = self.wire.read_step(TICK, len(self.hello.out))
             self.t = max(self.t, step.t)
             self.expected = dict(zip(self.hello.out, step.counts, strict=True))
@@ -261,7 +267,8 @@ class StationLoop(asyncio.SelectorEventLoop):
         self._pending_outputs: list[tuple[str, Callable[[], int]]] = []
 
     def time(self) -> float:
-        return self._lockstep.now()
+        sync = self._lockstep.sync  # asyncio asks several times a wake-up: one call
+        return self._lockstep.now() if sync is None else sync.t
 
     def attach(self, wire: Wire, hello: Hello, watchdog_s: float = WATCHDOG_S) -> None:
         """From now on the vehicle behind ``wire`` (its HELLO read) sets the time."""

@@ -20,6 +20,7 @@ the station watches only from some moment on is counted from there
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import socket
@@ -31,11 +32,15 @@ from gcs_hybrid.errors import GcsError
 MAGIC = b"GCSL"
 VERSION = 1
 _HELLO = struct.Struct("<4sHI")  # magic, version, JSON length
-_HEAD = struct.Struct("<cd")  # kind, time [s]
-_COUNT = struct.Struct("<Q")
 TICK, DONE = b"T", b"D"
 #: A DONE's next wake-up when the station waits for input only.
 NEVER = math.inf
+
+
+@functools.cache
+def _step_struct(channels: int) -> struct.Struct:
+    """A TICK's or DONE's layout with ``channels`` counts: kind, time [s], the counts."""
+    return struct.Struct("<cd" + "Q" * channels)
 
 
 class LockstepError(GcsError):
@@ -68,7 +73,7 @@ class Step:
     counts: tuple[int, ...]
 
     def encode(self) -> bytes:
-        return _HEAD.pack(self.kind, self.t) + b"".join(_COUNT.pack(c) for c in self.counts)
+        return _step_struct(len(self.counts)).pack(self.kind, self.t, *self.counts)
 
 
 class Wire:
@@ -83,10 +88,10 @@ class Wire:
         return self.sock.fileno()
 
     def _read(self, n: int, what: str) -> bytes:
-        buf = bytearray()
+        buf = b""
         while len(buf) < n:
-            try:
-                chunk = self.sock.recv(n - len(buf))
+            try:  # all at once but where a signal cuts the wait short
+                chunk = self.sock.recv(n - len(buf), socket.MSG_WAITALL)
             except TimeoutError:
                 raise LockstepError(f"lockstep: the peer sent half a {what} and stopped") from None
             except ConnectionResetError:
@@ -97,7 +102,7 @@ class Wire:
             if not chunk:
                 raise PeerGoneError(f"lockstep: the peer closed the channel (expected a {what})")
             buf += chunk
-        return bytes(buf)
+        return buf
 
     def send(self, data: bytes) -> None:
         try:
@@ -117,13 +122,11 @@ class Wire:
 
     def read_step(self, kind: bytes, channels: int) -> Step:
         """The next message, which must be of ``kind`` with ``channels`` counts."""
-        raw = self._read(_HEAD.size + channels * _COUNT.size, kind.decode())
-        got, t = _HEAD.unpack_from(raw)
+        layout = _step_struct(channels)
+        got, t, *counts = layout.unpack(self._read(layout.size, kind.decode()))
         if got != kind:
             raise LockstepError(f"lockstep: expected {kind!r}, got {got!r}")
-        counts = tuple(_COUNT.unpack_from(raw, _HEAD.size + i * _COUNT.size)[0]
-                       for i in range(channels))
-        return Step(kind, t, counts)
+        return Step(kind, t, tuple(counts))
 
     def close(self) -> None:
         self.sock.close()

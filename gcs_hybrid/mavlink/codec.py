@@ -14,6 +14,7 @@ goes to pymavlink.
 
 from __future__ import annotations
 
+import functools
 import struct
 from dataclasses import dataclass
 from typing import Any
@@ -38,20 +39,15 @@ class _Layout:
     spans: tuple[tuple[int, int], ...] | None
 
 
-_LAYOUTS: dict[type, _Layout] = {}
-
-
+@functools.cache
 def _layout(cls: Any) -> _Layout:
-    layout = _LAYOUTS.get(cls)
-    if layout is None:
-        lengths = list(cls.lengths)
-        spans = None if sum(lengths) == len(lengths) else tuple(
-            (sum(lengths[:o]), lengths[o]) for o in cls.orders)
-        layout = _Layout(tuple(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)),
-                         "char" not in cls.fieldtypes and mavlink.mavlink_map.get(cls.id) is cls,
-                         tuple(cls.orders), spans)
-        _LAYOUTS[cls] = layout
-    return layout
+    """The layout of the message class ``cls`` (its class attributes, which pymavlink fixes)."""
+    lengths = list(cls.lengths)
+    spans = None if sum(lengths) == len(lengths) else tuple(
+        (sum(lengths[:o]), lengths[o]) for o in cls.orders)
+    return _Layout(tuple(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True)),
+                   "char" not in cls.fieldtypes and mavlink.mavlink_map.get(cls.id) is cls,
+                   tuple(cls.orders), spans)
 
 
 def pack_unsigned(mav: Any, msg: mavlink.MAVLink_message) -> bytes | None:
