@@ -8,6 +8,16 @@ counts and waits for the station's DONE; then it reads the bytes the station wro
 (the DONE names how many) and acts on them at that time, as the real-time loop does between
 steps. A reply written then is ticked at the same time, until the two are quiet.
 
+A wake-up within round-off of a step's time (the station's periodic timers are sums of periods:
+8.2 s + 0.2 s is 1 ulp short of the step at 8.4 s) counts as at that step, as
+:func:`~sitl_plant.idle_steps.step_at_or_before` counts it: the step runs first and one TICK
+at its time carries both, instead of a TICK 1e-15 s before the step and another after it. The
+station's timer then runs in the wake-up that reads the step's bytes, at the step's time
+instead of an ulp before it: every message is received at the same vehicle time (to the ulp),
+only the order within that instant changes (the station reads the step's telemetry before its
+timer sends). The paper's flight: 369 TICKs fewer, its control.csv, events.jsonl and state.csv
+the same, value for value.
+
 So the station's setpoint for a mocap frame captured at ``t`` reaches the vehicle at the step
 after the frame's release, whatever the host's load, and every fault the vehicle injects (loss,
 latency, outages, a mocap dropout) is the same every run.
@@ -134,7 +144,7 @@ class LockstepLoop:
                 if self.first_busy is not None:
                     k = self._pass_idle(k)
                 t_step = k / self.rate_hz
-                if self.wire is not None and self._wake < t_step:
+                if self.wire is not None and step_at_or_before(self._wake, self.rate_hz) < k:
                     self._t = max(self._t, self._wake)
                     self._sync(on_input, inputs, stop)
                     continue
