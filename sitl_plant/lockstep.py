@@ -13,10 +13,11 @@ A wake-up within round-off of a step's time (the station's periodic timers are s
 :func:`~sitl_plant.idle_steps.step_at_or_before` counts it: the step runs first and one TICK
 at its time carries both, instead of a TICK 1e-15 s before the step and another after it. The
 station's timer then runs in the wake-up that reads the step's bytes, at the step's time
-instead of an ulp before it: every message is received at the same vehicle time (to the ulp),
-only the order within that instant changes (the station reads the step's telemetry before its
-timer sends). The paper's flight: 369 TICKs fewer, its control.csv, events.jsonl and state.csv
-the same, value for value.
+instead of an ulp before it, and what it sends is handled after the step, as what the station
+sends in answer to the step's bytes always is (before, it was handled an ulp before the step):
+every message is received at the same vehicle time to the ulp, only the order within that
+instant changes. The paper's flight: 369 TICKs fewer, its control.csv, events.jsonl and
+state.csv the same, value for value.
 
 So the station's setpoint for a mocap frame captured at ``t`` reaches the vehicle at the step
 after the frame's release, whatever the host's load, and every fault the vehicle injects (loss,
