@@ -63,7 +63,7 @@ class IdleSteps:
             return max(k, v.logs.next_row_step(k))
         if until <= k / self._rate_hz:
             return k
-        return max(k, min(step_at_or_before(until, self._rate_hz), v.logs.next_row_step(k)))
+        return max(k, min(first_step_at_or_after(until, self._rate_hz), v.logs.next_row_step(k)))
 
 
 def commander_quiet_until(px4: Px4State, contact_until: float) -> float:
@@ -81,6 +81,15 @@ def commander_quiet_until(px4: Px4State, contact_until: float) -> float:
 
 
 def step_at_or_before(t: float, rate_hz: float) -> int:
-    """A step index no later than the first step at or after time ``t`` [s] on the grid
-    k / ``rate_hz`` (the same, bar round-off)."""
+    """The last step at or before time ``t`` [s] on the grid k / ``rate_hz``, a step within
+    round-off after ``t`` counting as at it (for ``t`` on the grid: its step)."""
     return math.floor(t * rate_hz + _ON_STEP)
+
+
+def first_step_at_or_after(t: float, rate_hz: float) -> int:
+    """The first step at or after time ``t`` [s] on the grid k / ``rate_hz``, a step within
+    round-off before ``t`` counting as at it: the first step at which what is due at ``t`` may
+    be done (the steps before it are all earlier than ``t``). For ``t`` on the grid: its step,
+    as :func:`step_at_or_before`; between two steps: the later one (the earlier one has nothing
+    to do yet)."""
+    return math.ceil(t * rate_hz - _ON_STEP)

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from gcs_hybrid.clock import wall
 from gcs_hybrid.clock.station_loop import WATCHDOG_S
 from gcs_hybrid.clock.wire import DONE, NEVER, TICK, Hello, LockstepError, PeerGoneError, Step, Wire
-from sitl_plant.idle_steps import step_at_or_before
+from sitl_plant.idle_steps import first_step_at_or_after, step_at_or_before
 
 #: How often a wait for the station looks at ``stop()`` [s, wall] (a signal's flag).
 _STOP_POLL_S = 0.05
@@ -167,7 +167,7 @@ class LockstepLoop:
         station's next wake-up if that comes before."""
         busy = self.first_busy(k)
         if busy > k and self._wake < NEVER:
-            busy = max(k, min(busy, step_at_or_before(self._wake, self.rate_hz)))
+            busy = max(k, min(busy, first_step_at_or_after(self._wake, self.rate_hz)))
         self.stats.passed += busy - k
         return busy
 

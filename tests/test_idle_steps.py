@@ -11,11 +11,21 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import re
+from fractions import Fraction
 from pathlib import Path
+from types import SimpleNamespace
 
-from gcs_hybrid.config import load_config
+from hypothesis import given
+from hypothesis import strategies as st
+
+from gcs_hybrid.config import MocapConfig, load_config
 from gcs_hybrid.flight.sitl import run_sitl
+from sitl_plant.idle_steps import IdleSteps, first_step_at_or_after, step_at_or_before
+from sitl_plant.mocap_stream import MocapStream
+from sitl_plant.px4_state import Px4State
+from sitl_plant.telemetry import StreamSchedule
 
 FAULTS = {"flight.duration_s": 6.0, "trajectory.landing_s": 2.5, "flight.status_hz": 0.5,
           "plant.link.uplink_latency_s": 0.013, "plant.link.downlink_latency_s": 0.007,
@@ -73,3 +83,45 @@ def test_a_faulty_flight_flown_twice_logs_the_same_with_idle_steps_passed_or_not
     assert counts["uplink_lost"] > 0 and counts["downlink_lost"] > 0
     assert counts["mocap"]["dropped_scheduled"] > 0
     assert counts["offboard_losses_s"]  # AUTO.LAND flew it down
+
+
+@given(st.integers(0, 10**7), st.integers(1, 997), st.sampled_from([100.0, 250.0, 1000.0]))
+def test_the_first_step_at_or_after_a_time_is_the_grids_and_the_step_before_it_is_earlier(
+        n: int, d: int, rate_hz: float) -> None:
+    t = n / d  # [s], on the grid or between two steps
+    k = first_step_at_or_after(t, rate_hz)
+    exact = Fraction(n, d) * Fraction(rate_hz)  # t in steps, exactly
+    assert k == math.ceil(exact) or (k == math.floor(exact) and exact - k < Fraction(1, 10**8))
+    if exact == math.floor(exact):  # on the grid: its step, as the step at or before it
+        assert k == step_at_or_before(t, rate_hz) == exact
+
+
+def _idle_vehicle(mocap: MocapStream, streams: StreamSchedule) -> SimpleNamespace:
+    """A vehicle on the floor, disarmed, with nothing queued: only ``mocap`` and ``streams``
+    are ever due (and a state row every 1,000 steps)."""
+    never = SimpleNamespace(next_due=lambda: math.inf)
+    return SimpleNamespace(
+        cfg=SimpleNamespace(plant=SimpleNamespace(physics_rate_hz=1000.0)),
+        physics=SimpleNamespace(defer=True, contact_fixed_until=lambda on_floor: math.inf),
+        ports=SimpleNamespace(mocap=mocap, injection=never,
+                              link=SimpleNamespace(uplink=never, downlink=never)),
+        encoder=SimpleNamespace(schedule=streams),
+        px4=Px4State(1.0, landed=True),
+        logs=SimpleNamespace(next_row_step=lambda k: -(-k // 1000) * 1000))
+
+
+def _first_busy(mocap_hz: float, stream_hz: float) -> int:
+    """The first busy step from step 1 of an idle vehicle whose mocap captures at ``mocap_hz``
+    (the first at one period) and whose one stream went out at 0 at ``stream_hz``."""
+    streams = StreamSchedule({"A": stream_hz}, 0.0)
+    streams.due(0.0)
+    idle = IdleSteps(_idle_vehicle(MocapStream(MocapConfig(rate_hz=mocap_hz), 0.0), streams),
+                     enabled=True)
+    idle.ran(on_floor=True)
+    return idle.first_busy(1)
+
+
+def test_the_steps_before_a_mocap_capture_or_a_stream_between_two_steps_are_passed() -> None:
+    assert _first_busy(100.0, 0.0) == 10  # the capture at 0.01 s (was the step before)
+    assert _first_busy(10.0, 30.0) == 34  # the stream at 1/30 s, between steps 33 and 34
+    assert _first_busy(10.0, 50.0) == 20  # at 0.02 s, on the grid
