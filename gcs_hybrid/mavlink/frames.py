@@ -8,9 +8,8 @@ system that is not accepted (``foreign``) or with a message id no dialect define
 and the payload checked and decoded (pymavlink's message, by :mod:`gcs_hybrid.mavlink.codec`
 for MAVLink 2: pymavlink's decode would parse the header and check the CRC again). Done by
 hand because pymavlink decodes (and its robust parser builds an object per bad byte) before any
-system-id check: at 20k foreign frames/s
-that stalled the ground station's loop for 7.5 s, and at 1.1k random frames/s the SITL vehicle
-missed 61% of its 1 kHz physics deadlines.
+system-id check: at 20k foreign frames/s that stalled the ground station's loop for 7.5 s, and
+at 1.1k random frames/s the SITL vehicle missed 61% of its 1 kHz physics deadlines.
 
 What is rejected is counted once per unit, under one reason: a run of bytes before a start byte
 (``bad_bytes``); a frame skipped whole (``foreign``, ``unknown_message``, ``bad_signature``,
