@@ -4,6 +4,7 @@ applies each setpoint from the step it arrived at. Real UDP sockets on loopback.
 
 from __future__ import annotations
 
+import select
 import socket
 import sys
 import time
@@ -33,6 +34,13 @@ def _link(t0: float) -> tuple[VehicleLink, socket.socket]:
     return link, sender
 
 
+def _queued(sock: UdpSocket) -> float:
+    """Wait until the datagram just sent waits in ``sock`` (so the kernel has stamped it: on a
+    busy machine loopback delivery can lag the send by tens of ms), then the monotonic time."""
+    assert select.select([sock.sock], [], [], 10.0)[0], "the datagram sent never arrived"
+    return time.monotonic()
+
+
 def _heartbeat() -> bytes:
     mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     return bytes(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav))
@@ -42,13 +50,13 @@ def test_a_datagram_read_late_carries_the_time_it_arrived() -> None:
     vehicle = UdpSocket(Endpoint(Kind.UDPIN, "127.0.0.1", 0))
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     before = time.monotonic()
-    sender.sendto(b"x", vehicle.local_address)  # loopback: delivered within the call
-    after = time.monotonic()
+    sender.sendto(b"x", vehicle.local_address)
+    after = _queued(vehicle)
     time.sleep(STALL_S)
     [(data, arrival)] = vehicle.receive(8)
     read = time.monotonic()
     assert data == b"x"
-    # Stamped while it was sent, not when read (at least STALL_S later).
+    # Stamped between its send and its queueing, not when read (at least STALL_S later).
     assert before - CLOCK_TOL_S <= arrival <= after + CLOCK_TOL_S, (before, arrival, after)
     assert read - arrival >= STALL_S
 
@@ -62,8 +70,8 @@ def test_input_read_while_catching_up_is_handled_at_the_step_it_arrived_at() -> 
         handled.append(t)
 
     before = time.monotonic() - t0
-    sender.send(_heartbeat())  # loopback: delivered (and stamped) within the call
-    after = time.monotonic() - t0
+    sender.send(_heartbeat())
+    after = _queued(link.sock) - t0
     time.sleep(STALL_S)  # the plant is late; it now runs the steps it missed, in order
     step = 0.001  # the physics grid
     assert link.poll(before - step, handler) == 0  # a step before it arrived: not yet
