@@ -287,6 +287,17 @@ def test_url_must_be_udpin() -> None:
 
 # -- arrivals and backlogs (issue 19) ---------------------------------------------------------
 @pytest.mark.skipif(sys.platform != "linux", reason="the kernel's arrival stamps: Linux")
+def _wait_in_kernel(sock: socket.socket, nbytes: int) -> None:
+    """Wait (blocking the loop, as a stalled station) until ``nbytes`` of datagrams wait in
+    ``sock``: loopback delivers within the send call on an idle machine, tens of ms later on a
+    busy one."""
+    clock = wall_clock()
+    start = clock()
+    while datagram_bytes(sock, nbytes) < nbytes:
+        assert clock() - start < 10.0, "the datagrams sent never arrived"
+        time.sleep(0.001)
+
+
 def test_a_frame_read_late_is_received_when_it_arrived() -> None:
     """The loop busy for 0.3 s after the datagrams came: each frame's receive time is its
     datagram's arrival (the kernel's stamp), not the moment the loop read it."""
@@ -296,6 +307,7 @@ def test_a_frame_read_late_is_received_when_it_arrived() -> None:
         sent_from = clock()
         for k in range(3):
             tx.mocap(1_000_000 + 10_000 * k)
+        _wait_in_kernel(source._sock, 3 * 48)  # stamped by then: a busy machine's loopback lags
         sent_by = clock()
         time.sleep(0.3)  # the loop does not run: a stall of the ground station
         read_from = clock()
@@ -316,10 +328,7 @@ def test_all_datagrams_waiting_are_read_at_one_wake_up_and_a_backlog_cut_to_the_
     async def body(source: MavlinkMocapSource, tx: Sender) -> None:
         for k in range(10):
             tx.mocap(1_000_000 + 10_000 * k)
-        waited = 0
-        while datagram_bytes(source._sock, 10 * 48) < 10 * 48 and waited < 1000:  # in the kernel
-            time.sleep(0.001)
-            waited += 1
+        _wait_in_kernel(source._sock, 10 * 48)
         await until(lambda: source.stats.received == 10)
         s = source.stats
         assert 10 > DATAGRAMS_PER_WAKEUP and (s.accepted, s.rejected) == (1, {"backlog": 9})
