@@ -106,12 +106,14 @@ def test_the_pose_age_counts_from_when_the_newest_frames_were_taken_until_the_ta
 
 def test_a_frame_that_came_as_the_wait_timed_out_is_taken_before_the_checks():
     """The wait for a frame and the frame's arrival at the same loop iteration: the wait ends
-    by its timeout, and the frame is taken all the same (not left for after the checks)."""
+    by its timeout, and the frame is taken all the same (not left for after the checks). A
+    wait of 0 (the takeoff's first step) does not wait: it takes what is there."""
     intake = MocapIntake(EST, lambda *a, **k: None, clock=lambda: 0.03)
     came = frame(0.01)
 
-    async def main() -> PoseFrame | None:
+    async def main() -> tuple[PoseFrame | None, PoseFrame | None]:
         asyncio.get_running_loop().call_soon(intake.put, came)
-        return await intake.receive(0.0)
+        return await intake.receive(0.0), await intake.receive(1e-9)
 
-    assert asyncio.run(main()) is came and intake.frame is came
+    first, second = asyncio.run(main())
+    assert first is None and second is came and intake.frame is came
