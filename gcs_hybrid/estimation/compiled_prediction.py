@@ -117,12 +117,26 @@ int predict_ring(const casadi_real* x, const casadi_real* g, const casadi_real* 
   for (k = STATE; k < %(NY)d; ++k) out[k] = next[k];
   return 0;
 }
+/* predict_ring() of n flights: x (n, NX) and out (n, NY) a row each, flight i on the ring of
+   size rows at rings + rows[i] * size * NE with the gains g + rows[i] * NG; the first failure's
+   code, else 0. */
+int predict_rings(int n, const casadi_real* x, const casadi_real* g, const casadi_real* rings,
+                  int size, const long long* rows, casadi_real* out) {
+  int i, code;
+  for (i = 0; i < n; ++i) {
+    code = predict_ring(x + (long)i * %(NX)d, g + (long)rows[i] * %(NG)d,
+                        rings + (long)rows[i] * size * NE, size, out + (long)i * %(NY)d);
+    if (code) return code;
+  }
+  return 0;
+}
 """
 
 
 def _driver(f: Any) -> str:
     return DRIVER % {
-        "NE": NE, "NS": NS, "NY": NY, "STATE": _STATE, "SZ_IW": f.sz_iw(), "SZ_W": f.sz_w(),
+        "NE": NE, "NS": NS, "NY": NY, "NX": NX, "NG": NG, "STATE": _STATE, "SZ_IW": f.sz_iw(),
+        "SZ_W": f.sz_w(),
         "TAU": S["tau"].start, "EARLY": S["early"].start, "CMD": S["thrust"].start,
         "DT": S["dt"].start, "FIRST": X["first"].start, "COUNT": X["count"].start,
         "T_FROM": X["t_from"].start, "T_TO": X["t_to"].start, "MAX_STEP": X["max_step"].start,
@@ -163,18 +177,39 @@ def build_step(ca: Any) -> Any:
 
 
 @cache
-def load_prediction() -> Any | None:
-    """The compiled ``predict_ring`` (a ctypes function), or None where nothing compiles (the
-    Python :func:`~gcs_hybrid.estimation.prediction.predict` then runs)."""
+def _library() -> ctypes.CDLL | None:
+    """The compiled step and its drivers, or None where nothing compiles."""
     import casadi as ca
 
     f = build_step(ca)
-    lib = compiled_library("prediction", [f], _driver(f))
+    return compiled_library("prediction", [f], _driver(f))
+
+
+@cache
+def load_prediction() -> Any | None:
+    """The compiled ``predict_ring`` (a ctypes function), or None where nothing compiles (the
+    Python :func:`~gcs_hybrid.estimation.prediction.predict` then runs)."""
+    lib = _library()
     if lib is None:
         return None
     fn = lib.predict_ring
     fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
                    ctypes.c_void_p]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+@cache
+def load_batch_prediction() -> Any | None:
+    """The compiled ``predict_rings(n, x, g, rings, size, rows, out)`` (a ctypes function: x
+    (n, NX), out (n, NY), g (N, NG), rings (N, size, NE), rows (n,) int64 into them), or None
+    where nothing compiles (:func:`~gcs_hybrid.estimation.prediction.predict_batch` then runs)."""
+    lib = _library()
+    if lib is None:
+        return None
+    fn = lib.predict_rings
+    fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                   ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
     fn.restype = ctypes.c_int
     return fn
 

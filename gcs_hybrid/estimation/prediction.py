@@ -13,7 +13,7 @@ the estimate by 0.2 mm).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -79,22 +79,29 @@ def predict(p: np.ndarray, v: np.ndarray, R: np.ndarray, t_from: float, t_to: fl
     return PredictedState(t_to, p, v, R, end.rates, end.thrust)
 
 
+#: The columns of a :class:`BatchHistory` row: the :class:`ActuatorState` fields in order,
+#: (name, width) (as :data:`gcs_hybrid.estimation.compiled_prediction.ENTRY`).
+_COLUMNS = (("t", 1), ("thrust", 1), ("rates", 3), ("thrust_cmd", 1), ("rates_cmd", 3))
+
+
 class BatchHistory:
-    """The last ``size`` commands of each of N flights, oldest first, as one
-    :class:`ActuatorState` of (N, size) and (N, size, 3) fields (``states``). A flight with
-    fewer commands has its slots filled from the right; the empty ones have t = NaN."""
+    """The last ``size`` commands of each of N flights, oldest first, as the rows of one table
+    (N, size, 9) (:data:`_COLUMNS`), read as one :class:`ActuatorState` of (N, size) and
+    (N, size, 3) views (``states``). A flight with fewer commands has its slots filled from the
+    right; the empty ones have t = NaN."""
 
     def __init__(self, first: ActuatorState, size: int) -> None:
         n = len(first.t)
-
-        def slots(x: np.ndarray) -> np.ndarray:
-            out = np.full((n, size) + x.shape[1:], np.nan)
-            out[:, -1] = x
-            return out
-
         self.size = size
-        self.states = ActuatorState(*(slots(np.asarray(f, dtype=float)) for f in (
-            first.t, first.thrust, first.rates, first.thrust_cmd, first.rates_cmd)))
+        self.table = np.full((n, size, sum(w for _, w in _COLUMNS)), np.nan)
+        views, col = [], 0
+        for name, width in _COLUMNS:
+            views.append(self.table[..., col] if width == 1
+                         else self.table[..., col:col + width])
+            self.table[:, -1, col:col + width] = np.reshape(
+                np.asarray(getattr(first, name), dtype=float), (n, width))
+            col += width
+        self.states = ActuatorState(*views)
         self.count = np.ones(n, dtype=np.int64)
 
     def newest(self, idx: np.ndarray) -> ActuatorState:
@@ -106,10 +113,14 @@ class BatchHistory:
     def append(self, idx: np.ndarray, new: ActuatorState) -> None:
         """Add one command to each of flights ``idx`` (distinct), dropping the oldest of a full
         history."""
-        for f in fields(ActuatorState):
-            slots = getattr(self.states, f.name)
-            slots[idx, :-1] = slots[idx, 1:]
-            slots[idx, -1] = getattr(new, f.name)
+        table = self.table
+        table[idx, :-1] = table[idx, 1:]
+        row = np.empty((len(idx), table.shape[-1]))
+        col = 0
+        for name, width in _COLUMNS:  # a field may be one number for all (the time)
+            row[:, col:col + width] = np.reshape(getattr(new, name), (-1, width))
+            col += width
+        table[idx, -1] = row
         self.count[idx] = np.minimum(self.count[idx] + 1, self.size)
 
     def at(self, idx: np.ndarray, t: np.ndarray, lam: np.ndarray) -> ActuatorState:

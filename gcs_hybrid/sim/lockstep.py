@@ -34,8 +34,9 @@ from gcs_hybrid.estimation.actuator_model import (
     clip_to_limits,
     switch_command,
 )
+from gcs_hybrid.estimation.batch_prediction import BatchPredictor
 from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
-from gcs_hybrid.estimation.prediction import BatchHistory, predict_batch
+from gcs_hybrid.estimation.prediction import BatchHistory
 from gcs_hybrid.estimation.view import View, controller_view
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
@@ -319,6 +320,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
 
     history = BatchHistory(ActuatorState(st.t.copy(), st.thrust_N.copy(), st.w.copy(),
                                          st.thrust_N.copy(), st.w.copy()), _HISTORY)
+    predictor = BatchPredictor(history, lam, mass, grav)
     command_thrust = st.thrust_N.copy()
     command_vec = np.zeros((n, 3)) if torque_plant else st.w.copy()
     # Each flight's schedule: captures k / mocap.rate_hz, k from the first at or after
@@ -381,8 +383,8 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         active = idx[truth[idx] | kf_ready[idx]]  # no measurement yet: hold the initial command
         if not len(active):
             continue
-        _controller_views(active, t, st, kf, frame_rotation, frame_times, history, truth,
-                          telemetry, compensate, lam, mass, grav, (view_p, view_v, view_R, view_w))
+        _controller_views(active, t, st, kf, frame_rotation, frame_times, predictor, truth,
+                          telemetry, compensate, lam, (view_p, view_v, view_R, view_w))
         _references(refs, group, active, t, ref)
         mask = np.zeros(n, dtype=bool)
         mask[active] = True
@@ -459,11 +461,11 @@ def _receive(pending: _Pending, idx: np.ndarray, t: float, kf: KalmanState,
 
 def _controller_views(idx: np.ndarray, t: float, st: BatchPlantState, kf: KalmanState,
                       frame_rotation: np.ndarray, frame_times: np.ndarray,
-                      history: BatchHistory, truth: np.ndarray, telemetry: np.ndarray,
-                      compensate: np.ndarray, lam: np.ndarray, mass: np.ndarray,
-                      grav: np.ndarray, out: tuple[np.ndarray, ...]) -> None:
+                      predictor: BatchPredictor, truth: np.ndarray, telemetry: np.ndarray,
+                      compensate: np.ndarray, lam: np.ndarray,
+                      out: tuple[np.ndarray, ...]) -> None:
     """:func:`_controller_view` of flights ``idx`` at time ``t`` [s], written into the rows of
-    ``out`` = (p, v, R, w)."""
+    ``out`` = (p, v, R, w); the prediction by ``predictor`` on the flights' command history."""
     p, v, R, w = out
     exact = idx[truth[idx]]
     p[exact], v[exact], R[exact], w[exact] = (st.p[exact], st.v[exact],
@@ -471,14 +473,13 @@ def _controller_views(idx: np.ndarray, t: float, st: BatchPlantState, kf: Kalman
     seen = idx[~truth[idx]]
     if not len(seen):
         return
-    rates = actuator_at(history.newest(seen), np.full(len(seen), t), lam[seen]).rates
+    rates = actuator_at(predictor.history.newest(seen), np.full(len(seen), t), lam[seen]).rates
     w[seen] = np.where(telemetry[seen, None], st.w[seen], rates)
     p[seen], v[seen], R[seen] = kf.x[seen, 0], kf.x[seen, 1], frame_rotation[seen]
     ahead = seen[compensate[seen]]
     if len(ahead):
-        pred = predict_batch(kf.x[ahead, 0], kf.x[ahead, 1], frame_rotation[ahead],
-                             frame_times[ahead, 0], np.full(len(ahead), t), history, ahead,
-                             lam[ahead], mass[ahead], grav[ahead])
+        pred = predictor.predict(ahead, kf.x[ahead, 0], kf.x[ahead, 1], frame_rotation[ahead],
+                                 frame_times[ahead, 0], t)
         p[ahead], v[ahead], R[ahead] = pred.p, pred.v, pred.R
 
 
