@@ -35,6 +35,7 @@ from gcs_hybrid.estimation.actuator_model import (
     switch_command,
 )
 from gcs_hybrid.estimation.batch_prediction import BatchPredictor
+from gcs_hybrid.estimation.compiled_kalman import BatchFilters
 from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
 from gcs_hybrid.estimation.prediction import BatchHistory
 from gcs_hybrid.estimation.view import View, controller_view
@@ -306,7 +307,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             feasible.add(key)
     ctrl = make_batch_controller(cfgs)
     mocap = MocapBatch([c.mocap for c in cfgs])
-    est = EstimatorArrays.stack([c.estimator for c in cfgs])
+    filters = BatchFilters(EstimatorArrays.stack([c.estimator for c in cfgs]))
     lam = np.array([c.vehicle.lag_rad_s for c in cfgs])
     mass = np.array([c.vehicle.mass_kg for c in cfgs])
     grav = np.array([c.vehicle.gravity_m_s2 for c in cfgs])
@@ -337,7 +338,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     next_tick = np.zeros(n)
     ring = int(np.max(np.ceil((latency + 2.0 / tick_rate) * mocap_rate))) + 4
     pending = _Pending(n, ring)
-    kf = KalmanState(np.zeros(n), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)))
+    kf = filters.state
     kf_ready = np.zeros(n, dtype=bool)
     frame_rotation = np.zeros((n, 3, 3))
     frame_times = np.full((n, 2), np.nan)  # capture, receive
@@ -369,7 +370,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             got = idx[keep_frame]
             pending.push(got, t, t + latency[got], position[keep_frame], rotation[keep_frame])
             if t < 0.0:  # at rest, no tick to take them: fused as they come, in the same order
-                kf = _receive(pending, got, t, kf, kf_ready, est, frame_rotation, frame_times)
+                _receive(pending, got, t, filters, kf_ready, frame_rotation, frame_times)
             k_capture[idx] += 1
             next_capture[idx] = np.where(k_capture[idx] < n_captures[idx],
                                          k_capture[idx] / mocap_rate[idx], np.inf)
@@ -379,7 +380,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         k_tick[idx] += 1
         next_tick[idx] = np.where(k_tick[idx] < n_ticks[idx], k_tick[idx] / tick_rate[idx],
                                   np.inf)
-        kf = _receive(pending, idx, t, kf, kf_ready, est, frame_rotation, frame_times)
+        _receive(pending, idx, t, filters, kf_ready, frame_rotation, frame_times)
         active = idx[truth[idx] | kf_ready[idx]]  # no measurement yet: hold the initial command
         if not len(active):
             continue
@@ -430,29 +431,23 @@ def _tables(logged: list[tuple[np.ndarray, np.ndarray]], rows: np.ndarray,
     return np.split(data[order], np.cumsum(rows)[:-1])
 
 
-def _receive(pending: _Pending, idx: np.ndarray, t: float, kf: KalmanState,
-             kf_ready: np.ndarray, est: EstimatorArrays, frame_rotation: np.ndarray,
-             frame_times: np.ndarray) -> KalmanState:
+def _receive(pending: _Pending, idx: np.ndarray, t: float, filters: BatchFilters,
+             kf_ready: np.ndarray, frame_rotation: np.ndarray, frame_times: np.ndarray) -> None:
     """Fuse, in capture order, every pending frame of flights ``idx`` received by ``t`` [s]
-    (the first one of a flight starts its filter); the newest one's rotation and times become
-    the flight's frame. Returns the filters (updated in place where possible)."""
-    x, cov, kf_t = kf.x, kf.cov, np.asarray(kf.t)
+    into ``filters`` (the first one of a flight starts its filter); the newest one's rotation
+    and times become the flight's frame."""
     while True:
         due, slot = pending.due(idx, t)
         if not len(due):
-            return KalmanState(kf_t, x, cov)
+            return
         t_c, position = pending.t_capture[due, slot], pending.position[due, slot]
         fresh = ~kf_ready[due]
-        for sel, start in ((fresh, True), (~fresh, False)):
-            rows = due[sel]
-            if not len(rows):
-                continue
-            if start:
-                s = kf_init(t_c[sel], position[sel], est.take(rows))
-            else:
-                s = kf_update(KalmanState(kf_t[rows], x[rows], cov[rows]), t_c[sel],
-                              position[sel], est.take(rows))
-            kf_t[rows], x[rows], cov[rows] = s.t, s.x, s.cov
+        if fresh.any():
+            filters.start(due[fresh], t_c[fresh], position[fresh])
+            seen = ~fresh
+            filters.update(due[seen], t_c[seen], position[seen])
+        else:
+            filters.update(due, t_c, position)
         kf_ready[due] = True
         frame_rotation[due] = pending.rotation[due, slot]
         frame_times[due, 0], frame_times[due, 1] = t_c, pending.t_available[due, slot]
