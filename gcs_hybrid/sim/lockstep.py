@@ -364,8 +364,8 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             plant.advance(behind, t, command_thrust[behind], command_vec[behind])
         idx = np.flatnonzero(capturing)
         if len(idx):
-            delivered, position, rotation = mocap.capture(idx, np.full(len(idx), t), st.p[idx],
-                                                          quat_to_matrix(st.q[idx]))
+            delivered, position, rotation = mocap.capture_quaternion(
+                idx, np.full(len(idx), t), st.p[idx], st.q[idx])
             keep_frame = delivered & ~truth[idx]
             got = idx[keep_frame]
             pending.push(got, t, t + latency[got], position[keep_frame], rotation[keep_frame])

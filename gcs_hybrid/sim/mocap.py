@@ -19,7 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs_hybrid.config import MocapConfig
-from gcs_hybrid.rotations import check_rotation, quat_from_matrix, rotation_from_vector
+from gcs_hybrid.rotations import (
+    check_rotation,
+    quat_from_matrix,
+    quat_to_matrix,
+    rotation_from_vector,
+)
+from gcs_hybrid.sim.compiled_mocap import NOUT, load_measure
 
 #: Capture times closer than this fraction of a period to t0 or t1 count as on them.
 _GRID_TOL = 1e-9
@@ -172,9 +178,10 @@ class MocapBatch:
     """The emulated mocap of N flights at once, flight i per ``cfgs[i]``: its captures draw
     exactly the numbers its own :class:`MocapEmulator` would, taken from its two streams in
     blocks of ``_BLOCK`` captures. Counts per flight [frames]: ``captured``, ``dropped_random``,
-    ``dropped_scheduled`` (N,)."""
+    ``dropped_scheduled`` (N,). :meth:`capture_quaternion` measures compiled where it can be and
+    ``compiled`` is true."""
 
-    def __init__(self, cfgs: Sequence[MocapConfig]) -> None:
+    def __init__(self, cfgs: Sequence[MocapConfig], compiled: bool = True) -> None:
         n = len(cfgs)
         self._streams = [noise_streams(c.seed) for c in cfgs]
         self._pos_sigma = np.array([c.position_noise_m for c in cfgs])
@@ -196,6 +203,9 @@ class MocapBatch:
         self.captured = np.zeros(n, dtype=np.int64)
         self.dropped_random = np.zeros(n, dtype=np.int64)
         self.dropped_scheduled = np.zeros(n, dtype=np.int64)
+        self._par = np.ascontiguousarray(np.column_stack((self._pivot, self._pos_sigma,
+                                                          self._att_sigma)), dtype=float)
+        self._measure = load_measure() if compiled else None
 
     def capture(self, idx: np.ndarray, t: np.ndarray, p_true: np.ndarray,
                 R_true: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,6 +213,35 @@ class MocapBatch:
         ``p_true`` (M, 3) [m, NED] and ``R_true`` (M, 3, 3) (body -> NED), as
         :meth:`MocapEmulator.capture` does each: (delivered (M,) bool, measured position (M, 3),
         rotation (M, 3, 3)); the rows of dropped frames are to be ignored."""
+        delivered, slot = self._draw(idx, t)
+        pivot = p_true - self._pivot[idx, None] * R_true[:, :, 2]
+        position, rotation = measure(pivot, R_true, self._normal[idx, slot],
+                                     self._pos_sigma[idx], self._att_sigma[idx])
+        return self._freeze(idx, t, delivered, position, rotation)
+
+    def capture_quaternion(self, idx: np.ndarray, t: np.ndarray, p_true: np.ndarray,
+                           q_true: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`capture` of the true attitudes as unit quaternions ``q_true`` (M, 4) (scalar
+        first, body -> NED): every frame measured by one compiled call where it compiles
+        (:mod:`gcs_hybrid.sim.compiled_mocap`; the same numbers to round-off), else by
+        :meth:`capture` of R(q)."""
+        if self._measure is None:
+            return self.capture(idx, t, p_true, quat_to_matrix(q_true))
+        delivered, slot = self._draw(idx, t)
+        rows = np.ascontiguousarray(idx, dtype=np.int64)
+        out = np.empty((len(rows), NOUT))
+        if self._measure(len(rows), rows.ctypes.data, slot.ctypes.data,
+                         np.ascontiguousarray(q_true, dtype=float).ctypes.data,
+                         np.ascontiguousarray(p_true, dtype=float).ctypes.data,
+                         self._normal.ctypes.data, _BLOCK, self._par.ctypes.data,
+                         out.ctypes.data):
+            raise RuntimeError("the compiled mocap measurement failed")
+        return self._freeze(idx, t, delivered, out[:, :3], out[:, 3:].reshape(-1, 3, 3))
+
+    def _draw(self, idx: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Draw the captures of flights ``idx`` at times ``t`` [s] (refilling a flight's block
+        when it is used up) and count them: (delivered (M,) bool, each one's slot (M,) int64 in
+        its flight's block)."""
         slot = self._drawn[idx] % _BLOCK
         for i in idx[slot == 0].tolist():
             dropout, noise = self._streams[i]
@@ -216,9 +255,13 @@ class MocapBatch:
         self.dropped_scheduled[idx] += scheduled
         self.dropped_random[idx] += random
         self.captured[idx] += delivered
-        pivot = p_true - self._pivot[idx, None] * R_true[:, :, 2]
-        position, rotation = measure(pivot, R_true, self._normal[idx, slot],
-                                     self._pos_sigma[idx], self._att_sigma[idx])
+        return delivered, slot
+
+    def _freeze(self, idx: np.ndarray, t: np.ndarray, delivered: np.ndarray,
+                position: np.ndarray, rotation: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(delivered, position, rotation), the frames in a freeze window replaced by the last
+        pose delivered before (kept here)."""
         if any(self._freezes):  # the last pose delivered, repeated in a freeze window
             frozen = np.array([any(a <= tk < b for a, b in self._freezes[i]) for i, tk in
                                zip(idx.tolist(), t.tolist(), strict=True)], dtype=bool)
