@@ -63,6 +63,16 @@ def _common(plants: Sequence[PlantConfig], name: str) -> object:
     return values.pop()
 
 
+def _rows(idx: np.ndarray, n: int) -> np.ndarray | slice:
+    """The distinct flights ``idx`` as an index to write rows of an (n, ...) array with: all of
+    it (a slice: one copy of memory) when they are 0 .. n-1 in order, else ``idx`` itself. (Rows
+    are read with ``take(idx, axis=0)``, a copy, some ten times faster than ``a[idx]`` on
+    arrays of rows.)"""
+    if len(idx) == n and bool(np.all(idx[1:] > idx[:-1])):
+        return slice(None)
+    return idx
+
+
 class _BatchPlantBase:
     """Shared machinery: the stacked states and constants, the grid, the floor, the
     disturbance."""
@@ -104,8 +114,11 @@ class _BatchPlantBase:
 
     def _gravity_and_disturbance(self, idx: np.ndarray, t: float) -> np.ndarray:
         """g e3 + b(t) [m/s^2, NED] of flights ``idx`` (M, 3)."""
-        k = np.sum(self._step_times[idx] <= t, axis=1)
-        return self._g[idx] + self._b_values[idx, k]
+        g = self._g.take(idx, axis=0)
+        if not self._step_times.shape[1]:  # no steps: b is each flight's constant
+            return g + self._b_values[:, 0].take(idx, axis=0)
+        k = np.sum(self._step_times.take(idx, axis=0) <= t, axis=1)
+        return g + self._b_values[idx, k]
 
     def advance(self, idx: np.ndarray, t_end: float, thrust: np.ndarray,
                 vec: np.ndarray) -> None:
@@ -116,19 +129,23 @@ class _BatchPlantBase:
         Raises ValueError, naming the flight, for a non-finite command or a ``t_end`` earlier
         than a flight's time.
         """
-        bad = ~(np.isfinite(thrust) & np.all(np.isfinite(vec), axis=1))
-        if np.any(bad):
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"command of flight {int(idx[i])}: expected finite numbers, got "
-                             f"thrust {thrust[i]!r}, {vec[i].tolist()!r}")
+        if not math.isfinite(float(thrust.sum()) + float(vec.sum())):  # one is not (or huge)
+            bad = ~(np.isfinite(thrust) & np.all(np.isfinite(vec), axis=1))
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(f"command of flight {int(idx[i])}: expected finite numbers, "
+                                 f"got thrust {thrust[i]!r}, {vec[i].tolist()!r}")
         t_now = self._state.t[idx]
-        if not math.isfinite(t_end) or np.any(t_end < t_now):
+        latest = float(t_now.max(initial=-np.inf))
+        if not math.isfinite(t_end) or t_end < latest:
             raise ValueError(f"t_end: {t_end!r} s is not a finite time at or after the "
-                             f"flights' times (latest {float(t_now.max())!r} s)")
+                             f"flights' times (latest {latest!r} s)")
         thrust = np.where(self._saturate[idx],
                           np.minimum(np.maximum(thrust, 0.0), self._max_thrust[idx]), thrust)
-        for t in np.unique(t_now).tolist():  # flights at one time share their steps
-            sel = t_now == t
+        together = len(idx) and float(t_now.min()) == latest
+        for t in [latest] if together else np.unique(t_now).tolist():
+            # flights at one time share their steps
+            sel = slice(None) if together else t_now == t
             sub = idx[sel]
             for key, hs, t_next in self._grid.pieces(t, float(t_end)):
                 if len(hs):
@@ -145,15 +162,18 @@ class _BatchPlantBase:
         """Add the disturbance steps inside (t, t_end] and set p, v of flights ``idx`` from the
         free-flight nodes (M, n + 1, 3), walking the floor where it matters."""
         st = self._state
-        stepped = np.any((t < self._step_times[idx]) & (self._step_times[idx] <= t_end), axis=1)
-        for j in np.flatnonzero(stepped).tolist():
-            self._disturbances[idx[j]].add_jumps(t, t_end, offsets, v_nodes[j], p_nodes[j])
+        if self._step_times.shape[1]:
+            step_times = self._step_times.take(idx, axis=0)
+            stepped = np.any((t < step_times) & (step_times <= t_end), axis=1)
+            for j in np.flatnonzero(stepped).tolist():
+                self._disturbances[idx[j]].add_jumps(t, t_end, offsets, v_nodes[j], p_nodes[j])
         p_end, v_end = p_nodes[:, -1], v_nodes[:, -1]
         walk = self._floor[idx] & (p_nodes[:, :, 2].max(axis=1) >= 0.0)
         for j in np.flatnonzero(walk).tolist():
             i = idx[j]
             p_end[j], v_end[j] = _translation(True, st.p[i], st.v[i], hs, v_nodes[j], p_nodes[j])
-        st.p[idx], st.v[idx] = p_end, v_end
+        rows = _rows(idx, len(st.t))
+        st.p[rows], st.v[rows] = p_end, v_end
 
 
 class BatchRatePlant(_BatchPlantBase):
@@ -190,9 +210,9 @@ class BatchRatePlant(_BatchPlantBase):
         n = len(hs)
         saturate = self._saturate[idx]
         if saturate.any():
-            limits = self._max_rate[idx]
+            limits = self._max_rate.take(idx, axis=0)
             rates = np.where(saturate[:, None], np.clip(rates, -limits, limits), rates)
-        w0, thrust0 = st.w[idx], st.thrust_N[idx]
+        w0, thrust0 = st.w.take(idx, axis=0), st.thrust_N[idx]
         instant = ~self._lag[idx]  # without lag the command acts at once
         if instant.any():
             w0, thrust0 = np.where(instant[:, None], rates, w0), np.where(instant, thrust, thrust0)
@@ -237,8 +257,8 @@ class BatchRatePlant(_BatchPlantBase):
         """The steps ``hs`` of flights ``idx`` by the compiled step, from their thrust and body
         rates ``start`` (after the lag, or the command without one) under ``command``."""
         st = self._state
-        x = np.concatenate((st.q[idx], start[1], st.v[idx], st.p[idx], start[0][:, None]),
-                           axis=1)
+        x = np.concatenate((st.q.take(idx, axis=0), start[1], st.v.take(idx, axis=0),
+                            st.p.take(idx, axis=0), start[0][:, None]), axis=1)
         g = np.empty((len(idx), rate.NG))
         g[:, rate.G_THRUST], g[:, rate.G_RATES] = command
         g[:, rate.G_ACCEL] = self._accel_per_N[idx]
@@ -248,7 +268,8 @@ class BatchRatePlant(_BatchPlantBase):
         self._finish_translation(idx, t, t_end, hs, offsets, nodes[:, :, rate.X_V],
                                  nodes[:, :, rate.X_P])
         end = nodes[:, -1]
-        st.q[idx], st.w[idx] = end[:, rate.X_Q], end[:, rate.X_W]
+        rows = _rows(idx, len(st.t))
+        st.q[rows], st.w[rows] = end[:, rate.X_Q], end[:, rate.X_W]
         st.thrust_N[idx] = end[:, rate.X_T]
 
 
