@@ -19,6 +19,7 @@ import numpy as np
 
 from gcs_hybrid.estimation.actuator_model import ActuatorState, actuator_at
 from gcs_hybrid.rotations import E3, rotation_from_vector
+from gcs_hybrid.rows import rows
 
 
 @dataclass(frozen=True)
@@ -95,9 +96,11 @@ class BatchHistory:
         self.size = size
         self.table = np.full((n, size, sum(w for _, w in _COLUMNS)), np.nan)
         views, col = [], 0
+        #: Each field's columns of a row: an index (a number) or a slice (3 numbers).
+        self._columns: list[int | slice] = []
         for name, width in _COLUMNS:
-            views.append(self.table[..., col] if width == 1
-                         else self.table[..., col:col + width])
+            self._columns.append(col if width == 1 else slice(col, col + width))
+            views.append(self.table[..., self._columns[-1]])
             self.table[:, -1, col:col + width] = np.reshape(
                 np.asarray(getattr(first, name), dtype=float), (n, width))
             col += width
@@ -106,21 +109,21 @@ class BatchHistory:
 
     def newest(self, idx: np.ndarray) -> ActuatorState:
         """The newest command of flights ``idx``: fields (M,) and (M, 3)."""
-        s = self.states
-        return ActuatorState(s.t[idx, -1], s.thrust[idx, -1], s.rates[idx, -1],
-                             s.thrust_cmd[idx, -1], s.rates_cmd[idx, -1])
+        row = self.table[:, -1].take(idx, axis=0)
+        return ActuatorState(*(row[:, col] for col in self._columns))
 
     def append(self, idx: np.ndarray, new: ActuatorState) -> None:
         """Add one command to each of flights ``idx`` (distinct), dropping the oldest of a full
         history."""
         table = self.table
-        table[idx, :-1] = table[idx, 1:]
+        out = rows(idx, len(table))
+        table[out, :-1] = table.take(idx, axis=0)[:, 1:]
         row = np.empty((len(idx), table.shape[-1]))
         col = 0
         for name, width in _COLUMNS:  # a field may be one number for all (the time)
             row[:, col:col + width] = np.reshape(getattr(new, name), (-1, width))
             col += width
-        table[idx, -1] = row
+        table[out, -1] = row
         self.count[idx] = np.minimum(self.count[idx] + 1, self.size)
 
     def at(self, idx: np.ndarray, t: np.ndarray, lam: np.ndarray) -> ActuatorState:

@@ -21,6 +21,7 @@ import numpy as np
 
 from gcs_hybrid.config import PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import E3, quat_to_matrix
+from gcs_hybrid.rows import rows
 from gcs_hybrid.sim import compiled_rate as rate
 from gcs_hybrid.sim.compiled_rate import load_rate_step
 from gcs_hybrid.sim.compiled_torque import NG, Bind, load_torque_step
@@ -61,16 +62,6 @@ def _common(plants: Sequence[PlantConfig], name: str) -> object:
         raise ValueError(f"plant.{name}: the flights of one batch need the same value, got "
                          f"{sorted(values)}")
     return values.pop()
-
-
-def _rows(idx: np.ndarray, n: int) -> np.ndarray | slice:
-    """The distinct flights ``idx`` as an index to write rows of an (n, ...) array with: all of
-    it (a slice: one copy of memory) when they are 0 .. n-1 in order, else ``idx`` itself. (Rows
-    are read with ``take(idx, axis=0)``, a copy, some ten times faster than ``a[idx]`` on
-    arrays of rows.)"""
-    if len(idx) == n and bool(np.all(idx[1:] > idx[:-1])):
-        return slice(None)
-    return idx
 
 
 class _BatchPlantBase:
@@ -172,8 +163,8 @@ class _BatchPlantBase:
         for j in np.flatnonzero(walk).tolist():
             i = idx[j]
             p_end[j], v_end[j] = _translation(True, st.p[i], st.v[i], hs, v_nodes[j], p_nodes[j])
-        rows = _rows(idx, len(st.t))
-        st.p[rows], st.v[rows] = p_end, v_end
+        out = rows(idx, len(st.t))
+        st.p[out], st.v[out] = p_end, v_end
 
 
 class BatchRatePlant(_BatchPlantBase):
@@ -268,8 +259,8 @@ class BatchRatePlant(_BatchPlantBase):
         self._finish_translation(idx, t, t_end, hs, offsets, nodes[:, :, rate.X_V],
                                  nodes[:, :, rate.X_P])
         end = nodes[:, -1]
-        rows = _rows(idx, len(st.t))
-        st.q[rows], st.w[rows] = end[:, rate.X_Q], end[:, rate.X_W]
+        out = rows(idx, len(st.t))
+        st.q[out], st.w[out] = end[:, rate.X_Q], end[:, rate.X_W]
         st.thrust_N[idx] = end[:, rate.X_T]
 
 

@@ -21,6 +21,7 @@ import multiprocessing
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +43,7 @@ from gcs_hybrid.estimation.view import View, controller_view
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
 from gcs_hybrid.rotations import quat_to_matrix
+from gcs_hybrid.rows import rows as row_index
 from gcs_hybrid.runlog.schema import CONTROL, Schema
 from gcs_hybrid.runlog.summary import converged_now, table_summary
 from gcs_hybrid.sim.batch_dynamics import BatchPlantState, make_batch_plant
@@ -229,12 +231,22 @@ class _Pending:
             raise RuntimeError("simulate_batch: more frames in flight than the ring holds")
 
     def due(self, idx: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(flights of ``idx`` whose oldest pending frame is received by ``t``, its slots)."""
-        waiting = self.head[idx] < self.tail[idx]
-        idx = idx[waiting]
-        slot = self.head[idx] % self.size
-        ready = self.t_available[idx, slot] <= t + 1e-12
-        return idx[ready], slot[ready]
+        """(flights of ``idx`` whose oldest pending frame is received by ``t``, its flat slots:
+        flight * size + slot, the rows of :meth:`take`)."""
+        head = self.head[idx]
+        waiting = head < self.tail[idx]
+        if not waiting.all():
+            idx, head = idx[waiting], head[waiting]
+        flat = idx * self.size + head % self.size
+        ready = self.t_available.take(flat) <= t + 1e-12
+        return (idx, flat) if ready.all() else (idx[ready], flat[ready])
+
+    def take(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The frames in the flat slots ``flat`` (of :meth:`due`): capture and receive times
+        [s], positions [m, NED], rotations."""
+        return (self.t_capture.take(flat), self.t_available.take(flat),
+                self.position.reshape(-1, 3).take(flat, axis=0),
+                self.rotation.reshape(-1, 3, 3).take(flat, axis=0))
 
 
 def _reference_groups(cfgs: Sequence[Config],
@@ -348,7 +360,6 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     ref = ReferenceSample(np.zeros(n), *(np.zeros((n, 3)) for _ in range(5)),
                           np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
     kept = CONTROL if tables else _SUMMARY
-    keep = [CONTROL.index(c) for c in kept.columns]
     rows = np.zeros(n, dtype=np.int64)
     # Each tick's rows, with their flights: memory in proportion to the rows flown.
     logged: list[tuple[np.ndarray, np.ndarray]] = []
@@ -365,10 +376,13 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         idx = np.flatnonzero(capturing)
         if len(idx):
             delivered, position, rotation = mocap.capture_quaternion(
-                idx, np.full(len(idx), t), st.p[idx], st.q[idx])
+                idx, np.full(len(idx), t), st.p.take(idx, axis=0), st.q.take(idx, axis=0))
             keep_frame = delivered & ~truth[idx]
-            got = idx[keep_frame]
-            pending.push(got, t, t + latency[got], position[keep_frame], rotation[keep_frame])
+            got = idx
+            if not keep_frame.all():
+                got, position, rotation = idx[keep_frame], position[keep_frame], rotation[
+                    keep_frame]
+            pending.push(got, t, t + latency[got], position, rotation)
             if t < 0.0:  # at rest, no tick to take them: fused as they come, in the same order
                 _receive(pending, got, t, filters, kf_ready, frame_rotation, frame_times)
             k_capture[idx] += 1
@@ -390,20 +404,16 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         mask = np.zeros(n, dtype=bool)
         mask[active] = True
         cmd = ctrl.update(np.full(n, t), view_p, view_v, view_R, view_w, ref, mask)
-        thrust, rates = cmd.thrust[active], cmd.body_rates[active]
+        thrust, rates = cmd.thrust[active], cmd.body_rates.take(active, axis=0)
         history.append(active, switch_command(
             history.newest(active), t, lam[active],
-            *clip_to_limits(thrust, rates, max_thrust[active], max_rate[active])))
+            *clip_to_limits(thrust, rates, max_thrust[active],
+                            max_rate.take(active, axis=0))))
+        out = row_index(active, n)
         command_thrust[active] = thrust
-        command_vec[active] = cmd.torque[active] if torque_plant else rates
-        block = np.empty((len(active), CONTROL.width))
-        times = np.where(truth[active, None], np.nan, frame_times[active])
-        _log(block, t, (st.p[active], st.v[active], st.q[active], st.w[active],
-                        st.thrust_N[active]), ref.p[active],
-             (ctrl.h[active], ctrl.eta1[active], ctrl.z[active], ctrl.b1[active],
-              ctrl.b2[active], ctrl.lyapunov[active]), (thrust, rates),
-             (view_p[active], view_v[active]), (times[:, 0], times[:, 1]))
-        logged.append((active, block[:, keep]))
+        command_vec[out] = cmd.torque.take(active, axis=0) if torque_plant else rates
+        logged.append((active, _block(kept, active, t, st, ref, ctrl, (thrust, rates),
+                                      (view_p, view_v), frame_times, truth)))
         rows[active] += 1
         if stop_converged_s is not None:
             ok = converged_now(np.linalg.norm(st.p[active] - ref.p[active], axis=1),
@@ -417,6 +427,31 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     return [BatchFlight(sim_summary(cfgs[i], kept, per_flight[i], int(ctrl.jumps[i]),
                                     int(mocap.captured[i]), int(dropped[i]), np.nan),
                         per_flight[i] if tables else None) for i in range(n)]
+
+
+def _block(kept: Schema, active: np.ndarray, t: float, st: BatchPlantState,
+           ref: ReferenceSample, ctrl: Any, cmd: tuple[np.ndarray, np.ndarray],
+           view: tuple[np.ndarray, np.ndarray], frame_times: np.ndarray,
+           truth: np.ndarray) -> np.ndarray:
+    """The rows (schema ``kept``: :data:`.CONTROL` or :data:`_SUMMARY`) of one tick of flights
+    ``active``: their true states, references, controller states (``ctrl``: the batch
+    controller), ``cmd`` (thrust, body rates of the flights) and ``view`` (the controller's p,
+    v of all flights), as :func:`_log` writes them."""
+    def take(a: np.ndarray) -> np.ndarray:
+        return a.take(active, axis=0)
+
+    if kept is _SUMMARY:  # its quantities only, as _log writes them
+        block = np.empty((len(active), kept.width))
+        kept.fill(block, t=t, p=take(st.p), q=take(st.q), pd=take(ref.p),
+                  eta1=ctrl.eta1[active], thrust_cmd_N=cmd[0])
+        return block
+    block = np.empty((len(active), CONTROL.width))
+    times = np.where(truth[active, None], np.nan, take(frame_times))
+    _log(block, t, (take(st.p), take(st.v), take(st.q), take(st.w), st.thrust_N[active]),
+         take(ref.p), (ctrl.h[active], ctrl.eta1[active], take(ctrl.z), take(ctrl.b1),
+                       take(ctrl.b2), ctrl.lyapunov[active]), cmd,
+         (take(view[0]), take(view[1])), (times[:, 0], times[:, 1]))
+    return block
 
 
 def _tables(logged: list[tuple[np.ndarray, np.ndarray]], rows: np.ndarray,
@@ -437,10 +472,10 @@ def _receive(pending: _Pending, idx: np.ndarray, t: float, filters: BatchFilters
     into ``filters`` (the first one of a flight starts its filter); the newest one's rotation
     and times become the flight's frame."""
     while True:
-        due, slot = pending.due(idx, t)
+        due, flat = pending.due(idx, t)
         if not len(due):
             return
-        t_c, position = pending.t_capture[due, slot], pending.position[due, slot]
+        t_c, t_available, position, rotation = pending.take(flat)
         fresh = ~kf_ready[due]
         if fresh.any():
             filters.start(due[fresh], t_c[fresh], position[fresh])
@@ -449,8 +484,9 @@ def _receive(pending: _Pending, idx: np.ndarray, t: float, filters: BatchFilters
         else:
             filters.update(due, t_c, position)
         kf_ready[due] = True
-        frame_rotation[due] = pending.rotation[due, slot]
-        frame_times[due, 0], frame_times[due, 1] = t_c, pending.t_available[due, slot]
+        out = row_index(due, len(kf_ready))
+        frame_rotation[out] = rotation
+        frame_times[out, 0], frame_times[out, 1] = t_c, t_available
         pending.head[due] += 1
 
 
@@ -463,19 +499,25 @@ def _controller_views(idx: np.ndarray, t: float, st: BatchPlantState, kf: Kalman
     ``out`` = (p, v, R, w); the prediction by ``predictor`` on the flights' command history."""
     p, v, R, w = out
     exact = idx[truth[idx]]
-    p[exact], v[exact], R[exact], w[exact] = (st.p[exact], st.v[exact],
-                                              quat_to_matrix(st.q[exact]), st.w[exact])
-    seen = idx[~truth[idx]]
+    if len(exact):
+        p[exact], v[exact], R[exact], w[exact] = (st.p[exact], st.v[exact],
+                                                  quat_to_matrix(st.q[exact]), st.w[exact])
+    seen = idx[~truth[idx]] if len(exact) else idx
     if not len(seen):
         return
-    rates = actuator_at(predictor.history.newest(seen), np.full(len(seen), t), lam[seen]).rates
-    w[seen] = np.where(telemetry[seen, None], st.w[seen], rates)
-    p[seen], v[seen], R[seen] = kf.x[seen, 0], kf.x[seen, 1], frame_rotation[seen]
+    rates = actuator_at(predictor.history.newest(seen), t, lam[seen]).rates
+    w[row_index(seen, len(w))] = np.where(telemetry[seen, None], st.w.take(seen, axis=0),
+                                          rates)
     ahead = seen[compensate[seen]]
+    held = seen[~compensate[seen]] if len(ahead) < len(seen) else seen[:0]
+    if len(held):
+        p[held], v[held], R[held] = kf.x[held, 0], kf.x[held, 1], frame_rotation[held]
     if len(ahead):
-        pred = predictor.predict(ahead, kf.x[ahead, 0], kf.x[ahead, 1], frame_rotation[ahead],
+        x = kf.x.take(ahead, axis=0)
+        pred = predictor.predict(ahead, x[:, 0], x[:, 1], frame_rotation.take(ahead, axis=0),
                                  frame_times[ahead, 0], t)
-        p[ahead], v[ahead], R[ahead] = pred.p, pred.v, pred.R
+        out_rows = row_index(ahead, len(p))
+        p[out_rows], v[out_rows], R[out_rows] = pred.p, pred.v, pred.R
 
 
 def _references(refs: list[Reference], group: np.ndarray, idx: np.ndarray, t: float,
