@@ -204,12 +204,16 @@ def batch_inputs(p: np.ndarray, v: np.ndarray, R: np.ndarray, w: np.ndarray, ref
     [s]; their states zb, zb_dot (m, 9), h (m,), q_hat (m, 4), memory (m,) (bool)."""
     m = len(idx)
     u = np.empty((m, NU))
-    for name, value in (("p", p), ("v", v), ("w", w), ("p_d", ref.p[idx]), ("v_d", ref.v[idx]),
-                        ("a_d", ref.a[idx]), ("j_d", ref.j[idx]), ("s_d", ref.s[idx]),
-                        ("w_d", ref.w[idx]), ("wdot_d", ref.wdot[idx]), ("zb", zb),
+
+    def take(a: np.ndarray) -> np.ndarray:  # rows idx (a copy: faster than a[idx] on rows)
+        return a.take(idx, axis=0)
+
+    for name, value in (("p", p), ("v", v), ("w", w), ("p_d", take(ref.p)), ("v_d", take(ref.v)),
+                        ("a_d", take(ref.a)), ("j_d", take(ref.j)), ("s_d", take(ref.s)),
+                        ("w_d", take(ref.w)), ("wdot_d", take(ref.wdot)), ("zb", zb),
                         ("zb_dot", zb_dot), ("q_hat", q_hat)):
         u[:, U[name]] = value
-    u[:, U["R"]], u[:, U["R_d"]] = R.reshape(m, 9), ref.R[idx].reshape(m, 9)
+    u[:, U["R"]], u[:, U["R_d"]] = R.reshape(m, 9), take(ref.R).reshape(m, 9)
     u[:, U["dt"].start], u[:, U["h"].start], u[:, U["memory"].start] = dt, h, memory
     return u
 

@@ -224,8 +224,12 @@ class _Pending:
     def push(self, idx: np.ndarray, t: float, t_available: np.ndarray, position: np.ndarray,
              rotation: np.ndarray) -> None:
         slot = self.tail[idx] % self.size
-        self.t_capture[idx, slot], self.t_available[idx, slot] = t, t_available
-        self.position[idx, slot], self.rotation[idx, slot] = position, rotation
+        where: tuple = (idx, slot)
+        if len(idx) and isinstance(row_index(idx, len(self.tail)), slice) and bool(
+                np.all(slot == slot[0])):  # every flight, one slot: a column of the rings
+            where = (slice(None), int(slot[0]))
+        self.t_capture[where], self.t_available[where] = t, t_available
+        self.position[where], self.rotation[where] = position, rotation
         self.tail[idx] += 1
         if np.any(self.tail[idx] - self.head[idx] > self.size):
             raise RuntimeError("simulate_batch: more frames in flight than the ring holds")

@@ -187,6 +187,7 @@ class MocapBatch:
         self._pos_sigma = np.array([c.position_noise_m for c in cfgs])
         self._att_sigma = np.array([c.attitude_noise_rad for c in cfgs])
         self._p_drop = np.array([c.dropout_probability for c in cfgs])
+        self._drops = bool(np.any(self._p_drop > 0.0))  # a uniform below 0 never drops
         self._pivot = np.array([c.pivot_height_m for c in cfgs])
         self._freezes = [c.freezes_s for c in cfgs]
         self._last_position = np.full((n, 3), np.nan)
@@ -248,9 +249,14 @@ class MocapBatch:
             self._uniform[i] = dropout.random(_BLOCK)
             self._normal[i] = noise.standard_normal((_BLOCK, 6))
         self._drawn[idx] += 1
-        tc = t[:, None]
-        scheduled = np.any((self._window_start[idx] <= tc) & (tc < self._window_end[idx]), axis=1)
-        random = ~scheduled & (self._uniform[idx, slot] < self._p_drop[idx])
+        if self._window_start.shape[1]:
+            tc = t[:, None]
+            scheduled = np.any((self._window_start.take(idx, axis=0) <= tc)
+                               & (tc < self._window_end.take(idx, axis=0)), axis=1)
+        else:  # no scheduled dropout in the batch
+            scheduled = np.zeros(len(idx), dtype=bool)
+        random = (~scheduled & (self._uniform[idx, slot] < self._p_drop[idx]) if self._drops
+                  else np.zeros(len(idx), dtype=bool))
         delivered = ~(scheduled | random)
         self.dropped_scheduled[idx] += scheduled
         self.dropped_random[idx] += random
