@@ -30,7 +30,6 @@ from gcs_hybrid.control.kernel import NR1, NX, NY, G, X, Y, load_kernel
 from gcs_hybrid.control.params import ControlParams, gain_vector
 from gcs_hybrid.control.path_lifting import lift_batch
 from gcs_hybrid.reference.trajectory import ReferenceSample
-from gcs_hybrid.rows import rows
 
 _ZB = slice(X["z"].start, X["b2"].stop)  #: (z, b1, b2) in the kernel's input
 _ZB_DOT = slice(Y["z_dot"].start, Y["b2_dot"].stop)  #: (z', b1', b2') in its output
@@ -157,11 +156,10 @@ class BatchHybridController:
                          self.zb_dot.take(idx, axis=0), self.h[idx],
                          self.q_hat.take(idx, axis=0), self._has_memory[idx])
         y = np.empty((len(idx), NO))
-        out = rows(idx, len(self.h))
-        self._compiled(u, self._gu if isinstance(out, slice) else self._gu.take(idx, axis=0), y)
+        self._compiled(u, self._gu.take(idx, axis=0), y)
         self.h[idx] = y[:, UO["h"].start].astype(int)
-        self.zb[out], self.zb_dot[out] = y[:, UO["zb"]], y[:, UO["zb_dot"]]
-        self.q_hat[out], self._has_memory[idx] = y[:, UO["q_hat"]], True
+        self.zb[idx], self.zb_dot[idx] = y[:, UO["zb"]], y[:, UO["zb_dot"]]
+        self.q_hat[idx], self._has_memory[idx] = y[:, UO["q_hat"]], True
         self._outputs(idx, y, y[:, UO["q1"].start])
         return y[:, UO["jumped"].start] != 0.0
 
@@ -169,10 +167,9 @@ class BatchHybridController:
         """The commands, eta1 and V of flights ``idx`` from their flow outputs ``y``."""
         self.eta1[idx], self.lyapunov[idx] = eta1, y[:, Y["lyapunov"]].ravel()
         self.thrust[idx] = y[:, 0]
-        out = rows(idx, len(self.h))
-        self.body_rates[out] = y[:, Y["rates"]]
+        self.body_rates[idx] = y[:, Y["rates"]]
         if self.torque is not None:
-            self.torque[out] = y[:, Y["torque"]]
+            self.torque[idx] = y[:, Y["torque"]]
 
     def _numpy_rows(self, idx: np.ndarray, dt: np.ndarray, p: np.ndarray, v: np.ndarray,
                     R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> np.ndarray:

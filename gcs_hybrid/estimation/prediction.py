@@ -19,7 +19,6 @@ import numpy as np
 
 from gcs_hybrid.estimation.actuator_model import ActuatorState, actuator_at
 from gcs_hybrid.rotations import E3, rotation_from_vector
-from gcs_hybrid.rows import rows
 
 
 @dataclass(frozen=True)
@@ -116,14 +115,13 @@ class BatchHistory:
         """Add one command to each of flights ``idx`` (distinct), dropping the oldest of a full
         history."""
         table = self.table
-        out = rows(idx, len(table))
-        table[out, :-1] = table.take(idx, axis=0)[:, 1:]
+        table[idx, :-1] = table.take(idx, axis=0)[:, 1:]
         row = np.empty((len(idx), table.shape[-1]))
         col = 0
         for name, width in _COLUMNS:  # a field may be one number for all (the time)
             row[:, col:col + width] = np.reshape(getattr(new, name), (-1, width))
             col += width
-        table[out, -1] = row
+        table[idx, -1] = row
         self.count[idx] = np.minimum(self.count[idx] + 1, self.size)
 
     def at(self, idx: np.ndarray, t: np.ndarray, lam: np.ndarray) -> ActuatorState:

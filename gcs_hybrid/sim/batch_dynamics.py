@@ -21,7 +21,6 @@ import numpy as np
 
 from gcs_hybrid.config import PlantConfig, VehicleConfig
 from gcs_hybrid.rotations import E3, quat_to_matrix
-from gcs_hybrid.rows import rows
 from gcs_hybrid.sim import compiled_rate as rate
 from gcs_hybrid.sim.compiled_rate import load_rate_step
 from gcs_hybrid.sim.compiled_torque import NG, Bind, load_torque_step
@@ -35,6 +34,7 @@ from gcs_hybrid.sim.dynamics import (
     _translation,
     bounded_cache,
 )
+from gcs_hybrid.sim.rows import rows
 
 
 @dataclass

@@ -43,12 +43,12 @@ from gcs_hybrid.estimation.view import View, controller_view
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
 from gcs_hybrid.rotations import quat_to_matrix
-from gcs_hybrid.rows import rows as row_index
 from gcs_hybrid.runlog.schema import CONTROL, Schema
 from gcs_hybrid.runlog.summary import converged_now, table_summary
 from gcs_hybrid.sim.batch_dynamics import BatchPlantState, make_batch_plant
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, TorqueCommand, make_plant
 from gcs_hybrid.sim.mocap import MocapBatch, MocapEmulator, MocapFrame, capture_count
+from gcs_hybrid.sim.rows import rows as row_index
 
 _HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
 

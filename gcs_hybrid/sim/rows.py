@@ -1,4 +1,4 @@
-"""Rows of arrays over N flights, selected by an index of flights, without NumPy's slow paths.
+"""Rows of the arrays over a batch of N flights, selected by an index of flights, fast.
 
 Reading the rows ``idx`` of an (N, ...) array is fastest as ``a.take(idx, axis=0)`` (a copy,
 some ten times faster than ``a[idx]`` on arrays of rows of a few numbers); writing them, through
