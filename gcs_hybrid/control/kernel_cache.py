@@ -248,3 +248,13 @@ def _sync(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
+
+
+def c_entry(lib: ctypes.CDLL | None, name: str, *argtypes: Any) -> Any | None:
+    """The C function ``name`` of ``lib``, returning an int status, with the arguments
+    ``argtypes`` (ctypes types); None when ``lib`` is None (nothing compiled here)."""
+    if lib is None:
+        return None
+    fn = getattr(lib, name)
+    fn.argtypes, fn.restype = list(argtypes), ctypes.c_int
+    return fn

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.control.kernel import field_slices
-from gcs_hybrid.control.kernel_cache import compiled_library
+from gcs_hybrid.control.kernel_cache import c_entry, compiled_library
 from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
 
 #: A filter: its time [s], the state x (rows p, v, a by columns x, y, z; row-major) and the
@@ -90,14 +90,8 @@ def load_kalman_update() -> Any | None:
     f = build_update(ca)
     sizes = (f"#define KF_SZ_IW {f.sz_iw()}\n#define KF_SZ_W {f.sz_w()}\n"
              f"#define KF_NZ {NZ}\n#define KF_NM {NM}\n")
-    lib = compiled_library("kalman", [f], sizes + _DRIVER)
-    if lib is None:
-        return None
-    fn = lib.kalman_update_rows
-    fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                   ctypes.c_void_p]
-    fn.restype = ctypes.c_int
-    return fn
+    return c_entry(compiled_library("kalman", [f], sizes + _DRIVER), "kalman_update_rows",
+                   ctypes.c_int, *[ctypes.c_void_p] * 4)
 
 
 class BatchFilters:

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.control.kernel import field_slices
-from gcs_hybrid.control.kernel_cache import compiled_library
+from gcs_hybrid.control.kernel_cache import c_entry, compiled_library
 from gcs_hybrid.estimation.prediction import STEP_COUNT_TOL
 
 #: A command of the ring: its time [s], the modelled thrust [N] and body rate [rad/s FRD]
@@ -143,6 +143,19 @@ def _driver(f: Any) -> str:
         "STEP_TOL": STEP_COUNT_TOL}
 
 
+def exp_skew(ca: Any, u: Any) -> Any:
+    """exp(S(u)) of a CasADi 3-vector ``u`` [rad]: Rodrigues' formula, its Taylor terms near 0
+    (as :func:`gcs_hybrid.rotations.rotation_from_vector`)."""
+    th2 = ca.dot(u, u)
+    small = th2 < 1e-12
+    safe = ca.if_else(small, 1.0, th2)
+    th = ca.sqrt(safe)
+    a = ca.if_else(small, 1.0 - th2 / 6.0, ca.sin(th) / th)
+    b = ca.if_else(small, 0.5 - th2 / 24.0, (1.0 - ca.cos(th)) / safe)
+    S_u = ca.skew(u)
+    return ca.SX.eye(3) + a * S_u + b * (S_u @ S_u)
+
+
 def build_step(ca: Any) -> Any:
     """``predict_step(s, g) -> (p, v, R, rates, thrust)``: the actuator at the step's middle
     (the command's response x_cmd + (x - x_cmd) exp(-lam tau), or the command's fields as they
@@ -157,15 +170,7 @@ def build_step(ca: Any) -> Any:
                         * decay)
     rates = ca.if_else(early, s["rates"], s["rates_cmd"] + (s["rates"] - s["rates_cmd"]) * decay)
     dt = s["dt"]
-    u = 0.5 * dt * rates
-    th2 = ca.dot(u, u)
-    small = th2 < 1e-12
-    safe = ca.if_else(small, 1.0, th2)
-    th = ca.sqrt(safe)
-    a = ca.if_else(small, 1.0 - th2 / 6.0, ca.sin(th) / th)
-    b = ca.if_else(small, 0.5 - th2 / 24.0, (1.0 - ca.cos(th)) / safe)
-    S_u = ca.skew(u)
-    half = ca.SX.eye(3) + a * S_u + b * (S_u @ S_u)  # exp(S(u)), Rodrigues
+    half = exp_skew(ca, 0.5 * dt * rates)
     R = ca.reshape(s["R"], 3, 3).T
     R_mid = R @ half
     acc = -R_mid[:, 2] * thrust / mass + grav * ca.DM([0.0, 0.0, 1.0])  # eq. (4b), no disturbance
@@ -189,14 +194,8 @@ def _library() -> ctypes.CDLL | None:
 def load_prediction() -> Any | None:
     """The compiled ``predict_ring`` (a ctypes function), or None where nothing compiles (the
     Python :func:`~gcs_hybrid.estimation.prediction.predict` then runs)."""
-    lib = _library()
-    if lib is None:
-        return None
-    fn = lib.predict_ring
-    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
-                   ctypes.c_void_p]
-    fn.restype = ctypes.c_int
-    return fn
+    v = ctypes.c_void_p
+    return c_entry(_library(), "predict_ring", v, v, v, ctypes.c_int, v)
 
 
 @cache
@@ -204,14 +203,8 @@ def load_batch_prediction() -> Any | None:
     """The compiled ``predict_rings(n, x, g, rings, size, rows, out)`` (a ctypes function: x
     (n, NX), out (n, NY), g (N, NG), rings (N, size, NE), rows (n,) int64 into them), or None
     where nothing compiles (:func:`~gcs_hybrid.estimation.prediction.predict_batch` then runs)."""
-    lib = _library()
-    if lib is None:
-        return None
-    fn = lib.predict_rings
-    fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                   ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
-    fn.restype = ctypes.c_int
-    return fn
+    v = ctypes.c_void_p
+    return c_entry(_library(), "predict_rings", ctypes.c_int, v, v, v, ctypes.c_int, v, v)
 
 
 class CompiledPrediction:

@@ -17,7 +17,8 @@ import ctypes
 from functools import cache
 from typing import Any
 
-from gcs_hybrid.control.kernel_cache import compiled_library
+from gcs_hybrid.control.kernel_cache import c_entry, compiled_library
+from gcs_hybrid.estimation.compiled_prediction import exp_skew
 
 #: A frame's inputs: the true attitude q (4, scalar first, body FRD -> NED), position [m, NED],
 #: the six normals, then the flight's pivot height [m], position sigma [m], attitude sigma [rad].
@@ -58,15 +59,7 @@ def build_measure(ca: Any) -> Any:
     s = ca.skew(q[1:4])
     R = ca.SX.eye(3) + 2.0 * q[0] * s + 2.0 * (s @ s)  # eq. (2)
     position = p - pivot_m * R[:, 2] + pos_sigma * noise[0:3]
-    u = att_sigma * noise[3:6]
-    th2 = ca.dot(u, u)
-    small = th2 < 1e-12
-    safe = ca.if_else(small, 1.0, th2)
-    th = ca.sqrt(safe)
-    a = ca.if_else(small, 1.0 - th2 / 6.0, ca.sin(th) / th)
-    b = ca.if_else(small, 0.5 - th2 / 24.0, (1.0 - ca.cos(th)) / safe)
-    S_u = ca.skew(u)
-    rotation = R @ (ca.SX.eye(3) + a * S_u + b * (S_u @ S_u))  # R exp(S(dtheta)), Rodrigues
+    rotation = R @ exp_skew(ca, att_sigma * noise[3:6])  # R exp(S(dtheta))
     return ca.Function("measure_frame", [x, par],
                        [ca.vertcat(position, ca.reshape(rotation.T, 9, 1))])
 
@@ -80,12 +73,6 @@ def load_measure() -> Any | None:
     f = build_measure(ca)
     sizes = (f"#define MOCAP_SZ_IW {f.sz_iw()}\n#define MOCAP_SZ_W {f.sz_w()}\n"
              f"#define MOCAP_NIN {NIN}\n")
-    lib = compiled_library("mocap", [f], sizes + _DRIVER)
-    if lib is None:
-        return None
-    fn = lib.measure_rows
-    fn.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
-                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
-                   ctypes.c_void_p]
-    fn.restype = ctypes.c_int
-    return fn
+    v = ctypes.c_void_p
+    return c_entry(compiled_library("mocap", [f], sizes + _DRIVER), "measure_rows", ctypes.c_int,
+                   v, v, v, v, v, ctypes.c_int, v, v)

@@ -376,7 +376,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         capturing, ticking = next_capture == t, next_tick == t
         behind = np.flatnonzero((capturing | ticking) & (st.t < t))
         if len(behind):
-            plant.advance(behind, t, command_thrust[behind], command_vec[behind])
+            plant.advance(behind, t, command_thrust[behind], command_vec.take(behind, axis=0))
         idx = np.flatnonzero(capturing)
         if len(idx):
             delivered, position, rotation = mocap.capture_quaternion(
@@ -529,7 +529,7 @@ def _references(refs: list[Reference], group: np.ndarray, idx: np.ndarray, t: fl
     """Write the reference at ``t`` [s] into the rows ``idx`` of ``out``, one evaluation per
     reference."""
     for g in (np.unique(group[idx]).tolist() if len(refs) > 1 else (0,)):
-        rows = idx[group[idx] == g] if len(refs) > 1 else idx
+        rows = idx[group[idx] == g] if len(refs) > 1 else row_index(idx, len(group))
         r = refs[g](t)
         for name in ("p", "v", "a", "j", "s", "R", "w", "wdot"):
             getattr(out, name)[rows] = getattr(r, name)

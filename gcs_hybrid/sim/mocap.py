@@ -190,6 +190,7 @@ class MocapBatch:
         self._drops = bool(np.any(self._p_drop > 0.0))  # a uniform below 0 never drops
         self._pivot = np.array([c.pivot_height_m for c in cfgs])
         self._freezes = [c.freezes_s for c in cfgs]
+        self._any_freeze = any(self._freezes)
         self._last_position = np.full((n, 3), np.nan)
         self._last_rotation = np.full((n, 3, 3), np.nan)
         width = max(len(c.dropouts_s) for c in cfgs)
@@ -268,7 +269,7 @@ class MocapBatch:
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(delivered, position, rotation), the frames in a freeze window replaced by the last
         pose delivered before (kept here)."""
-        if any(self._freezes):  # the last pose delivered, repeated in a freeze window
+        if self._any_freeze:  # the last pose delivered, repeated in a freeze window
             frozen = np.array([any(a <= tk < b for a, b in self._freezes[i]) for i, tk in
                                zip(idx.tolist(), t.tolist(), strict=True)], dtype=bool)
             frozen &= ~np.isnan(self._last_position[idx, 0])
