@@ -94,6 +94,15 @@ def test_without_tables_the_summaries_are_the_same() -> None:
         _assert_same_summary(b.summary, a.summary, 0.0)
 
 
+def test_flights_on_one_schedule_each_get_their_own_table() -> None:
+    """Every flight at every tick (the batch's tables taken without sorting): each one's table
+    is its single flight's."""
+    cfgs = [load_config(SCENARIO, {"mocap.seed": seed, "sim.duration_s": 0.5,
+                                   "gains.kp": 3.0 + 0.1 * seed}) for seed in range(3)]
+    for cfg, flight in zip(cfgs, simulate_batch(cfgs, tables=True), strict=True):
+        assert _max_difference(flight.table, simulate(cfg).table) <= TOL
+
+
 def test_a_batch_split_over_processes_gives_the_same_flights() -> None:
     cfgs = _configs("full", "rate", duration_s=0.6)[:5]
     one = simulate_batch(cfgs, tables=True)

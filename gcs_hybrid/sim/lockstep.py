@@ -464,6 +464,10 @@ def _tables(logged: list[tuple[np.ndarray, np.ndarray]], rows: np.ndarray,
     from ``logged``, which is left empty)."""
     if not logged:
         return [np.empty((0, width)) for _ in rows]
+    if all(len(f) == len(rows) for f, _ in logged):  # every flight at every tick, in order
+        data = np.stack([b for _, b in logged])
+        logged.clear()
+        return [data[:, i] for i in range(len(rows))]
     order = np.argsort(np.concatenate([f for f, _ in logged]), kind="stable")
     data = np.concatenate([b for _, b in logged])
     logged.clear()
