@@ -115,7 +115,12 @@ class BatchHistory:
         """Add one command to each of flights ``idx`` (distinct), dropping the oldest of a full
         history."""
         table = self.table
-        table[idx, :-1] = table.take(idx, axis=0)[:, 1:]
+        flat = table.reshape(len(table), -1)  # a flight's slots in one row: shift by a slot
+        width = table.shape[-1]
+        if len(idx) == len(table):  # every flight: each row shifts within itself, in any order
+            flat[:, :-width] = flat[:, width:].copy()
+        else:
+            flat[idx, :-width] = flat.take(idx, axis=0)[:, width:]
         row = np.empty((len(idx), table.shape[-1]))
         col = 0
         for name, width in _COLUMNS:  # a field may be one number for all (the time)
