@@ -90,6 +90,9 @@ def test_the_compiled_batch_prediction_is_predict_batch(seed: int, n: int, size:
     want = predict_batch(p, v, R, t_from, t_to, history, idx, lam[idx], mass[idx], grav[idx],
                          MAX_STEP)
     got = BatchPredictor(history, lam, mass, grav, MAX_STEP).predict(idx, p, v, R, t_from, t_to)
+    fallback = BatchPredictor(history, lam, mass, grav, MAX_STEP, compiled=False).predict(
+        idx, p, v, R, t_from, t_to)  # where nothing compiles: predict_batch of these flights
     for name in ("p", "v", "R", "w", "thrust"):
         np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=TOL, atol=TOL,
                                    err_msg=name)
+        np.testing.assert_array_equal(getattr(fallback, name), getattr(want, name), name)

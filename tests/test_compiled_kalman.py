@@ -45,12 +45,17 @@ def test_the_compiled_update_is_kf_update(seed: int, n: int, updates: int) -> No
     t = s.t[rows] + rng.choice([0.0, 0.001, 0.01, 0.3], len(rows))
     position = rng.normal(size=(len(rows), 3))
     filters.update(rows, t, position)
+    fallback = BatchFilters(filters.est, compiled=False)  # where nothing compiles: kf_update
+    fallback.table[:] = np.column_stack((s.t, s.x.reshape(n, 9), s.cov.reshape(n, 9)))
+    fallback.update(rows, t, position)
     want = kf_update(KalmanState(s.t[rows], s.x[rows], s.cov[rows]), t, position,
                      filters.est.take(rows))
     got = filters.state
     np.testing.assert_array_equal(got.t[rows], want.t)
     np.testing.assert_allclose(got.x[rows], want.x, rtol=TOL, atol=TOL)
     np.testing.assert_allclose(got.cov[rows], want.cov, rtol=TOL, atol=TOL)
+    np.testing.assert_array_equal(fallback.state.x[rows], want.x)
+    np.testing.assert_array_equal(fallback.state.cov[rows], want.cov)
     others = np.setdiff1d(np.arange(n), rows)
     np.testing.assert_array_equal(got.x[others], s.x[others])  # the other filters untouched
 
