@@ -28,7 +28,7 @@ SCENARIO = "config/scenarios/paper_yaw175_hpos.yaml"
 #: time is that part's.
 PARTS = (
     ("plant", "gcs_hybrid/sim/batch_dynamics.py", "advance"),
-    ("mocap", "gcs_hybrid/sim/mocap.py", "capture"),
+    ("mocap", "gcs_hybrid/sim/mocap.py", "capture_quaternion"),
     ("estimator", "gcs_hybrid/sim/lockstep.py", "_receive"),
     ("view and prediction", "gcs_hybrid/sim/lockstep.py", "_controller_views"),
     ("reference", "gcs_hybrid/sim/lockstep.py", "_references"),
