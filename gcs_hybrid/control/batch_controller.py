@@ -132,7 +132,7 @@ class BatchHybridController:
         idx = np.arange(n) if active is None else np.flatnonzero(active)
         if len(idx):
             self._update_rows(idx, np.broadcast_to(np.asarray(t, dtype=float), (n,))[idx],
-                              p[idx], v[idx], R[idx], w[idx], ref)
+                              *(a.take(idx, axis=0) for a in (p, v, R, w)), ref)
         return BatchCommand(self.thrust.copy(), self.body_rates.copy(),
                             None if self.torque is None else self.torque.copy(),
                             self.jumped.copy())
@@ -152,10 +152,11 @@ class BatchHybridController:
                        R: np.ndarray, w: np.ndarray, ref: ReferenceSample) -> np.ndarray:
         """The update of flights ``idx`` as one compiled call over them
         (:mod:`gcs_hybrid.control.compiled_update`); whether each jumped."""
-        u = batch_inputs(p, v, R, w, ref, idx, dt, self.zb[idx], self.zb_dot[idx], self.h[idx],
-                         self.q_hat[idx], self._has_memory[idx])
+        u = batch_inputs(p, v, R, w, ref, idx, dt, self.zb.take(idx, axis=0),
+                         self.zb_dot.take(idx, axis=0), self.h[idx],
+                         self.q_hat.take(idx, axis=0), self._has_memory[idx])
         y = np.empty((len(idx), NO))
-        self._compiled(u, np.ascontiguousarray(self._gu[idx]), y)
+        self._compiled(u, self._gu.take(idx, axis=0), y)
         self.h[idx] = y[:, UO["h"].start].astype(int)
         self.zb[idx], self.zb_dot[idx] = y[:, UO["zb"]], y[:, UO["zb_dot"]]
         self.q_hat[idx], self._has_memory[idx] = y[:, UO["q_hat"]], True

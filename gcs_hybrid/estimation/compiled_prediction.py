@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from gcs_hybrid.control.kernel import field_slices
-from gcs_hybrid.control.kernel_cache import compiled_library
+from gcs_hybrid.control.kernel_cache import c_entry, compiled_library
 from gcs_hybrid.estimation.prediction import STEP_COUNT_TOL
 
 #: A command of the ring: its time [s], the modelled thrust [N] and body rate [rad/s FRD]
@@ -117,16 +117,43 @@ int predict_ring(const casadi_real* x, const casadi_real* g, const casadi_real* 
   for (k = STATE; k < %(NY)d; ++k) out[k] = next[k];
   return 0;
 }
+/* predict_ring() of n flights: x (n, NX) and out (n, NY) a row each, flight i on the ring of
+   size rows at rings + rows[i] * size * NE with the gains g + rows[i] * NG; the first failure's
+   code, else 0. */
+int predict_rings(int n, const casadi_real* x, const casadi_real* g, const casadi_real* rings,
+                  int size, const long long* rows, casadi_real* out) {
+  int i, code;
+  for (i = 0; i < n; ++i) {
+    code = predict_ring(x + (long)i * %(NX)d, g + (long)rows[i] * %(NG)d,
+                        rings + (long)rows[i] * size * NE, size, out + (long)i * %(NY)d);
+    if (code) return code;
+  }
+  return 0;
+}
 """
 
 
 def _driver(f: Any) -> str:
     return DRIVER % {
-        "NE": NE, "NS": NS, "NY": NY, "STATE": _STATE, "SZ_IW": f.sz_iw(), "SZ_W": f.sz_w(),
+        "NE": NE, "NS": NS, "NY": NY, "NX": NX, "NG": NG, "STATE": _STATE, "SZ_IW": f.sz_iw(),
+        "SZ_W": f.sz_w(),
         "TAU": S["tau"].start, "EARLY": S["early"].start, "CMD": S["thrust"].start,
         "DT": S["dt"].start, "FIRST": X["first"].start, "COUNT": X["count"].start,
         "T_FROM": X["t_from"].start, "T_TO": X["t_to"].start, "MAX_STEP": X["max_step"].start,
         "STEP_TOL": STEP_COUNT_TOL}
+
+
+def exp_skew(ca: Any, u: Any) -> Any:
+    """exp(S(u)) of a CasADi 3-vector ``u`` [rad]: Rodrigues' formula, its Taylor terms near 0
+    (as :func:`gcs_hybrid.rotations.rotation_from_vector`)."""
+    th2 = ca.dot(u, u)
+    small = th2 < 1e-12
+    safe = ca.if_else(small, 1.0, th2)
+    th = ca.sqrt(safe)
+    a = ca.if_else(small, 1.0 - th2 / 6.0, ca.sin(th) / th)
+    b = ca.if_else(small, 0.5 - th2 / 24.0, (1.0 - ca.cos(th)) / safe)
+    S_u = ca.skew(u)
+    return ca.SX.eye(3) + a * S_u + b * (S_u @ S_u)
 
 
 def build_step(ca: Any) -> Any:
@@ -143,15 +170,7 @@ def build_step(ca: Any) -> Any:
                         * decay)
     rates = ca.if_else(early, s["rates"], s["rates_cmd"] + (s["rates"] - s["rates_cmd"]) * decay)
     dt = s["dt"]
-    u = 0.5 * dt * rates
-    th2 = ca.dot(u, u)
-    small = th2 < 1e-12
-    safe = ca.if_else(small, 1.0, th2)
-    th = ca.sqrt(safe)
-    a = ca.if_else(small, 1.0 - th2 / 6.0, ca.sin(th) / th)
-    b = ca.if_else(small, 0.5 - th2 / 24.0, (1.0 - ca.cos(th)) / safe)
-    S_u = ca.skew(u)
-    half = ca.SX.eye(3) + a * S_u + b * (S_u @ S_u)  # exp(S(u)), Rodrigues
+    half = exp_skew(ca, 0.5 * dt * rates)
     R = ca.reshape(s["R"], 3, 3).T
     R_mid = R @ half
     acc = -R_mid[:, 2] * thrust / mass + grav * ca.DM([0.0, 0.0, 1.0])  # eq. (4b), no disturbance
@@ -163,20 +182,29 @@ def build_step(ca: Any) -> Any:
 
 
 @cache
-def load_prediction() -> Any | None:
-    """The compiled ``predict_ring`` (a ctypes function), or None where nothing compiles (the
-    Python :func:`~gcs_hybrid.estimation.prediction.predict` then runs)."""
+def _library() -> ctypes.CDLL | None:
+    """The compiled step and its drivers, or None where nothing compiles."""
     import casadi as ca
 
     f = build_step(ca)
-    lib = compiled_library("prediction", [f], _driver(f))
-    if lib is None:
-        return None
-    fn = lib.predict_ring
-    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int,
-                   ctypes.c_void_p]
-    fn.restype = ctypes.c_int
-    return fn
+    return compiled_library("prediction", [f], _driver(f))
+
+
+@cache
+def load_prediction() -> Any | None:
+    """The compiled ``predict_ring`` (a ctypes function), or None where nothing compiles (the
+    Python :func:`~gcs_hybrid.estimation.prediction.predict` then runs)."""
+    v = ctypes.c_void_p
+    return c_entry(_library(), "predict_ring", v, v, v, ctypes.c_int, v)
+
+
+@cache
+def load_batch_prediction() -> Any | None:
+    """The compiled ``predict_rings(n, x, g, rings, size, rows, out)`` (a ctypes function: x
+    (n, NX), out (n, NY), g (N, NG), rings (N, size, NE), rows (n,) int64 into them), or None
+    where nothing compiles (:func:`~gcs_hybrid.estimation.prediction.predict_batch` then runs)."""
+    v = ctypes.c_void_p
+    return c_entry(_library(), "predict_rings", ctypes.c_int, v, v, v, ctypes.c_int, v, v)
 
 
 class CompiledPrediction:

@@ -21,6 +21,7 @@ import multiprocessing
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +35,10 @@ from gcs_hybrid.estimation.actuator_model import (
     clip_to_limits,
     switch_command,
 )
+from gcs_hybrid.estimation.batch_prediction import BatchPredictor
+from gcs_hybrid.estimation.compiled_kalman import BatchFilters
 from gcs_hybrid.estimation.kalman import EstimatorArrays, KalmanState, kf_init, kf_update
-from gcs_hybrid.estimation.prediction import BatchHistory, predict_batch
+from gcs_hybrid.estimation.prediction import BatchHistory
 from gcs_hybrid.estimation.view import View, controller_view
 from gcs_hybrid.reference.feasibility import require_feasible
 from gcs_hybrid.reference.trajectory import Reference, ReferenceSample, reference_from_config
@@ -45,6 +48,7 @@ from gcs_hybrid.runlog.summary import converged_now, table_summary
 from gcs_hybrid.sim.batch_dynamics import BatchPlantState, make_batch_plant
 from gcs_hybrid.sim.dynamics import PlantState, RateCommand, TorqueCommand, make_plant
 from gcs_hybrid.sim.mocap import MocapBatch, MocapEmulator, MocapFrame, capture_count
+from gcs_hybrid.sim.rows import rows as row_index
 
 _HISTORY = 16  #: commands kept for prediction (>= latency x control rate + 2)
 
@@ -220,19 +224,33 @@ class _Pending:
     def push(self, idx: np.ndarray, t: float, t_available: np.ndarray, position: np.ndarray,
              rotation: np.ndarray) -> None:
         slot = self.tail[idx] % self.size
-        self.t_capture[idx, slot], self.t_available[idx, slot] = t, t_available
-        self.position[idx, slot], self.rotation[idx, slot] = position, rotation
+        where: tuple = (idx, slot)
+        if len(idx) and isinstance(row_index(idx, len(self.tail)), slice) and bool(
+                np.all(slot == slot[0])):  # every flight, one slot: a column of the rings
+            where = (slice(None), int(slot[0]))
+        self.t_capture[where], self.t_available[where] = t, t_available
+        self.position[where], self.rotation[where] = position, rotation
         self.tail[idx] += 1
         if np.any(self.tail[idx] - self.head[idx] > self.size):
             raise RuntimeError("simulate_batch: more frames in flight than the ring holds")
 
     def due(self, idx: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(flights of ``idx`` whose oldest pending frame is received by ``t``, its slots)."""
-        waiting = self.head[idx] < self.tail[idx]
-        idx = idx[waiting]
-        slot = self.head[idx] % self.size
-        ready = self.t_available[idx, slot] <= t + 1e-12
-        return idx[ready], slot[ready]
+        """(flights of ``idx`` whose oldest pending frame is received by ``t``, its flat slots:
+        flight * size + slot, the rows of :meth:`take`)."""
+        head = self.head[idx]
+        waiting = head < self.tail[idx]
+        if not waiting.all():
+            idx, head = idx[waiting], head[waiting]
+        flat = idx * self.size + head % self.size
+        ready = self.t_available.take(flat) <= t + 1e-12
+        return (idx, flat) if ready.all() else (idx[ready], flat[ready])
+
+    def take(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The frames in the flat slots ``flat`` (of :meth:`due`): capture and receive times
+        [s], positions [m, NED], rotations."""
+        return (self.t_capture.take(flat), self.t_available.take(flat),
+                self.position.reshape(-1, 3).take(flat, axis=0),
+                self.rotation.reshape(-1, 3, 3).take(flat, axis=0))
 
 
 def _reference_groups(cfgs: Sequence[Config],
@@ -305,7 +323,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
             feasible.add(key)
     ctrl = make_batch_controller(cfgs)
     mocap = MocapBatch([c.mocap for c in cfgs])
-    est = EstimatorArrays.stack([c.estimator for c in cfgs])
+    filters = BatchFilters(EstimatorArrays.stack([c.estimator for c in cfgs]))
     lam = np.array([c.vehicle.lag_rad_s for c in cfgs])
     mass = np.array([c.vehicle.mass_kg for c in cfgs])
     grav = np.array([c.vehicle.gravity_m_s2 for c in cfgs])
@@ -319,6 +337,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
 
     history = BatchHistory(ActuatorState(st.t.copy(), st.thrust_N.copy(), st.w.copy(),
                                          st.thrust_N.copy(), st.w.copy()), _HISTORY)
+    predictor = BatchPredictor(history, lam, mass, grav)
     command_thrust = st.thrust_N.copy()
     command_vec = np.zeros((n, 3)) if torque_plant else st.w.copy()
     # Each flight's schedule: captures k / mocap.rate_hz, k from the first at or after
@@ -335,7 +354,7 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     next_tick = np.zeros(n)
     ring = int(np.max(np.ceil((latency + 2.0 / tick_rate) * mocap_rate))) + 4
     pending = _Pending(n, ring)
-    kf = KalmanState(np.zeros(n), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)))
+    kf = filters.state
     kf_ready = np.zeros(n, dtype=bool)
     frame_rotation = np.zeros((n, 3, 3))
     frame_times = np.full((n, 2), np.nan)  # capture, receive
@@ -345,7 +364,6 @@ def _fly_batch(cfgs: list[Config], tables: bool,
     ref = ReferenceSample(np.zeros(n), *(np.zeros((n, 3)) for _ in range(5)),
                           np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3)), np.zeros((n, 3)))
     kept = CONTROL if tables else _SUMMARY
-    keep = [CONTROL.index(c) for c in kept.columns]
     rows = np.zeros(n, dtype=np.int64)
     # Each tick's rows, with their flights: memory in proportion to the rows flown.
     logged: list[tuple[np.ndarray, np.ndarray]] = []
@@ -358,16 +376,19 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         capturing, ticking = next_capture == t, next_tick == t
         behind = np.flatnonzero((capturing | ticking) & (st.t < t))
         if len(behind):
-            plant.advance(behind, t, command_thrust[behind], command_vec[behind])
+            plant.advance(behind, t, command_thrust[behind], command_vec.take(behind, axis=0))
         idx = np.flatnonzero(capturing)
         if len(idx):
-            delivered, position, rotation = mocap.capture(idx, np.full(len(idx), t), st.p[idx],
-                                                          quat_to_matrix(st.q[idx]))
+            delivered, position, rotation = mocap.capture_quaternion(
+                idx, np.full(len(idx), t), st.p.take(idx, axis=0), st.q.take(idx, axis=0))
             keep_frame = delivered & ~truth[idx]
-            got = idx[keep_frame]
-            pending.push(got, t, t + latency[got], position[keep_frame], rotation[keep_frame])
+            got = idx
+            if not keep_frame.all():
+                got, position, rotation = idx[keep_frame], position[keep_frame], rotation[
+                    keep_frame]
+            pending.push(got, t, t + latency[got], position, rotation)
             if t < 0.0:  # at rest, no tick to take them: fused as they come, in the same order
-                kf = _receive(pending, got, t, kf, kf_ready, est, frame_rotation, frame_times)
+                _receive(pending, got, t, filters, kf_ready, frame_rotation, frame_times)
             k_capture[idx] += 1
             next_capture[idx] = np.where(k_capture[idx] < n_captures[idx],
                                          k_capture[idx] / mocap_rate[idx], np.inf)
@@ -377,30 +398,26 @@ def _fly_batch(cfgs: list[Config], tables: bool,
         k_tick[idx] += 1
         next_tick[idx] = np.where(k_tick[idx] < n_ticks[idx], k_tick[idx] / tick_rate[idx],
                                   np.inf)
-        kf = _receive(pending, idx, t, kf, kf_ready, est, frame_rotation, frame_times)
+        _receive(pending, idx, t, filters, kf_ready, frame_rotation, frame_times)
         active = idx[truth[idx] | kf_ready[idx]]  # no measurement yet: hold the initial command
         if not len(active):
             continue
-        _controller_views(active, t, st, kf, frame_rotation, frame_times, history, truth,
-                          telemetry, compensate, lam, mass, grav, (view_p, view_v, view_R, view_w))
+        _controller_views(active, t, st, kf, frame_rotation, frame_times, predictor, truth,
+                          telemetry, compensate, lam, (view_p, view_v, view_R, view_w))
         _references(refs, group, active, t, ref)
         mask = np.zeros(n, dtype=bool)
         mask[active] = True
         cmd = ctrl.update(np.full(n, t), view_p, view_v, view_R, view_w, ref, mask)
-        thrust, rates = cmd.thrust[active], cmd.body_rates[active]
+        thrust, rates = cmd.thrust[active], cmd.body_rates.take(active, axis=0)
         history.append(active, switch_command(
             history.newest(active), t, lam[active],
-            *clip_to_limits(thrust, rates, max_thrust[active], max_rate[active])))
+            *clip_to_limits(thrust, rates, max_thrust[active],
+                            max_rate.take(active, axis=0))))
+        out = row_index(active, n)
         command_thrust[active] = thrust
-        command_vec[active] = cmd.torque[active] if torque_plant else rates
-        block = np.empty((len(active), CONTROL.width))
-        times = np.where(truth[active, None], np.nan, frame_times[active])
-        _log(block, t, (st.p[active], st.v[active], st.q[active], st.w[active],
-                        st.thrust_N[active]), ref.p[active],
-             (ctrl.h[active], ctrl.eta1[active], ctrl.z[active], ctrl.b1[active],
-              ctrl.b2[active], ctrl.lyapunov[active]), (thrust, rates),
-             (view_p[active], view_v[active]), (times[:, 0], times[:, 1]))
-        logged.append((active, block[:, keep]))
+        command_vec[out] = cmd.torque.take(active, axis=0) if torque_plant else rates
+        logged.append((active, _block(kept, active, t, st, ref, ctrl, (thrust, rates),
+                                      (view_p, view_v), frame_times, truth)))
         rows[active] += 1
         if stop_converged_s is not None:
             ok = converged_now(np.linalg.norm(st.p[active] - ref.p[active], axis=1),
@@ -416,70 +433,99 @@ def _fly_batch(cfgs: list[Config], tables: bool,
                         per_flight[i] if tables else None) for i in range(n)]
 
 
+def _block(kept: Schema, active: np.ndarray, t: float, st: BatchPlantState,
+           ref: ReferenceSample, ctrl: Any, cmd: tuple[np.ndarray, np.ndarray],
+           view: tuple[np.ndarray, np.ndarray], frame_times: np.ndarray,
+           truth: np.ndarray) -> np.ndarray:
+    """The rows (schema ``kept``: :data:`.CONTROL` or :data:`_SUMMARY`) of one tick of flights
+    ``active``: their true states, references, controller states (``ctrl``: the batch
+    controller), ``cmd`` (thrust, body rates of the flights) and ``view`` (the controller's p,
+    v of all flights), as :func:`_log` writes them."""
+    def take(a: np.ndarray) -> np.ndarray:
+        return a.take(active, axis=0)
+
+    if kept is _SUMMARY:  # its quantities only, as _log writes them
+        block = np.empty((len(active), kept.width))
+        kept.fill(block, t=t, p=take(st.p), q=take(st.q), pd=take(ref.p),
+                  eta1=ctrl.eta1[active], thrust_cmd_N=cmd[0])
+        return block
+    block = np.empty((len(active), CONTROL.width))
+    times = np.where(truth[active, None], np.nan, take(frame_times))
+    _log(block, t, (take(st.p), take(st.v), take(st.q), take(st.w), st.thrust_N[active]),
+         take(ref.p), (ctrl.h[active], ctrl.eta1[active], take(ctrl.z), take(ctrl.b1),
+                       take(ctrl.b2), ctrl.lyapunov[active]), cmd,
+         (take(view[0]), take(view[1])), (times[:, 0], times[:, 1]))
+    return block
+
+
 def _tables(logged: list[tuple[np.ndarray, np.ndarray]], rows: np.ndarray,
             width: int) -> list[np.ndarray]:
     """Each flight's table, in time order, from the ticks' ``(flights, rows)`` blocks (taken
     from ``logged``, which is left empty)."""
     if not logged:
         return [np.empty((0, width)) for _ in rows]
+    if all(len(f) == len(rows) for f, _ in logged):  # every flight at every tick, in order
+        data = np.stack([b for _, b in logged])
+        logged.clear()
+        return [data[:, i] for i in range(len(rows))]
     order = np.argsort(np.concatenate([f for f, _ in logged]), kind="stable")
     data = np.concatenate([b for _, b in logged])
     logged.clear()
     return np.split(data[order], np.cumsum(rows)[:-1])
 
 
-def _receive(pending: _Pending, idx: np.ndarray, t: float, kf: KalmanState,
-             kf_ready: np.ndarray, est: EstimatorArrays, frame_rotation: np.ndarray,
-             frame_times: np.ndarray) -> KalmanState:
+def _receive(pending: _Pending, idx: np.ndarray, t: float, filters: BatchFilters,
+             kf_ready: np.ndarray, frame_rotation: np.ndarray, frame_times: np.ndarray) -> None:
     """Fuse, in capture order, every pending frame of flights ``idx`` received by ``t`` [s]
-    (the first one of a flight starts its filter); the newest one's rotation and times become
-    the flight's frame. Returns the filters (updated in place where possible)."""
-    x, cov, kf_t = kf.x, kf.cov, np.asarray(kf.t)
+    into ``filters`` (the first one of a flight starts its filter); the newest one's rotation
+    and times become the flight's frame."""
     while True:
-        due, slot = pending.due(idx, t)
+        due, flat = pending.due(idx, t)
         if not len(due):
-            return KalmanState(kf_t, x, cov)
-        t_c, position = pending.t_capture[due, slot], pending.position[due, slot]
+            return
+        t_c, t_available, position, rotation = pending.take(flat)
         fresh = ~kf_ready[due]
-        for sel, start in ((fresh, True), (~fresh, False)):
-            rows = due[sel]
-            if not len(rows):
-                continue
-            if start:
-                s = kf_init(t_c[sel], position[sel], est.take(rows))
-            else:
-                s = kf_update(KalmanState(kf_t[rows], x[rows], cov[rows]), t_c[sel],
-                              position[sel], est.take(rows))
-            kf_t[rows], x[rows], cov[rows] = s.t, s.x, s.cov
+        if fresh.any():
+            filters.start(due[fresh], t_c[fresh], position[fresh])
+            seen = ~fresh
+            filters.update(due[seen], t_c[seen], position[seen])
+        else:
+            filters.update(due, t_c, position)
         kf_ready[due] = True
-        frame_rotation[due] = pending.rotation[due, slot]
-        frame_times[due, 0], frame_times[due, 1] = t_c, pending.t_available[due, slot]
+        out = row_index(due, len(kf_ready))
+        frame_rotation[out] = rotation
+        frame_times[out, 0], frame_times[out, 1] = t_c, t_available
         pending.head[due] += 1
 
 
 def _controller_views(idx: np.ndarray, t: float, st: BatchPlantState, kf: KalmanState,
                       frame_rotation: np.ndarray, frame_times: np.ndarray,
-                      history: BatchHistory, truth: np.ndarray, telemetry: np.ndarray,
-                      compensate: np.ndarray, lam: np.ndarray, mass: np.ndarray,
-                      grav: np.ndarray, out: tuple[np.ndarray, ...]) -> None:
+                      predictor: BatchPredictor, truth: np.ndarray, telemetry: np.ndarray,
+                      compensate: np.ndarray, lam: np.ndarray,
+                      out: tuple[np.ndarray, ...]) -> None:
     """:func:`_controller_view` of flights ``idx`` at time ``t`` [s], written into the rows of
-    ``out`` = (p, v, R, w)."""
+    ``out`` = (p, v, R, w); the prediction by ``predictor`` on the flights' command history."""
     p, v, R, w = out
     exact = idx[truth[idx]]
-    p[exact], v[exact], R[exact], w[exact] = (st.p[exact], st.v[exact],
-                                              quat_to_matrix(st.q[exact]), st.w[exact])
-    seen = idx[~truth[idx]]
+    if len(exact):
+        p[exact], v[exact], R[exact], w[exact] = (st.p[exact], st.v[exact],
+                                                  quat_to_matrix(st.q[exact]), st.w[exact])
+    seen = idx[~truth[idx]] if len(exact) else idx
     if not len(seen):
         return
-    rates = actuator_at(history.newest(seen), np.full(len(seen), t), lam[seen]).rates
-    w[seen] = np.where(telemetry[seen, None], st.w[seen], rates)
-    p[seen], v[seen], R[seen] = kf.x[seen, 0], kf.x[seen, 1], frame_rotation[seen]
+    rates = actuator_at(predictor.history.newest(seen), t, lam[seen]).rates
+    w[row_index(seen, len(w))] = np.where(telemetry[seen, None], st.w.take(seen, axis=0),
+                                          rates)
     ahead = seen[compensate[seen]]
+    held = seen[~compensate[seen]] if len(ahead) < len(seen) else seen[:0]
+    if len(held):
+        p[held], v[held], R[held] = kf.x[held, 0], kf.x[held, 1], frame_rotation[held]
     if len(ahead):
-        pred = predict_batch(kf.x[ahead, 0], kf.x[ahead, 1], frame_rotation[ahead],
-                             frame_times[ahead, 0], np.full(len(ahead), t), history, ahead,
-                             lam[ahead], mass[ahead], grav[ahead])
-        p[ahead], v[ahead], R[ahead] = pred.p, pred.v, pred.R
+        x = kf.x.take(ahead, axis=0)
+        pred = predictor.predict(ahead, x[:, 0], x[:, 1], frame_rotation.take(ahead, axis=0),
+                                 frame_times[ahead, 0], t)
+        out_rows = row_index(ahead, len(p))
+        p[out_rows], v[out_rows], R[out_rows] = pred.p, pred.v, pred.R
 
 
 def _references(refs: list[Reference], group: np.ndarray, idx: np.ndarray, t: float,
@@ -487,7 +533,7 @@ def _references(refs: list[Reference], group: np.ndarray, idx: np.ndarray, t: fl
     """Write the reference at ``t`` [s] into the rows ``idx`` of ``out``, one evaluation per
     reference."""
     for g in (np.unique(group[idx]).tolist() if len(refs) > 1 else (0,)):
-        rows = idx[group[idx] == g] if len(refs) > 1 else idx
+        rows = idx[group[idx] == g] if len(refs) > 1 else row_index(idx, len(group))
         r = refs[g](t)
         for name in ("p", "v", "a", "j", "s", "R", "w", "wdot"):
             getattr(out, name)[rows] = getattr(r, name)
