@@ -17,9 +17,11 @@ $(BIN)/.installed: pyproject.toml
 demo: $(BIN)/.installed
 	$(BIN)/gcs-hybrid sitl
 
+# The suite starts some 80 Python processes (the SITL vehicle, the CLI): bytecode cached as
+# Python does by default, even where the environment turns that off (PYTHONDONTWRITEBYTECODE).
 test: $(BIN)/.installed
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/python -m pytest
 
 bench: $(BIN)/.installed
 	$(BIN)/python -m bench

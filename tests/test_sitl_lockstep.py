@@ -30,6 +30,9 @@ from gcs_hybrid.sim.dynamics import RateCommand
 from gcs_hybrid.sim.lockstep import SimResult, simulate
 from gcs_hybrid.sim.mocap import MocapEmulator, MocapFrame
 
+#: Its module-scoped flight is flown once: the whole module on one worker.
+pytestmark = pytest.mark.xdist_group("test_sitl_lockstep")
+
 SCENARIO = "config/scenarios/sitl_paper.yaml"
 SHORT = {"flight.duration_s": 6.0, "trajectory.landing_s": 2.5, "flight.status_hz": 0.5}
 NOISE_FREE = {"mocap.position_noise_m": 0.0, "mocap.attitude_noise_deg": 0.0}
